@@ -1,0 +1,83 @@
+"""Per-step arithmetic of every controller, outside Pinocchio, as scalar loops.
+
+Each kernel is plain Python over arrays, compiled by numba for the timed and simulated runs. The
+uncompiled original (``kernel.py_func``) runs the very same lines on arrays of counting scalars to
+give Table IV's operation counts (:mod:`amfc_pin.opcount`). So every kernel writes into an output
+array it is given and allocates nothing: a counting scalar must never be cast to float.
+"""
+
+from __future__ import annotations
+
+import numba
+
+
+@numba.njit(cache=True)
+def amfc_law(q, qd, x, r, h_p, h_v, a_int, b_prop, k_int, u):
+    """Decoupled AMFC law, eqs. (5)-(11) with diagonal design matrices, one loop per joint.
+
+    Per joint i (shapes (n,) unless said):
+        e = x - y (eq. 5); v_i = h_p e_p + h_v e_v (eq. 7, H = B_mᵀP per joint);
+        for each gain s ∈ {position q_i, velocity q̇_i, command r_i}:
+            w = v_i·s;  k_int[s] += a_int[s]·w (integral term, rectangle rule);
+            total gain = k_int[s] + b_prop[s]·w (proportional term);
+        u_i = Σ_s gain_s · s (eq. 6).
+
+    ``k_int`` (3, n) holds the integral state *including* the fixed gains (-K_y, +K_r): eqs. (8)-(9)'s
+    ΔK(0) term, so the fixed part costs no addition per step. ``a_int`` (3, n) is Ts·F·G (Ts·M·N for
+    the command), ``b_prop`` (3, n) is F'·G (M'·N). Updates ``k_int`` in place; writes ``u`` [N·m].
+    """
+    n = q.shape[0]
+    for i in range(n):
+        yp = q[i]
+        yv = qd[i]
+        ri = r[i]
+        vi = h_p[i] * (x[i] - yp) + h_v[i] * (x[n + i] - yv)
+        wp = vi * yp
+        wv = vi * yv
+        wr = vi * ri
+        kp = k_int[0, i] + a_int[0, i] * wp
+        kv = k_int[1, i] + a_int[1, i] * wv
+        kr = k_int[2, i] + a_int[2, i] * wr
+        k_int[0, i] = kp
+        k_int[1, i] = kv
+        k_int[2, i] = kr
+        u[i] = (kp + b_prop[0, i] * wp) * yp + (kv + b_prop[1, i] * wv) * yv + (kr + b_prop[2, i] * wr) * ri
+
+
+@numba.njit(cache=True)
+def reference_update(x, r_now, r_next, c, x_out):
+    """Reference model one sampling period on, eq. (4) discretized exactly, joint by joint.
+
+    ``c`` (8, n) from :meth:`ReferenceModel.per_joint_coefficients`; writes ``x_out`` (2n,).
+    """
+    n = r_now.shape[0]
+    for i in range(n):
+        xp = x[i]
+        xv = x[n + i]
+        x_out[i] = c[0, i] * xp + c[1, i] * xv + c[4, i] * r_now[i] + c[5, i] * r_next[i]
+        x_out[n + i] = c[2, i] * xp + c[3, i] * xv + c[6, i] * r_now[i] + c[7, i] * r_next[i]
+
+
+@numba.njit(cache=True)
+def tracking_acceleration(q, qd, x, r, w2, two_zw, k_p, k_v, a_out):
+    """Desired acceleration of the model-based baselines: ẍ + K_v ė + K_p e [rad/s²].
+
+    ẍ = ω²(r - x) - 2ζω ẋ is the reference model's own acceleration (eq. 3), e = x - q and
+    ė = ẋ - q̇. Writes ``a_out`` (n,).
+    """
+    n = q.shape[0]
+    for i in range(n):
+        xp = x[i]
+        xv = x[n + i]
+        a_out[i] = w2[i] * (r[i] - xp) - two_zw[i] * xv + k_v[i] * (xv - qd[i]) + k_p[i] * (xp - q[i])
+
+
+@numba.njit(cache=True)
+def mass_times_plus(m, a, b, u):
+    """U = M a + b for symmetric M (n, n) [N·m]."""
+    n = a.shape[0]
+    for i in range(n):
+        acc = b[i]
+        for j in range(n):
+            acc = acc + m[i, j] * a[j]
+        u[i] = acc

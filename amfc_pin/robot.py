@@ -1,0 +1,102 @@
+"""The PUMA 600 plant: the URDF of ``models/puma600.urdf`` in Pinocchio, plus an unknown payload."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio
+
+from .errors import AmfcPinError
+from .validate import finite_number
+
+PUMA600_JOINTS = ("joint1", "joint2", "joint3")
+WRIST_CENTRE_FRAME = "wrist_centre"  # massless frame D4 = 0.43307 m along z3 (READING.md "Kinematics")
+GRAVITY = np.array([0.0, 0.0, -9.81])  # [m/s²] along -z of the base frame (READING.md "Kinematics")
+
+_PACKAGE_URDF = Path(__file__).parent / "models" / "puma600.urdf"  # where the wheel ships it
+_SOURCE_URDF = Path(__file__).resolve().parents[1] / "models" / "puma600.urdf"  # a source checkout
+
+
+def puma600_urdf_path() -> Path:
+    """Path of the PUMA 600 URDF, from the installed package or else from the source tree."""
+    for path in (_PACKAGE_URDF, _SOURCE_URDF):
+        if path.is_file():
+            return path
+    raise AmfcPinError(f"puma600.urdf not found (looked in {_PACKAGE_URDF} and {_SOURCE_URDF}); reinstall amfc-pin")
+
+
+def check_inertias(model: pinocchio.Model) -> None:
+    """Refuse a model with a non-physical body: mass ≤ 0, a principal moment ≤ 0, or a triangle violation.
+
+    Raises:
+        AmfcPinError: naming the first offending link (its joint) and the numbers.
+    """
+    for joint_id in range(1, model.njoints):
+        inertia = model.inertias[joint_id]
+        name = model.names[joint_id]
+        if not np.isfinite(inertia.mass) or inertia.mass <= 0.0:
+            raise AmfcPinError(f"link of {name!r} has mass {inertia.mass:g} kg; a positive finite mass is required")
+        moments = np.linalg.eigvalsh(inertia.inertia)
+        if not np.all(np.isfinite(moments)) or moments[0] <= 0.0:
+            raise AmfcPinError(
+                f"link of {name!r} has principal moments {np.array2string(moments, precision=4)} kg·m²;"
+                " all must be positive"
+            )
+        a, b, c = moments
+        slack = 1e-12 * c  # rounding of a thin rod's 0 + I = I
+        if a + b < c - slack:
+            raise AmfcPinError(f"link of {name!r} breaks the triangle inequality: {a:.4g} + {b:.4g} < {c:.4g} kg·m²")
+
+
+def load_urdf(path: str | Path, joints: tuple[str, ...] = PUMA600_JOINTS) -> pinocchio.Model:
+    """Load and validate a URDF arm model.
+
+    Args:
+        path: URDF file.
+        joints: Names of the revolute joints the model must have, in order.
+
+    Raises:
+        AmfcPinError: if the file is missing or does not parse, lacks the joints, or has a
+            non-physical inertia.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise AmfcPinError(f"URDF {str(path)!r} does not exist; give the path of a URDF file")
+    try:
+        model = pinocchio.buildModelFromUrdf(str(path))
+    except (ValueError, RuntimeError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise AmfcPinError(f"URDF {str(path)!r} does not parse: {first}") from None
+    names = tuple(model.names[1:])
+    if names != joints:
+        raise AmfcPinError(f"URDF {str(path)!r} has joints {list(names)}; expected exactly {list(joints)}")
+    check_inertias(model)
+    model.gravity.linear = GRAVITY
+    return model
+
+
+def load_puma600(payload: float = 0.0, urdf: str | Path | None = None) -> pinocchio.Model:
+    """The three-joint PUMA 600 with a point mass of ``payload`` at the wrist centre.
+
+    No controller is ever given ``payload``: adapting to it unknown is the paper's point.
+
+    Args:
+        payload: Point mass at the wrist centre [kg]; any finite value ≥ 0.
+        urdf: Another URDF to load instead of the shipped ``puma600.urdf`` (same joints and frame).
+
+    Returns:
+        The Pinocchio model, gravity -9.81 m/s² along base z.
+
+    Raises:
+        AmfcPinError: for a negative or non-finite payload, or a bad URDF.
+    """
+    mass = finite_number(payload, "payload [kg]", minimum=0.0)
+    model = load_urdf(puma600_urdf_path() if urdf is None else urdf)
+    if not model.existFrame(WRIST_CENTRE_FRAME):
+        raise AmfcPinError(f"URDF has no {WRIST_CENTRE_FRAME!r} frame; it is where the payload sits")
+    if mass > 0.0:
+        frame = model.frames[model.getFrameId(WRIST_CENTRE_FRAME)]
+        point = pinocchio.Inertia(mass, frame.placement.translation.copy(), np.zeros((3, 3)))
+        model.inertias[frame.parentJoint] = model.inertias[frame.parentJoint] + point
+    return model
