@@ -12,36 +12,44 @@ import numba
 
 
 @numba.njit(cache=True)
-def amfc_law(q, qd, x, r, h_p, h_v, a_int, b_prop, k_int, u):
+def amfc_law(q, qd, x, r, c, k_int, u):
     """Decoupled AMFC law, eqs. (5)-(11) with diagonal design matrices, one loop per joint.
 
-    Per joint i (shapes (n,) unless said):
+    Per joint i:
         e = x - y (eq. 5); v_i = h_p e_p + h_v e_v (eq. 7, H = B_mᵀP per joint);
-        for each gain s ∈ {position q_i, velocity q̇_i, command r_i}:
-            w = v_i·s;  k_int[s] += a_int[s]·w (integral term, rectangle rule);
-            total gain = k_int[s] + b_prop[s]·w (proportional term);
+        for each signal s ∈ {position q_i, velocity q̇_i, command r_i}:
+            w = v_i·s;  k_int[s] += a_s·w (integral term, rectangle rule);
+            gain_s = k_int[s] + b_s·w (proportional term);
         u_i = Σ_s gain_s · s (eq. 6).
 
-    ``k_int`` (3, n) holds the integral state *including* the fixed gains (-K_y, +K_r): eqs. (8)-(9)'s
-    ΔK(0) term, so the fixed part costs no addition per step. ``a_int`` (3, n) is Ts·F·G (Ts·M·N for
-    the command), ``b_prop`` (3, n) is F'·G (M'·N). Updates ``k_int`` in place; writes ``u`` [N·m].
+    Args:
+        q: Measured positions [rad], shape (n,).
+        qd: Measured velocities [rad/s], shape (n,).
+        x: Reference-model state [positions; velocities], shape (2n,).
+        r: Command [rad], shape (n,).
+        c: Constants, shape (8, n), rows h_p, h_v, a_p, a_v, a_r, b_p, b_v, b_r: H's per-joint
+            entries, a = Ts·F·G (Ts·M·N for the command) and b = F'·G (M'·N).
+        k_int: Integral state, shape (3, n), rows position, velocity, command gain, *including* the
+            fixed gains (-K_y, +K_r): eqs. (8)-(9)'s ΔK(0) term, so the fixed part costs no
+            addition per step. Updated in place.
+        u: Output torque [N·m], shape (n,).
     """
     n = q.shape[0]
     for i in range(n):
         yp = q[i]
         yv = qd[i]
         ri = r[i]
-        vi = h_p[i] * (x[i] - yp) + h_v[i] * (x[n + i] - yv)
+        vi = c[0, i] * (x[i] - yp) + c[1, i] * (x[n + i] - yv)
         wp = vi * yp
         wv = vi * yv
         wr = vi * ri
-        kp = k_int[0, i] + a_int[0, i] * wp
-        kv = k_int[1, i] + a_int[1, i] * wv
-        kr = k_int[2, i] + a_int[2, i] * wr
+        kp = k_int[0, i] + c[2, i] * wp
+        kv = k_int[1, i] + c[3, i] * wv
+        kr = k_int[2, i] + c[4, i] * wr
         k_int[0, i] = kp
         k_int[1, i] = kv
         k_int[2, i] = kr
-        u[i] = (kp + b_prop[0, i] * wp) * yp + (kv + b_prop[1, i] * wv) * yv + (kr + b_prop[2, i] * wr) * ri
+        u[i] = (kp + c[5, i] * wp) * yp + (kv + c[6, i] * wv) * yv + (kr + c[7, i] * wr) * ri
 
 
 @numba.njit(cache=True)
@@ -59,17 +67,17 @@ def reference_update(x, r_now, r_next, c, x_out):
 
 
 @numba.njit(cache=True)
-def tracking_acceleration(q, qd, x, r, w2, two_zw, k_p, k_v, a_out):
+def tracking_acceleration(q, qd, x, r, c, a_out):
     """Desired acceleration of the model-based baselines: ẍ + K_v ė + K_p e [rad/s²].
 
     ẍ = ω²(r - x) - 2ζω ẋ is the reference model's own acceleration (eq. 3), e = x - q and
-    ė = ẋ - q̇. Writes ``a_out`` (n,).
+    ė = ẋ - q̇. ``c`` has shape (4, n), rows ω², 2ζω, K_p, K_v. Writes ``a_out`` (n,).
     """
     n = q.shape[0]
     for i in range(n):
         xp = x[i]
         xv = x[n + i]
-        a_out[i] = w2[i] * (r[i] - xp) - two_zw[i] * xv + k_v[i] * (xv - qd[i]) + k_p[i] * (xp - q[i])
+        a_out[i] = c[0, i] * (r[i] - xp) - c[1, i] * xv + c[3, i] * (xv - qd[i]) + c[2, i] * (xp - q[i])
 
 
 @numba.njit(cache=True)

@@ -194,6 +194,8 @@ class AmfcController:
             g = np.vstack([dv["g_position"], dv["g_velocity"], dv["n_command"]])
             self._a_int = ts * np.vstack([dv["f"], dv["f"], dv["m"]]) * g
             self._b_prop = np.vstack([dv["f_prime"], dv["f_prime"], dv["m_prime"]]) * g
+            self.kernel_constants = np.vstack([self._h_p, self._h_v, self._a_int, self._b_prop])
+            """The (8, n) constants of :func:`amfc_pin.kernels.amfc_law`."""
         else:
             self._f, self._fp = np.diag(dv["f"]), np.diag(dv["f_prime"])
             self._m, self._mp = np.diag(dv["m"]), np.diag(dv["m_prime"])
@@ -225,7 +227,7 @@ class AmfcController:
         traj = self.trajectory
         x, r = traj.x, traj.r
         if self.form == "decoupled":
-            amfc_law(q, qd, x, r, self._h_p, self._h_v, self._a_int, self._b_prop, self._k_int, self._u)
+            amfc_law(q, qd, x, r, self.kernel_constants, self._k_int, self._u)
             u = self._u.copy()
         else:
             u = self._full_step(q, qd, x, r)

@@ -58,8 +58,8 @@ class ModelBasedTracker:
         self.model = model
         self.data = model.createData()
         self.record = record
-        self._w2 = ref.omega**2
-        self._two_zw = 2 * ref.zeta * ref.omega
+        self.kernel_constants = np.vstack([ref.omega**2, 2 * ref.zeta * ref.omega, self.k_p, self.k_v])
+        """The (4, n) constants of :func:`amfc_pin.kernels.tracking_acceleration`: ω², 2ζω, K_p, K_v."""
         self._a = np.zeros(n)
         self._u = np.zeros(n)
         self._log: dict[str, list[np.ndarray]] = {}
@@ -72,7 +72,7 @@ class ModelBasedTracker:
     def desired_acceleration(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """ẍ + K_v ė + K_p e at the current sample [rad/s²]."""
         traj = self.trajectory
-        tracking_acceleration(q, qd, traj.x, traj.r, self._w2, self._two_zw, self.k_p, self.k_v, self._a)
+        tracking_acceleration(q, qd, traj.x, traj.r, self.kernel_constants, self._a)
         return self._a
 
     def torque(self, q: np.ndarray, qd: np.ndarray, a: np.ndarray) -> np.ndarray:
