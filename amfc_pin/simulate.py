@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 import pinocchio
 
@@ -35,21 +36,41 @@ class SimulationResult:
     logs: dict[str, np.ndarray] = field(default_factory=dict)
 
 
-def _diverged(t: float, q: np.ndarray, qd: np.ndarray, q_bound: float) -> SimulationDiverged | None:
-    bad = ~(np.isfinite(q) & np.isfinite(qd))
-    if bad.any():
-        j = int(np.argmax(bad))
-        return SimulationDiverged(f"simulation diverged at t = {t:.4f} s: joint {j + 1} state is not finite", t, j + 1)
-    over = np.abs(q) > q_bound
-    if over.any():
-        j = int(np.argmax(over))
+@numba.njit(cache=True)
+def _rk4_stage(q, v, dq, dv, h, q_out, v_out):
+    """q_out = q + h·dq, v_out = v + h·dv (an intermediate RK4 point)."""
+    for i in range(q.shape[0]):
+        q_out[i] = q[i] + h * dq[i]
+        v_out[i] = v[i] + h * dv[i]
+
+
+@numba.njit(cache=True)
+def _rk4_finish(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound):
+    """Advance (q, v) in place by the RK4 weights; return -1, or the 0-based first bad joint.
+
+    A joint is bad when its position or velocity is non-finite or |q| exceeds ``q_bound`` [rad].
+    """
+    bad = -1
+    w = h / 6.0
+    for i in range(q.shape[0]):
+        q[i] = q[i] + w * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
+        v[i] = v[i] + w * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
+        if bad < 0 and not (np.isfinite(q[i]) and np.isfinite(v[i]) and abs(q[i]) <= q_bound):
+            bad = i
+    return bad
+
+
+def _divergence(t: float, joint: int, q: np.ndarray, qd: np.ndarray, q_bound: float) -> SimulationDiverged:
+    if not (np.isfinite(q[joint]) and np.isfinite(qd[joint])):
         return SimulationDiverged(
-            f"simulation diverged at t = {t:.4f} s: joint {j + 1} position {q[j]:.3g} rad"
-            f" is past the bound ±{q_bound:.3g} rad",
-            t,
-            j + 1,
+            f"simulation diverged at t = {t:.4f} s: joint {joint + 1} state is not finite", t, joint + 1
         )
-    return None
+    return SimulationDiverged(
+        f"simulation diverged at t = {t:.4f} s: joint {joint + 1} position {q[joint]:.3g} rad"
+        f" is past the bound ±{q_bound:.3g} rad",
+        t,
+        joint + 1,
+    )
 
 
 def simulate(
@@ -92,44 +113,43 @@ def simulate(
     qd = np.zeros(n) if qd0 is None else np.array(qd0, dtype=float).reshape(-1)
     if q.shape != (model.nq,) or qd.shape != (n,) or model.nq != n:
         raise AmfcPinError(f"q0 and qd0 must have {n} entries each for this {n}-joint model")
+    q_bound = finite_number(q_bound, "q bound [rad]", minimum=0.0, strict=True)
     steps = max(1, round(duration / ts))
     data = model.createData()
     h = ts / substeps
-
-    def accel(qq: np.ndarray, vv: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        return pinocchio.aba(model, data, qq, vv, tau).copy()
+    aba = pinocchio.aba
 
     t_out = np.arange(steps + 1) * ts
     q_out = np.empty((steps + 1, n))
     qd_out = np.empty((steps + 1, n))
     u_out = np.empty((steps + 1, n))
+    q2, q3, q4 = np.empty(n), np.empty(n), np.empty(n)
+    v2, v3, v4 = np.empty(n), np.empty(n), np.empty(n)
     controller.reset(q.copy(), qd.copy())
     for k in range(steps + 1):
         t = float(t_out[k])
-        q_out[k], qd_out[k] = q, qd
-        tau = np.asarray(controller.step(t, q.copy(), qd.copy()), dtype=float)
-        bad = ~np.isfinite(tau)
-        if bad.any():
-            j = int(np.argmax(bad))
+        q_out[k] = q
+        qd_out[k] = qd
+        tau = np.asarray(controller.step(t, q_out[k], qd_out[k]), dtype=float)
+        u_out[k] = tau
+        if not np.isfinite(tau).all():
+            j = int(np.argmax(~np.isfinite(tau)))
             raise SimulationDiverged(
                 f"simulation diverged at t = {t:.4f} s: joint {j + 1} torque from {controller.name} is not finite",
                 t,
                 j + 1,
             )
-        u_out[k] = tau
         if k == steps:
             break
         for _ in range(substeps):
-            a1 = accel(q, qd, tau)
-            q2, v2 = q + 0.5 * h * qd, qd + 0.5 * h * a1
-            a2 = accel(q2, v2, tau)
-            q3, v3 = q + 0.5 * h * v2, qd + 0.5 * h * a2
-            a3 = accel(q3, v3, tau)
-            q4, v4 = q + h * v3, qd + h * a3
-            a4 = accel(q4, v4, tau)
-            q = q + (h / 6.0) * (qd + 2.0 * v2 + 2.0 * v3 + v4)
-            qd = qd + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        error = _diverged(t + ts, q, qd, q_bound)
-        if error is not None:
-            raise error
+            a1 = aba(model, data, q, qd, tau)
+            _rk4_stage(q, qd, qd, a1, 0.5 * h, q2, v2)
+            a2 = aba(model, data, q2, v2, tau)
+            _rk4_stage(q, qd, v2, a2, 0.5 * h, q3, v3)
+            a3 = aba(model, data, q3, v3, tau)
+            _rk4_stage(q, qd, v3, a3, h, q4, v4)
+            a4 = aba(model, data, q4, v4, tau)
+            bad = _rk4_finish(q, qd, v2, v3, v4, a1, a2, a3, a4, h, q_bound)
+            if bad >= 0:
+                raise _divergence(t + ts, bad, q, qd, q_bound)
     return SimulationResult(t=t_out, q=q_out, qd=qd_out, u=u_out, logs=controller.logs())

@@ -219,16 +219,15 @@ class AmfcController:
             self._kr_int = np.zeros((n, n))
             self._dky = np.zeros((n, 2 * n))
             self._dkr = np.zeros((n, n))
-        self._last_prop = np.zeros((3, n))
-        self._log = {"x": [], "r": [], "delta_k_r": [], "delta_k_position": [], "delta_k_velocity": []}
+        self._log = {"x": [], "r": [], "y": [], "k_int": [], "delta_k": []}
 
     def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Eq. (6) at the current sample, then the reference model one period on [N·m]."""
         traj = self.trajectory
         x, r = traj.x, traj.r
         if self.form == "decoupled":
-            amfc_law(q, qd, x, r, self.kernel_constants, self._k_int, self._u)
-            u = self._u.copy()
+            u = np.empty_like(self._u)
+            amfc_law(q, qd, x, r, self.kernel_constants, self._k_int, u)
         else:
             u = self._full_step(q, qd, x, r)
         if self.record:
@@ -248,36 +247,44 @@ class AmfcController:
         self._dkr = self._kr_int + self._mp @ w_r
         return (-self.k_y + self._dky) @ y + (self.k_r + self._dkr) @ r  # eq. (6)
 
-    def adaptive_gains(self) -> tuple[np.ndarray, np.ndarray]:
-        """Diagonal of ΔK_r and the per-joint entries of ΔK_y (position, velocity) at the last step.
-
-        Returns:
-            (ΔK_r,ii [N·m/rad], ΔK_y rows stacked as (2, n): [N·m/rad], [N·m·s/rad]).
-        """
-        n = self.trajectory.model.n
-        idx = np.arange(n)
-        if self.form == "decoupled":
-            # k_int includes the fixed gains; the last step's proportional term is in _last_prop.
-            total = self._k_int + self._last_prop
-            return total[2] - self.k_r[idx, idx], np.vstack(
-                [total[0] + self.k_y[idx, idx], total[1] + self.k_y[idx, n + idx]]
-            )
-        return self._dkr[idx, idx].copy(), np.vstack([self._dky[idx, idx], self._dky[idx, n + idx]])
-
     def _record(self, x: np.ndarray, r: np.ndarray, q: np.ndarray, qd: np.ndarray) -> None:
-        if self.form == "decoupled":
-            # Proportional term of the step just taken, recomputed off the hot path for the logs.
-            n = self.trajectory.model.n
-            v = self._h_p * (x[:n] - q) + self._h_v * (x[n:] - qd)
-            self._last_prop = self._b_prop * np.vstack([v * q, v * qd, v * r])
-        dkr, dky = self.adaptive_gains()
         log = self._log
         log["x"].append(x.copy())
         log["r"].append(r.copy())
-        log["delta_k_r"].append(dkr)
-        log["delta_k_position"].append(dky[0])
-        log["delta_k_velocity"].append(dky[1])
+        log["y"].append(np.concatenate([q, qd]))
+        if self.form == "decoupled":
+            log["k_int"].append(self._k_int.copy())
+        else:
+            n = self.trajectory.model.n
+            idx = np.arange(n)
+            log["delta_k"].append(np.vstack([self._dky[idx, idx], self._dky[idx, n + idx], self._dkr[idx, idx]]))
 
     def logs(self) -> dict[str, np.ndarray]:
-        """Per-step x [rad, rad/s], r [rad], ΔK_r,ii, ΔK_y,ii (position) and ΔK_y,i(n+i) (velocity)."""
-        return {k: np.array(v) for k, v in self._log.items() if v}
+        """Per-step logs, one row per step.
+
+        Returns:
+            ``x`` reference state [rad, rad/s] (N+1, 2n); ``r`` command [rad] (N+1, n);
+            ``delta_k_position`` ΔK_y,ii [N·m/rad], ``delta_k_velocity`` ΔK_y,i(n+i) [N·m·s/rad] and
+            ``delta_k_r`` ΔK_r,ii [N·m/rad], each (N+1, n): the adaptive gains used at each step.
+        """
+        if not self._log["x"]:
+            return {}
+        n = self.trajectory.model.n
+        x, r, y = (np.array(self._log[k]) for k in ("x", "r", "y"))
+        if self.form == "decoupled":
+            idx = np.arange(n)
+            k_int = np.array(self._log["k_int"])  # (N+1, 3, n), fixed gains included
+            v = self._h_p * (x[:, :n] - y[:, :n]) + self._h_v * (x[:, n:] - y[:, n:])
+            signals = np.stack([y[:, :n], y[:, n:], r], axis=1)
+            total = k_int + self._b_prop * v[:, None, :] * signals
+            fixed = np.vstack([-self.k_y[idx, idx], -self.k_y[idx, n + idx], self.k_r[idx, idx]])
+            delta = total - fixed
+        else:
+            delta = np.array(self._log["delta_k"])
+        return {
+            "x": x,
+            "r": r,
+            "delta_k_position": delta[:, 0],
+            "delta_k_velocity": delta[:, 1],
+            "delta_k_r": delta[:, 2],
+        }

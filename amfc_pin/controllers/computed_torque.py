@@ -18,5 +18,6 @@ class ComputedTorqueController(ModelBasedTracker):
         """M(q) a + b(q, q̇) [N·m] (Pinocchio 4's CRBA fills the whole symmetric M)."""
         m = pinocchio.crba(self.model, self.data, q)
         b = pinocchio.nonLinearEffects(self.model, self.data, q, qd)
-        mass_times_plus(m, a, b, self._u)
-        return self._u
+        u = np.empty_like(a)
+        mass_times_plus(m, a, b, u)
+        return u

@@ -81,7 +81,7 @@ class ModelBasedTracker:
 
     def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Torque for the current sample [N·m], then the reference model one period on."""
-        u = self.torque(q, qd, self.desired_acceleration(q, qd)).copy()
+        u = self.torque(q, qd, self.desired_acceleration(q, qd))
         if self.record:
             self._log["x"].append(self.trajectory.x.copy())
             self._log["r"].append(self.trajectory.r.copy())
