@@ -39,6 +39,7 @@ class RunSpec:
         design: AMFC design matrices; None for the defaults.
         form: AMFC form, ``decoupled`` or ``full``.
         substeps: RK4 steps per sampling period.
+        urdf: Another PUMA 600 URDF for the plant and the believed models; None for the shipped one.
     """
 
     controller: str
@@ -52,6 +53,7 @@ class RunSpec:
     design: AmfcDesign | None = None
     form: str = "decoupled"
     substeps: int = 1
+    urdf: str | None = None
 
     def __post_init__(self) -> None:
         choice(self.controller, "controller", CONTROLLER_NAMES)
@@ -71,9 +73,9 @@ def build_controller(spec: RunSpec) -> Controller:
     omega = DEFAULT_OMEGA[spec.command] if spec.omega is None else spec.omega
     trajectory = ReferenceTrajectory(ReferenceModel(spec.zeta, omega, spec.ts, n), paper_command(spec.command))
     if spec.controller == "amfc":
-        d = nominal_inertia(load_puma600(0.0), np.radians(TYPICAL_POSE_DEG))
+        d = nominal_inertia(load_puma600(0.0, spec.urdf), np.radians(TYPICAL_POSE_DEG))
         return AmfcController(trajectory, d, spec.design, form=spec.form)
-    believed = load_puma600(spec.payload if spec.belief == "true" else 0.0)
+    believed = load_puma600(spec.payload if spec.belief == "true" else 0.0, spec.urdf)
     cls = ComputedTorqueController if spec.controller == "computed-torque" else NewtonEulerController
     return cls(trajectory, believed)
 
@@ -81,7 +83,7 @@ def build_controller(spec: RunSpec) -> Controller:
 def run(spec: RunSpec) -> SimulationResult:
     """Simulate ``spec`` on the PUMA 600 carrying ``spec.payload``, from the paper's start pose at rest."""
     controller = build_controller(spec)
-    plant = load_puma600(spec.payload)
+    plant = load_puma600(spec.payload, spec.urdf)
     q0 = paper_command(spec.command).start
     return simulate(plant, controller, spec.duration, q0, ts=spec.ts, substeps=spec.substeps)
 

@@ -3,8 +3,9 @@
 Every file is written to a temporary name in its own folder, flushed to disk, then renamed into
 place, so an interrupted run leaves either the previous complete file or none, never a part.
 
-Float formatting (documented in the README): ``%.6g``, six significant digits; an empty field for a
-missing value (None or NaN). The same inputs give the same bytes.
+Float formatting (documented in the README): ``%.6g``, six significant digits, in reports;
+``%.10g`` in time series (:data:`SERIES_FLOAT_FORMAT`); an empty field for a missing value (None
+or NaN). The same inputs give the same bytes.
 """
 
 from __future__ import annotations
@@ -21,14 +22,15 @@ from pathlib import Path
 from .errors import AmfcPinError
 
 FLOAT_FORMAT = ".6g"
+SERIES_FLOAT_FORMAT = ".10g"
 
 
-def fmt(value: object) -> str:
-    """A CSV field: floats as ``%.6g``, None or NaN as empty, anything else as ``str``."""
+def fmt(value: object, float_format: str = FLOAT_FORMAT) -> str:
+    """A CSV field: floats as ``float_format``, None or NaN as empty, anything else as ``str``."""
     if value is None:
         return ""
     if isinstance(value, float):
-        return "" if math.isnan(value) else format(value, FLOAT_FORMAT)
+        return "" if math.isnan(value) else format(value, float_format)
     return str(value)
 
 
@@ -76,19 +78,21 @@ def atomic_write(path: str | Path, write: Callable[[io.BufferedWriter], None]) -
     return path
 
 
-def csv_text(columns: Sequence[str], rows: Iterable[Sequence[object]]) -> str:
+def csv_text(columns: Sequence[str], rows: Iterable[Sequence[object]], float_format: str = FLOAT_FORMAT) -> str:
     """CSV text with a header row, newline line ends, fields formatted by :func:`fmt`."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(columns)
     for row in rows:
-        writer.writerow([fmt(v) for v in row])
+        writer.writerow([fmt(v, float_format) for v in row])
     return buffer.getvalue()
 
 
-def write_csv(path: str | Path, columns: Sequence[str], rows: Iterable[Sequence[object]]) -> Path:
-    """Write a CSV report atomically; returns its path."""
-    text = csv_text(columns, list(rows)).encode("utf-8")
+def write_csv(
+    path: str | Path, columns: Sequence[str], rows: Iterable[Sequence[object]], float_format: str = FLOAT_FORMAT
+) -> Path:
+    """Write a CSV report atomically (floats as ``float_format``); returns its path."""
+    text = csv_text(columns, list(rows), float_format).encode("utf-8")
     return atomic_write(path, lambda handle: handle.write(text))
 
 

@@ -38,8 +38,11 @@ Q_VELOCITY_WEIGHT = 1.0
 class AmfcDesign:
     """Diagonal design matrices of eqs. (10)-(11); each field is one value per joint or a scalar.
 
-    The paper gives no values ("a tune-up stage ... is needed"); the defaults were tuned on the
-    unloaded PUMA 600 with the step command, as the README explains. Units make each term of u a
+    The paper gives no values ("a tune-up stage ... is needed"). The defaults, F = M = 5000 and
+    F' = M' = 10 with G = N = I, come from the sweep of ``tools/tune_amfc.py`` (README, "How the
+    AMFC defaults were chosen"): every published cell at ≤ 23 % of the paper's error, for a peak
+    torque of about 380 N·m, with a factor two of margin on each gain before the 1 ms sampling
+    destabilizes the proportional term (F' = 40 diverges at Ts = 1 ms). Units make each term of u a
     torque: with v in [rad·s⁻¹·(rad/s²)] (H e), gains on q in [N·m/rad], on q̇ in [N·m·s/rad].
 
     Attributes:
@@ -52,9 +55,9 @@ class AmfcDesign:
         n_command: N's diagonal, > 0.
     """
 
-    f: float | tuple[float, ...] = 2000.0
+    f: float | tuple[float, ...] = 5000.0
     f_prime: float | tuple[float, ...] = 10.0
-    m: float | tuple[float, ...] = 2000.0
+    m: float | tuple[float, ...] = 5000.0
     m_prime: float | tuple[float, ...] = 10.0
     g_position: float | tuple[float, ...] = 1.0
     g_velocity: float | tuple[float, ...] = 1.0
