@@ -193,11 +193,15 @@ class AmfcController:
             off[idx, n + idx] = 0.0
             if np.any(off != 0.0):
                 raise AmfcPinError("the decoupled AMFC needs a per-joint H; give a Q that is diagonal per joint")
-            self._h_p, self._h_v = self.h[idx, idx].copy(), self.h[idx, n + idx].copy()
             g = np.vstack([dv["g_position"], dv["g_velocity"], dv["n_command"]])
-            self._a_int = ts * np.vstack([dv["f"], dv["f"], dv["m"]]) * g
-            self._b_prop = np.vstack([dv["f_prime"], dv["f_prime"], dv["m_prime"]]) * g
-            self.kernel_constants = np.vstack([self._h_p, self._h_v, self._a_int, self._b_prop])
+            self.kernel_constants = np.vstack(
+                [
+                    self.h[idx, idx],
+                    self.h[idx, n + idx],
+                    ts * np.vstack([dv["f"], dv["f"], dv["m"]]) * g,
+                    np.vstack([dv["f_prime"], dv["f_prime"], dv["m_prime"]]) * g,
+                ]
+            )
             """The (8, n) constants of :func:`amfc_pin.kernels.amfc_law`."""
         else:
             self._f, self._fp = np.diag(dv["f"]), np.diag(dv["f_prime"])
@@ -277,9 +281,10 @@ class AmfcController:
         if self.form == "decoupled":
             idx = np.arange(n)
             k_int = np.array(self._log["k_int"])  # (N+1, 3, n), fixed gains included
-            v = self._h_p * (x[:, :n] - y[:, :n]) + self._h_v * (x[:, n:] - y[:, n:])
+            c = self.kernel_constants
+            v = c[0] * (x[:, :n] - y[:, :n]) + c[1] * (x[:, n:] - y[:, n:])
             signals = np.stack([y[:, :n], y[:, n:], r], axis=1)
-            total = k_int + self._b_prop * v[:, None, :] * signals
+            total = k_int + c[5:8] * v[:, None, :] * signals
             fixed = np.vstack([-self.k_y[idx, idx], -self.k_y[idx, n + idx], self.k_r[idx, idx]])
             delta = total - fixed
         else:
