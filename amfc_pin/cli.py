@@ -20,7 +20,7 @@ from .controllers.amfc import FORMS, AmfcDesign
 from .errors import AmfcPinError, SimulationDiverged
 from .experiment import BELIEFS, RunSpec, joint_metrics, run
 from .progress import Progress
-from .report import SERIES_FLOAT_FORMAT, prepare_folder, write_csv
+from .report import SERIES_FLOAT_FORMAT, prepare_folder, remove_stale_temporaries, write_csv
 from .simulate import DEFAULT_TS
 from .study import (
     TABLE_COLUMNS,
@@ -56,6 +56,19 @@ class _Parser(argparse.ArgumentParser):
         raise AmfcPinError(f"{message} (see '{self.prog} --help')")
 
 
+def _argument(parse):
+    """Let argparse print our message: it replaces a ValueError's text with a generic one."""
+
+    def wrapped(text: str):
+        try:
+            return parse(text)
+        except AmfcPinError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    wrapped.__name__ = parse.__name__
+    return wrapped
+
+
 def _number(name: str, minimum: float | None = None, strict: bool = False):
     def parse(text: str) -> float:
         try:
@@ -64,7 +77,7 @@ def _number(name: str, minimum: float | None = None, strict: bool = False):
             raise AmfcPinError(f"{name} must be a number, got {text!r}") from None
         return finite_number(value, name, minimum=minimum, strict=strict)
 
-    return parse
+    return _argument(parse)
 
 
 def _number_list(name: str):
@@ -75,9 +88,10 @@ def _number_list(name: str):
             raise AmfcPinError(f"{name} needs at least one value, e.g. 0,2.5,5")
         return values
 
-    return parse
+    return _argument(parse)
 
 
+@_argument
 def _controller_list(text: str) -> list[str]:
     names = [part.strip() for part in text.split(",") if part.strip()]
     if not names:
@@ -100,7 +114,20 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                              ("--m-prime", "m_prime", "M'")):  # fmt: skip
         p.add_argument(flag, type=_number(f"AMFC {sym}"), default=None,
                        help=f"AMFC design {sym}, every joint ({getattr(defaults, field):g})")  # fmt: skip
+    p.add_argument("--q", type=_number_list_signed("Q weight"), default=None, metavar="POS,VEL",
+                   help="Q = diag(POS…, VEL…) of eq. (13) (10,1)")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def _number_list_signed(name: str):
+    def parse(text: str) -> tuple[float, ...]:
+        one = _number(name)
+        values = tuple(one(part.strip()) for part in text.split(","))
+        if len(values) != 2:
+            raise AmfcPinError(f"{name}s take two values, POS,VEL (e.g. 10,1), got {text!r}")
+        return values
+
+    return _argument(parse)
 
 
 def _base_spec(args: argparse.Namespace, controller: str = "amfc", command: str = "step") -> RunSpec:
@@ -114,7 +141,7 @@ def _base_spec(args: argparse.Namespace, controller: str = "amfc", command: str 
 
         load_puma600(0.0, args.urdf)  # refuse a bad URDF before any run
     spec = RunSpec(controller, command, ts=args.ts, duration=args.duration, belief=args.belief, omega=args.omega,
-                   zeta=args.zeta, design=design, form=args.form, urdf=args.urdf)  # fmt: skip
+                   zeta=args.zeta, design=design, form=args.form, urdf=args.urdf, q_weights=args.q)  # fmt: skip
     from .experiment import build_controller
 
     build_controller(spec)  # refuse ω·Ts too coarse, a bad Q, ... before any run
@@ -126,7 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="amfc-pin", description=__doc__.splitlines()[0], epilog=EPILOG,
                      formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     parser.add_argument("--version", action="version", version=f"amfc-pin {__version__}")
-    sub = parser.add_subparsers(dest="command_name", required=True, parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command_name", metavar="COMMAND", required=True, parser_class=_Parser)
 
     p = sub.add_parser("reproduce", help="the paper's study: tracking.csv, Tables II-IV, Figs 2-3")
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (results/)")
@@ -162,8 +189,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     out: Path = args.out
-    for name in ("tracking.csv", "table2.csv", "table3.csv", "table4.csv", "fig2.png", "fig3.png"):
+    names = ("tracking.csv", "table2.csv", "table3.csv", "table4.csv", "fig2.png", "fig3.png")
+    for name in names:
         prepare_folder(out / name)
+    remove_stale_temporaries(out, names)
     base = _base_spec(args)
     progress = Progress("reproduce", quiet=args.quiet)
     cells = run_grid(paper_study(base), progress.update)

@@ -40,6 +40,7 @@ class RunSpec:
         form: AMFC form, ``decoupled`` or ``full``.
         substeps: RK4 steps per sampling period.
         urdf: Another PUMA 600 URDF for the plant and the believed models; None for the shipped one.
+        q_weights: (position, velocity) weights of Q = diag(…) in eq. (13); None for (10, 1).
     """
 
     controller: str
@@ -54,6 +55,7 @@ class RunSpec:
     form: str = "decoupled"
     substeps: int = 1
     urdf: str | None = None
+    q_weights: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         choice(self.controller, "controller", CONTROLLER_NAMES)
@@ -74,7 +76,10 @@ def build_controller(spec: RunSpec) -> Controller:
     trajectory = ReferenceTrajectory(ReferenceModel(spec.zeta, omega, spec.ts, n), paper_command(spec.command))
     if spec.controller == "amfc":
         d = nominal_inertia(load_puma600(0.0, spec.urdf), np.radians(TYPICAL_POSE_DEG))
-        return AmfcController(trajectory, d, spec.design, form=spec.form)
+        q_weight = None
+        if spec.q_weights is not None:
+            q_weight = np.diag(np.r_[np.full(n, spec.q_weights[0]), np.full(n, spec.q_weights[1])])
+        return AmfcController(trajectory, d, spec.design, q_weight=q_weight, form=spec.form)
     believed = load_puma600(spec.payload if spec.belief == "true" else 0.0, spec.urdf)
     cls = ComputedTorqueController if spec.controller == "computed-torque" else NewtonEulerController
     return cls(trajectory, believed)

@@ -44,6 +44,10 @@ def prepare_folder(path: str | Path) -> Path:
     folder = path.parent if path.parent != Path("") else Path(".")
     try:
         folder.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise AmfcPinError(
+            f"cannot create folder {str(folder)!r} for {path.name!r}: a file is in the way; give a writable folder"
+        ) from None
     except OSError as exc:
         raise AmfcPinError(f"cannot create folder {str(folder)!r} for {path.name!r}: {exc.strerror}") from None
     if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
@@ -51,6 +55,17 @@ def prepare_folder(path: str | Path) -> Path:
     if path.is_dir():
         raise AmfcPinError(f"output path {str(path)!r} is a folder; give a file name")
     return path
+
+
+def remove_stale_temporaries(folder: str | Path, names: Iterable[str]) -> None:
+    """Delete temporary files that a killed run (SIGKILL) left beside the reports ``names`` in ``folder``."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return
+    for name in names:
+        for stale in folder.glob(f".{name}.*.tmp"):
+            with contextlib.suppress(OSError):
+                stale.unlink()
 
 
 def atomic_write(path: str | Path, write: Callable[[io.BufferedWriter], None]) -> Path:

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +31,30 @@ def puma600_urdf_path() -> Path:
     raise AmfcPinError(f"puma600.urdf not found (looked in {_PACKAGE_URDF} and {_SOURCE_URDF}); reinstall amfc-pin")
 
 
+@contextlib.contextmanager
+def _captured_native_stderr() -> Iterator[list[str]]:
+    """Capture what C++ code (urdfdom) writes to file descriptor 2; yields a list that receives it."""
+    captured: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield captured
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            captured.append(sink.read().decode("utf-8", "replace"))
+
+
+def _link_name(model: pinocchio.Model, joint_id: int) -> str:
+    for frame in model.frames:
+        if frame.type == pinocchio.FrameType.BODY and frame.parentJoint == joint_id:
+            return f"link {frame.name!r} (joint {model.names[joint_id]!r})"
+    return f"link of joint {model.names[joint_id]!r}"
+
+
 def check_inertias(model: pinocchio.Model) -> None:
     """Refuse a model with a non-physical body: mass ≤ 0, a principal moment ≤ 0, or a triangle violation.
 
@@ -34,19 +63,18 @@ def check_inertias(model: pinocchio.Model) -> None:
     """
     for joint_id in range(1, model.njoints):
         inertia = model.inertias[joint_id]
-        name = model.names[joint_id]
+        name = _link_name(model, joint_id)
         if not np.isfinite(inertia.mass) or inertia.mass <= 0.0:
-            raise AmfcPinError(f"link of {name!r} has mass {inertia.mass:g} kg; a positive finite mass is required")
+            raise AmfcPinError(f"{name} has mass {inertia.mass:g} kg; a positive finite mass is required")
         moments = np.linalg.eigvalsh(inertia.inertia)
         if not np.all(np.isfinite(moments)) or moments[0] <= 0.0:
             raise AmfcPinError(
-                f"link of {name!r} has principal moments {np.array2string(moments, precision=4)} kg·m²;"
-                " all must be positive"
+                f"{name} has principal moments {np.array2string(moments, precision=4)} kg·m²; all must be positive"
             )
         a, b, c = moments
         slack = 1e-12 * c  # rounding of a thin rod's 0 + I = I
         if a + b < c - slack:
-            raise AmfcPinError(f"link of {name!r} breaks the triangle inequality: {a:.4g} + {b:.4g} < {c:.4g} kg·m²")
+            raise AmfcPinError(f"{name} breaks the triangle inequality: {a:.4g} + {b:.4g} < {c:.4g} kg·m²")
 
 
 def load_urdf(path: str | Path, joints: tuple[str, ...] = PUMA600_JOINTS) -> pinocchio.Model:
@@ -64,10 +92,12 @@ def load_urdf(path: str | Path, joints: tuple[str, ...] = PUMA600_JOINTS) -> pin
     if not path.is_file():
         raise AmfcPinError(f"URDF {str(path)!r} does not exist; give the path of a URDF file")
     try:
-        model = pinocchio.buildModelFromUrdf(str(path))
-    except (ValueError, RuntimeError) as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise AmfcPinError(f"URDF {str(path)!r} does not parse: {first}") from None
+        with _captured_native_stderr() as native:
+            model = pinocchio.buildModelFromUrdf(str(path))
+    except (ValueError, RuntimeError):
+        detail = next((line.strip() for line in "".join(native).splitlines() if "Error=" in line), "")
+        detail = detail.replace("Error:", "").strip()
+        raise AmfcPinError(f"URDF {str(path)!r} does not parse as URDF XML{': ' + detail if detail else ''}") from None
     names = tuple(model.names[1:])
     if names != joints:
         raise AmfcPinError(f"URDF {str(path)!r} has joints {list(names)}; expected exactly {list(joints)}")
