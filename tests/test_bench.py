@@ -1,0 +1,275 @@
+"""The benchmark report (JSON → CSV, ratios) and the timed steps (the controllers' own arithmetic).
+
+No benchmark runs here and nothing is timed: pytest-benchmark's JSON is a small fixture.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import amfc_pin
+from amfc_pin import bench
+from amfc_pin.bench import (
+    BENCH_ROBOTS,
+    COLUMNS,
+    REFERENCE_MODEL,
+    STEP_CONTROLLERS,
+    rows_from_json,
+    step_case,
+)
+from amfc_pin.dynamics import chain_from_model
+from amfc_pin.errors import AmfcPinError
+from amfc_pin.opcount import build_controllers, count_step, sample_inputs
+from amfc_pin.robots import load_robot
+
+ROBOT_N = {"puma600": 3, "ur5": 6}
+
+
+def entry(kind: str, robot: str, controller: str, median_s: float, **extra: float) -> dict:
+    """One benchmark as pytest-benchmark 5 writes it (only the fields the report reads, plus a few)."""
+    return {
+        "group": f"{kind}-{robot}",
+        "name": f"test_{kind}[{robot}-{controller}]",
+        "extra_info": {"benchmark": kind, "robot": robot, "n": ROBOT_N[robot], "controller": controller, **extra},
+        "stats": {"median": median_s, "iqr": median_s / 10, "rounds": 500, "iterations": 200, "mean": median_s},
+    }
+
+
+# Deliberately out of order: the report sorts by benchmark, n, controller.
+FIXTURE = {
+    "machine_info": {"cpu": {"brand_raw": "Test CPU"}, "python_version": "3.11.0"},
+    "benchmarks": [
+        entry("simulator", "puma600", "newton-euler", 0.0125, simulated_s=1.0),
+        entry("step", "ur5", "newton-euler", 1.5e-6),
+        entry("step", "puma600", "computed-torque", 2.0e-6),
+        entry("step", "puma600", "amfc", 0.5e-6, multiplications=42, additions=33),
+        entry("step", "ur5", "amfc", 0.6e-6),
+        entry("step", "puma600", "newton-euler", 1.2e-6),
+        entry("step", "puma600", REFERENCE_MODEL, 0.4e-6),
+        entry("controller-step", "puma600", "amfc", 2.0e-6),
+        entry("controller-step", "puma600", "newton-euler", 3.0e-6),
+        entry("simulator", "puma600", "amfc", 0.0150, simulated_s=1.0),
+    ],
+}
+# (benchmark, robot, controller, ratio to amfc, real-time factor), in report order.
+EXPECTED = [
+    ("step", "puma600", "amfc", 1.0, None),
+    ("step", "puma600", "computed-torque", 4.0, None),
+    ("step", "puma600", "newton-euler", 2.4, None),
+    ("step", "puma600", REFERENCE_MODEL, 0.8, None),
+    ("step", "ur5", "amfc", 1.0, None),
+    ("step", "ur5", "newton-euler", 2.5, None),
+    ("controller-step", "puma600", "amfc", 1.0, None),
+    ("controller-step", "puma600", "newton-euler", 1.5, None),
+    ("simulator", "puma600", "amfc", 1.0, 1 / 0.015),
+    ("simulator", "puma600", "newton-euler", 0.0125 / 0.015, 80.0),
+]
+
+
+def test_rows_sorted_with_ratios_to_the_amfc_of_the_same_benchmark_and_robot() -> None:
+    rows = rows_from_json(FIXTURE)
+    assert [(r.benchmark, r.robot, r.controller) for r in rows] == [e[:3] for e in EXPECTED]
+    for row, (*_, ratio, rtf) in zip(rows, EXPECTED, strict=True):
+        assert row.ratio_to_amfc == pytest.approx(ratio, rel=1e-12)
+        assert row.real_time_factor == (None if rtf is None else pytest.approx(rtf, rel=1e-12))
+    first = rows[0]
+    assert (first.n, first.rounds, first.iterations) == (3, 500, 200)
+    assert (first.median_us, first.iqr_us) == (pytest.approx(0.5, rel=1e-12), pytest.approx(0.05, rel=1e-12))
+
+
+def test_ratio_is_empty_without_an_amfc_row() -> None:
+    rows = rows_from_json({"benchmarks": [entry("step", "ur5", "newton-euler", 1.5e-6)]})
+    assert rows[0].ratio_to_amfc is None
+    assert rows[0].fields()[COLUMNS.index("ratio_to_amfc")] is None
+
+
+@pytest.mark.parametrize(
+    ("report", "message"),
+    [
+        ({"benchmarks": []}, "no benchmarks"),
+        ({}, "no benchmarks"),
+        ({"benchmarks": [{"name": "test_x", "extra_info": {"robot": "ur5"}, "stats": {}}]}, "lacks extra_info"),
+    ],
+)
+def test_bad_report_is_refused(report: dict, message: str) -> None:
+    with pytest.raises(AmfcPinError, match=message):
+        rows_from_json(report)
+
+
+def fake_run(report: dict, returncode: int = 0, output: str = ""):
+    def run_pytest(benchmarks: Path, json_path: Path, progress) -> tuple[int, str]:
+        assert (benchmarks / "test_steps.py").is_file()
+        if returncode == 0:
+            json_path.write_text(json.dumps(report), encoding="utf-8")
+        return returncode, output
+
+    return run_pytest
+
+
+def test_command_writes_the_csv_and_prints_the_table(monkeypatch, tmp_path, capsys) -> None:
+    monkeypatch.setattr(bench, "run_pytest", fake_run(FIXTURE))
+    out = tmp_path / "results" / "bench.csv"
+    assert bench.command(out, quiet=False) == 0
+    with out.open(newline="", encoding="utf-8") as handle:
+        table = list(csv.reader(handle))
+    assert tuple(table[0]) == COLUMNS
+    assert table[0][:8] == [
+        "benchmark",
+        "robot",
+        "n",
+        "controller",
+        "median_us",
+        "iqr_us",
+        "rounds",
+        "ratio_to_amfc",
+    ]
+    assert table[1] == ["step", "puma600", "3", "amfc", "0.5", "0.05", "500", "1", "200", "", "42", "33"]
+    assert table[3] == ["step", "puma600", "3", "newton-euler", "1.2", "0.12", "500", "2.4", "200", "", "", ""]
+    assert table[-1] == [
+        "simulator",
+        "puma600",
+        "3",
+        "newton-euler",
+        "12500",
+        "1250",
+        "500",
+        "0.833333",
+        "200",
+        "80",
+        "",
+        "",
+    ]
+    assert len(table) == 1 + len(EXPECTED)
+    printed = capsys.readouterr()
+    assert printed.err == ""  # not a terminal: no progress
+    lines = printed.out.splitlines()
+    assert lines[0] == "machine: Test CPU, Python 3.11.0"
+    assert any(line.split()[:4] == ["step", "puma600", "3", "newton-euler"] and "2.40" in line for line in lines)
+    assert any(line.startswith("simulator") and line.endswith(" 80.0×") for line in lines)
+    assert lines[-1] == f"wrote {out}"
+
+
+def test_command_without_out_only_prints(monkeypatch, tmp_path, capsys) -> None:
+    monkeypatch.setattr(bench, "run_pytest", fake_run(FIXTURE))
+    monkeypatch.chdir(tmp_path)
+    assert bench.command(None, quiet=True) == 0
+    assert list(tmp_path.iterdir()) == []
+    assert "wrote" not in capsys.readouterr().out
+
+
+def test_failed_benchmark_is_one_line_and_its_exit_code(monkeypatch, tmp_path, capsys) -> None:
+    output = (
+        "benchmarks/test_steps.py::test_step[ur5-amfc] FAILED\n"
+        "=========================== short test summary info ============================\n"
+        "FAILED benchmarks/test_steps.py::test_step[ur5-amfc] - AssertionError: amfc on ur5 after 110201 calls\n"
+        "1 failed, 23 passed in 20.0s\n"
+    )
+    monkeypatch.setattr(bench, "run_pytest", fake_run(FIXTURE, returncode=1, output=output))
+    out = tmp_path / "bench.csv"
+    assert bench.command(out, quiet=True) == 1
+    printed = capsys.readouterr()
+    assert printed.out == ""
+    assert printed.err.count("\n") == 1
+    assert "exit code 1" in printed.err
+    assert "FAILED benchmarks/test_steps.py::test_step[ur5-amfc] - AssertionError" in printed.err
+    assert not out.exists()
+
+
+def test_unwritable_out_is_refused_before_running(monkeypatch, tmp_path) -> None:
+    def run_pytest(*args):
+        raise AssertionError("the benchmarks ran")
+
+    monkeypatch.setattr(bench, "run_pytest", run_pytest)
+    (tmp_path / "bench.csv").mkdir()
+    with pytest.raises(AmfcPinError, match="is a folder"):
+        bench.command(tmp_path / "bench.csv", quiet=True)
+
+
+def test_benchmarks_need_a_source_checkout(monkeypatch, tmp_path) -> None:
+    monkeypatch.setattr(amfc_pin, "__file__", str(tmp_path / "site-packages" / "amfc_pin" / "__init__.py"))
+    with pytest.raises(AmfcPinError, match="source checkout"):
+        bench.command(tmp_path / "bench.csv", quiet=True)
+
+
+# --- The timed steps are the controllers' steps ------------------------------------------------
+
+
+@pytest.fixture(scope="module", params=BENCH_ROBOTS)
+def arm(request):
+    return load_robot(request.param)
+
+
+@pytest.mark.parametrize("controller", STEP_CONTROLLERS)
+def test_timed_step_computes_the_controllers_torque(arm, controller: str) -> None:
+    case = step_case(arm, controller)
+    assert (case.robot, case.n, case.controller) == (arm.name, arm.n, controller)
+    # The controller itself, built and stepped apart from the case.
+    ctrl = build_controllers(arm)["amfc" if controller == REFERENCE_MODEL else controller]
+    inputs = sample_inputs(ctrl.trajectory)
+    if controller == REFERENCE_MODEL:
+        ctrl.trajectory.advance()
+        expected = ctrl.trajectory.x
+        # And the per-joint kernel against the matrix form of eq. (4); 1e-12 is rounding at |x| ≈ 3.
+        matrix_form = ctrl.trajectory.model.advance(inputs.x, inputs.r, inputs.r_next)
+        np.testing.assert_allclose(case.step(), matrix_form, rtol=0, atol=1e-12)
+    else:
+        expected = ctrl.step(0.0, inputs.q, inputs.qd)
+    case.reset()
+    result = case.step()
+    np.testing.assert_array_equal(result, expected)
+    np.testing.assert_array_equal(result, case.reference)
+    assert np.all(np.isfinite(result)) and np.any(result != 0.0)
+    case.check(result, 1)
+
+
+@pytest.mark.parametrize("controller", STEP_CONTROLLERS)
+def test_timed_step_computes_what_the_counted_step_computes(arm, controller: str) -> None:
+    # The operation counts run the same step on counting scalars (the baselines' dynamics as
+    # amfc_pin.dynamics' scalar loops, not Pinocchio); its float output must be the timed step's.
+    controllers = build_controllers(arm)
+    inputs = sample_inputs(controllers["amfc"].trajectory)
+    _, counted = count_step(controller, controllers, chain_from_model(arm.model), inputs)
+    case = step_case(arm, controller)
+    case.reset()
+    if controller in ("amfc", REFERENCE_MODEL):  # the same lines, compiled and not: bitwise
+        np.testing.assert_array_equal(case.step(), counted)
+    else:  # a second implementation of RNEA / CRBA: 1e-9 N·m, relative 1e-10, is rounding
+        np.testing.assert_allclose(case.step(), counted, rtol=1e-10, atol=1e-9)
+
+
+def test_amfc_step_integrates_at_every_call(arm) -> None:
+    case = step_case(arm, "amfc")
+    case.reset()
+    results = [case.step().copy() for _ in range(50)]
+    case.check(results[-1], 50)
+    assert not np.array_equal(results[0], results[1])  # the integral gains moved
+    with pytest.raises(AssertionError, match="after 49 calls"):
+        case.check(results[-1], 49)  # one call missing would be caught
+    case.reset()
+    np.testing.assert_array_equal(case.step(), case.reference)
+
+
+@pytest.mark.parametrize("controller", ["computed-torque", "newton-euler", REFERENCE_MODEL])
+def test_stateless_steps_repeat(arm, controller: str) -> None:
+    case = step_case(arm, controller)
+    for _ in range(3):
+        result = case.step()
+    case.check(result, 3)
+    np.testing.assert_array_equal(result, case.reference)
+
+
+def test_computed_torque_and_newton_euler_agree(arm) -> None:
+    # Two algorithms for the same inverse dynamics (CRBA + NLE vs RNEA); 1e-9 N·m is rounding.
+    ct = step_case(arm, "computed-torque").step()
+    ne = step_case(arm, "newton-euler").step()
+    np.testing.assert_allclose(ct, ne, rtol=1e-10, atol=1e-9)
+
+
+def test_unknown_step_is_refused(arm) -> None:
+    with pytest.raises(AmfcPinError, match="accepted: amfc"):
+        step_case(arm, "pid")
