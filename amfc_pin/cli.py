@@ -92,6 +92,22 @@ def _number_list(name: str):
 
 
 @_argument
+def _robot_list(text: str) -> list[str]:
+    from .robots import CHAIN_SIZES, NAMED_ROBOTS, ROBOTS
+
+    names = [part.strip() for part in text.split(",") if part.strip()]
+    if not names:
+        raise AmfcPinError("--robots needs at least one robot name, e.g. puma600,ur5")
+    for name in names:
+        if name not in ROBOTS:
+            raise AmfcPinError(
+                f"unknown robot {name!r}; accepted: {', '.join(NAMED_ROBOTS)},"
+                f" chain-N for N = {CHAIN_SIZES[0]} … {CHAIN_SIZES[-1]}"
+            )
+    return names
+
+
+@_argument
 def _controller_list(text: str) -> list[str]:
     names = [part.strip() for part in text.split(",") if part.strip()]
     if not names:
@@ -177,6 +193,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_options(p)
 
     p = sub.add_parser("opcount", help="Table IV: operations per control step, counted by execution")
+    p.add_argument("--robots", type=_robot_list, default=None,
+                   help="comma-separated robots (puma600,ur5,xarm7,chain-2 … chain-30)")  # fmt: skip
     p.add_argument("--out", type=Path, default=None, help="write the counts to this CSV")
     p.add_argument("--plot", type=Path, default=None, help="write a log-log PNG of cost against n")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -296,7 +314,7 @@ def _cmd_opcount(args: argparse.Namespace) -> int:
             prepare_folder(path)
     from .opcount import command
 
-    return command(args.out, args.plot, args.quiet)
+    return command(args.out, args.plot, args.quiet, robots=args.robots)
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:

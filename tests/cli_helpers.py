@@ -1,0 +1,42 @@
+"""Running the real ``amfc-pin`` entry point in a subprocess."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+
+def amfc_pin_executable() -> list[str]:
+    """The installed console script next to this interpreter, else ``python -m amfc_pin.cli``."""
+    script = Path(sys.executable).with_name("amfc-pin")
+    if script.exists():
+        return [str(script)]
+    found = shutil.which("amfc-pin")
+    return [found] if found else [sys.executable, "-m", "amfc_pin.cli"]
+
+
+def cli(*args: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess[str]:
+    """Run ``amfc-pin ARGS`` in ``cwd`` with stderr not a terminal (so no progress is shown)."""
+    env = dict(os.environ, PYTHONWARNINGS="error")
+    return subprocess.run(
+        [*amfc_pin_executable(), *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env
+    )
+
+
+def write_bad_urdfs(folder: Path) -> None:
+    """Broken variants of the shipped PUMA 600 URDF, one fault each, into ``folder``."""
+    from amfc_pin import puma600_urdf_path
+
+    good = puma600_urdf_path().read_text(encoding="utf-8")
+    (folder / "garbled.urdf").write_text(good[: len(good) // 2])  # cut mid-element
+    start = good.index('  <joint name="joint3"')
+    end = good.index('  <joint name="wrist_centre_joint"')
+    two = good[:start] + good[end:].replace('<parent link="link3"/>', '<parent link="link2"/>')
+    (folder / "two_joints.urdf").write_text(two)
+    assert 'ixx="0.24740000000000006"' in good
+    (folder / "triangle.urdf").write_text(good.replace('ixx="0.24740000000000006"', 'ixx="5.0"'))
+    assert '<mass value="11.36"/>' in good
+    (folder / "negative_mass.urdf").write_text(good.replace('<mass value="11.36"/>', '<mass value="-11.36"/>'))

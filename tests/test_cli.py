@@ -1,0 +1,107 @@
+"""The CLI as users run it: reproduce, simulate, compare (issue 3)."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import pytest
+
+from amfc_pin.paper import TABLE_II, TABLE_III
+from amfc_pin.study import TRACKING_COLUMNS
+from cli_helpers import cli
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    folder = tmp_path_factory.mktemp("reproduce")
+    proc = cli("reproduce", "--out", "results", cwd=folder)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""  # not a terminal: no progress
+    return folder / "results", proc.stdout
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_reproduce_writes_every_report(reproduced: tuple[Path, str]) -> None:
+    out, stdout = reproduced
+    for name in ("tracking.csv", "table2.csv", "table3.csv", "table4.csv", "fig2.png", "fig3.png"):
+        assert (out / name).stat().st_size > 0, name
+    assert "Table II" in stdout and "Table III" in stdout
+
+
+def test_tracking_columns_and_amfc_beats_the_paper(reproduced: tuple[Path, str]) -> None:
+    out, _ = reproduced
+    with (out / "tracking.csv").open() as handle:
+        header = handle.readline().strip().split(",")
+    assert tuple(header[:8]) == TRACKING_COLUMNS[:8]
+    rows = read_csv(out / "tracking.csv")
+    assert {r["controller"] for r in rows} == {"amfc", "computed-torque", "newton-euler"}
+    checked = 0
+    for r in rows:
+        if r["controller"] != "amfc":
+            assert r["paper_max_error_deg"] == ""
+            continue
+        paper = (TABLE_II if r["command"] == "step" else TABLE_III).get(float(r["payload_kg"]))
+        if paper is None:
+            assert r["paper_max_error_deg"] == ""
+            continue
+        assert float(r["paper_max_error_deg"]) == paper[int(r["joint"]) - 1]
+        assert float(r["max_error_deg"]) <= float(r["paper_max_error_deg"])  # the acceptance: ≤ paper
+        checked += 1
+    assert checked == 15  # Table II's 6 cells and Table III's 9
+
+
+def test_paper_tables_layout(reproduced: tuple[Path, str]) -> None:
+    out, _ = reproduced
+    for name, table in (("table2.csv", TABLE_II), ("table3.csv", TABLE_III)):
+        rows = read_csv(out / name)
+        assert [float(r["load_kg"]) for r in rows] == [0.0, 2.5, 5.0]
+        for r in rows:
+            for j in (1, 2, 3):
+                paper = table.get(float(r["load_kg"]))
+                assert r[f"joint{j}_paper_deg"] == ("" if paper is None else f"{paper[j - 1]:g}")
+                assert float(r[f"joint{j}_deg"]) > 0
+
+
+def test_figures_are_readable_pngs(reproduced: tuple[Path, str]) -> None:
+    out, _ = reproduced
+    import matplotlib.image
+
+    for name in ("fig2.png", "fig3.png"):
+        data = (out / name).read_bytes()
+        assert data.startswith(PNG_SIGNATURE) and data.endswith(b"IEND\xaeB`\x82")
+        image = matplotlib.image.imread(out / name)
+        assert image.shape[0] > 600 and image.shape[1] > 900  # four panels at a readable size
+        assert image.std() > 0.05  # not blank
+
+
+def test_simulate_summary_csv_and_plot(tmp_path: Path) -> None:
+    proc = cli("simulate", "--controller", "amfc", "--command", "ramp", "--payload", "2.5", "--duration", "1",
+               "--csv", "run.csv", "--plot", "run.png", cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "max |x-q| [deg]" in proc.stdout
+    rows = read_csv(tmp_path / "run.csv")
+    assert len(rows) == 1001 and float(rows[-1]["t_s"]) == 1.0
+    assert (tmp_path / "run.png").read_bytes().startswith(PNG_SIGNATURE)
+
+
+def test_simulate_runs_with_no_flags(tmp_path: Path) -> None:
+    proc = cli("simulate", "--duration", "0.5", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "amfc, step command, payload 0 kg" in proc.stdout
+
+
+def test_compare_writes_tracking_columns(tmp_path: Path) -> None:
+    proc = cli("compare", "--controllers", "amfc,newton-euler", "--command", "step", "--payloads", "0,5",
+               "--duration", "1", "--out", "cmp.csv", cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    rows = read_csv(tmp_path / "cmp.csv")
+    assert list(rows[0].keys()) == list(TRACKING_COLUMNS)
+    assert len(rows) == 2 * 2 * 3
+    assert {r["status"] for r in rows} == {"ok"}

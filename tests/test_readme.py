@@ -1,0 +1,40 @@
+"""The README stays true: its quick start is what CI runs, its columns are what the code writes."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from amfc_pin.study import TABLE_COLUMNS, TRACKING_COLUMNS
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def readme() -> str:
+    path = ROOT / "README.md"
+    if not path.exists():
+        pytest.skip("needs the source tree")
+    return path.read_text(encoding="utf-8")
+
+
+def quick_start(readme: str) -> list[str]:
+    section = readme.split("## Quick start", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"```bash\n(.+?)\n```", section)
+
+
+def test_quick_start_is_two_commands(readme: str) -> None:
+    assert quick_start(readme) == ["pip install . && amfc-pin reproduce", 'pip install ".[test]" && pytest']
+
+
+def test_ci_runs_the_readme_test_command(readme: str) -> None:
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    assert quick_start(readme)[1] in ci
+
+
+def test_readme_names_every_column(readme: str) -> None:
+    for column in (*TRACKING_COLUMNS, *TABLE_COLUMNS):
+        assert f"`{column}`" in readme or column in readme, column
+    assert "PLACEHOLDER" not in readme

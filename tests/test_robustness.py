@@ -1,0 +1,177 @@
+"""amfc-pin never lies and never loses a report (issue 5): bad input, divergence, interrupts, determinism."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from cli_helpers import amfc_pin_executable, cli, write_bad_urdfs
+
+REPORTS = ("tracking.csv", "table2.csv", "table3.csv", "table4.csv", "fig2.png", "fig3.png")
+CSV_REPORTS = ("tracking.csv", "table2.csv", "table3.csv", "table4.csv")
+
+
+def assert_one_line_error(proc: subprocess.CompletedProcess[str], *needles: str, code: int = 2) -> None:
+    assert proc.returncode == code, (proc.returncode, proc.stderr)
+    assert "Traceback" not in proc.stderr + proc.stdout
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("amfc-pin: error: ") if code == 2 else lines[0].startswith("amfc-pin: ")
+    for needle in needles:
+        assert needle in lines[0], (needle, lines[0])
+
+
+BAD_INPUTS = [
+    (["simulate", "--payload", "-1"], ["payload [kg]", "≥ 0"]),
+    (["simulate", "--payload", "nan"], ["payload [kg]", "finite"]),
+    (["simulate", "--payload", "inf"], ["payload [kg]", "finite"]),
+    (["compare", "--payloads", "0,-2.5"], ["payload [kg]", "≥ 0"]),
+    (["simulate", "--controller", "pid"], ["unknown controller 'pid'", "amfc, computed-torque, newton-euler"]),
+    (["compare", "--controllers", "amfc,lqr"], ["unknown controller 'lqr'", "accepted"]),
+    (["simulate", "--command", "sine"], ["unknown command 'sine'", "step, ramp"]),
+    (["compare", "--command", "sine"], ["unknown command 'sine'", "step, ramp"]),
+    (["opcount", "--robots", "r2d2"], ["unknown robot 'r2d2'", "puma600"]),
+    (["simulate", "--zeta", "0"], ["ζ", "> 0"]),
+    (["simulate", "--zeta", "-1"], ["ζ", "> 0"]),
+    (["simulate", "--omega", "0"], ["ω", "> 0"]),
+    (["simulate", "--ts", "0"], ["Ts", "> 0"]),
+    (["simulate", "--ts", "-0.001"], ["Ts", "> 0"]),
+    (["simulate", "--ts", "0.2"], ["too coarse", "ω·Ts ≤ 0.5"]),
+    (["simulate", "--q", "10,-1"], ["Q must be positive definite"]),
+    (["simulate", "--q", "0,1"], ["Q must be positive definite"]),
+    (["simulate", "--f", "0"], ["F must be positive definite"]),
+    (["simulate", "--m", "-5"], ["M must be positive definite"]),
+    (["simulate", "--f-prime", "-1"], ["F' must be positive semidefinite"]),
+    (["simulate", "--m-prime", "-1"], ["M' must be positive semidefinite"]),
+    (["reproduce", "--f", "nan"], ["AMFC F", "finite"]),
+    (["simulate", "--urdf", "missing.urdf"], ["missing.urdf", "does not exist"]),
+    (["simulate", "--urdf", "garbled.urdf"], ["garbled.urdf", "does not parse"]),
+    (["simulate", "--urdf", "two_joints.urdf"], ["expected exactly", "joint3"]),
+    (["simulate", "--urdf", "triangle.urdf"], ["link2", "triangle inequality"]),
+    (["simulate", "--urdf", "negative_mass.urdf"], ["link3", "mass"]),
+    (["reproduce", "--out", "blocker/results"], ["cannot create folder", "blocker"]),
+    (["simulate", "--csv", "blocker/run.csv"], ["cannot create folder"]),
+    (["simulate", "--plot", "blocker/deeper/run.png"], ["cannot create folder"]),
+    (["compare", "--out", "blocker/x.csv"], ["cannot create folder"]),
+    (["opcount", "--out", "blocker/x.csv"], ["cannot create folder"]),
+    (["bench", "--out", "blocker/x.csv"], ["cannot create folder"]),
+    (["simulate", "--bogus"], ["unrecognized arguments: --bogus"]),
+    (["frobnicate"], ["invalid choice", "reproduce"]),
+]
+
+
+@pytest.fixture
+def workdir(tmp_path: Path) -> Path:
+    write_bad_urdfs(tmp_path)
+    (tmp_path / "blocker").write_text("a file where a folder is wanted\n")
+    return tmp_path
+
+
+@pytest.mark.parametrize(("args", "needles"), BAD_INPUTS, ids=[" ".join(a) for a, _ in BAD_INPUTS])
+def test_bad_input_is_one_line_exit_2(args: list[str], needles: list[str], workdir: Path) -> None:
+    before = sorted(p.name for p in workdir.rglob("*"))
+    assert_one_line_error(cli(*args, cwd=workdir, timeout=60), *needles)
+    assert sorted(p.name for p in workdir.rglob("*")) == before  # nothing written, not even half a file
+
+
+def test_simulate_divergence_exits_3_naming_controller_payload_time_joint(tmp_path: Path) -> None:
+    proc = cli("simulate", "--payload", "2.5", "--f-prime", "1000", "--csv", "run.csv", cwd=tmp_path)
+    assert_one_line_error(proc, "amfc", "payload 2.5 kg", "diverged at t = ", "joint ", code=3)
+    assert not (tmp_path / "run.csv").exists()
+
+
+def test_compare_records_divergence_and_completes_the_rest(tmp_path: Path) -> None:
+    proc = cli("compare", "--controllers", "amfc,newton-euler", "--payloads", "0,5", "--duration", "1",
+               "--f-prime", "1000", "--out", "cmp.csv", cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 3, proc.stderr
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    with (tmp_path / "cmp.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    amfc = [r for r in rows if r["controller"] == "amfc"]
+    others = [r for r in rows if r["controller"] == "newton-euler"]
+    assert amfc and all(r["status"].startswith("diverged: simulation diverged at t = ") for r in amfc)
+    assert all(r["max_error_deg"] == "" for r in amfc)  # no number for a run that has none
+    assert others and all(r["status"] == "ok" and float(r["max_error_deg"]) >= 0 for r in others)
+
+
+def test_reproduce_is_byte_identical_across_processes(tmp_path: Path) -> None:
+    first = cli("reproduce", "--quiet", "--duration", "1", "--out", "a", cwd=tmp_path)
+    second = cli("reproduce", "--quiet", "--duration", "1", "--out", "b", cwd=tmp_path)
+    assert first.returncode == second.returncode == 0, first.stderr + second.stderr
+    for name in CSV_REPORTS:
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    assert first.stdout.replace("a/", "") == second.stdout.replace("b/", "")
+
+
+def _complete_png(data: bytes) -> bool:
+    return data.startswith(b"\x89PNG\r\n\x1a\n") and data.endswith(b"IEND\xaeB`\x82")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
+def test_interrupted_reproduce_never_leaves_a_partial_report(sig: signal.Signals, tmp_path: Path) -> None:
+    # A complete earlier report, from a different run (1 s), so a new file is told from the old one.
+    done = cli("reproduce", "--quiet", "--duration", "1", "--out", "out", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    previous = {name: (tmp_path / "out" / name).read_bytes() for name in REPORTS}
+    reference = cli("reproduce", "--quiet", "--out", "ref", cwd=tmp_path)  # what a complete 4 s run writes
+    assert reference.returncode == 0
+    new = {name: (tmp_path / "ref" / name).read_bytes() for name in REPORTS}
+    for delay in (0.5, 2.0, 3.5, 4.5):
+        proc = subprocess.Popen([*amfc_pin_executable(), "reproduce", "--quiet", "--out", "out"], cwd=tmp_path,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+        time.sleep(delay)
+        proc.send_signal(sig)
+        _, stderr = proc.communicate(timeout=60)
+        if sig == signal.SIGINT and proc.returncode != 0:
+            assert proc.returncode == 130, stderr
+            assert stderr.strip() == "amfc-pin: interrupted"
+        for name in REPORTS:
+            data = (tmp_path / "out" / name).read_bytes()
+            if name.endswith(".csv"):
+                assert data in (previous[name], new[name]), (name, delay)
+            else:
+                assert _complete_png(data), (name, delay)
+        if sig == signal.SIGINT:
+            assert not list((tmp_path / "out").glob(".*.tmp"))  # cleaned up on the way out
+    # A later run removes what SIGKILL left and writes complete files.
+    again = cli("reproduce", "--quiet", "--out", "out", cwd=tmp_path)
+    assert again.returncode == 0
+    assert not list((tmp_path / "out").glob(".*.tmp"))
+    for name in CSV_REPORTS:
+        assert (tmp_path / "out" / name).read_bytes() == new[name]
+
+
+def test_sigterm_exits_143_with_one_line(tmp_path: Path) -> None:
+    proc = subprocess.Popen([*amfc_pin_executable(), "reproduce", "--quiet", "--out", "out"], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    time.sleep(1.5)
+    proc.send_signal(signal.SIGTERM)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 143 and stderr.strip() == "amfc-pin: terminated"
+    assert not list((tmp_path / "out").glob(".*.tmp")) if (tmp_path / "out").exists() else True
+
+
+def test_progress_only_on_a_terminal(tmp_path: Path) -> None:
+    import pty
+
+    leader, follower = pty.openpty()
+    proc = subprocess.run([*amfc_pin_executable(), "compare", "--duration", "0.2", "--payloads", "0"], cwd=tmp_path,
+                          stdout=subprocess.PIPE, stderr=follower, timeout=60)  # fmt: skip
+    os.close(follower)
+    shown = b""
+    try:
+        while chunk := os.read(leader, 4096):
+            shown += chunk
+    except OSError:
+        pass
+    os.close(leader)
+    assert proc.returncode == 0
+    assert b"compare: [1/3]" in shown
+    quiet = cli("compare", "--duration", "0.2", "--payloads", "0", cwd=tmp_path)
+    assert quiet.stderr == ""
