@@ -18,7 +18,7 @@ The step cases, by controller name (as in Table IV):
 * ``computed-torque``: ``tracking_acceleration`` + ``pinocchio.crba`` + ``pinocchio.nonLinearEffects``
   + :func:`~amfc_pin.kernels.mass_times_plus`.
 
-Each one calls the same numba kernels the controllers call, through the same dispatchers, on
+Each one calls the same compiled kernel entry points the controllers call (``kernels.*_call``), on
 arrays allocated once; only Pinocchio's own return values are new objects per call.
 """
 
@@ -40,7 +40,7 @@ import pinocchio
 from .controllers import CONTROLLER_NAMES
 from .controllers.amfc import AmfcController
 from .errors import AmfcPinError
-from .kernels import amfc_law, mass_times_plus, reference_update, tracking_acceleration
+from .kernels import amfc_law_call, mass_times_plus_call, reference_update_call, tracking_acceleration_call
 from .opcount import StepInputs, amfc_integral_state, build_controllers, sample_inputs
 from .progress import Progress
 from .report import prepare_folder, write_csv
@@ -144,7 +144,7 @@ def step_case(robot: Robot, controller: str) -> StepCase:
         x_out = np.zeros(2 * n)
 
         def reference_step() -> np.ndarray:
-            reference_update(x, r, r_next, coefficients, x_out)
+            reference_update_call(x, r, r_next, coefficients, x_out)
             return x_out
 
         trajectory.advance()
@@ -159,17 +159,17 @@ def step_case(robot: Robot, controller: str) -> StepCase:
     if controller == "newton-euler":
 
         def newton_euler_step() -> np.ndarray:
-            tracking_acceleration(q, qd, x, r, c, a)
+            tracking_acceleration_call(q, qd, x, r, c, a)
             return pinocchio.rnea(model, data, q, qd, a)
 
         return _stateless_case(robot, controller, newton_euler_step, reference)
     u = np.zeros(n)
 
     def computed_torque_step() -> np.ndarray:
-        tracking_acceleration(q, qd, x, r, c, a)
+        tracking_acceleration_call(q, qd, x, r, c, a)
         m = pinocchio.crba(model, data, q)
         b = pinocchio.nonLinearEffects(model, data, q, qd)
-        mass_times_plus(m, a, b, u)
+        mass_times_plus_call(m, a, b, u)
         return u
 
     return _stateless_case(robot, controller, computed_torque_step, reference)
@@ -185,7 +185,7 @@ def _amfc_case(robot: Robot, ctrl: AmfcController, inputs: StepInputs, reference
     u = np.zeros(n)
 
     def amfc_step() -> np.ndarray:
-        amfc_law(q, qd, x, r, c, k_int, u)
+        amfc_law_call(q, qd, x, r, c, k_int, u)
         return u
 
     def reset() -> None:

@@ -8,7 +8,6 @@ written, with the cell's ``status``); 130 interrupted by Ctrl-C; 143 terminated 
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -21,7 +20,7 @@ from .errors import AmfcPinError, SimulationDiverged
 from .experiment import BELIEFS, RunSpec, joint_metrics, run
 from .progress import Progress
 from .report import SERIES_FLOAT_FORMAT, prepare_folder, remove_stale_temporaries, write_csv
-from .simulate import DEFAULT_TS
+from .simulator import DEFAULT_TS
 from .study import (
     TABLE_COLUMNS,
     TRACKING_COLUMNS,
@@ -334,17 +333,8 @@ COMMAND_HANDLERS = {
 }
 
 
-class _Terminated(BaseException):
-    """SIGTERM, turned into an exception so that pending temporary files are cleaned up."""
-
-
-def _on_sigterm(signum: int, frame: object) -> None:
-    raise _Terminated
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``amfc-pin``; returns the exit code."""
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+def run_cli(argv: list[str] | None = None) -> int:
+    """Parse ``argv`` and run the command; returns the exit code. Signals: see :mod:`amfc_pin.entry`."""
     try:
         args = build_parser().parse_args(argv)
         return COMMAND_HANDLERS[args.command_name](args)
@@ -355,14 +345,13 @@ def main(argv: list[str] | None = None) -> int:
         message = " ".join(str(exc).split())
         print(f"amfc-pin: error: {message}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("amfc-pin: interrupted", file=sys.stderr)
-        return 130
-    except _Terminated:
-        print("amfc-pin: terminated", file=sys.stderr)
-        return 143
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``amfc-pin`` (the console script calls :func:`amfc_pin.entry.main`)."""
+    from .entry import main as entry_main
+
+    return entry_main(argv)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ from .controllers.computed_torque import ComputedTorqueController
 from .controllers.newton_euler import NewtonEulerController
 from .reference import DEFAULT_OMEGA, DEFAULT_ZETA, ReferenceModel, ReferenceTrajectory
 from .robot import load_puma600
-from .simulate import DEFAULT_TS, SimulationResult, simulate
+from .simulator import DEFAULT_TS, SimulationResult, simulate
 from .validate import choice, finite_number
 
 # K_y, K_r are computed at this "typical position" (Section II; the paper does not say which):

@@ -4,6 +4,12 @@ Each kernel is plain Python over arrays, compiled by numba for the timed and sim
 uncompiled original (``kernel.py_func``) runs the very same lines on arrays of counting scalars to
 give Table IV's operation counts (:mod:`amfc_pin.opcount`). So every kernel writes into an output
 array it is given and allocates nothing: a counting scalar must never be cast to float.
+
+Hot loops (the controllers, the benchmarks) call the ``*_call`` names: the compiled entry point of
+each kernel for its one signature (float64, C-contiguous arrays). It skips the dispatcher's type
+resolution, which costs about 40 ns per array argument on every call and would otherwise be most of
+a sub-microsecond step. Every kernel gets the same treatment, so the comparison stays fair. An entry
+point does not check its arguments: the callers pass only their own C-contiguous float64 buffers.
 """
 
 from __future__ import annotations
@@ -89,3 +95,19 @@ def mass_times_plus(m, a, b, u):
         for j in range(n):
             acc = acc + m[i, j] * a[j]
         u[i] = acc
+
+
+_VEC = numba.float64[::1]
+_MAT = numba.float64[:, ::1]
+
+
+def _entry_point(kernel, *types):
+    """Compile ``kernel`` for exactly ``types`` and return that compilation's entry point."""
+    kernel.compile(types)
+    return kernel.overloads[types].entry_point
+
+
+amfc_law_call = _entry_point(amfc_law, _VEC, _VEC, _VEC, _VEC, _MAT, _MAT, _VEC)
+reference_update_call = _entry_point(reference_update, _VEC, _VEC, _VEC, _MAT, _VEC)
+tracking_acceleration_call = _entry_point(tracking_acceleration, _VEC, _VEC, _VEC, _VEC, _MAT, _VEC)
+mass_times_plus_call = _entry_point(mass_times_plus, _MAT, _VEC, _VEC, _VEC)

@@ -38,7 +38,7 @@ from .kernels import amfc_law, mass_times_plus, reference_update, tracking_accel
 from .reference import DEFAULT_OMEGA, DEFAULT_ZETA, ReferenceModel, ReferenceTrajectory
 from .report import save_figure, write_csv
 from .robots import CHAIN_SIZES, NAMED_ROBOTS, ROBOTS, Robot, load_robot
-from .simulate import DEFAULT_TS
+from .simulator import DEFAULT_TS
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .report import save_figure
-from .simulate import SimulationResult
+from .simulator import SimulationResult
 
 LOAD_STYLES = {0.0: ("-", "tab:blue"), 2.5: ("--", "tab:orange"), 5.0: ("-.", "tab:red")}  # the paper's 3 loads
 

@@ -109,11 +109,11 @@ class ReferenceTrajectory:
     """
 
     def __init__(self, model: ReferenceModel, command) -> None:
-        from .kernels import reference_update
+        from .kernels import reference_update_call
 
         self.model = model
         self.command = command
-        self._update = reference_update
+        self._update = reference_update_call
         self._coefficients = model.per_joint_coefficients()
         self.x = np.zeros(2 * model.n)
         self.r = np.zeros(model.n)

@@ -11,7 +11,7 @@ from .errors import SimulationDiverged
 from .experiment import RunSpec, joint_metrics, run
 from .paper import PAPER_LOADS_KG, paper_max_error
 from .reference import DEFAULT_OMEGA
-from .simulate import SimulationResult
+from .simulator import SimulationResult
 
 TRACKING_COLUMNS = (
     "controller",

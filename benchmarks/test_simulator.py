@@ -1,6 +1,6 @@
 """The closed-loop simulator's wall time per simulated second: the PUMA 600 at Ts = 1 ms, 5 kg payload.
 
-Times :func:`amfc_pin.simulate` on the plant and controller :func:`amfc_pin.experiment.run` builds
+Times :func:`amfc_pin.simulator` on the plant and controller :func:`amfc_pin.experiment.run` builds
 (their construction is set up outside the timer), and checks the run is the same as ``run``'s.
 """
 
@@ -13,7 +13,7 @@ from amfc_pin.commands import paper_command
 from amfc_pin.controllers import CONTROLLER_NAMES
 from amfc_pin.experiment import RunSpec, build_controller, run
 from amfc_pin.robot import load_puma600
-from amfc_pin.simulate import simulate
+from amfc_pin.simulator import simulate
 
 SIMULATED_S = 1.0  # [s]
 TS = 1e-3  # [s]

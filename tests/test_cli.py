@@ -9,6 +9,7 @@ import pytest
 
 from amfc_pin.paper import TABLE_II, TABLE_III
 from amfc_pin.study import TRACKING_COLUMNS
+
 from cli_helpers import cli
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

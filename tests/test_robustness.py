@@ -128,9 +128,9 @@ def test_interrupted_reproduce_never_leaves_a_partial_report(sig: signal.Signals
         time.sleep(delay)
         proc.send_signal(sig)
         _, stderr = proc.communicate(timeout=60)
-        if sig == signal.SIGINT and proc.returncode != 0:
-            assert proc.returncode == 130, stderr
-            assert stderr.strip() == "amfc-pin: interrupted"
+        if sig == signal.SIGINT:
+            assert proc.returncode in (0, 130), (delay, proc.returncode, stderr)  # 0: it had finished
+            assert stderr.strip() == ("amfc-pin: interrupted" if proc.returncode else "")
         for name in REPORTS:
             data = (tmp_path / "out" / name).read_bytes()
             if name.endswith(".csv"):

@@ -18,7 +18,7 @@ from concurrent.futures import ProcessPoolExecutor
 from amfc_pin.controllers.amfc import AmfcDesign
 from amfc_pin.experiment import RunSpec, joint_metrics, run
 from amfc_pin.paper import paper_max_error
-from amfc_pin.simulate import SimulationDiverged
+from amfc_pin.simulator import SimulationDiverged
 
 CELLS = [("step", 0.0), ("step", 2.5), ("step", 5.0), ("ramp", 0.0), ("ramp", 2.5), ("ramp", 5.0)]
 

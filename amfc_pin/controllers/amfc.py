@@ -24,7 +24,7 @@ import pinocchio
 import scipy.linalg
 
 from ..errors import AmfcPinError
-from ..kernels import amfc_law
+from ..kernels import amfc_law_call
 from ..reference import ReferenceTrajectory
 
 FORMS = ("decoupled", "full")
@@ -234,7 +234,7 @@ class AmfcController:
         x, r = traj.x, traj.r
         if self.form == "decoupled":
             u = np.empty_like(self._u)
-            amfc_law(q, qd, x, r, self.kernel_constants, self._k_int, u)
+            amfc_law_call(q, qd, x, r, self.kernel_constants, self._k_int, u)
         else:
             u = self._full_step(q, qd, x, r)
         if self.record:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio
 
-from ..kernels import mass_times_plus
+from ..kernels import mass_times_plus_call
 from .tracking import ModelBasedTracker
 
 
@@ -19,5 +19,5 @@ class ComputedTorqueController(ModelBasedTracker):
         m = pinocchio.crba(self.model, self.data, q)
         b = pinocchio.nonLinearEffects(self.model, self.data, q, qd)
         u = np.empty_like(a)
-        mass_times_plus(m, a, b, u)
+        mass_times_plus_call(m, a, b, u)
         return u

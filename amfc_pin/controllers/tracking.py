@@ -8,7 +8,7 @@ import numpy as np
 import pinocchio
 
 from ..errors import AmfcPinError
-from ..kernels import tracking_acceleration
+from ..kernels import tracking_acceleration_call
 from ..reference import ReferenceTrajectory
 
 
@@ -72,7 +72,7 @@ class ModelBasedTracker:
     def desired_acceleration(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """ẍ + K_v ė + K_p e at the current sample [rad/s²]."""
         traj = self.trajectory
-        tracking_acceleration(q, qd, traj.x, traj.r, self.kernel_constants, self._a)
+        tracking_acceleration_call(q, qd, traj.x, traj.r, self.kernel_constants, self._a)
         return self._a
 
     def torque(self, q: np.ndarray, qd: np.ndarray, a: np.ndarray) -> np.ndarray:
