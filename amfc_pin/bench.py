@@ -41,7 +41,7 @@ from .controllers import CONTROLLER_NAMES
 from .controllers.amfc import AmfcController
 from .errors import AmfcPinError
 from .kernels import amfc_law_call, mass_times_plus_call, reference_update_call, tracking_acceleration_call
-from .opcount import StepInputs, amfc_integral_state, build_controllers, sample_inputs
+from .opcount import StepInputs, build_controllers, sample_inputs
 from .progress import Progress
 from .report import prepare_folder, write_csv
 from .robots import Robot
@@ -180,12 +180,13 @@ def _amfc_case(robot: Robot, ctrl: AmfcController, inputs: StepInputs, reference
     n = robot.n
     q, qd, x, r = inputs.q, inputs.qd, inputs.x, inputs.r
     c = ctrl.kernel_constants
-    k0 = amfc_integral_state(ctrl)
+    k0 = ctrl.fixed_gain_rows()  # the integral state after reset
     k_int = k0.copy()
+    gains = np.zeros((3, n))
     u = np.zeros(n)
 
     def amfc_step() -> np.ndarray:
-        amfc_law_call(q, qd, x, r, c, k_int, u)
+        amfc_law_call(q, qd, x, r, c, k_int, gains, u)
         return u
 
     def reset() -> None:
@@ -330,19 +331,18 @@ def format_table(rows: Sequence[BenchRow]) -> str:
 
 
 def benchmarks_path() -> Path:
-    """The ``benchmarks/`` folder of the source checkout this package runs from.
+    """The ``benchmarks/`` folder: shipped inside the installed package, or else in the source checkout.
 
     Raises:
-        AmfcPinError: if it is missing (an installed wheel ships no benchmarks).
+        AmfcPinError: if neither exists.
     """
-    import amfc_pin
-
-    path = Path(amfc_pin.__file__).resolve().parents[1] / "benchmarks"
-    if not path.is_dir():
-        raise AmfcPinError(
-            f"no benchmarks folder at {path}; the benchmarks need a source checkout (git clone, pip install -e .)"
-        )
-    return path
+    package = Path(__file__).resolve().parent
+    for path in (package / "benchmarks", package.parent / "benchmarks"):
+        if path.is_dir():
+            return path
+    raise AmfcPinError(
+        f"no benchmarks folder in {package} or {package.parent}; reinstall amfc-pin or run from a source checkout"
+    )
 
 
 _RESULT_LINE = re.compile(r"^\S+::(\S+) (PASSED|FAILED|ERROR|SKIPPED|XFAIL|XPASS)")

@@ -15,11 +15,11 @@ from pathlib import Path
 from . import __version__
 from .commands import COMMANDS, DEFAULT_DURATION
 from .controllers import CONTROLLER_NAMES
-from .controllers.amfc import FORMS, AmfcDesign
+from .controllers.amfc import DEFAULT_DESIGN, FORMS, FULL_FORM_DESIGN, default_design
 from .errors import AmfcPinError, SimulationDiverged
 from .experiment import BELIEFS, RunSpec, joint_metrics, run
 from .progress import Progress
-from .report import SERIES_FLOAT_FORMAT, prepare_folder, remove_stale_temporaries, write_csv
+from .report import SERIES_FLOAT_FORMAT, prepare_folder, write_csv
 from .simulator import DEFAULT_TS
 from .study import (
     TABLE_COLUMNS,
@@ -81,11 +81,11 @@ def _number(name: str, minimum: float | None = None, strict: bool = False):
 
 def _number_list(name: str):
     def parse(text: str) -> list[float]:
+        parts = [part.strip() for part in text.split(",")]
+        if not text.strip() or any(not part for part in parts):
+            raise AmfcPinError(f"{name} takes comma-separated numbers with none empty, e.g. 0,2.5,5; got {text!r}")
         one = _number(name, minimum=0.0)
-        values = [one(part.strip()) for part in text.split(",") if part.strip()]
-        if not values:
-            raise AmfcPinError(f"{name} needs at least one value, e.g. 0,2.5,5")
-        return values
+        return [one(part) for part in parts]
 
     return _argument(parse)
 
@@ -124,11 +124,11 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--belief", default="unloaded", help="model given to the baselines: unloaded|true")
     p.add_argument("--form", default="decoupled", help="AMFC form: decoupled|full (decoupled)")
     p.add_argument("--urdf", default=None, help="another PUMA 600 URDF for the plant and the believed models")
-    defaults = AmfcDesign()
     for flag, field, sym in (("--f", "f", "F"), ("--f-prime", "f_prime", "F'"), ("--m", "m", "M"),
                              ("--m-prime", "m_prime", "M'")):  # fmt: skip
         p.add_argument(flag, type=_number(f"AMFC {sym}"), default=None,
-                       help=f"AMFC design {sym}, every joint ({getattr(defaults, field):g})")  # fmt: skip
+                       help=f"AMFC design {sym}, every joint ({getattr(DEFAULT_DESIGN, field):g};"
+                            f" {getattr(FULL_FORM_DESIGN, field):g} with --form full)")  # fmt: skip
     p.add_argument("--q", type=_number_list_signed("Q weight"), default=None, metavar="POS,VEL",
                    help="Q = diag(POS…, VEL…) of eq. (13) (10,1)")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -145,22 +145,49 @@ def _number_list_signed(name: str):
     return _argument(parse)
 
 
-def _base_spec(args: argparse.Namespace, controller: str = "amfc", command: str = "step") -> RunSpec:
+def _specs(args: argparse.Namespace, grid: list[tuple[str, str, float]]) -> list[RunSpec]:
+    """One checked RunSpec per (controller, command, payload).
+
+    Every bad setting is refused here, before any folder is made or any run starts.
+    """
     choice(args.belief, "believed model (--belief)", BELIEFS)
     choice(args.form, "AMFC form (--form)", FORMS)
     overrides = {k: getattr(args, k) for k in ("f", "f_prime", "m", "m_prime") if getattr(args, k) is not None}
-    design = replace(AmfcDesign(), **overrides)
-    design.vectors(3)  # refuse a non-definite design before any run
+    design = replace(default_design(args.form), **overrides)
     if args.urdf is not None:
         from .robot import load_puma600
 
-        load_puma600(0.0, args.urdf)  # refuse a bad URDF before any run
-    spec = RunSpec(controller, command, ts=args.ts, duration=args.duration, belief=args.belief, omega=args.omega,
-                   zeta=args.zeta, design=design, form=args.form, urdf=args.urdf, q_weights=args.q)  # fmt: skip
+        load_puma600(0.0, args.urdf)  # a bad URDF is named before anything else runs
+    specs = [
+        RunSpec(
+            controller,
+            command,
+            payload,
+            ts=args.ts,
+            duration=args.duration,
+            belief=args.belief,
+            omega=args.omega,
+            zeta=args.zeta,
+            design=design,
+            form=args.form,
+            urdf=args.urdf,
+            q_weights=args.q if controller == "amfc" else None,
+        )
+        for controller, command, payload in grid
+    ]
+    _check_buildable(specs)
+    return specs
+
+
+def _check_buildable(specs: list[RunSpec]) -> None:
+    """Build each distinct controller once: refuses ω·Ts too coarse, a bad Q or design, ... before any run."""
     from .experiment import build_controller
 
-    build_controller(spec)  # refuse ω·Ts too coarse, a bad Q, ... before any run
-    return spec
+    built = set()
+    for spec in specs:
+        if (spec.controller, spec.command, spec.belief) not in built:
+            build_controller(spec)
+            built.add((spec.controller, spec.command, spec.belief))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -206,13 +233,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     out: Path = args.out
-    names = ("tracking.csv", "table2.csv", "table3.csv", "table4.csv", "fig2.png", "fig3.png")
-    for name in names:
+    specs = paper_study(_specs(args, [("amfc", "step", 0.0)])[0])
+    _check_buildable(specs)
+    for name in ("tracking.csv", "table2.csv", "table3.csv", "table4.csv", "fig2.png", "fig3.png"):
         prepare_folder(out / name)
-    remove_stale_temporaries(out, names)
-    base = _base_spec(args)
     progress = Progress("reproduce", quiet=args.quiet)
-    cells = run_grid(paper_study(base), progress.update)
+    cells = run_grid(specs, progress.update, keep_result=lambda spec: spec.controller == "amfc")
     progress.done()
     write_csv(out / "tracking.csv", TRACKING_COLUMNS, tracking_rows(cells))
     tables = {}
@@ -253,10 +279,10 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     choice(args.controller, "controller", CONTROLLER_NAMES)
     choice(args.command, "command", COMMANDS)
+    (spec,) = _specs(args, [(args.controller, args.command, args.payload)])
     for path in (args.csv, args.plot):
         if path is not None:
             prepare_folder(path)
-    spec = replace(_base_spec(args, args.controller, args.command), payload=args.payload)
     try:
         result = run(spec)
     except SimulationDiverged as exc:
@@ -290,10 +316,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     choice(args.command, "command", COMMANDS)
+    specs = _specs(args, [(c, args.command, p) for c in args.controllers for p in args.payloads])
     if args.out is not None:
         prepare_folder(args.out)
-    base = _base_spec(args, command=args.command)
-    specs = [replace(base, controller=c, payload=p) for c in args.controllers for p in args.payloads]
     progress = Progress("compare", quiet=args.quiet)
     cells = run_grid(specs, progress.update)
     progress.done()

@@ -23,16 +23,29 @@ def main(argv: list[str] | None = None) -> int:
     try:
         from .cli import run_cli
 
-        return run_cli(argv)
+        code = run_cli(argv)
     except KeyboardInterrupt:
         print("amfc-pin: interrupted", file=sys.stderr)
-        return 130
+        code = 130
     except Terminated:
         print("amfc-pin: terminated", file=sys.stderr)
-        return 143
+        code = 143
     finally:
         signal.signal(signal.SIGTERM, previous)
+    return code
+
+
+def console_main() -> int:
+    """The console script: :func:`main`, then deaf to Ctrl-C and SIGTERM while the interpreter exits.
+
+    The work is done (or abandoned with its files intact) by then: a signal arriving during the
+    shutdown must not turn the exit code into a death by signal.
+    """
+    code = main()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    return code
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(console_main())

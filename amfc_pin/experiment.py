@@ -12,9 +12,10 @@ from .controllers.amfc import AmfcController, AmfcDesign, nominal_inertia
 from .controllers.base import Controller
 from .controllers.computed_torque import ComputedTorqueController
 from .controllers.newton_euler import NewtonEulerController
+from .errors import AmfcPinError
 from .reference import DEFAULT_OMEGA, DEFAULT_ZETA, ReferenceModel, ReferenceTrajectory
 from .robot import load_puma600
-from .simulator import DEFAULT_TS, SimulationResult, simulate
+from .simulator import DEFAULT_TS, MAX_SAMPLES, SimulationResult, simulate
 from .validate import choice, finite_number
 
 # K_y, K_r are computed at this "typical position" (Section II; the paper does not say which):
@@ -67,6 +68,11 @@ class RunSpec:
         finite_number(self.zeta, "ζ (damping ratio)", minimum=0.0, strict=True)
         if self.omega is not None:
             finite_number(self.omega, "ω [rad/s]", minimum=0.0, strict=True)
+        if self.duration < self.ts or self.duration / self.ts > MAX_SAMPLES:
+            raise AmfcPinError(
+                f"duration {self.duration:g} s at Ts = {self.ts:g} s is {self.duration / self.ts:.3g} samples;"
+                f" between 1 and {MAX_SAMPLES:,} are accepted"
+            )
 
 
 def build_controller(spec: RunSpec) -> Controller:

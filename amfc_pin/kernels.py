@@ -18,7 +18,7 @@ import numba
 
 
 @numba.njit(cache=True)
-def amfc_law(q, qd, x, r, c, k_int, u):
+def amfc_law(q, qd, x, r, c, k_int, gains, u):
     """Decoupled AMFC law, eqs. (5)-(11) with diagonal design matrices, one loop per joint.
 
     Per joint i:
@@ -38,6 +38,8 @@ def amfc_law(q, qd, x, r, c, k_int, u):
         k_int: Integral state, shape (3, n), rows position, velocity, command gain, *including* the
             fixed gains (-K_y, +K_r): eqs. (8)-(9)'s ΔK(0) term, so the fixed part costs no
             addition per step. Updated in place.
+        gains: Output, shape (3, n): this step's total gains (-K_y + ΔK_y)_ii, (-K_y + ΔK_y)_i(n+i),
+            (K_r + ΔK_r)_ii, for the logs; stores only, no arithmetic.
         u: Output torque [N·m], shape (n,).
     """
     n = q.shape[0]
@@ -55,7 +57,13 @@ def amfc_law(q, qd, x, r, c, k_int, u):
         k_int[0, i] = kp
         k_int[1, i] = kv
         k_int[2, i] = kr
-        u[i] = (kp + c[5, i] * wp) * yp + (kv + c[6, i] * wv) * yv + (kr + c[7, i] * wr) * ri
+        gp = kp + c[5, i] * wp
+        gv = kv + c[6, i] * wv
+        gr = kr + c[7, i] * wr
+        gains[0, i] = gp
+        gains[1, i] = gv
+        gains[2, i] = gr
+        u[i] = gp * yp + gv * yv + gr * ri
 
 
 @numba.njit(cache=True)
@@ -97,17 +105,17 @@ def mass_times_plus(m, a, b, u):
         u[i] = acc
 
 
-_VEC = numba.float64[::1]
-_MAT = numba.float64[:, ::1]
+VEC = numba.float64[::1]  # a C-contiguous float64 vector
+MAT = numba.float64[:, ::1]  # a C-contiguous float64 matrix
 
 
-def _entry_point(kernel, *types):
-    """Compile ``kernel`` for exactly ``types`` and return that compilation's entry point."""
+def entry_point(kernel: numba.core.dispatcher.Dispatcher, *types: numba.types.Type):
+    """Compile the numba ``kernel`` for exactly ``types`` and return that compilation's entry point."""
     kernel.compile(types)
     return kernel.overloads[types].entry_point
 
 
-amfc_law_call = _entry_point(amfc_law, _VEC, _VEC, _VEC, _VEC, _MAT, _MAT, _VEC)
-reference_update_call = _entry_point(reference_update, _VEC, _VEC, _VEC, _MAT, _VEC)
-tracking_acceleration_call = _entry_point(tracking_acceleration, _VEC, _VEC, _VEC, _VEC, _MAT, _VEC)
-mass_times_plus_call = _entry_point(mass_times_plus, _MAT, _VEC, _VEC, _VEC)
+amfc_law_call = entry_point(amfc_law, VEC, VEC, VEC, VEC, MAT, MAT, MAT, VEC)
+reference_update_call = entry_point(reference_update, VEC, VEC, VEC, MAT, VEC)
+tracking_acceleration_call = entry_point(tracking_acceleration, VEC, VEC, VEC, VEC, MAT, VEC)
+mass_times_plus_call = entry_point(mass_times_plus, MAT, VEC, VEC, VEC)

@@ -227,13 +227,6 @@ def sample_inputs(trajectory: ReferenceTrajectory, seed: int = SAMPLE_SEED) -> S
     )
 
 
-def amfc_integral_state(controller: AmfcController) -> np.ndarray:
-    """The decoupled law's integral state after reset: rows -K_y,ii (position), -K_y,i(n+i), K_r,ii."""
-    n = controller.trajectory.model.n
-    i = np.arange(n)
-    return np.vstack([-controller.k_y[i, i], -controller.k_y[i, n + i], controller.k_r[i, i]])
-
-
 def _objects(values: Iterable[object]) -> np.ndarray:
     items = list(values)
     out = np.empty(len(items), dtype=object)
@@ -258,9 +251,10 @@ def count_step(name: str, controllers: dict[str, Any], chain: Chain, inputs: Ste
     q, qd, x, r = wrap(inputs.q), wrap(inputs.qd), wrap(inputs.x), wrap(inputs.r)
     amfc = controllers["amfc"]
     if name == "amfc":
-        c, k_int, u = wrap(amfc.kernel_constants), wrap(amfc_integral_state(amfc)), np.empty(n, dtype=object)
+        c, k_int, u = wrap(amfc.kernel_constants), wrap(amfc.fixed_gain_rows()), np.empty(n, dtype=object)
+        gains = np.empty((3, n), dtype=object)
         with counting() as ops:
-            amfc_law.py_func(q, qd, x, r, c, k_int, u)
+            amfc_law.py_func(q, qd, x, r, c, k_int, gains, u)
         return ops, unwrap(u)
     if name == "amfc-reference-model":
         coefficients, r_next = wrap(amfc.trajectory.model.per_joint_coefficients()), wrap(inputs.r_next)

@@ -3,33 +3,35 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .report import save_figure
 from .simulator import SimulationResult
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
 LOAD_STYLES = {0.0: ("-", "tab:blue"), 2.5: ("--", "tab:orange"), 5.0: ("-.", "tab:red")}  # the paper's 3 loads
 
 
-def _pyplot():
-    import matplotlib
+def _figure(figsize: tuple[float, float]) -> Figure:
+    """A Figure on the Agg canvas, outside pyplot's global state."""
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return Figure(figsize=figsize)
 
 
-def paper_figure(results: dict[float, SimulationResult], title: str, path: str | Path) -> Path:
+def build_paper_figure(results: dict[float, SimulationResult], title: str) -> Figure:
     """The paper's four panels for one command, AMFC at each load.
 
     (a) joint-2 command, reference model and response [deg]; (b) joint-2 position error x - q,
     magnified [deg]; (c) joint-2 control input [N·m]; (d) joint 3's adaptive feed-forward gain
-    ΔK_r [N·m/rad].
+    ΔK_r [N·m/rad]. Loads whose run diverged are absent; with none left, a note says so.
     """
-    plt = _pyplot()
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7.5), sharex=True)
+    fig = _figure((11, 7.5))
+    axes = fig.subplots(2, 2, sharex=True)
     (ax_a, ax_b), (ax_c, ax_d) = axes
     first = True
     for payload, res in sorted(results.items()):
@@ -51,19 +53,25 @@ def paper_figure(results: dict[float, SimulationResult], title: str, path: str |
     ax_d.set(title="(d) joint 3 adaptive feed-forward gain", ylabel="ΔK_r,33 [N·m/rad]", xlabel="time [s]")
     for ax in axes.flat:
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, title="load" if ax is not ax_a else None)
+        if results:
+            ax.legend(fontsize=8, title="load" if ax is not ax_a else None)
+    if not results:
+        fig.text(0.5, 0.5, "no run completed: every load diverged (see tracking.csv, status)", ha="center")
     fig.suptitle(title)
     fig.tight_layout()
-    out = save_figure(fig, path)
-    plt.close(fig)
-    return out
+    return fig
+
+
+def paper_figure(results: dict[float, SimulationResult], title: str, path: str | Path) -> Path:
+    """Write :func:`build_paper_figure` as a PNG, atomically."""
+    return save_figure(build_paper_figure(results, title), path)
 
 
 def run_figure(result: SimulationResult, title: str, path: str | Path) -> Path:
     """One run, every joint: reference and response [deg], error [deg], torque [N·m]."""
-    plt = _pyplot()
     n = result.q.shape[1]
-    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    fig = _figure((9, 8))
+    axes = fig.subplots(3, 1, sharex=True)
     x = result.logs["x"]
     for i in range(n):
         color = f"C{i}"
@@ -79,6 +87,4 @@ def run_figure(result: SimulationResult, title: str, path: str | Path) -> Path:
         ax.legend(fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
-    out = save_figure(fig, path)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path)

@@ -59,11 +59,6 @@ class ReferenceModel:
         """State one sampling period later [rad, rad/s] for r going linearly from r_now to r_next [rad]."""
         return self.a_d @ x + self.b_d0 @ r_now + self.b_d1 @ r_next
 
-    def acceleration(self, x: np.ndarray, r: np.ndarray) -> np.ndarray:
-        """ẍ = ω²(r - x) - 2ζω ẋ [rad/s²], eq. (3)."""
-        n = self.n
-        return self.omega**2 * (r - x[:n]) - 2 * self.zeta * self.omega * x[n:]
-
     def per_joint_coefficients(self) -> np.ndarray:
         """Coefficients of the decoupled update, shape (8, n) — rows: a_pp, a_pv, a_vp, a_vv, b0_p, b1_p, b0_v, b1_v.
 

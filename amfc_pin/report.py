@@ -54,6 +54,12 @@ def prepare_folder(path: str | Path) -> Path:
         raise AmfcPinError(f"cannot write to folder {str(folder)!r}; give an output path in a writable folder")
     if path.is_dir():
         raise AmfcPinError(f"output path {str(path)!r} is a folder; give a file name")
+    if os.path.lexists(path) and (path.is_symlink() or not path.is_file()):
+        raise AmfcPinError(
+            f"output path {str(path)!r} exists and is not a regular file (a link or a device);"
+            " give a new file name or a regular file to replace"
+        )
+    remove_stale_temporaries(folder, [path.name])
     return path
 
 

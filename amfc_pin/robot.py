@@ -16,6 +16,8 @@ from .errors import AmfcPinError
 from .validate import finite_number
 
 PUMA600_JOINTS = ("joint1", "joint2", "joint3")
+# Pinocchio's one-degree-of-freedom revolute joints (a URDF "continuous" joint becomes a *Unbounded* one).
+REVOLUTE_JOINT_TYPES = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
 WRIST_CENTRE_FRAME = "wrist_centre"  # massless frame D4 = 0.43307 m along z3 (READING.md "Kinematics")
 GRAVITY = np.array([0.0, 0.0, -9.81])  # [m/s²] along -z of the base frame (READING.md "Kinematics")
 
@@ -89,8 +91,14 @@ def load_urdf(path: str | Path, joints: tuple[str, ...] = PUMA600_JOINTS) -> pin
             non-physical inertia.
     """
     path = Path(path)
+    if path.is_dir():
+        raise AmfcPinError(f"URDF {str(path)!r} is a folder; give the path of a URDF file")
     if not path.is_file():
         raise AmfcPinError(f"URDF {str(path)!r} does not exist; give the path of a URDF file")
+    try:
+        str(path).encode("utf-8")
+    except UnicodeEncodeError:
+        raise AmfcPinError(f"URDF path {str(path)!r} is not valid UTF-8; rename the file") from None
     try:
         with _captured_native_stderr() as native:
             model = pinocchio.buildModelFromUrdf(str(path))
@@ -101,6 +109,12 @@ def load_urdf(path: str | Path, joints: tuple[str, ...] = PUMA600_JOINTS) -> pin
     names = tuple(model.names[1:])
     if names != joints:
         raise AmfcPinError(f"URDF {str(path)!r} has joints {list(names)}; expected exactly {list(joints)}")
+    for joint_id, name in enumerate(names, start=1):
+        kind = model.joints[joint_id].shortname()
+        if kind not in REVOLUTE_JOINT_TYPES:
+            raise AmfcPinError(
+                f'URDF {str(path)!r}: joint {name!r} is {kind}; each joint must be revolute (type="revolute")'
+            )
     check_inertias(model)
     model.gravity.linear = GRAVITY
     return model

@@ -11,10 +11,12 @@ import pinocchio
 
 from .controllers.base import Controller
 from .errors import AmfcPinError, SimulationDiverged
+from .kernels import VEC, entry_point
 from .validate import finite_number
 
 DEFAULT_TS = 1e-3  # [s] sampling period (issue: Ts = 1 ms by default; the paper gives none)
 DEFAULT_Q_BOUND = 4 * math.pi  # [rad] |q| past two turns from zero is called a divergence
+MAX_SAMPLES = 200_000  # duration / Ts above this is refused: ~1.3 kB of arrays and logs per sample, ~3 s per run
 
 
 @dataclass(frozen=True)
@@ -58,6 +60,10 @@ def _rk4_finish(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound):
         if bad < 0 and not (np.isfinite(q[i]) and np.isfinite(v[i]) and abs(q[i]) <= q_bound):
             bad = i
     return bad
+
+
+_rk4_stage_call = entry_point(_rk4_stage, VEC, VEC, VEC, VEC, numba.float64, VEC, VEC)
+_rk4_finish_call = entry_point(_rk4_finish, *([VEC] * 9), numba.float64, numba.float64)
 
 
 def _divergence(t: float, joint: int, q: np.ndarray, qd: np.ndarray, q_bound: float) -> SimulationDiverged:
@@ -114,7 +120,14 @@ def simulate(
     if q.shape != (model.nq,) or qd.shape != (n,) or model.nq != n:
         raise AmfcPinError(f"q0 and qd0 must have {n} entries each for this {n}-joint model")
     q_bound = finite_number(q_bound, "q bound [rad]", minimum=0.0, strict=True)
-    steps = max(1, round(duration / ts))
+    if duration < ts:
+        raise AmfcPinError(f"duration ({duration:g} s) must be at least one sampling period Ts ({ts:g} s)")
+    if duration / ts > MAX_SAMPLES:
+        raise AmfcPinError(
+            f"duration / Ts = {duration / ts:.3g} samples is more than the {MAX_SAMPLES:,} accepted;"
+            " shorten the run or lengthen Ts"
+        )
+    steps = round(duration / ts)
     data = model.createData()
     h = ts / substeps
     aba = pinocchio.aba
@@ -143,13 +156,13 @@ def simulate(
             break
         for _ in range(substeps):
             a1 = aba(model, data, q, qd, tau)
-            _rk4_stage(q, qd, qd, a1, 0.5 * h, q2, v2)
+            _rk4_stage_call(q, qd, qd, a1, 0.5 * h, q2, v2)
             a2 = aba(model, data, q2, v2, tau)
-            _rk4_stage(q, qd, v2, a2, 0.5 * h, q3, v3)
+            _rk4_stage_call(q, qd, v2, a2, 0.5 * h, q3, v3)
             a3 = aba(model, data, q3, v3, tau)
-            _rk4_stage(q, qd, v3, a3, h, q4, v4)
+            _rk4_stage_call(q, qd, v3, a3, h, q4, v4)
             a4 = aba(model, data, q4, v4, tau)
-            bad = _rk4_finish(q, qd, v2, v3, v4, a1, a2, a3, a4, h, q_bound)
+            bad = _rk4_finish_call(q, qd, v2, v3, v4, a1, a2, a3, a4, h, q_bound)
             if bad >= 0:
                 raise _divergence(t + ts, bad, q, qd, q_bound)
     return SimulationResult(t=t_out, q=q_out, qd=qd_out, u=u_out, logs=controller.logs())

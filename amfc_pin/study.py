@@ -5,10 +5,9 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
 
-import numpy as np
-
+from .controllers.amfc import default_design
 from .errors import SimulationDiverged
-from .experiment import RunSpec, joint_metrics, run
+from .experiment import JointMetrics, RunSpec, joint_metrics, run
 from .paper import PAPER_LOADS_KG, paper_max_error
 from .reference import DEFAULT_OMEGA
 from .simulator import SimulationResult
@@ -26,6 +25,10 @@ TRACKING_COLUMNS = (
     "believed_model",
     "ts_s",
     "omega_rad_s",
+    "duration_s",
+    "amfc_form",
+    "amfc_design",
+    "urdf",
 )
 
 
@@ -35,31 +38,42 @@ class Cell:
 
     Attributes:
         spec: What was run.
-        result: The time series, or None if the run diverged.
+        metrics: Per-joint metrics, or None if the run diverged.
         status: ``ok`` or ``diverged: <message>``.
+        result: The time series, kept only where a figure needs it (None otherwise, and if diverged).
     """
 
     spec: RunSpec
-    result: SimulationResult | None
+    metrics: list[JointMetrics] | None
     status: str
+    result: SimulationResult | None = None
 
 
-def run_cell(spec: RunSpec) -> Cell:
+def run_cell(spec: RunSpec, keep_result: bool = False) -> Cell:
     """Run one cell; a divergence is recorded in its status instead of stopping the study."""
     try:
-        return Cell(spec, run(spec), "ok")
+        result = run(spec)
     except SimulationDiverged as exc:
         return Cell(spec, None, f"diverged: {exc}")
+    return Cell(spec, joint_metrics(result), "ok", result if keep_result else None)
 
 
-def run_grid(specs: Iterable[RunSpec], progress: Callable[[int, int, RunSpec], None] | None = None) -> list[Cell]:
-    """Run every spec in order, calling ``progress(i, total, spec)`` before each."""
+def run_grid(
+    specs: Iterable[RunSpec],
+    progress: Callable[[int, int, RunSpec], None] | None = None,
+    keep_result: Callable[[RunSpec], bool] = lambda spec: False,
+) -> list[Cell]:
+    """Run every spec in order, calling ``progress(i, total, spec)`` before each.
+
+    Only the time series that ``keep_result(spec)`` asks for are kept (the figures' runs): the rest
+    are reduced to their metrics at once, so a long study's memory stays that of a few runs.
+    """
     specs = list(specs)
     cells = []
     for i, spec in enumerate(specs):
         if progress is not None:
             progress(i, len(specs), spec)
-        cells.append(run_cell(spec))
+        cells.append(run_cell(spec, keep_result(spec)))
     return cells
 
 
@@ -87,13 +101,15 @@ def tracking_rows(cells: Iterable[Cell]) -> list[tuple[object, ...]]:
     for cell in cells:
         spec = cell.spec
         omega = DEFAULT_OMEGA[spec.command] if spec.omega is None else spec.omega
-        metrics = joint_metrics(cell.result) if cell.result is not None else [None] * 3
-        for joint, m in enumerate(metrics, start=1):
+        for joint, m in enumerate(cell.metrics or [None] * 3, start=1):
             paper = paper_max_error(spec.command, spec.payload, joint) if spec.controller == "amfc" else None
             values = (None, None, None) if m is None else (m.max_error_deg, m.rms_error_deg, m.max_abs_torque_nm)
+            amfc = spec.controller == "amfc"
+            design = (spec.design or default_design(spec.form)).summary() if amfc else None
             rows.append(
                 (spec.controller, spec.command, float(spec.payload), joint, *values, paper, cell.status,
-                 believed_model(spec), float(spec.ts), float(omega))
+                 believed_model(spec), float(spec.ts), float(omega), float(spec.duration),
+                 spec.form if amfc else None, design, spec.urdf or "shipped")
             )  # fmt: skip
     return rows
 
@@ -116,7 +132,7 @@ def paper_table_rows(cells: Iterable[Cell], command: str) -> list[tuple[object, 
         spec = cell.spec
         if spec.controller != "amfc" or spec.command != command:
             continue
-        metrics = joint_metrics(cell.result) if cell.result is not None else None
+        metrics = cell.metrics
         row: list[object] = [float(spec.payload)]
         for joint in (1, 2, 3):
             row += [None if metrics is None else metrics[joint - 1].max_error_deg,
@@ -163,7 +179,7 @@ def format_tracking(rows: list[tuple[object, ...]]) -> str:
 
 def any_diverged(cells: Iterable[Cell]) -> bool:
     """True if a cell of the grid diverged."""
-    return any(c.result is None for c in cells)
+    return any(c.metrics is None for c in cells)
 
 
 def amfc_results(cells: Iterable[Cell], command: str) -> dict[float, SimulationResult]:
@@ -173,8 +189,3 @@ def amfc_results(cells: Iterable[Cell], command: str) -> dict[float, SimulationR
         for c in cells
         if c.spec.controller == "amfc" and c.spec.command == command and c.result is not None
     }
-
-
-def max_error_array(cells: Iterable[Cell]) -> np.ndarray:
-    """Max error [deg] of every completed cell and joint (for summaries)."""
-    return np.array([m.max_error_deg for c in cells if c.result is not None for m in joint_metrics(c.result)])

@@ -40,3 +40,6 @@ def write_bad_urdfs(folder: Path) -> None:
     (folder / "triangle.urdf").write_text(good.replace('ixx="0.24740000000000006"', 'ixx="5.0"'))
     assert '<mass value="11.36"/>' in good
     (folder / "negative_mass.urdf").write_text(good.replace('<mass value="11.36"/>', '<mass value="-11.36"/>'))
+    prismatic = good.replace('<joint name="joint2" type="revolute">', '<joint name="joint2" type="prismatic">')
+    assert prismatic != good
+    (folder / "prismatic.urdf").write_text(prismatic)

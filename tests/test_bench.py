@@ -12,7 +12,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import amfc_pin
 from amfc_pin import bench
 from amfc_pin.bench import (
     BENCH_ROBOTS,
@@ -190,10 +189,16 @@ def test_unwritable_out_is_refused_before_running(monkeypatch, tmp_path) -> None
         bench.command(tmp_path / "bench.csv", quiet=True)
 
 
-def test_benchmarks_need_a_source_checkout(monkeypatch, tmp_path) -> None:
-    monkeypatch.setattr(amfc_pin, "__file__", str(tmp_path / "site-packages" / "amfc_pin" / "__init__.py"))
-    with pytest.raises(AmfcPinError, match="source checkout"):
+def test_benchmarks_are_found_in_the_package_or_the_checkout(monkeypatch, tmp_path) -> None:
+    package = tmp_path / "site-packages" / "amfc_pin"
+    package.mkdir(parents=True)
+    monkeypatch.setattr(bench, "__file__", str(package / "bench.py"))
+    with pytest.raises(AmfcPinError, match="no benchmarks folder"):
         bench.command(tmp_path / "bench.csv", quiet=True)
+    (tmp_path / "site-packages" / "benchmarks").mkdir()  # a source checkout's layout
+    assert bench.benchmarks_path() == tmp_path / "site-packages" / "benchmarks"
+    (package / "benchmarks").mkdir()  # the wheel's layout wins
+    assert bench.benchmarks_path() == package / "benchmarks"
 
 
 # --- The timed steps are the controllers' steps ------------------------------------------------

@@ -82,6 +82,24 @@ def test_figures_are_readable_pngs(reproduced: tuple[Path, str]) -> None:
         assert image.std() > 0.05  # not blank
 
 
+def test_figure_panels_have_units_and_load_legends() -> None:
+    from amfc_pin.experiment import RunSpec, run
+    from amfc_pin.plots import build_paper_figure
+
+    results = {p: run(RunSpec("amfc", "step", p, duration=0.2)) for p in (0.0, 2.5, 5.0)}
+    fig = build_paper_figure(results, "Fig. 2")
+    axes = fig.axes
+    assert len(axes) == 4
+    for ax, unit in zip(axes, ("[deg]", "[deg]", "[N·m]", "[N·m/rad]"), strict=True):
+        assert unit in ax.get_ylabel()
+        legend = ax.get_legend()
+        assert legend is not None
+        texts = [t.get_text() for t in legend.get_texts()]
+        assert all(any(load in t for t in texts) for load in ("0 kg", "2.5 kg", "5 kg")), texts
+    assert all(ax.get_xlabel() == "time [s]" for ax in axes[2:])
+    assert build_paper_figure({}, "empty").texts  # every load diverged: a note instead of empty axes
+
+
 def test_simulate_summary_csv_and_plot(tmp_path: Path) -> None:
     proc = cli("simulate", "--controller", "amfc", "--command", "ramp", "--payload", "2.5", "--duration", "1",
                "--csv", "run.csv", "--plot", "run.png", cwd=tmp_path)  # fmt: skip

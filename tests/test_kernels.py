@@ -26,9 +26,11 @@ def test_entry_points_equal_the_python_source(n: int, rng: np.random.Generator) 
     ):
         if out == "k_int+u":
             k_fast, k_slow, u_fast, u_slow = k3.copy(), k3.copy(), np.zeros(n), np.zeros(n)
-            fast(*args, k_fast, u_fast)
-            slow(*args, k_slow, u_slow)
+            g_fast, g_slow = np.zeros((3, n)), np.zeros((3, n))
+            fast(*args, k_fast, g_fast, u_fast)
+            slow(*args, k_slow, g_slow, u_slow)
             np.testing.assert_array_equal(k_fast, k_slow)
+            np.testing.assert_allclose(g_fast, g_slow, rtol=1e-14, atol=1e-14)
             np.testing.assert_allclose(u_fast, u_slow, rtol=1e-14, atol=1e-14)
         else:
             size = 2 * n if out == "x" else n

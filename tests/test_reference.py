@@ -62,7 +62,8 @@ def test_reference_model_is_critically_damped_second_order() -> None:
     eig = np.linalg.eigvals(ref.a_m)
     np.testing.assert_allclose(eig, -3.0, atol=1e-6)  # double pole at -ω (ζ = 1), eq. (3)
     x = np.r_[START, 0.1, 0.2, 0.3]
-    np.testing.assert_allclose(ref.acceleration(x, GOAL), (ref.a_m @ x + ref.b_m @ GOAL)[3:], rtol=1e-14)
+    # Eq. (3) row by row: ẍ = ω²(r - x) - 2ζω ẋ.
+    np.testing.assert_allclose((ref.a_m @ x + ref.b_m @ GOAL)[3:], 9.0 * (GOAL - START) - 6.0 * x[3:], rtol=1e-14)
 
 
 @pytest.mark.parametrize(

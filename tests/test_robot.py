@@ -58,8 +58,9 @@ def test_gravity_equals_paper_g2(configs: np.ndarray) -> None:
     scale = (A2 * (M2 + M3) + M2 * abs(X2) + M3 * Z3) * G  # largest |g2| term [N·m]
     for q in configs:
         g = pin.computeGeneralizedGravity(model, data, q)
-        # 1e-9 relative to the torque scale: the two are the same algebra, so only round-off differs.
-        assert abs(g[1] - paper_g2(q)) <= 1e-9 * scale, q
+        # 1e-9 relative: the same physics by two routes, so only round-off differs; the absolute floor,
+        # 1e-13 of the torque scale (~1e-11 N·m), is round-off where g2 crosses zero.
+        assert g[1] == pytest.approx(paper_g2(q), rel=1e-9, abs=1e-13 * scale), q
 
 
 def test_inertia_d11_equals_paper(configs: np.ndarray) -> None:

@@ -61,6 +61,17 @@ BAD_INPUTS = [
     (["compare", "--out", "blocker/x.csv"], ["cannot create folder"]),
     (["opcount", "--out", "blocker/x.csv"], ["cannot create folder"]),
     (["bench", "--out", "blocker/x.csv"], ["cannot create folder"]),
+    (["reproduce", "--out", "/proc/amfc-pin/results"], ["cannot create folder"]),  # unwritable even for root
+    (["simulate", "--csv", "/dev/null"], ["not a regular file"]),
+    (["simulate", "--csv", "a_folder"], ["is a folder"]),
+    (["compare", "--payloads", "0,,5"], ["none empty"]),
+    (["simulate", "--urdf", "prismatic.urdf"], ["joint2", "revolute"]),
+    (["simulate", "--urdf", "a_folder"], ["is a folder"]),
+    (["simulate", "--zeta", "1e100"], ["eq. (13)", "no accurate solution"]),
+    (["simulate", "--q", "1e300,1e300"], ["eq. (13)"]),
+    (["simulate", "--duration", "1e9"], ["samples", "accepted"]),
+    (["simulate", "--ts", "1e-9"], ["samples", "accepted"]),
+    (["simulate", "--duration", "1e-6"], ["samples", "between 1 and"]),
     (["simulate", "--bogus"], ["unrecognized arguments: --bogus"]),
     (["frobnicate"], ["invalid choice", "reproduce"]),
 ]
@@ -70,6 +81,7 @@ BAD_INPUTS = [
 def workdir(tmp_path: Path) -> Path:
     write_bad_urdfs(tmp_path)
     (tmp_path / "blocker").write_text("a file where a folder is wanted\n")
+    (tmp_path / "a_folder").mkdir()
     return tmp_path
 
 
@@ -100,6 +112,20 @@ def test_compare_records_divergence_and_completes_the_rest(tmp_path: Path) -> No
     assert others and all(r["status"] == "ok" and float(r["max_error_deg"]) >= 0 for r in others)
 
 
+def test_reproduce_records_divergence_and_writes_every_report(tmp_path: Path) -> None:
+    proc = cli("reproduce", "--duration", "0.5", "--f-prime", "1000", "--out", "out", cwd=tmp_path)
+    assert proc.returncode == 3, proc.stderr
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    for name in REPORTS:
+        assert (tmp_path / "out" / name).stat().st_size > 0
+    with (tmp_path / "out" / "tracking.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert all(r["status"].startswith("diverged: ") for r in rows if r["controller"] == "amfc")
+    assert all(r["status"] == "ok" for r in rows if r["controller"] != "amfc")
+    with (tmp_path / "out" / "table2.csv").open() as handle:
+        assert all(r["joint1_deg"] == "" for r in csv.DictReader(handle))  # no number where there is none
+
+
 def test_reproduce_is_byte_identical_across_processes(tmp_path: Path) -> None:
     first = cli("reproduce", "--quiet", "--duration", "1", "--out", "a", cwd=tmp_path)
     second = cli("reproduce", "--quiet", "--duration", "1", "--out", "b", cwd=tmp_path)
@@ -107,6 +133,8 @@ def test_reproduce_is_byte_identical_across_processes(tmp_path: Path) -> None:
     for name in CSV_REPORTS:
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
     assert first.stdout.replace("a/", "") == second.stdout.replace("b/", "")
+    for name in ("fig2.png", "fig3.png"):  # not required of figures, but true: same bytes
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
 
 
 def _complete_png(data: bytes) -> bool:
@@ -133,10 +161,9 @@ def test_interrupted_reproduce_never_leaves_a_partial_report(sig: signal.Signals
             assert stderr.strip() == ("amfc-pin: interrupted" if proc.returncode else "")
         for name in REPORTS:
             data = (tmp_path / "out" / name).read_bytes()
-            if name.endswith(".csv"):
-                assert data in (previous[name], new[name]), (name, delay)
-            else:
-                assert _complete_png(data), (name, delay)
+            # The old complete file or the new complete one (PNGs are byte-reproducible too).
+            assert data in (previous[name], new[name]), (name, delay)
+            assert name.endswith(".csv") or _complete_png(data)
         if sig == signal.SIGINT:
             assert not list((tmp_path / "out").glob(".*.tmp"))  # cleaned up on the way out
     # A later run removes what SIGKILL left and writes complete files.

@@ -17,6 +17,8 @@ Two forms share the design:
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,68 +36,106 @@ Q_POSITION_WEIGHT = 10.0
 Q_VELOCITY_WEIGHT = 1.0
 
 
+Matrix = float | Sequence[float] | np.ndarray  # a scalar (times I), a diagonal, or a full matrix
+
+
 @dataclass(frozen=True)
 class AmfcDesign:
-    """Diagonal design matrices of eqs. (10)-(11); each field is one value per joint or a scalar.
+    """Design matrices of eqs. (10)-(11).
 
-    The paper gives no values ("a tune-up stage ... is needed"). The defaults, F = M = 5000 and
-    F' = M' = 10 with G = N = I, come from the sweep of ``tools/tune_amfc.py`` (README, "How the
-    AMFC defaults were chosen"): every published cell at ≤ 23 % of the paper's error, for a peak
-    torque of about 380 N·m, with a factor two of margin on each gain before the 1 ms sampling
-    destabilizes the proportional term (F' = 40 diverges at Ts = 1 ms). Units make each term of u a
-    torque: with v in [rad·s⁻¹·(rad/s²)] (H e), gains on q in [N·m/rad], on q̇ in [N·m·s/rad].
+    Each of F, F', M, M', N is given as a scalar (that value times I), one value per joint (a
+    diagonal), or an n×n matrix; G is ``diag(g_position…, g_velocity…)``, or ``g_matrix`` (2n×2n)
+    when given. The decoupled form takes diagonal matrices only; the full form takes any.
+
+    The paper gives no values ("a tune-up stage ... is needed"). The defaults come from the sweep of
+    ``tools/tune_amfc.py`` (README, "How the defaults were chosen"): for the decoupled form
+    (:data:`DEFAULT_DESIGN`) F = M = 5000, F' = M' = 10, G = N = I puts every published cell at
+    ≤ 23 % of the paper's error for a peak torque of about 380 N·m; F' = 40 diverges at Ts = 1 ms.
+    The full form's coupled adaptation has a lower sampling limit (F' = 5 diverges), so its default
+    (:data:`FULL_FORM_DESIGN`) is F' = M' = 1. Units make each term of u a torque: with v = H e,
+    gains on q are in [N·m/rad], on q̇ in [N·m·s/rad].
 
     Attributes:
-        f: F, integral rate of the feedback gains, > 0.
-        f_prime: F', proportional weight of the feedback gains, ≥ 0.
-        m: M, integral rate of the feed-forward gain, > 0.
-        m_prime: M', proportional weight of the feed-forward gain, ≥ 0.
+        f: F, integral rate of the feedback gains, positive definite.
+        f_prime: F', proportional weight of the feedback gains, positive semidefinite.
+        m: M, integral rate of the feed-forward gain, positive definite.
+        m_prime: M', proportional weight of the feed-forward gain, positive semidefinite.
         g_position: G's diagonal entries on the positions, > 0.
         g_velocity: G's diagonal entries on the velocities, > 0.
-        n_command: N's diagonal, > 0.
+        n_command: N, positive definite.
+        g_matrix: A full G (2n×2n, positive definite) instead of the two diagonals; full form only.
     """
 
-    f: float | tuple[float, ...] = 5000.0
-    f_prime: float | tuple[float, ...] = 10.0
-    m: float | tuple[float, ...] = 5000.0
-    m_prime: float | tuple[float, ...] = 10.0
-    g_position: float | tuple[float, ...] = 1.0
-    g_velocity: float | tuple[float, ...] = 1.0
-    n_command: float | tuple[float, ...] = 1.0
+    f: Matrix = 5000.0
+    f_prime: Matrix = 10.0
+    m: Matrix = 5000.0
+    m_prime: Matrix = 10.0
+    g_position: Matrix = 1.0
+    g_velocity: Matrix = 1.0
+    n_command: Matrix = 1.0
+    g_matrix: np.ndarray | None = None
 
-    def vectors(self, n: int) -> dict[str, np.ndarray]:
-        """Each field as an array of shape (n,), checked: F, M, G, N > 0 and F', M' ≥ 0."""
-        out = {}
-        for name, strict in (
-            ("f", True),
-            ("f_prime", False),
-            ("m", True),
-            ("m_prime", False),
-            ("g_position", True),
-            ("g_velocity", True),
-            ("n_command", True),
-        ):
-            raw = np.asarray(getattr(self, name), dtype=float)
-            arr = np.full(n, float(raw)) if raw.ndim == 0 else raw
-            if arr.shape != (n,):
-                raise AmfcPinError(f"AMFC design {name} needs 1 or {n} values, got {arr.size}")
-            label = _MATRIX_NAME[name]
-            if not np.all(np.isfinite(arr)) or np.any(arr <= 0 if strict else arr < 0):
-                need = "positive definite (every diagonal entry > 0)" if strict else "positive semidefinite (≥ 0)"
-                raise AmfcPinError(f"AMFC design matrix {label} must be {need}, got diagonal {arr.tolist()}")
-            out[name] = arr
+    def summary(self) -> str:
+        """A short text of the design for reports, e.g. ``F=5000 F'=10 M=5000 M'=10 Gq=1 Gv=1 N=1``."""
+
+        def text(value: object) -> str:
+            arr = np.asarray(value, dtype=float)
+            return f"{float(arr):g}" if arr.ndim == 0 else "[" + " ".join(f"{v:g}" for v in arr.ravel()) + "]"
+
+        g = f"G={text(self.g_matrix)}" if self.g_matrix is not None else (
+            f"Gq={text(self.g_position)} Gv={text(self.g_velocity)}")  # fmt: skip
+        return (f"F={text(self.f)} F'={text(self.f_prime)} M={text(self.m)} M'={text(self.m_prime)} {g}"
+                f" N={text(self.n_command)}")  # fmt: skip
+
+    def matrices(self, n: int) -> dict[str, np.ndarray]:
+        """F, F', M, M', N (n×n) and G (2n×2n), checked: F, M, G, N positive definite, F', M' semidefinite.
+
+        Raises:
+            AmfcPinError: naming the matrix, for a wrong shape, a non-finite or asymmetric entry, or
+                an eigenvalue of the wrong sign.
+        """
+        out = {name: _square(getattr(self, name), n, label) for name, label in _LABELS.items()}
+        if self.g_matrix is None:
+            out["g"] = np.diag(np.r_[np.diag(_square(self.g_position, n, "G (positions)")),
+                                     np.diag(_square(self.g_velocity, n, "G (velocities)"))])  # fmt: skip
+        else:
+            out["g"] = _square(self.g_matrix, 2 * n, "G")
+        for name, label in (*_LABELS.items(), ("g", "G")):
+            _require_definite(out[name], label, semi=name in ("f_prime", "m_prime"))
         return out
 
 
-_MATRIX_NAME = {
-    "f": "F",
-    "f_prime": "F'",
-    "m": "M",
-    "m_prime": "M'",
-    "g_position": "G (positions)",
-    "g_velocity": "G (velocities)",
-    "n_command": "N",
-}
+FULL_FORM_DESIGN = AmfcDesign(f_prime=1.0, m_prime=1.0)
+DEFAULT_DESIGN = AmfcDesign()
+_LABELS = {"f": "F", "f_prime": "F'", "m": "M", "m_prime": "M'", "n_command": "N"}
+
+
+def default_design(form: str) -> AmfcDesign:
+    """The shipped design of ``form``: :data:`DEFAULT_DESIGN` (decoupled) or :data:`FULL_FORM_DESIGN`."""
+    return FULL_FORM_DESIGN if form == "full" else DEFAULT_DESIGN
+
+
+def _square(value: Matrix | None, n: int, label: str) -> np.ndarray:
+    raw = np.asarray(value, dtype=float)
+    if raw.ndim == 0:
+        return float(raw) * np.eye(n)
+    if raw.shape == (n,):
+        return np.diag(raw)
+    if raw.shape == (n, n):
+        return raw.copy()
+    raise AmfcPinError(f"AMFC design matrix {label} needs 1 value, {n} values or {n}×{n}, got shape {raw.shape}")
+
+
+def _require_definite(a: np.ndarray, label: str, semi: bool) -> None:
+    need = "positive semidefinite" if semi else "positive definite"
+    if not np.all(np.isfinite(a)):
+        raise AmfcPinError(f"AMFC design matrix {label} must be finite and {need}")
+    if not np.allclose(a, a.T, rtol=1e-12, atol=0.0):
+        raise AmfcPinError(f"AMFC design matrix {label} must be symmetric and {need}")
+    smallest = float(np.linalg.eigvalsh(a)[0])
+    scale = max(1.0, float(np.max(np.abs(a))))
+    if smallest < -1e-12 * scale if semi else smallest <= 0.0:
+        raise AmfcPinError(f"AMFC design matrix {label} must be {need}; its smallest eigenvalue is {smallest:.4g}")
 
 
 def default_q(n: int) -> np.ndarray:
@@ -113,8 +153,20 @@ def lyapunov_gain(a_m: np.ndarray, b_m: np.ndarray, q: np.ndarray) -> tuple[np.n
     if q.shape != a_m.shape:
         raise AmfcPinError(f"Q must be {a_m.shape[0]}×{a_m.shape[0]}, got shape {q.shape}")
     _require_spd(q, "Q")
-    p = scipy.linalg.solve_continuous_lyapunov(a_m.T, -q)
-    p = 0.5 * (p + p.T)
+    # The residual below is the check; scipy's and numpy's warnings about the same trouble would only
+    # add lines to the one-line error.
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        p = scipy.linalg.solve_continuous_lyapunov(a_m.T, -q)
+        p = 0.5 * (p + p.T)
+        residual = np.linalg.norm(a_m.T @ p + p @ a_m + q) / np.linalg.norm(q)
+    # 1e-8: a well-posed 2n×2n Lyapunov solve is exact to ~1e-14; overflow or a nearly singular A_m
+    # (ω or ζ far out of scale) shows as a residual of order 1.
+    if not np.isfinite(residual) or residual > 1e-8:
+        raise AmfcPinError(
+            "eq. (13) A_mᵀP + PA_m = -Q has no accurate solution for this reference model and Q"
+            f" (relative residual {residual:.2g}); keep ω, ζ and Q within a few decades of 1"
+        )
     _require_spd(p, "P (Lyapunov solution for this A_m and Q)")
     return p, b_m.T @ p
 
@@ -129,9 +181,7 @@ def _require_spd(a: np.ndarray, name: str) -> None:
 
 def nominal_inertia(model: pinocchio.Model, pose: np.ndarray) -> np.ndarray:
     """D(q) [kg·m²] of the nominal (believed) model at ``pose`` [rad], from CRBA."""
-    data = model.createData()
-    m = pinocchio.crba(model, data, np.asarray(pose, dtype=float)).copy()
-    return np.triu(m) + np.triu(m, 1).T
+    return pinocchio.crba(model, model.createData(), np.asarray(pose, dtype=float)).copy()  # Pinocchio 4: full M
 
 
 def model_following_gains(d: np.ndarray, zeta: np.ndarray, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -149,7 +199,7 @@ class AmfcController:
         trajectory: Reference model and command (the desired motion).
         d_nominal: Nominal inertia D [kg·m²] at the typical pose, for K_y and K_r; computed once,
             offline, never updated. The decoupled form uses its diagonal.
-        design: Design matrices F, F', M, M', G, N.
+        design: Design matrices F, F', M, M', G, N; None for :func:`default_design` of ``form``.
         q_weight: Q of eq. (13); default diag(10 … 10, 1 … 1).
         form: ``"decoupled"`` or ``"full"``.
         coupled_adaptation: Full form only: adapt every entry of ΔK_y, ΔK_r as eqs. (10)-(11) read
@@ -180,91 +230,85 @@ class AmfcController:
         self.form = form
         self.coupled_adaptation = coupled_adaptation
         self.record = record
-        self.design = design or AmfcDesign()
-        dv = self.design.vectors(n)
+        self.design = design if design is not None else default_design(form)
+        mats = self.design.matrices(n)
         self.p, self.h = lyapunov_gain(ref.a_m, ref.b_m, default_q(n) if q_weight is None else q_weight)
         d_used = np.diag(np.diag(d)) if form == "decoupled" else d
         self.k_y, self.k_r = model_following_gains(d_used, ref.zeta, ref.omega)
-        ts = ref.ts
+        idx = np.arange(n)
         if form == "decoupled":
-            idx = np.arange(n)
-            off = self.h.copy()
-            off[idx, idx] = 0.0
-            off[idx, n + idx] = 0.0
-            if np.any(off != 0.0):
-                raise AmfcPinError("the decoupled AMFC needs a per-joint H; give a Q that is diagonal per joint")
-            g = np.vstack([dv["g_position"], dv["g_velocity"], dv["n_command"]])
+            _require_per_joint(self.h, "H = B_mᵀP", "give a Q that is diagonal per joint")
+            for name, label in (*_LABELS.items(), ("g", "G")):
+                _require_per_joint(mats[name], label, "use --form full for a coupled design")
+            f, fp, m, mp, nn, g = (np.diag(mats[k]) for k in ("f", "f_prime", "m", "m_prime", "n_command", "g"))
+            signal_weight = np.vstack([g[:n], g[n:], nn])  # G's and N's diagonals, per signal
             self.kernel_constants = np.vstack(
                 [
                     self.h[idx, idx],
                     self.h[idx, n + idx],
-                    ts * np.vstack([dv["f"], dv["f"], dv["m"]]) * g,
-                    np.vstack([dv["f_prime"], dv["f_prime"], dv["m_prime"]]) * g,
+                    ref.ts * np.vstack([f, f, m]) * signal_weight,
+                    np.vstack([fp, fp, mp]) * signal_weight,
                 ]
             )
-            """The (8, n) constants of :func:`amfc_pin.kernels.amfc_law`."""
+            """The (8, n) constants of :func:`amfc_pin.kernels.amfc_law`: h_p, h_v, Ts·F·G, F'·G rows."""
         else:
-            self._f, self._fp = np.diag(dv["f"]), np.diag(dv["f_prime"])
-            self._m, self._mp = np.diag(dv["m"]), np.diag(dv["m_prime"])
-            self._g = np.diag(np.r_[dv["g_position"], dv["g_velocity"]])
-            self._n = np.diag(dv["n_command"])
+            self._f, self._fp, self._m, self._mp = mats["f"], mats["f_prime"], mats["m"], mats["m_prime"]
+            self._g, self._n = mats["g"], mats["n_command"]
             self._mask_y = np.ones((n, 2 * n)) if coupled_adaptation else np.hstack([np.eye(n), np.eye(n)])
             self._mask_r = np.ones((n, n)) if coupled_adaptation else np.eye(n)
-        self._u = np.zeros(n)
         self._log: dict[str, list[np.ndarray]] = {}
         self.reset(trajectory.x[:n], trajectory.x[n:])
+
+    def fixed_gain_rows(self) -> np.ndarray:
+        """Each joint's own fixed gains, shape (3, n): -K_y,ii, -K_y,i(n+i), K_r,ii (eq. 6's fixed part)."""
+        n = self.trajectory.model.n
+        idx = np.arange(n)
+        return np.vstack([-self.k_y[idx, idx], -self.k_y[idx, n + idx], self.k_r[idx, idx]])
 
     def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
         """Reference model to the plant's state, adaptive gains to zero (ΔK(0) = 0)."""
         n = self.trajectory.model.n
         self.trajectory.reset(q0, qd0)
         if self.form == "decoupled":
-            idx = np.arange(n)
-            self._k_int = np.vstack([-self.k_y[idx, idx], -self.k_y[idx, n + idx], self.k_r[idx, idx]])
+            self.integral_state = self.fixed_gain_rows()
+            """The kernel's integral state (3, n): fixed gains plus the integral terms of eqs. (10)-(11)."""
+            self._gains = self.integral_state.copy()  # the gains of the last step, written by the kernel
         else:
             self._ky_int = np.zeros((n, 2 * n))  # integral part of ΔK_y
             self._kr_int = np.zeros((n, n))
-            self._dky = np.zeros((n, 2 * n))
-            self._dkr = np.zeros((n, n))
-        self._log = {"x": [], "r": [], "y": [], "k_int": [], "delta_k": []}
+            self._gains = self.fixed_gain_rows()
+        self._log = {"x": [], "r": [], "gains": []}
 
     def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Eq. (6) at the current sample, then the reference model one period on [N·m]."""
         traj = self.trajectory
         x, r = traj.x, traj.r
         if self.form == "decoupled":
-            u = np.empty_like(self._u)
-            amfc_law_call(q, qd, x, r, self.kernel_constants, self._k_int, u)
+            u = np.empty_like(q)
+            amfc_law_call(q, qd, x, r, self.kernel_constants, self.integral_state, self._gains, u)
         else:
             u = self._full_step(q, qd, x, r)
         if self.record:
-            self._record(x, r, q, qd)
+            self._log["x"].append(x.copy())
+            self._log["r"].append(r.copy())
+            self._log["gains"].append(self._gains.copy())
         traj.advance()
         return u
 
     def _full_step(self, q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray) -> np.ndarray:
         ts = self.trajectory.model.ts
+        n = self.trajectory.model.n
         y = np.concatenate([q, qd])
         v = self.h @ (x - y)  # eqs. (5), (7)
         w_y = np.outer(v, self._g @ y) * self._mask_y
         w_r = np.outer(v, self._n @ r) * self._mask_r
         self._ky_int += ts * (self._f @ w_y)  # eq. (10), integral term
         self._kr_int += ts * (self._m @ w_r)  # eq. (11)
-        self._dky = self._ky_int + self._fp @ w_y
-        self._dkr = self._kr_int + self._mp @ w_r
-        return (-self.k_y + self._dky) @ y + (self.k_r + self._dkr) @ r  # eq. (6)
-
-    def _record(self, x: np.ndarray, r: np.ndarray, q: np.ndarray, qd: np.ndarray) -> None:
-        log = self._log
-        log["x"].append(x.copy())
-        log["r"].append(r.copy())
-        log["y"].append(np.concatenate([q, qd]))
-        if self.form == "decoupled":
-            log["k_int"].append(self._k_int.copy())
-        else:
-            n = self.trajectory.model.n
-            idx = np.arange(n)
-            log["delta_k"].append(np.vstack([self._dky[idx, idx], self._dky[idx, n + idx], self._dkr[idx, idx]]))
+        k_y = -self.k_y + self._ky_int + self._fp @ w_y  # -K_y + ΔK_y
+        k_r = self.k_r + self._kr_int + self._mp @ w_r  # K_r + ΔK_r
+        idx = np.arange(n)
+        self._gains = np.vstack([k_y[idx, idx], k_y[idx, n + idx], k_r[idx, idx]])
+        return k_y @ y + k_r @ r  # eq. (6)
 
     def logs(self) -> dict[str, np.ndarray]:
         """Per-step logs, one row per step.
@@ -272,27 +316,26 @@ class AmfcController:
         Returns:
             ``x`` reference state [rad, rad/s] (N+1, 2n); ``r`` command [rad] (N+1, n);
             ``delta_k_position`` ΔK_y,ii [N·m/rad], ``delta_k_velocity`` ΔK_y,i(n+i) [N·m·s/rad] and
-            ``delta_k_r`` ΔK_r,ii [N·m/rad], each (N+1, n): the adaptive gains used at each step.
+            ``delta_k_r`` ΔK_r,ii [N·m/rad], each (N+1, n): each joint's own adaptive gains as used
+            at each step.
         """
         if not self._log["x"]:
             return {}
-        n = self.trajectory.model.n
-        x, r, y = (np.array(self._log[k]) for k in ("x", "r", "y"))
-        if self.form == "decoupled":
-            idx = np.arange(n)
-            k_int = np.array(self._log["k_int"])  # (N+1, 3, n), fixed gains included
-            c = self.kernel_constants
-            v = c[0] * (x[:, :n] - y[:, :n]) + c[1] * (x[:, n:] - y[:, n:])
-            signals = np.stack([y[:, :n], y[:, n:], r], axis=1)
-            total = k_int + c[5:8] * v[:, None, :] * signals
-            fixed = np.vstack([-self.k_y[idx, idx], -self.k_y[idx, n + idx], self.k_r[idx, idx]])
-            delta = total - fixed
-        else:
-            delta = np.array(self._log["delta_k"])
+        delta = np.array(self._log["gains"]) - self.fixed_gain_rows()
         return {
-            "x": x,
-            "r": r,
+            "x": np.array(self._log["x"]),
+            "r": np.array(self._log["r"]),
             "delta_k_position": delta[:, 0],
             "delta_k_velocity": delta[:, 1],
             "delta_k_r": delta[:, 2],
         }
+
+
+def _require_per_joint(a: np.ndarray, label: str, hint: str) -> None:
+    """Refuse entries coupling joints: a must be diagonal, or (n × 2n) diagonal in each n × n block."""
+    rows = a.shape[0]
+    mask = np.zeros_like(a, dtype=bool)
+    for block in range(a.shape[1] // rows):
+        mask[:, block * rows : (block + 1) * rows] = np.eye(rows, dtype=bool)
+    if np.any(a[~mask] != 0.0):
+        raise AmfcPinError(f"the decoupled AMFC needs a per-joint {label}; {hint}")
