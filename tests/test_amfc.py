@@ -124,3 +124,29 @@ def test_closed_loop_error_bound_at_5kg() -> None:
 def test_bad_design_is_refused(kwargs: dict, match: str) -> None:
     with pytest.raises(AmfcPinError, match=match):
         make(**kwargs)
+
+
+FULL_F = np.array([[5000.0, 1000.0, 0.0], [1000.0, 5000.0, 500.0], [0.0, 500.0, 5000.0]])  # SPD, coupled
+
+
+def test_full_form_takes_full_design_matrices_and_runs() -> None:
+    design = AmfcDesign(f=FULL_F, m=FULL_F, f_prime=1.0, m_prime=1.0, g_matrix=np.eye(6) + 0.1 * np.ones((6, 6)))
+    result = closed_loop(make(design=design, form="full"), duration=1.0)
+    assert max(m.max_error_deg for m in joint_metrics(result)) < TABLE_II[5.0][2]
+
+
+@pytest.mark.parametrize(
+    ("design", "form", "match"),
+    [
+        (AmfcDesign(f=FULL_F), "decoupled", "per-joint F; use --form full"),
+        (AmfcDesign(g_matrix=np.eye(6) + 0.1 * np.ones((6, 6))), "decoupled", "per-joint G"),
+        (AmfcDesign(f=FULL_F - 6000 * np.eye(3)), "full", "F must be positive definite; its smallest eigenvalue"),
+        (AmfcDesign(m_prime=np.diag([1.0, -1.0, 1.0])), "full", "M' must be positive semidefinite"),
+        (AmfcDesign(f=np.triu(FULL_F)), "full", "F must be symmetric"),
+        (AmfcDesign(n_command=np.ones(4)), "full", "N needs 1 value, 3 values or 3×3"),
+        (AmfcDesign(g_matrix=-np.eye(6)), "full", "G must be positive definite"),
+    ],
+)
+def test_design_matrices_are_checked(design: AmfcDesign, form: str, match: str) -> None:
+    with pytest.raises(AmfcPinError, match=match.replace("(", r"\(")):
+        make(design=design, form=form)
