@@ -180,17 +180,17 @@ def _amfc_case(robot: Robot, ctrl: AmfcController, inputs: StepInputs, reference
     n = robot.n
     q, qd, x, r = inputs.q, inputs.qd, inputs.x, inputs.r
     c = ctrl.kernel_constants
-    k0 = ctrl.fixed_gain_rows()  # the integral state after reset
-    k_int = k0.copy()
-    gains = np.zeros((3, n))
+    state0 = ctrl.initial_kernel_state()
+    k0 = state0[:3]  # its integral rows
+    state = state0.copy()
     u = np.zeros(n)
 
     def amfc_step() -> np.ndarray:
-        amfc_law_call(q, qd, x, r, c, k_int, gains, u)
+        amfc_law_call(q, qd, x, r, c, state, u)
         return u
 
     def reset() -> None:
-        k_int[:] = k0
+        state[:] = state0
 
     # Closed form of the m-th call: v = H e (eq. 7), w = v·s, k_m = k0 + m·a·w, u = Σ (k_m + b·w)·s.
     s = np.vstack([q, qd, r])

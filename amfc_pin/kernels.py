@@ -18,14 +18,14 @@ import numba
 
 
 @numba.njit(cache=True)
-def amfc_law(q, qd, x, r, c, k_int, gains, u):
+def amfc_law(q, qd, x, r, c, state, u):
     """Decoupled AMFC law, eqs. (5)-(11) with diagonal design matrices, one loop per joint.
 
     Per joint i:
         e = x - y (eq. 5); v_i = h_p e_p + h_v e_v (eq. 7, H = B_mᵀP per joint);
         for each signal s ∈ {position q_i, velocity q̇_i, command r_i}:
-            w = v_i·s;  k_int[s] += a_s·w (integral term, rectangle rule);
-            gain_s = k_int[s] + b_s·w (proportional term);
+            w = v_i·s;  k_s += a_s·w (integral term, rectangle rule);
+            gain_s = k_s + b_s·w (proportional term);
         u_i = Σ_s gain_s · s (eq. 6).
 
     Args:
@@ -35,11 +35,11 @@ def amfc_law(q, qd, x, r, c, k_int, gains, u):
         r: Command [rad], shape (n,).
         c: Constants, shape (8, n), rows h_p, h_v, a_p, a_v, a_r, b_p, b_v, b_r: H's per-joint
             entries, a = Ts·F·G (Ts·M·N for the command) and b = F'·G (M'·N).
-        k_int: Integral state, shape (3, n), rows position, velocity, command gain, *including* the
-            fixed gains (-K_y, +K_r): eqs. (8)-(9)'s ΔK(0) term, so the fixed part costs no
-            addition per step. Updated in place.
-        gains: Output, shape (3, n): this step's total gains (-K_y + ΔK_y)_ii, (-K_y + ΔK_y)_i(n+i),
-            (K_r + ΔK_r)_ii, for the logs; stores only, no arithmetic.
+        state: Shape (6, n), updated in place. Rows 0-2 are the integral state of the position,
+            velocity and command gains, *including* the fixed gains (-K_y, +K_r): eqs. (8)-(9)'s
+            ΔK(0) term, so the fixed part costs no addition per step. Rows 3-5 receive this step's
+            total gains (-K_y + ΔK_y)_ii, (-K_y + ΔK_y)_i(n+i), (K_r + ΔK_r)_ii, for the logs
+            (stores only, no arithmetic; one array rather than two saves an argument per call).
         u: Output torque [N·m], shape (n,).
     """
     n = q.shape[0]
@@ -51,18 +51,18 @@ def amfc_law(q, qd, x, r, c, k_int, gains, u):
         wp = vi * yp
         wv = vi * yv
         wr = vi * ri
-        kp = k_int[0, i] + c[2, i] * wp
-        kv = k_int[1, i] + c[3, i] * wv
-        kr = k_int[2, i] + c[4, i] * wr
-        k_int[0, i] = kp
-        k_int[1, i] = kv
-        k_int[2, i] = kr
+        kp = state[0, i] + c[2, i] * wp
+        kv = state[1, i] + c[3, i] * wv
+        kr = state[2, i] + c[4, i] * wr
+        state[0, i] = kp
+        state[1, i] = kv
+        state[2, i] = kr
         gp = kp + c[5, i] * wp
         gv = kv + c[6, i] * wv
         gr = kr + c[7, i] * wr
-        gains[0, i] = gp
-        gains[1, i] = gv
-        gains[2, i] = gr
+        state[3, i] = gp
+        state[4, i] = gv
+        state[5, i] = gr
         u[i] = gp * yp + gv * yv + gr * ri
 
 
@@ -115,7 +115,7 @@ def entry_point(kernel: numba.core.dispatcher.Dispatcher, *types: numba.types.Ty
     return kernel.overloads[types].entry_point
 
 
-amfc_law_call = entry_point(amfc_law, VEC, VEC, VEC, VEC, MAT, MAT, MAT, VEC)
+amfc_law_call = entry_point(amfc_law, VEC, VEC, VEC, VEC, MAT, MAT, VEC)
 reference_update_call = entry_point(reference_update, VEC, VEC, VEC, MAT, VEC)
 tracking_acceleration_call = entry_point(tracking_acceleration, VEC, VEC, VEC, VEC, MAT, VEC)
 mass_times_plus_call = entry_point(mass_times_plus, MAT, VEC, VEC, VEC)

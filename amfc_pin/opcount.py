@@ -251,10 +251,9 @@ def count_step(name: str, controllers: dict[str, Any], chain: Chain, inputs: Ste
     q, qd, x, r = wrap(inputs.q), wrap(inputs.qd), wrap(inputs.x), wrap(inputs.r)
     amfc = controllers["amfc"]
     if name == "amfc":
-        c, k_int, u = wrap(amfc.kernel_constants), wrap(amfc.fixed_gain_rows()), np.empty(n, dtype=object)
-        gains = np.empty((3, n), dtype=object)
+        c, state, u = wrap(amfc.kernel_constants), wrap(amfc.initial_kernel_state()), np.empty(n, dtype=object)
         with counting() as ops:
-            amfc_law.py_func(q, qd, x, r, c, k_int, gains, u)
+            amfc_law.py_func(q, qd, x, r, c, state, u)
         return ops, unwrap(u)
     if name == "amfc-reference-model":
         coefficients, r_next = wrap(amfc.trajectory.model.per_joint_coefficients()), wrap(inputs.r_next)

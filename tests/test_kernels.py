@@ -12,7 +12,7 @@ from amfc_pin import kernels
 def test_entry_points_equal_the_python_source(n: int, rng: np.random.Generator) -> None:
     v = lambda k=n: rng.normal(size=k)  # noqa: E731
     q, qd, x, r = v(), v(), v(2 * n), v()
-    c8, k3 = rng.normal(size=(8, n)), rng.normal(size=(3, n))
+    c8, k6 = rng.normal(size=(8, n)), rng.normal(size=(6, n))
     for fast, slow, args, out in (
         (kernels.amfc_law_call, kernels.amfc_law.py_func, (q, qd, x, r, c8), "k_int+u"),
         (kernels.reference_update_call, kernels.reference_update.py_func, (x, r, v(), rng.normal(size=(8, n))), "x"),
@@ -25,12 +25,10 @@ def test_entry_points_equal_the_python_source(n: int, rng: np.random.Generator) 
         (kernels.mass_times_plus_call, kernels.mass_times_plus.py_func, (rng.normal(size=(n, n)), q, qd), "u"),
     ):
         if out == "k_int+u":
-            k_fast, k_slow, u_fast, u_slow = k3.copy(), k3.copy(), np.zeros(n), np.zeros(n)
-            g_fast, g_slow = np.zeros((3, n)), np.zeros((3, n))
-            fast(*args, k_fast, g_fast, u_fast)
-            slow(*args, k_slow, g_slow, u_slow)
-            np.testing.assert_array_equal(k_fast, k_slow)
-            np.testing.assert_allclose(g_fast, g_slow, rtol=1e-14, atol=1e-14)
+            k_fast, k_slow, u_fast, u_slow = k6.copy(), k6.copy(), np.zeros(n), np.zeros(n)
+            fast(*args, k_fast, u_fast)
+            slow(*args, k_slow, u_slow)
+            np.testing.assert_allclose(k_fast, k_slow, rtol=1e-14, atol=1e-14)
             np.testing.assert_allclose(u_fast, u_slow, rtol=1e-14, atol=1e-14)
         else:
             size = 2 * n if out == "x" else n

@@ -159,7 +159,7 @@ def test_counted_code_computes_what_the_compiled_kernels_and_the_controllers_do(
     counted = {key: count_step(key, controllers, chain, inputs)[1] for key in CONTROLLERS}
     # The compiled kernels on the same floats.
     u = np.empty(robot.n)
-    amfc_law(q, qd, inputs.x, inputs.r, amfc.kernel_constants, amfc.fixed_gain_rows(), np.empty((3, robot.n)), u)
+    amfc_law(q, qd, inputs.x, inputs.r, amfc.kernel_constants, amfc.initial_kernel_state(), u)
     assert _relative(counted["amfc"], u) <= RTOL
     x_next = np.empty(2 * robot.n)
     reference_update(inputs.x, inputs.r, inputs.r_next, amfc.trajectory.model.per_joint_coefficients(), x_next)

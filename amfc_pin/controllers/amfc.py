@@ -265,14 +265,22 @@ class AmfcController:
         idx = np.arange(n)
         return np.vstack([-self.k_y[idx, idx], -self.k_y[idx, n + idx], self.k_r[idx, idx]])
 
+    def initial_kernel_state(self) -> np.ndarray:
+        """The decoupled kernel's (6, n) state after :meth:`reset`.
+
+        Its integral rows hold the fixed gains (ΔK(0) = 0), and so do its last-gains rows.
+        """
+        return np.vstack([self.fixed_gain_rows()] * 2)
+
     def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
         """Reference model to the plant's state, adaptive gains to zero (ΔK(0) = 0)."""
         n = self.trajectory.model.n
         self.trajectory.reset(q0, qd0)
         if self.form == "decoupled":
-            self.integral_state = self.fixed_gain_rows()
-            """The kernel's integral state (3, n): fixed gains plus the integral terms of eqs. (10)-(11)."""
-            self._gains = self.integral_state.copy()  # the gains of the last step, written by the kernel
+            self.kernel_state = self.initial_kernel_state()
+            """The kernel's (6, n) state: fixed gains plus the integral terms of eqs. (10)-(11), then the
+            total gains of the last step (``_gains`` is a view of those)."""
+            self._gains = self.kernel_state[3:]
         else:
             self._ky_int = np.zeros((n, 2 * n))  # integral part of ΔK_y
             self._kr_int = np.zeros((n, n))
@@ -285,7 +293,7 @@ class AmfcController:
         x, r = traj.x, traj.r
         if self.form == "decoupled":
             u = np.empty_like(q)
-            amfc_law_call(q, qd, x, r, self.kernel_constants, self.integral_state, self._gains, u)
+            amfc_law_call(q, qd, x, r, self.kernel_constants, self.kernel_state, u)
         else:
             u = self._full_step(q, qd, x, r)
         if self.record:
