@@ -330,6 +330,9 @@ def format_table(rows: Sequence[BenchRow]) -> str:
     return "\n".join(lines)
 
 
+EXIT_BENCHMARK_FAILED = 1  # a benchmark failed or pytest did not run: neither bad input (2) nor divergence (3)
+
+
 def benchmarks_path() -> Path:
     """The ``benchmarks/`` folder: shipped inside the installed package, or else in the source checkout.
 
@@ -413,8 +416,8 @@ def command(out: Path | None = None, quiet: bool = False) -> int:
         quiet: No progress on stderr.
 
     Returns:
-        0, or pytest's nonzero exit code after a one-line message on stderr if a benchmark failed
-        (a wrong result fails its benchmark).
+        0, or :data:`EXIT_BENCHMARK_FAILED` (1) after a one-line message on stderr naming pytest's
+        exit code, if a benchmark failed (a wrong result fails its benchmark).
 
     Raises:
         AmfcPinError: if there is no source checkout with ``benchmarks/``, or the output folder
@@ -429,7 +432,7 @@ def command(out: Path | None = None, quiet: bool = False) -> int:
         returncode, output = run_pytest(benchmarks, json_path, progress)
         if returncode != 0:
             print(f"amfc-pin bench: {_failure_line(returncode, output)}", file=sys.stderr)
-            return returncode
+            return EXIT_BENCHMARK_FAILED
         if not json_path.is_file():
             raise AmfcPinError("pytest-benchmark wrote no JSON report; is pytest-benchmark installed?")
         report = json.loads(json_path.read_text(encoding="utf-8"))

@@ -2,15 +2,18 @@
 
 Exit codes: 0 success; 2 bad input (one line ``amfc-pin: error: ...`` on stderr); 3 a run
 diverged (``simulate``), or some cell did (``compare``, ``reproduce``: the reports are still
-written, with the cell's ``status``); 130 interrupted by Ctrl-C; 143 terminated by SIGTERM.
+written, with the cell's ``status``); 1 a benchmark failed (``bench``); 130 interrupted by Ctrl-C;
+141 stdout closed by its reader; 143 terminated by SIGTERM.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
+from typing import TypeVar
 
 from . import __version__
 from .commands import COMMANDS, DEFAULT_DURATION
@@ -35,6 +38,7 @@ from .study import (
 )
 from .validate import choice, finite_number
 
+T = TypeVar("T")
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
 DEFAULT_OUT = Path("results")
@@ -55,10 +59,10 @@ class _Parser(argparse.ArgumentParser):
         raise AmfcPinError(f"{message} (see '{self.prog} --help')")
 
 
-def _argument(parse):
+def _argument(parse: Callable[[str], T]) -> Callable[[str], T]:
     """Let argparse print our message: it replaces a ValueError's text with a generic one."""
 
-    def wrapped(text: str):
+    def wrapped(text: str) -> T:
         try:
             return parse(text)
         except AmfcPinError as exc:
@@ -68,7 +72,7 @@ def _argument(parse):
     return wrapped
 
 
-def _number(name: str, minimum: float | None = None, strict: bool = False):
+def _number(name: str, minimum: float | None = None, strict: bool = False) -> Callable[[str], float]:
     def parse(text: str) -> float:
         try:
             value = float(text)
@@ -79,13 +83,23 @@ def _number(name: str, minimum: float | None = None, strict: bool = False):
     return _argument(parse)
 
 
-def _number_list(name: str):
+def _items(text: str, what: str, example: str) -> list[str]:
+    """Comma-separated items: none empty, none twice."""
+    parts = [part.strip() for part in text.split(",")]
+    if not text.strip() or any(not part for part in parts):
+        raise AmfcPinError(f"{what} takes a comma-separated list with no empty item, e.g. {example}; got {text!r}")
+    if len(set(parts)) != len(parts):
+        raise AmfcPinError(f"{what} lists an item twice: {text!r}")
+    return parts
+
+
+def _number_list(name: str) -> Callable[[str], list[float]]:
     def parse(text: str) -> list[float]:
-        parts = [part.strip() for part in text.split(",")]
-        if not text.strip() or any(not part for part in parts):
-            raise AmfcPinError(f"{name} takes comma-separated numbers with none empty, e.g. 0,2.5,5; got {text!r}")
         one = _number(name, minimum=0.0)
-        return [one(part) for part in parts]
+        values = [one(part) for part in _items(text, name, "0,2.5,5")]
+        if len(set(values)) != len(values):
+            raise AmfcPinError(f"{name} lists a value twice: {text!r}")
+        return values
 
     return _argument(parse)
 
@@ -94,9 +108,7 @@ def _number_list(name: str):
 def _robot_list(text: str) -> list[str]:
     from .robots import CHAIN_SIZES, NAMED_ROBOTS, ROBOTS
 
-    names = [part.strip() for part in text.split(",") if part.strip()]
-    if not names:
-        raise AmfcPinError("--robots needs at least one robot name, e.g. puma600,ur5")
+    names = _items(text, "--robots", "puma600,ur5")
     for name in names:
         if name not in ROBOTS:
             raise AmfcPinError(
@@ -108,10 +120,7 @@ def _robot_list(text: str) -> list[str]:
 
 @_argument
 def _controller_list(text: str) -> list[str]:
-    names = [part.strip() for part in text.split(",") if part.strip()]
-    if not names:
-        raise AmfcPinError(f"--controllers needs at least one of {', '.join(CONTROLLER_NAMES)}")
-    return [choice(name, "controller", CONTROLLER_NAMES) for name in names]
+    return [choice(name, "controller", CONTROLLER_NAMES) for name in _items(text, "--controllers", "amfc,newton-euler")]
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
@@ -134,7 +143,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
-def _number_list_signed(name: str):
+def _number_list_signed(name: str) -> Callable[[str], tuple[float, ...]]:
     def parse(text: str) -> tuple[float, ...]:
         one = _number(name)
         values = tuple(one(part.strip()) for part in text.split(","))
@@ -280,6 +289,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     choice(args.controller, "controller", CONTROLLER_NAMES)
     choice(args.command, "command", COMMANDS)
     (spec,) = _specs(args, [(args.controller, args.command, args.payload)])
+    if args.csv is not None and args.plot is not None and args.csv.resolve() == args.plot.resolve():
+        raise AmfcPinError(f"--csv and --plot name the same file {str(args.csv)!r}; give two names")
     for path in (args.csv, args.plot):
         if path is not None:
             prepare_folder(path)
@@ -333,6 +344,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_opcount(args: argparse.Namespace) -> int:
+    if args.out is not None and args.plot is not None and args.out.resolve() == args.plot.resolve():
+        raise AmfcPinError(f"--out and --plot name the same file {str(args.out)!r}; give two names")
     for path in (args.out, args.plot):
         if path is not None:
             prepare_folder(path)
@@ -342,9 +355,11 @@ def _cmd_opcount(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import benchmarks_path, command
+
+    benchmarks_path()  # refuse a missing benchmarks folder before any output folder is made
     if args.out is not None:
         prepare_folder(args.out)
-    from .bench import command
 
     return command(args.out, args.quiet)
 

@@ -73,6 +73,12 @@ class RunSpec:
                 f"duration {self.duration:g} s at Ts = {self.ts:g} s is {self.duration / self.ts:.3g} samples;"
                 f" between 1 and {MAX_SAMPLES:,} are accepted"
             )
+        periods = self.duration / self.ts
+        if abs(periods - round(periods)) > 1e-9 * max(1.0, periods):
+            raise AmfcPinError(
+                f"duration {self.duration:g} s is {periods:.6g} sampling periods of {self.ts:g} s;"
+                " a whole number of periods is accepted"
+            )
 
 
 def build_controller(spec: RunSpec) -> Controller:

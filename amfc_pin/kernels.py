@@ -14,11 +14,16 @@ point does not check its arguments: the callers pass only their own C-contiguous
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numba
+import numpy as np
 
 
 @numba.njit(cache=True)
-def amfc_law(q, qd, x, r, c, state, u):
+def amfc_law(
+    q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray, state: np.ndarray, u: np.ndarray
+) -> None:
     """Decoupled AMFC law, eqs. (5)-(11) with diagonal design matrices, one loop per joint.
 
     Per joint i:
@@ -67,7 +72,7 @@ def amfc_law(q, qd, x, r, c, state, u):
 
 
 @numba.njit(cache=True)
-def reference_update(x, r_now, r_next, c, x_out):
+def reference_update(x: np.ndarray, r_now: np.ndarray, r_next: np.ndarray, c: np.ndarray, x_out: np.ndarray) -> None:
     """Reference model one sampling period on, eq. (4) discretized exactly, joint by joint.
 
     ``c`` (8, n) from :meth:`ReferenceModel.per_joint_coefficients`; writes ``x_out`` (2n,).
@@ -81,7 +86,9 @@ def reference_update(x, r_now, r_next, c, x_out):
 
 
 @numba.njit(cache=True)
-def tracking_acceleration(q, qd, x, r, c, a_out):
+def tracking_acceleration(
+    q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray, a_out: np.ndarray
+) -> None:
     """Desired acceleration of the model-based baselines: ẍ + K_v ė + K_p e [rad/s²].
 
     ẍ = ω²(r - x) - 2ζω ẋ is the reference model's own acceleration (eq. 3), e = x - q and
@@ -95,7 +102,7 @@ def tracking_acceleration(q, qd, x, r, c, a_out):
 
 
 @numba.njit(cache=True)
-def mass_times_plus(m, a, b, u):
+def mass_times_plus(m: np.ndarray, a: np.ndarray, b: np.ndarray, u: np.ndarray) -> None:
     """U = M a + b for symmetric M (n, n) [N·m]."""
     n = a.shape[0]
     for i in range(n):
@@ -109,7 +116,7 @@ VEC = numba.float64[::1]  # a C-contiguous float64 vector
 MAT = numba.float64[:, ::1]  # a C-contiguous float64 matrix
 
 
-def entry_point(kernel: numba.core.dispatcher.Dispatcher, *types: numba.types.Type):
+def entry_point(kernel: numba.core.dispatcher.Dispatcher, *types: numba.types.Type) -> Callable[..., None]:
     """Compile the numba ``kernel`` for exactly ``types`` and return that compilation's entry point."""
     kernel.compile(types)
     return kernel.overloads[types].entry_point

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import scipy.linalg
 
@@ -103,11 +105,14 @@ class ReferenceTrajectory:
         command: r(t) [rad], a callable of time [s] (e.g. :class:`amfc_pin.commands.Command`).
     """
 
-    def __init__(self, model: ReferenceModel, command) -> None:
+    def __init__(self, model: ReferenceModel, command: Callable[[float], np.ndarray]) -> None:
         from .kernels import reference_update_call
 
         self.model = model
         self.command = command
+        shape = np.shape(command(0.0))
+        if shape != (model.n,):
+            raise AmfcPinError(f"the command gives {shape} values; the reference model has {model.n} joints")
         self._update = reference_update_call
         self._coefficients = model.per_joint_coefficients()
         self.x = np.zeros(2 * model.n)
@@ -117,7 +122,9 @@ class ReferenceTrajectory:
 
     def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
         """Start the model at the plant's initial state: x_0 = [q0; q̇0]."""
-        self.x = np.concatenate([np.asarray(q0, dtype=float), np.asarray(qd0, dtype=float)])
+        self.x = np.concatenate([np.asarray(q0, dtype=float).ravel(), np.asarray(qd0, dtype=float).ravel()])
+        if self.x.shape != (2 * self.model.n,):
+            raise AmfcPinError(f"the initial state needs {self.model.n} positions and velocities, got {self.x.size}")
         self._k = 0
         self.r = np.asarray(self.command(0.0), dtype=float)
 

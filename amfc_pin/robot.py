@@ -117,6 +117,12 @@ def load_urdf(path: str | Path, joints: tuple[str, ...] = PUMA600_JOINTS) -> pin
             )
     check_inertias(model)
     model.gravity.linear = GRAVITY
+    m = pinocchio.crba(model, model.createData(), pinocchio.neutral(model))
+    if not np.all(np.isfinite(m)) or np.linalg.eigvalsh(m)[0] <= 1e-12 * max(1.0, float(np.abs(m).max())):
+        raise AmfcPinError(
+            f"URDF {str(path)!r}: the mass matrix at q = 0 is not positive definite; check each joint's axis"
+            " (a zero axis moves nothing)"
+        )
     return model
 
 
@@ -139,6 +145,12 @@ def load_puma600(payload: float = 0.0, urdf: str | Path | None = None) -> pinocc
     model = load_urdf(puma600_urdf_path() if urdf is None else urdf)
     if not model.existFrame(WRIST_CENTRE_FRAME):
         raise AmfcPinError(f"URDF has no {WRIST_CENTRE_FRAME!r} frame; it is where the payload sits")
+    parent = model.frames[model.getFrameId(WRIST_CENTRE_FRAME)].parentJoint
+    if parent != model.njoints - 1:
+        raise AmfcPinError(
+            f"URDF frame {WRIST_CENTRE_FRAME!r} hangs on joint {model.names[parent]!r}; the payload's point must be"
+            f" carried by the last joint, {model.names[model.njoints - 1]!r}"
+        )
     if mass > 0.0:
         frame = model.frames[model.getFrameId(WRIST_CENTRE_FRAME)]
         point = pinocchio.Inertia(mass, frame.placement.translation.copy(), np.zeros((3, 3)))

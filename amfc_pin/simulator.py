@@ -39,7 +39,9 @@ class SimulationResult:
 
 
 @numba.njit(cache=True)
-def _rk4_stage(q, v, dq, dv, h, q_out, v_out):
+def _rk4_stage(
+    q: np.ndarray, v: np.ndarray, dq: np.ndarray, dv: np.ndarray, h: float, q_out: np.ndarray, v_out: np.ndarray
+) -> None:
     """q_out = q + h·dq, v_out = v + h·dv (an intermediate RK4 point)."""
     for i in range(q.shape[0]):
         q_out[i] = q[i] + h * dq[i]
@@ -47,7 +49,10 @@ def _rk4_stage(q, v, dq, dv, h, q_out, v_out):
 
 
 @numba.njit(cache=True)
-def _rk4_finish(q, v, v2, v3, v4, a1, a2, a3, a4, h, q_bound):
+def _rk4_finish(
+    q: np.ndarray, v: np.ndarray, v2: np.ndarray, v3: np.ndarray, v4: np.ndarray,
+    a1: np.ndarray, a2: np.ndarray, a3: np.ndarray, a4: np.ndarray, h: float, q_bound: float,
+) -> int:  # fmt: skip
     """Advance (q, v) in place by the RK4 weights; return -1, or the 0-based first bad joint.
 
     A joint is bad when its position or velocity is non-finite or |q| exceeds ``q_bound`` [rad].

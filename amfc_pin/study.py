@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
 
-from .controllers.amfc import default_design
+from .controllers.amfc import Q_POSITION_WEIGHT, Q_VELOCITY_WEIGHT, default_design
 from .errors import SimulationDiverged
 from .experiment import JointMetrics, RunSpec, joint_metrics, run
 from .paper import PAPER_LOADS_KG, paper_max_error
@@ -25,9 +25,11 @@ TRACKING_COLUMNS = (
     "believed_model",
     "ts_s",
     "omega_rad_s",
+    "zeta",
     "duration_s",
     "amfc_form",
     "amfc_design",
+    "q_weights",
     "urdf",
 )
 
@@ -105,11 +107,13 @@ def tracking_rows(cells: Iterable[Cell]) -> list[tuple[object, ...]]:
             paper = paper_max_error(spec.command, spec.payload, joint) if spec.controller == "amfc" else None
             values = (None, None, None) if m is None else (m.max_error_deg, m.rms_error_deg, m.max_abs_torque_nm)
             amfc = spec.controller == "amfc"
+            q_pos, q_vel = spec.q_weights or (Q_POSITION_WEIGHT, Q_VELOCITY_WEIGHT)
+            q_text = f"{q_pos:g} {q_vel:g}"
             design = (spec.design or default_design(spec.form)).summary() if amfc else None
             rows.append(
                 (spec.controller, spec.command, float(spec.payload), joint, *values, paper, cell.status,
-                 believed_model(spec), float(spec.ts), float(omega), float(spec.duration),
-                 spec.form if amfc else None, design, spec.urdf or "shipped")
+                 believed_model(spec), float(spec.ts), float(omega), float(spec.zeta), float(spec.duration),
+                 spec.form if amfc else None, design, q_text if amfc else None, spec.urdf or "shipped")
             )  # fmt: skip
     return rows
 

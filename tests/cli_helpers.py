@@ -43,3 +43,10 @@ def write_bad_urdfs(folder: Path) -> None:
     prismatic = good.replace('<joint name="joint2" type="revolute">', '<joint name="joint2" type="prismatic">')
     assert prismatic != good
     (folder / "prismatic.urdf").write_text(prismatic)
+    (folder / "zero_axis.urdf").write_text(good.replace('<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>'))
+    moved = good.replace(
+        '<parent link="link3"/>\n    <child link="wrist_centre"/>',
+        '<parent link="link1"/>\n    <child link="wrist_centre"/>',
+    )
+    assert moved != good
+    (folder / "wrist_on_link1.urdf").write_text(moved)

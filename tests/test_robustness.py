@@ -64,7 +64,14 @@ BAD_INPUTS = [
     (["reproduce", "--out", "/proc/amfc-pin/results"], ["cannot create folder"]),  # unwritable even for root
     (["simulate", "--csv", "/dev/null"], ["not a regular file"]),
     (["simulate", "--csv", "a_folder"], ["is a folder"]),
-    (["compare", "--payloads", "0,,5"], ["none empty"]),
+    (["compare", "--payloads", "0,,5"], ["no empty item"]),
+    (["compare", "--controllers", "amfc,amfc"], ["twice"]),
+    (["opcount", "--robots", "ur5,ur5"], ["twice"]),
+    (["simulate", "--csv", "same.png", "--plot", "same.png"], ["same file"]),
+    (["simulate", "--duration", "0.0025"], ["whole number of periods"]),
+    (["compare", "--out", "/sys/amfc-pin.csv"], ["cannot write to folder"]),  # exists, refuses even root
+    (["simulate", "--urdf", "wrist_on_link1.urdf"], ["last joint"]),
+    (["simulate", "--urdf", "zero_axis.urdf"], ["axis"]),
     (["simulate", "--urdf", "prismatic.urdf"], ["joint2", "revolute"]),
     (["simulate", "--urdf", "a_folder"], ["is a folder"]),
     (["simulate", "--zeta", "1e100"], ["eq. (13)", "no accurate solution"]),

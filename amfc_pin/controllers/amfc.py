@@ -28,6 +28,7 @@ import scipy.linalg
 from ..errors import AmfcPinError
 from ..kernels import amfc_law_call
 from ..reference import ReferenceTrajectory
+from .base import measured_state
 
 FORMS = ("decoupled", "full")
 # Section III, item (2) (READING.md: the scan lost one 10): weight 10 on each position error, 1 on
@@ -96,8 +97,8 @@ class AmfcDesign:
         """
         out = {name: _square(getattr(self, name), n, label) for name, label in _LABELS.items()}
         if self.g_matrix is None:
-            out["g"] = np.diag(np.r_[np.diag(_square(self.g_position, n, "G (positions)")),
-                                     np.diag(_square(self.g_velocity, n, "G (velocities)"))])  # fmt: skip
+            out["g"] = np.diag(np.r_[_diagonal(self.g_position, n, "G (positions)"),
+                                     _diagonal(self.g_velocity, n, "G (velocities)")])  # fmt: skip
         else:
             out["g"] = _square(self.g_matrix, 2 * n, "G")
         for name, label in (*_LABELS.items(), ("g", "G")):
@@ -124,6 +125,15 @@ def _square(value: Matrix | None, n: int, label: str) -> np.ndarray:
     if raw.shape == (n, n):
         return raw.copy()
     raise AmfcPinError(f"AMFC design matrix {label} needs 1 value, {n} values or {n}×{n}, got shape {raw.shape}")
+
+
+def _diagonal(value: Matrix, n: int, label: str) -> np.ndarray:
+    raw = np.asarray(value, dtype=float)
+    if raw.ndim == 0:
+        return np.full(n, float(raw))
+    if raw.shape == (n,):
+        return raw.copy()
+    raise AmfcPinError(f"AMFC design {label} takes 1 or {n} values (a full G goes in g_matrix), got shape {raw.shape}")
 
 
 def _require_definite(a: np.ndarray, label: str, semi: bool) -> None:
@@ -290,6 +300,7 @@ class AmfcController:
     def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Eq. (6) at the current sample, then the reference model one period on [N·m]."""
         traj = self.trajectory
+        q, qd = measured_state(q, qd, traj.model.n)
         x, r = traj.x, traj.r
         if self.form == "decoupled":
             u = np.empty_like(q)

@@ -6,6 +6,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ..errors import AmfcPinError
+
 
 @runtime_checkable
 class Controller(Protocol):
@@ -29,3 +31,20 @@ class Controller(Protocol):
     def logs(self) -> dict[str, np.ndarray]:
         """What the controller recorded at each step since :meth:`reset`, one row per step."""
         ...
+
+
+def measured_state(q: np.ndarray, qd: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``q``, ``qd`` as C-contiguous float64 arrays of shape (n,), as the compiled kernels need them.
+
+    Arrays that already are pass through uncopied (about 0.1 µs each); others are converted.
+
+    Raises:
+        AmfcPinError: if either does not hold ``n`` values (a controller built for another arm).
+    """
+    q = np.ascontiguousarray(q, dtype=np.float64)
+    qd = np.ascontiguousarray(qd, dtype=np.float64)
+    if q.shape != (n,) or qd.shape != (n,):
+        raise AmfcPinError(
+            f"this controller is built for {n} joints; it was given q of shape {q.shape} and q̇ of shape {qd.shape}"
+        )
+    return q, qd

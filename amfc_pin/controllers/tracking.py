@@ -10,6 +10,7 @@ import pinocchio
 from ..errors import AmfcPinError
 from ..kernels import tracking_acceleration_call
 from ..reference import ReferenceTrajectory
+from .base import measured_state
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,9 @@ class ModelBasedTracker:
 
     def desired_acceleration(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """ẍ + K_v ė + K_p e at the current sample [rad/s²]."""
+        return self._desired_acceleration(*measured_state(q, qd, self.trajectory.model.n))
+
+    def _desired_acceleration(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         traj = self.trajectory
         tracking_acceleration_call(q, qd, traj.x, traj.r, self.kernel_constants, self._a)
         return self._a
@@ -81,7 +85,8 @@ class ModelBasedTracker:
 
     def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Torque for the current sample [N·m], then the reference model one period on."""
-        u = self.torque(q, qd, self.desired_acceleration(q, qd))
+        q, qd = measured_state(q, qd, self.trajectory.model.n)
+        u = self.torque(q, qd, self._desired_acceleration(q, qd))
         if self.record:
             self._log["x"].append(self.trajectory.x.copy())
             self._log["r"].append(self.trajectory.r.copy())
