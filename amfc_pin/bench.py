@@ -404,7 +404,7 @@ def command(out: Path | None = None, quiet: bool = False) -> int:
     """Run all the benchmarks once and write ``bench.csv``: the ``amfc-pin bench`` command.
 
     The benchmarks run in one pytest-benchmark subprocess on the ``benchmarks/`` folder of the
-    source checkout (they take a minute or so). The CSV has one row per benchmark, columns
+    wheel or the source checkout (they take about 6 s here). The CSV has one row per benchmark, columns
     :data:`COLUMNS`: ``benchmark, robot, n, controller, median_us, iqr_us, rounds, ratio_to_amfc``,
     then ``iterations``, ``real_time_factor`` (simulator rows), ``multiplications`` and ``additions``
     (the operation counts of the ``step`` rows). A table of the same always goes
@@ -420,12 +420,12 @@ def command(out: Path | None = None, quiet: bool = False) -> int:
         exit code, if a benchmark failed (a wrong result fails its benchmark).
 
     Raises:
-        AmfcPinError: if there is no source checkout with ``benchmarks/``, or the output folder
-            cannot be written.
+        AmfcPinError: if no ``benchmarks/`` folder is found (neither in the package nor beside it),
+            or the output folder cannot be written.
     """
     benchmarks = benchmarks_path()
     if out is not None:
-        prepare_folder(out)  # refuse an unwritable path before the minute of benchmarks, not after
+        prepare_folder(out)  # refuse an unwritable path before the benchmarks run, not after
     progress = Progress("bench", quiet=quiet)
     with tempfile.TemporaryDirectory(prefix="amfc-pin-bench-") as tmp:
         json_path = Path(tmp) / "bench.json"
