@@ -270,27 +270,21 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
                  out / "fig3.png")  # fmt: skip
     print(tables["table2"], end="\n\n")
     print(tables["table3"], end="\n\n")
-    rows = tracking_rows(cells)
-    peak = {}
-    for r in rows:
-        if r[0] == "amfc" and r[6] is not None:
-            peak[(r[1], r[2])] = max(peak.get((r[1], r[2]), 0.0), r[6])
-    print(
-        "AMFC peak torque, max over joints [N·m]: " + ", ".join(f"{c} {p:g} kg {v:.0f}" for (c, p), v in peak.items())
-    )
+    peaks = [
+        f"{c.spec.command} {c.spec.payload:g} kg {max(m.max_abs_torque_nm for m in c.metrics):.0f}"
+        for c in cells
+        if c.spec.controller == "amfc" and c.metrics is not None
+    ]
+    print("AMFC peak torque, max over joints [N·m]: " + ", ".join(peaks))
     print(f"wrote {out}/tracking.csv, table2.csv, table3.csv, table4.csv, fig2.png, fig3.png")
-    if any_diverged(cells):
-        print("amfc-pin: some runs diverged; see the status column of tracking.csv", file=sys.stderr)
-        return EXIT_DIVERGED
-    return 0
+    return _grid_exit_code(cells, "tracking.csv")
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     choice(args.controller, "controller", CONTROLLER_NAMES)
     choice(args.command, "command", COMMANDS)
     (spec,) = _specs(args, [(args.controller, args.command, args.payload)])
-    if args.csv is not None and args.plot is not None and args.csv.resolve() == args.plot.resolve():
-        raise AmfcPinError(f"--csv and --plot name the same file {str(args.csv)!r}; give two names")
+    _require_distinct(args.csv, args.plot, "--csv and --plot")
     for path in (args.csv, args.plot):
         if path is not None:
             prepare_folder(path)
@@ -337,15 +331,25 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     print(format_tracking(rows))
     if args.out is not None:
         print(f"wrote {write_csv(args.out, TRACKING_COLUMNS, rows)}")
+    return _grid_exit_code(cells, str(args.out) if args.out is not None else "the table")
+
+
+def _grid_exit_code(cells: list, where: str) -> int:
+    """0, or :data:`EXIT_DIVERGED` with one line on stderr if any cell of the grid diverged."""
     if any_diverged(cells):
-        print("amfc-pin: some runs diverged; see the status column", file=sys.stderr)
+        print(f"amfc-pin: some runs diverged; see the status column of {where}", file=sys.stderr)
         return EXIT_DIVERGED
     return 0
 
 
+def _require_distinct(a: Path | None, b: Path | None, flags: str) -> None:
+    """Refuse two output options that name one file (the second write would replace the first)."""
+    if a is not None and b is not None and a.resolve() == b.resolve():
+        raise AmfcPinError(f"{flags} name the same file {str(a)!r}; give two names")
+
+
 def _cmd_opcount(args: argparse.Namespace) -> int:
-    if args.out is not None and args.plot is not None and args.out.resolve() == args.plot.resolve():
-        raise AmfcPinError(f"--out and --plot name the same file {str(args.out)!r}; give two names")
+    _require_distinct(args.out, args.plot, "--out and --plot")
     for path in (args.out, args.plot):
         if path is not None:
             prepare_folder(path)

@@ -62,7 +62,6 @@ class ModelBasedTracker:
         self.kernel_constants = np.vstack([ref.omega**2, 2 * ref.zeta * ref.omega, self.k_p, self.k_v])
         """The (4, n) constants of :func:`amfc_pin.kernels.tracking_acceleration`: ω², 2ζω, K_p, K_v."""
         self._a = np.zeros(n)
-        self._u = np.zeros(n)
         self._log: dict[str, list[np.ndarray]] = {}
 
     def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
