@@ -1,6 +1,20 @@
-"""One exception root for everything amfc-pin refuses or cannot finish."""
+"""One exception root for everything amfc-pin refuses or cannot finish, and the exit codes of its CLI."""
 
 from __future__ import annotations
+
+import enum
+
+
+class ExitCode(enum.IntEnum):
+    """The exit status of ``amfc-pin`` (the README's table lists the same)."""
+
+    OK = 0
+    BENCHMARK_FAILED = 1  # a benchmark failed or pytest did not run
+    BAD_INPUT = 2  # one line ``amfc-pin: error: ...`` on stderr
+    DIVERGED = 3  # a run diverged; a grid's reports are still written, the cell marked in ``status``
+    INTERRUPTED = 130  # Ctrl-C (SIGINT)
+    BROKEN_PIPE = 141  # stdout closed by its reader
+    TERMINATED = 143  # SIGTERM
 
 
 class AmfcPinError(ValueError):

@@ -10,12 +10,12 @@ from pathlib import Path
 
 
 def amfc_pin_executable() -> list[str]:
-    """The installed console script next to this interpreter, else ``python -m amfc_pin.cli``."""
+    """The installed console script next to this interpreter, else ``python -m amfc_pin``."""
     script = Path(sys.executable).with_name("amfc-pin")
     if script.exists():
         return [str(script)]
     found = shutil.which("amfc-pin")
-    return [found] if found else [sys.executable, "-m", "amfc_pin.cli"]
+    return [found] if found else [sys.executable, "-m", "amfc_pin"]
 
 
 def cli(*args: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess[str]:

@@ -2,36 +2,42 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import scipy.linalg
 
 from amfc_pin import AmfcPinError, load_puma600, simulate
-from amfc_pin.commands import paper_command
-from amfc_pin.controllers.amfc import (
-    AmfcController,
+from amfc_pin.control.amfc import (
+    AmfcBase,
     AmfcDesign,
-    default_q,
+    amfc_controller,
     lyapunov_gain,
     model_following_gains,
     nominal_inertia,
 )
-from amfc_pin.experiment import TYPICAL_POSE_DEG, RunSpec, joint_metrics, run
-from amfc_pin.paper import TABLE_II
-from amfc_pin.reference import ReferenceModel, ReferenceTrajectory
+from amfc_pin.control.motion import paper_command
+from amfc_pin.control.reference import ReferenceModel, ReferenceTrajectory
+from amfc_pin.paper import TABLE_II, TYPICAL_POSE_DEG
+from amfc_pin.study.spec import RunSpec, joint_metrics, run
 
 D_NOMINAL = nominal_inertia(load_puma600(), np.radians(TYPICAL_POSE_DEG))
 
 
-def make(kind: str = "step", **kwargs) -> AmfcController:
+def make(kind: str = "step", design: AmfcDesign | None = None, q_weight=None, **changes) -> AmfcBase:
+    """An AMFC on the paper's ``kind`` command; ``changes`` (form, coupled_adaptation) go into the design."""
     omega = 3.0 if kind == "step" else 5.0
     traj = ReferenceTrajectory(ReferenceModel(1.0, omega, 1e-3, 3), paper_command(kind))
-    return AmfcController(traj, D_NOMINAL, **kwargs)
+    design = design or AmfcDesign()
+    if q_weight is not None:
+        changes["q_matrix"] = q_weight
+    return amfc_controller(traj, D_NOMINAL, dataclasses.replace(design, **changes))
 
 
 def test_p_solves_lyapunov_and_h_is_bm_transpose_p() -> None:
     ref = ReferenceModel(1.0, 3.0, 1e-3, 3)
-    q = default_q(3)
+    q = AmfcDesign().q(3)
     np.testing.assert_array_equal(np.diag(q), [10, 10, 10, 1, 1, 1])  # Section III item (2)
     p, h = lyapunov_gain(ref.a_m, ref.b_m, q)
     np.testing.assert_allclose(ref.a_m.T @ p + p @ ref.a_m, -q, atol=1e-12)  # eq. (13)
@@ -54,7 +60,7 @@ def test_fixed_gains_are_the_model_following_criterion() -> None:
     np.testing.assert_allclose(k_r, bp_plus @ ref.b_m, rtol=1e-10, atol=1e-10)
 
 
-def closed_loop(controller: AmfcController, payload: float = 5.0, duration: float = 1.0):
+def closed_loop(controller: AmfcBase, payload: float = 5.0, duration: float = 1.0):
     return simulate(load_puma600(payload), controller, duration, paper_command("step").start)
 
 
@@ -109,21 +115,24 @@ def test_closed_loop_error_bound_at_5kg() -> None:
 
 
 @pytest.mark.parametrize(
-    ("kwargs", "match"),
+    ("design", "kwargs", "match"),
     [
-        ({"design": AmfcDesign(f=0.0)}, "F must be positive definite"),
-        ({"design": AmfcDesign(m=-1.0)}, "M must be positive definite"),
-        ({"design": AmfcDesign(f_prime=-1.0)}, "F' must be positive semidefinite"),
-        ({"design": AmfcDesign(g_velocity=0.0)}, "G"),
-        ({"design": AmfcDesign(n_command=float("nan"))}, "N"),
-        ({"q_weight": np.diag([10, 10, 10, 1, 1, -1.0])}, "Q must be positive definite"),
-        ({"q_weight": np.eye(3)}, "Q must be 6×6"),
-        ({"form": "other"}, "unknown AMFC form"),
+        ({"f": 0.0}, {}, "F must be positive definite"),
+        ({"m": -1.0}, {}, "M must be positive definite"),
+        ({"f_prime": -1.0}, {}, "F' must be positive semidefinite"),
+        ({"g_velocity": 0.0}, {}, "G"),
+        ({"n_command": float("nan")}, {}, "N must be finite"),
+        ({"f": "abc"}, {}, "F must be a number"),
+        ({}, {"q_weight": np.diag([10, 10, 10, 1, 1, -1.0])}, "Q must be positive definite"),
+        ({}, {"q_weight": np.eye(3)}, "Q must be 6×6"),
+        ({"form": "other"}, {}, "unknown AMFC form"),
+        ({"q_weights": (1, 2, 3)}, {}, "q_weights take two numbers"),
+        ({"q_weights": (10, 0)}, {}, "Q velocity weight must be > 0"),
     ],
 )
-def test_bad_design_is_refused(kwargs: dict, match: str) -> None:
+def test_bad_design_is_refused(design: dict, kwargs: dict, match: str) -> None:
     with pytest.raises(AmfcPinError, match=match):
-        make(**kwargs)
+        make(design=AmfcDesign(**design), **kwargs)
 
 
 FULL_F = np.array([[5000.0, 1000.0, 0.0], [1000.0, 5000.0, 500.0], [0.0, 500.0, 5000.0]])  # SPD, coupled

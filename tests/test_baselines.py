@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from amfc_pin import load_puma600
-from amfc_pin.commands import paper_command
-from amfc_pin.controllers.computed_torque import ComputedTorqueController
-from amfc_pin.controllers.newton_euler import NewtonEulerController
-from amfc_pin.experiment import RunSpec, joint_metrics, run
-from amfc_pin.reference import ReferenceModel, ReferenceTrajectory
+from amfc_pin.control.computed_torque import ComputedTorqueController
+from amfc_pin.control.motion import paper_command
+from amfc_pin.control.newton_euler import NewtonEulerController
+from amfc_pin.control.reference import ReferenceModel, ReferenceTrajectory
+from amfc_pin.study.spec import RunSpec, joint_metrics, run
 
 
 def test_computed_torque_equals_newton_euler(rng: np.random.Generator) -> None:

@@ -12,21 +12,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from amfc_pin import bench
-from amfc_pin.bench import (
-    BENCH_ROBOTS,
-    COLUMNS,
-    REFERENCE_MODEL,
-    STEP_CONTROLLERS,
-    rows_from_json,
-    step_case,
-)
-from amfc_pin.dynamics import chain_from_model
+from amfc_pin.bench import runner as bench
+from amfc_pin.bench.cases import BENCH_ROBOTS, step_case
+from amfc_pin.bench.runner import COLUMNS, rows_from_json
+from amfc_pin.control import registry
 from amfc_pin.errors import AmfcPinError
-from amfc_pin.opcount import build_controllers, count_step, sample_inputs
-from amfc_pin.robots import load_robot
+from amfc_pin.opcount.count import build_controllers, count_step, sample_inputs
+from amfc_pin.opcount.dynamics import chain_from_model
+from amfc_pin.plant.arms import load_robot
 
 ROBOT_N = {"puma600": 3, "ur5": 6}
+REFERENCE_MODEL = "amfc-reference-model"
+STEP_CONTROLLERS = registry.step_names()
 
 
 def entry(kind: str, robot: str, controller: str, median_s: float, **extra: float) -> dict:
@@ -55,12 +52,12 @@ FIXTURE = {
         entry("simulator", "puma600", "amfc", 0.0150, simulated_s=1.0),
     ],
 }
-# (benchmark, robot, controller, ratio to amfc, real-time factor), in report order.
+# (benchmark, robot, controller, ratio to amfc, real-time factor), in report order (registry's step order).
 EXPECTED = [
     ("step", "puma600", "amfc", 1.0, None),
+    ("step", "puma600", REFERENCE_MODEL, 0.8, None),
     ("step", "puma600", "computed-torque", 4.0, None),
     ("step", "puma600", "newton-euler", 2.4, None),
-    ("step", "puma600", REFERENCE_MODEL, 0.8, None),
     ("step", "ur5", "amfc", 1.0, None),
     ("step", "ur5", "newton-euler", 2.5, None),
     ("controller-step", "puma600", "amfc", 1.0, None),
@@ -128,7 +125,7 @@ def test_command_writes_the_csv_and_prints_the_table(monkeypatch, tmp_path, caps
         "ratio_to_amfc",
     ]
     assert table[1] == ["step", "puma600", "3", "amfc", "0.5", "0.05", "500", "1", "200", "", "42", "33"]
-    assert table[3] == ["step", "puma600", "3", "newton-euler", "1.2", "0.12", "500", "2.4", "200", "", "", ""]
+    assert table[4] == ["step", "puma600", "3", "newton-euler", "1.2", "0.12", "500", "2.4", "200", "", "", ""]
     assert table[-1] == [
         "simulator",
         "puma600",
@@ -189,16 +186,12 @@ def test_unwritable_out_is_refused_before_running(monkeypatch, tmp_path) -> None
         bench.command(tmp_path / "bench.csv", quiet=True)
 
 
-def test_benchmarks_are_found_in_the_package_or_the_checkout(monkeypatch, tmp_path) -> None:
-    package = tmp_path / "site-packages" / "amfc_pin"
-    package.mkdir(parents=True)
-    monkeypatch.setattr(bench, "__file__", str(package / "bench.py"))
+def test_benchmarks_are_package_data(monkeypatch, tmp_path) -> None:
+    assert (bench.benchmarks_path() / "test_steps.py").is_file()
+    monkeypatch.setattr(bench.importlib.resources, "files", lambda package: tmp_path)
     with pytest.raises(AmfcPinError, match="no benchmarks folder"):
         bench.command(tmp_path / "bench.csv", quiet=True)
-    (tmp_path / "site-packages" / "benchmarks").mkdir()  # a source checkout's layout
-    assert bench.benchmarks_path() == tmp_path / "site-packages" / "benchmarks"
-    (package / "benchmarks").mkdir()  # the wheel's layout wins
-    assert bench.benchmarks_path() == package / "benchmarks"
+    assert not (tmp_path / "bench.csv").exists()
 
 
 # --- The timed steps are the controllers' steps ------------------------------------------------

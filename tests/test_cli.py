@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from amfc_pin.paper import TABLE_II, TABLE_III
-from amfc_pin.study import TRACKING_COLUMNS
+from amfc_pin.study.paper_study import TRACKING_COLUMNS
 
 from cli_helpers import cli
 
@@ -83,8 +83,8 @@ def test_figures_are_readable_pngs(reproduced: tuple[Path, str]) -> None:
 
 
 def test_figure_panels_have_units_and_load_legends() -> None:
-    from amfc_pin.experiment import RunSpec, run
-    from amfc_pin.plots import build_paper_figure
+    from amfc_pin.report.figures import build_paper_figure
+    from amfc_pin.study.spec import RunSpec, run
 
     results = {p: run(RunSpec("amfc", "step", p, duration=0.2)) for p in (0.0, 2.5, 5.0)}
     fig = build_paper_figure(results, "Fig. 2")

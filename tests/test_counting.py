@@ -3,8 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from amfc_pin.counting import Counted, OpCount, cos, counting, sin, sqrt, unwrap, wrap
 from amfc_pin.errors import AmfcPinError
+from amfc_pin.opcount.counting import Counted, OpCount, cos, counting, sin, sqrt, unwrap, wrap
 
 
 def test_each_operation_counts_once_in_its_own_tally():

@@ -4,10 +4,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from amfc_pin.counting import Counted, counting, unwrap
-from amfc_pin.dynamics import ZERO, chain_from_model, crba, nonlinear_effects, rnea
 from amfc_pin.errors import AmfcPinError
-from amfc_pin.robots import ROBOTS, build_chain, load_robot
+from amfc_pin.opcount.counting import Counted, counting, unwrap
+from amfc_pin.opcount.dynamics import ZERO, chain_from_model, crba, nonlinear_effects, rnea
+from amfc_pin.plant.arms import ROBOTS, build_chain, load_robot
 
 # Rounding is relative: some 10⁴ roundings of 1.1e-16 each, in a different order from Pinocchio's,
 # leave ~1e-14 of the largest torque (seen: 1.4e-14 on chain-29). 1e-10 of max(1, ‖·‖∞) has a

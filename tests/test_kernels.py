@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from amfc_pin import kernels
+from amfc_pin.control import kernels
 
 
 @pytest.mark.parametrize("n", [3, 7])

@@ -5,23 +5,18 @@ import csv
 import numpy as np
 import pytest
 
-from amfc_pin.counting import counting, wrap
-from amfc_pin.dynamics import chain_from_model, crba, nonlinear_effects, rnea
+from amfc_pin.cli.main import opcount_command as command
+from amfc_pin.control.kernels import amfc_law, reference_update, tracking_acceleration
+from amfc_pin.control.registry import step_names
 from amfc_pin.errors import AmfcPinError
-from amfc_pin.kernels import amfc_law, reference_update, tracking_acceleration
-from amfc_pin.opcount import (
-    COLUMNS,
-    CONTROLLERS,
-    PAPER,
-    build_controllers,
-    command,
-    count_step,
-    format_table,
-    sample_inputs,
-    write_table4,
-)
-from amfc_pin.robots import NAMED_ROBOTS, ROBOTS, load_robot
+from amfc_pin.opcount.count import build_controllers, count_step, count_table, sample_inputs
+from amfc_pin.opcount.counting import counting, wrap
+from amfc_pin.opcount.dynamics import chain_from_model, crba, nonlinear_effects, rnea
+from amfc_pin.opcount.table import COLUMNS, format_table
+from amfc_pin.paper import TABLE_IV as PAPER
+from amfc_pin.plant.arms import NAMED_ROBOTS, ROBOTS, load_robot
 
+CONTROLLERS = step_names()
 REQUIRED = (
     "robot",
     "n",
@@ -170,10 +165,8 @@ def test_counted_code_computes_what_the_compiled_kernels_and_the_controllers_do(
     assert _relative(counted["amfc-reference-model"], amfc.trajectory.x) <= RTOL  # step advanced the model
 
 
-def test_write_table4_has_the_named_robots(tmp_path):
-    path = write_table4(tmp_path / "sub" / "table4.csv")
-    with path.open(newline="") as handle:
-        rows = list(csv.DictReader(handle))
+def test_table4_has_the_named_robots():
+    rows = [dict(zip(COLUMNS, (str(v) for v in row.csv_row()), strict=True)) for row in count_table(NAMED_ROBOTS)]
     assert [(r["robot"], r["controller"]) for r in rows] == [(b, c) for b in NAMED_ROBOTS for c in CONTROLLERS]
     assert _row({"rows": rows}, "puma600", "newton-euler")["paper_multiplications"] == str(150 * 3 - 48)
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 from hypothesis import given, settings
@@ -9,11 +11,11 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from amfc_pin import load_puma600
-from amfc_pin.commands import Command
-from amfc_pin.controllers.amfc import AmfcController, AmfcDesign, model_following_gains, nominal_inertia
-from amfc_pin.dynamics import chain_from_model, rnea
-from amfc_pin.experiment import TYPICAL_POSE_DEG
-from amfc_pin.reference import ReferenceModel, ReferenceTrajectory
+from amfc_pin.control.amfc import AmfcBase, AmfcDesign, amfc_controller, model_following_gains, nominal_inertia
+from amfc_pin.control.motion import Command
+from amfc_pin.control.reference import ReferenceModel, ReferenceTrajectory
+from amfc_pin.opcount.dynamics import chain_from_model, rnea
+from amfc_pin.paper import TYPICAL_POSE_DEG
 
 MODELS = {p: load_puma600(p) for p in (0.0, 2.5, 5.0)}
 CHAINS = {p: chain_from_model(m) for p, m in MODELS.items()}
@@ -53,9 +55,9 @@ def test_counted_rnea_equals_pinocchio(payload: float, q, qd, qdd) -> None:
     np.testing.assert_allclose(ours, tau, rtol=0, atol=1e-10 * max(1.0, np.abs(tau).max()))
 
 
-def _controller(form: str, start: np.ndarray, goal: np.ndarray, design: AmfcDesign) -> AmfcController:
+def _controller(form: str, start: np.ndarray, goal: np.ndarray, design: AmfcDesign) -> AmfcBase:
     traj = ReferenceTrajectory(ReferenceModel(1.0, 3.0, 1e-3, 3), Command("step", start, goal))
-    ctrl = AmfcController(traj, D_NOMINAL, design, form=form, coupled_adaptation=False)
+    ctrl = amfc_controller(traj, D_NOMINAL, dataclasses.replace(design, form=form, coupled_adaptation=False))
     if form == "full":  # the same fixed gains as the decoupled form: D's diagonal
         ctrl.k_y, ctrl.k_r = model_following_gains(np.diag(np.diag(D_NOMINAL)), traj.model.zeta, traj.model.omega)
     return ctrl

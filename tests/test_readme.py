@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from amfc_pin.study import TABLE_COLUMNS, TRACKING_COLUMNS
+from amfc_pin.study.paper_study import TABLE_COLUMNS, TRACKING_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 

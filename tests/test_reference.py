@@ -7,8 +7,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from amfc_pin import AmfcPinError
-from amfc_pin.commands import Command, paper_command
-from amfc_pin.reference import ReferenceModel, ReferenceTrajectory
+from amfc_pin.control.motion import Command, paper_command
+from amfc_pin.control.reference import ReferenceModel, ReferenceTrajectory
 
 START, GOAL = np.radians([-60.0, -180.0, 90.0]), np.radians([-120.0, -135.0, 135.0])
 

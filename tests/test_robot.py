@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 from amfc_pin import AmfcPinError, load_puma600, puma600_urdf_path
-from amfc_pin.robot import check_inertias
+from amfc_pin.plant.puma600 import check_inertias
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -147,9 +147,9 @@ def test_non_physical_inertia_names_the_link() -> None:
 
 
 def test_committed_urdf_is_the_generator_output() -> None:
-    generator = ROOT / "models" / "make_puma600_urdf.py"
+    generator = ROOT / "tools" / "make_puma600_urdf.py"
     if not generator.exists():
         pytest.skip("needs the source tree")
     text = runpy.run_path(str(generator))["puma600_urdf"]()
-    assert (ROOT / "models" / "puma600.urdf").read_text(encoding="utf-8") == text
+    assert (ROOT / "amfc_pin" / "plant" / "puma600.urdf").read_text(encoding="utf-8") == text
     assert puma600_urdf_path().read_text(encoding="utf-8") == text

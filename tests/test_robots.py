@@ -3,9 +3,9 @@ import pinocchio as pin
 import pytest
 
 from amfc_pin.errors import AmfcPinError
-from amfc_pin.experiment import TYPICAL_POSE_DEG
-from amfc_pin.robot import check_inertias
-from amfc_pin.robots import CHAIN_LIMIT, CHAIN_SIZES, NAMED_ROBOTS, ROBOTS, build_chain, load_robot
+from amfc_pin.paper import TYPICAL_POSE_DEG
+from amfc_pin.plant.arms import CHAIN_LIMIT, CHAIN_SIZES, NAMED_ROBOTS, ROBOTS, build_chain, load_robot
+from amfc_pin.plant.puma600 import check_inertias
 
 
 def test_the_names_are_the_three_arms_and_chains_2_to_30():

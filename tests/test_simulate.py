@@ -8,7 +8,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from amfc_pin import SimulationDiverged, load_puma600, simulate
-from amfc_pin.commands import paper_command
+from amfc_pin.control.motion import paper_command
 
 
 class FunctionController:

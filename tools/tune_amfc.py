@@ -15,10 +15,10 @@ import argparse
 import itertools
 from concurrent.futures import ProcessPoolExecutor
 
-from amfc_pin.controllers.amfc import AmfcDesign
-from amfc_pin.experiment import RunSpec, joint_metrics, run
+from amfc_pin.control.amfc import AmfcDesign
 from amfc_pin.paper import paper_max_error
-from amfc_pin.simulator import SimulationDiverged
+from amfc_pin.plant.simulator import SimulationDiverged
+from amfc_pin.study.spec import RunSpec, joint_metrics, run
 
 CELLS = [("step", 0.0), ("step", 2.5), ("step", 5.0), ("ramp", 0.0), ("ramp", 2.5), ("ramp", 5.0)]
 
@@ -26,11 +26,11 @@ CELLS = [("step", 0.0), ("step", 2.5), ("step", 5.0), ("ramp", 0.0), ("ramp", 2.
 def evaluate(point: tuple[float, float, str]) -> tuple[float, float, float, float]:
     """(F, F', worst error/paper ratio, peak |u| [N·m]) for AMFC form ``point[2]``; inf if a run diverged."""
     f, fp, form = point
-    design = AmfcDesign(f=f, f_prime=fp, m=f, m_prime=fp)
+    design = AmfcDesign(form=form, f=f, f_prime=fp, m=f, m_prime=fp)
     worst, peak = 0.0, 0.0
     for command, payload in CELLS:
         try:
-            metrics = joint_metrics(run(RunSpec("amfc", command, payload, design=design, form=form)))
+            metrics = joint_metrics(run(RunSpec("amfc", command, payload, design=design)))
         except SimulationDiverged:
             return f, fp, float("inf"), float("inf")
         for joint, m in enumerate(metrics, start=1):

@@ -1,0 +1,267 @@
+"""The ``amfc-pin bench`` report: every benchmark of ``benchmarks/`` in one pytest-benchmark run, as a CSV.
+
+One CSV row per benchmark, with each median's ratio to the AMFC's, and the same printed as a table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.resources
+import json
+import re
+import subprocess
+import sys
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..control import registry
+from ..errors import AmfcPinError, ExitCode
+from ..report.files import prepare_folder, write_csv
+from ..report.progress import Progress
+
+BENCHMARK_KINDS = ("step", "controller-step", "simulator")  # the ``benchmark`` column, in table order
+COLUMNS = (
+    "benchmark",
+    "robot",
+    "n",
+    "controller",
+    "median_us",
+    "iqr_us",
+    "rounds",
+    "ratio_to_amfc",
+    "iterations",
+    "real_time_factor",
+    "multiplications",
+    "additions",
+)
+
+
+@dataclass(frozen=True)
+class BenchRow:
+    """One benchmark's result: a row of ``bench.csv``.
+
+    Attributes:
+        benchmark: ``step`` (the counted per-step computation), ``controller-step`` (a whole
+            :meth:`Controller.step`) or ``simulator`` (a closed-loop run).
+        robot: Robot name.
+        n: Number of joints.
+        controller: Controller name.
+        median_us: Median time of one call [µs].
+        iqr_us: Interquartile range of the time of one call [µs].
+        rounds: Timed rounds (each the mean of ``iterations`` calls).
+        iterations: Calls per round.
+        ratio_to_amfc: median / the median of the ``amfc`` row of the same benchmark and robot;
+            None without such a row.
+        real_time_factor: Simulated time / wall time (simulator rows only), None otherwise.
+        multiplications: The step's counted multiplications (:mod:`amfc_pin.opcount`; ``step``
+            rows only), None otherwise.
+        additions: The step's counted additions and subtractions, likewise.
+    """
+
+    benchmark: str
+    robot: str
+    n: int
+    controller: str
+    median_us: float
+    iqr_us: float
+    rounds: int
+    iterations: int
+    ratio_to_amfc: float | None = None
+    real_time_factor: float | None = None
+    multiplications: int | None = None
+    additions: int | None = None
+
+    def fields(self) -> tuple[object, ...]:
+        """The CSV fields in :data:`COLUMNS` order."""
+        return tuple(getattr(self, name) for name in COLUMNS)
+
+
+def rows_from_json(report: dict) -> list[BenchRow]:
+    """Rows from a pytest-benchmark JSON report, sorted and with their ratios to the AMFC.
+
+    Each benchmark must carry ``benchmark``, ``robot``, ``n`` and ``controller`` in its
+    ``extra_info``; a simulator benchmark also ``simulated_s`` [s], the simulated time of one call,
+    and a step benchmark ``multiplications`` and ``additions``, its operation counts.
+    The ratio of a row is its median over the ``amfc`` median of the same benchmark and robot (for
+    ``step`` rows, the AMFC law's step), so every ratio compares like with like in the same run.
+
+    Raises:
+        AmfcPinError: if the report has no benchmarks, or one lacks those ``extra_info`` keys.
+    """
+    entries = report.get("benchmarks") or []
+    if not entries:
+        raise AmfcPinError("the benchmark report has no benchmarks; did pytest collect benchmarks/?")
+    rows = []
+    for entry in entries:
+        info = entry.get("extra_info", {})
+        missing = [key for key in ("benchmark", "robot", "n", "controller") if key not in info]
+        if missing:
+            raise AmfcPinError(f"benchmark {entry.get('name')!r} lacks extra_info {missing}; every benchmark sets them")
+        stats = entry["stats"]
+        median = float(stats["median"])
+        simulated = info.get("simulated_s")
+        rows.append(
+            BenchRow(
+                benchmark=str(info["benchmark"]),
+                robot=str(info["robot"]),
+                n=int(info["n"]),
+                controller=str(info["controller"]),
+                median_us=median * 1e6,
+                iqr_us=float(stats["iqr"]) * 1e6,
+                rounds=int(stats["rounds"]),
+                iterations=int(stats.get("iterations", 1)),
+                real_time_factor=None if simulated is None else float(simulated) / median,
+                multiplications=info.get("multiplications"),
+                additions=info.get("additions"),
+            )
+        )
+    return with_ratios(rows)
+
+
+def _order(row: BenchRow) -> tuple:
+    kind = BENCHMARK_KINDS.index(row.benchmark) if row.benchmark in BENCHMARK_KINDS else len(BENCHMARK_KINDS)
+    steps = registry.step_names()
+    ctrl = steps.index(row.controller) if row.controller in steps else len(steps)
+    return (kind, row.benchmark, row.n, row.robot, ctrl, row.controller)
+
+
+def with_ratios(rows: Sequence[BenchRow]) -> list[BenchRow]:
+    """``rows`` sorted (benchmark, n, robot, controller), each with its ratio to the AMFC's median."""
+    amfc = {(row.benchmark, row.robot): row.median_us for row in rows if row.controller == "amfc"}
+    out = []
+    for row in sorted(rows, key=_order):
+        base = amfc.get((row.benchmark, row.robot))
+        ratio = row.median_us / base if base else None
+        out.append(dataclasses.replace(row, ratio_to_amfc=ratio))
+    return out
+
+
+def format_table(rows: Sequence[BenchRow]) -> str:
+    """A fixed-width text table of ``rows``: one line per benchmark, a blank line between kinds."""
+    header = f"{'benchmark':<16} {'robot':<8} {'n':>2}  {'controller':<21} {'median [µs]':>12} {'IQR [µs]':>10}"
+    header += f" {'× amfc':>8} {'real time':>10}"
+    lines = [header, "-" * len(header)]
+    previous = None
+    for row in rows:
+        if previous is not None and row.benchmark != previous:
+            lines.append("")
+        previous = row.benchmark
+        ratio = "" if row.ratio_to_amfc is None else f"{row.ratio_to_amfc:.2f}"
+        rtf = "" if row.real_time_factor is None else f"{row.real_time_factor:.1f}×"
+        lines.append(
+            f"{row.benchmark:<16} {row.robot:<8} {row.n:>2}  {row.controller:<21} {row.median_us:>12.3f}"
+            f" {row.iqr_us:>10.3f} {ratio:>8} {rtf:>10}"
+        )
+    return "\n".join(lines)
+
+
+def benchmarks_path() -> Path:
+    """The ``benchmarks/`` folder: package data of :mod:`amfc_pin.bench`.
+
+    Raises:
+        AmfcPinError: if it is missing.
+    """
+    path = Path(str(importlib.resources.files(__package__).joinpath("benchmarks")))
+    if not path.is_dir():
+        raise AmfcPinError(f"no benchmarks folder at {path}; reinstall amfc-pin")
+    return path
+
+
+_RESULT_LINE = re.compile(r"^\S+::(\S+) (PASSED|FAILED|ERROR|SKIPPED|XFAIL|XPASS)")
+_COLLECTED_LINE = re.compile(r"\bcollected (\d+) items?")
+
+
+def run_pytest(benchmarks: Path, json_path: Path, progress: Progress) -> tuple[int, str]:
+    """Run every benchmark under ``benchmarks`` in one pytest-benchmark run, its JSON to ``json_path``.
+
+    Args:
+        benchmarks: The benchmarks folder.
+        json_path: Where pytest-benchmark writes its JSON report.
+        progress: Told about each benchmark as it finishes.
+
+    Returns:
+        pytest's exit code and its whole output (stdout and stderr).
+    """
+    cmd = [
+        sys.executable,
+        "-m",
+        "pytest",
+        str(benchmarks),
+        "-v",
+        "-p",
+        "no:cacheprovider",
+        "--benchmark-enable",
+        f"--benchmark-json={json_path}",
+        "--benchmark-quiet",
+    ]
+    output = []
+    total = 0
+    done = 0
+    with subprocess.Popen(
+        cmd, cwd=benchmarks.parent, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    ) as proc:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            output.append(line)
+            if match := _COLLECTED_LINE.search(line):
+                total = int(match.group(1))
+            elif match := _RESULT_LINE.match(line):
+                progress.update(done, max(total, done + 1), f"{match.group(1)} {match.group(2)}")
+                done += 1
+    progress.done()
+    return proc.returncode, "".join(output)
+
+
+def _failure_line(returncode: int, output: str) -> str:
+    summary = [line for line in output.splitlines() if line.startswith(("FAILED ", "ERROR "))]
+    last = next((line for line in reversed(output.splitlines()) if line.strip()), "")
+    reason = summary[0] if summary else last
+    return f"benchmarks failed (pytest exit code {returncode}): {reason.strip()}"
+
+
+def command(out: Path | None = None, quiet: bool = False) -> int:
+    """Run all the benchmarks once and write ``bench.csv``: the ``amfc-pin bench`` command.
+
+    The benchmarks run in one pytest-benchmark subprocess on the ``benchmarks/`` folder of the
+    wheel or the source checkout (they take about 6 s here). The CSV has one row per benchmark, columns
+    :data:`COLUMNS`: ``benchmark, robot, n, controller, median_us, iqr_us, rounds, ratio_to_amfc``,
+    then ``iterations``, ``real_time_factor`` (simulator rows), ``multiplications`` and ``additions``
+    (the operation counts of the ``step`` rows). A table of the same always goes
+    to stdout; progress goes to stderr, only when stderr is a terminal and not ``quiet``.
+
+    Args:
+        out: CSV path, written atomically; None prints the table only (as ``compare`` and the
+            other commands do without ``--out``).
+        quiet: No progress on stderr.
+
+    Returns:
+        0, or :data:`ExitCode.BENCHMARK_FAILED` (1) after a one-line message on stderr naming pytest's
+        exit code, if a benchmark failed (a wrong result fails its benchmark).
+
+    Raises:
+        AmfcPinError: if no ``benchmarks/`` folder is found (neither in the package nor beside it),
+            or the output folder cannot be written.
+    """
+    benchmarks = benchmarks_path()
+    if out is not None:
+        prepare_folder(out)  # refuse an unwritable path before the benchmarks run, not after
+    progress = Progress("bench", quiet=quiet)
+    with tempfile.TemporaryDirectory(prefix="amfc-pin-bench-") as tmp:
+        json_path = Path(tmp) / "bench.json"
+        returncode, output = run_pytest(benchmarks, json_path, progress)
+        if returncode != 0:
+            print(f"amfc-pin bench: {_failure_line(returncode, output)}", file=sys.stderr)
+            return ExitCode.BENCHMARK_FAILED
+        if not json_path.is_file():
+            raise AmfcPinError("pytest-benchmark wrote no JSON report; is pytest-benchmark installed?")
+        report = json.loads(json_path.read_text(encoding="utf-8"))
+    rows = rows_from_json(report)
+    cpu = report.get("machine_info", {}).get("cpu", {}).get("brand_raw")
+    if cpu:
+        print(f"machine: {cpu}, Python {report['machine_info'].get('python_version', '?')}")
+    print(format_table(rows))
+    if out is not None:
+        print(f"wrote {write_csv(out, COLUMNS, (row.fields() for row in rows))}")
+    return 0

@@ -1,0 +1,460 @@
+"""The ``amfc-pin`` command line: a thin layer over the study, the reports and the figures.
+
+Exit codes: :class:`amfc_pin.errors.ExitCode` (the README's table lists them).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib.metadata
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, TypeVar
+
+from ..control import registry
+from ..errors import AmfcPinError, ExitCode, SimulationDiverged
+from ..paper import COMMANDS
+from ..plant.simulator import DEFAULT_TS
+from ..report.files import SERIES_FLOAT_FORMAT, prepare_folder, write_csv
+from ..report.progress import Progress
+from ..study.paper_study import (
+    TABLE_COLUMNS,
+    TRACKING_COLUMNS,
+    amfc_results,
+    any_diverged,
+    format_paper_table,
+    format_tracking,
+    paper_study,
+    paper_table_rows,
+    run_grid,
+    tracking_rows,
+)
+from ..study.spec import BELIEFS, DEFAULT_DURATION, RunSpec, build_controller, joint_metrics, run
+from ..validate import choice, finite_number
+
+T = TypeVar("T")
+DEFAULT_OUT = Path("results")
+
+EPILOG = """examples:
+  amfc-pin reproduce                      # Tables II-IV and Figs 2-3 into results/
+  amfc-pin simulate --controller amfc --command ramp --payload 5 --plot run.png
+  amfc-pin compare --command step --payloads 0,2.5,5 --out compare.csv
+  amfc-pin opcount --out opcount.csv --plot opcount.png
+  amfc-pin bench --out bench.csv
+"""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse whose usage errors are one line and exit 2, like every other bad input."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise AmfcPinError(f"{message} (see '{self.prog} --help')")
+
+
+def _argument(parse: Callable[[str], T]) -> Callable[[str], T]:
+    """Let argparse print our message: it replaces a ValueError's text with a generic one."""
+
+    def wrapped(text: str) -> T:
+        try:
+            return parse(text)
+        except AmfcPinError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    wrapped.__name__ = parse.__name__
+    return wrapped
+
+
+def _number(name: str, minimum: float | None = None, strict: bool = False) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise AmfcPinError(f"{name} must be a number, got {text!r}") from None
+        return finite_number(value, name, minimum=minimum, strict=strict)
+
+    return _argument(parse)
+
+
+def _items(text: str, what: str, example: str) -> list[str]:
+    """Comma-separated items: none empty, none twice."""
+    parts = [part.strip() for part in text.split(",")]
+    if not text.strip() or any(not part for part in parts):
+        raise AmfcPinError(f"{what} takes a comma-separated list with no empty item, e.g. {example}; got {text!r}")
+    if len(set(parts)) != len(parts):
+        raise AmfcPinError(f"{what} lists an item twice: {text!r}")
+    return parts
+
+
+def _number_list(name: str) -> Callable[[str], list[float]]:
+    def parse(text: str) -> list[float]:
+        one = _number(name, minimum=0.0)
+        values = [one(part) for part in _items(text, name, "0,2.5,5")]
+        if len(set(values)) != len(values):
+            raise AmfcPinError(f"{name} lists a value twice: {text!r}")
+        return values
+
+    return _argument(parse)
+
+
+@_argument
+def _robot_list(text: str) -> list[str]:
+    from ..plant.arms import CHAIN_SIZES, NAMED_ROBOTS, ROBOTS
+
+    names = _items(text, "--robots", "puma600,ur5")
+    for name in names:
+        if name not in ROBOTS:
+            raise AmfcPinError(
+                f"unknown robot {name!r}; accepted: {', '.join(NAMED_ROBOTS)},"
+                f" chain-N for N = {CHAIN_SIZES[0]} … {CHAIN_SIZES[-1]}"
+            )
+    return names
+
+
+@_argument
+def _controller_list(text: str) -> list[str]:
+    return [choice(name, "controller", registry.names()) for name in _items(text, "--controllers", "amfc,newton-euler")]
+
+
+def _pair(name: str) -> Callable[[str], tuple[float, float]]:
+    def parse(text: str) -> tuple[float, float]:
+        one = _number(name)
+        values = tuple(one(part.strip()) for part in text.split(","))
+        if len(values) != 2:
+            raise AmfcPinError(f"{name} takes two values, POS,VEL (e.g. 10,1), got {text!r}")
+        return values  # type: ignore[return-value]
+
+    return _argument(parse)
+
+
+def _design_flags() -> dict[str, dataclasses.Field]:
+    """Every registered controller's design options, flag → the first field that declares it."""
+    flags: dict[str, dataclasses.Field] = {}
+    for name in registry.names():
+        for flag, field in registry.get(name).options().items():
+            flags.setdefault(flag, field)
+    return flags
+
+
+def _add_design_options(p: argparse.ArgumentParser) -> None:
+    """One option per design field that a registered controller declares (default: not given)."""
+    for flag, field in _design_flags().items():
+        meta = field.metadata
+        kind = meta.get("kind", "number")
+        takers = ", ".join(registry.takers(flag))
+        help_text = f"{meta.get('help', field.name)} [{takers}]"
+        if kind == "choice":
+            p.add_argument(flag, dest=_dest(flag), default=None, help=help_text)
+        elif kind == "pair":
+            p.add_argument(flag, dest=_dest(flag), type=_pair(meta.get("label", flag)), default=None,
+                           metavar=meta.get("metavar"), help=help_text)  # fmt: skip
+        else:
+            p.add_argument(flag, dest=_dest(flag), type=_number(meta.get("label", flag)), default=None, help=help_text)
+
+
+def _dest(flag: str) -> str:
+    return "design_" + flag.lstrip("-").replace("-", "_")
+
+
+def _designs(args: argparse.Namespace, controllers: Sequence[str]) -> dict[str, Any]:
+    """Each controller's design with the options given; an option none of ``controllers`` takes is refused."""
+    given = {flag: getattr(args, _dest(flag)) for flag in _design_flags() if getattr(args, _dest(flag)) is not None}
+    for flag in given:
+        if not any(flag in registry.get(c).options() for c in controllers):
+            takers = registry.takers(flag)
+            raise AmfcPinError(
+                f"{flag} is an option of {', '.join(takers)} only; {', '.join(controllers)} does not take it"
+            )
+    designs = {}
+    for name in controllers:
+        entry = registry.get(name)
+        options = entry.options()
+        changes = {}
+        for flag, value in given.items():
+            if flag in options:
+                field = options[flag]
+                if field.metadata.get("kind") == "choice":
+                    choice(value, f"{flag}", tuple(field.metadata["choices"]))
+                changes[field.name] = value
+        designs[name] = dataclasses.replace(entry.default_design(), **changes) if changes else None
+    return designs
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--ts", type=_number("Ts [s]", 0.0, True), default=DEFAULT_TS, help="sampling period [s] (1e-3)")
+    p.add_argument("--duration", type=_number("duration [s]", 0.0, True), default=DEFAULT_DURATION,
+                   help="run length [s] (4)")  # fmt: skip
+    p.add_argument("--omega", type=_number("ω [rad/s]", 0.0, True), default=None,
+                   help="reference-model ω [rad/s] (paper: 3 step, 5 ramp)")  # fmt: skip
+    p.add_argument("--zeta", type=_number("ζ", 0.0, True), default=1.0, help="reference-model ζ (1)")
+    p.add_argument("--belief", default="unloaded", help="model given to the controllers: unloaded|true (unloaded)")
+    p.add_argument("--urdf", default=None, help="another PUMA 600 URDF for the plant and the believed models")
+    _add_design_options(p)
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def _base_spec(args: argparse.Namespace) -> RunSpec:
+    """The settings every run of the command shares, checked (controller and motion are placeholders)."""
+    choice(args.belief, "believed model (--belief)", BELIEFS)
+    if args.urdf is not None:
+        from ..plant.puma600 import load_puma600
+
+        load_puma600(0.0, args.urdf)  # a bad URDF is named before anything else runs
+    return RunSpec(registry.names()[0], ts=args.ts, duration=args.duration, belief=args.belief, omega=args.omega,
+                   zeta=args.zeta, urdf=args.urdf)  # fmt: skip
+
+
+def _specs(args: argparse.Namespace, grid: list[tuple[str, str, float]]) -> list[RunSpec]:
+    """One checked RunSpec per (controller, command, payload).
+
+    Every bad setting is refused here, before any folder is made or any run starts.
+    """
+    base = _base_spec(args)
+    designs = _designs(args, list(dict.fromkeys(controller for controller, _, _ in grid)))
+    specs = [
+        base.replace(controller=controller, command=command, payload=payload, design=designs[controller])
+        for controller, command, payload in grid
+    ]
+    _check_buildable(specs)
+    return specs
+
+
+def _check_buildable(specs: list[RunSpec]) -> None:
+    """Build each distinct controller once: refuses ω·Ts too coarse, a bad Q or design, ... before any run."""
+    built = set()
+    for spec in specs:
+        if (spec.controller, spec.command, spec.belief) not in built:
+            build_controller(spec)
+            built.add((spec.controller, spec.command, spec.belief))
+
+
+def _version() -> str:
+    try:
+        return importlib.metadata.version("amfc-pin")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown (not installed)"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``amfc-pin``."""
+    parser = _Parser(prog="amfc-pin", description=__doc__.splitlines()[0], epilog=EPILOG,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser.add_argument("--version", action="version", version=f"amfc-pin {_version()}")
+    sub = parser.add_subparsers(dest="command_name", metavar="COMMAND", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("reproduce", help="the paper's study: tracking.csv, Tables II-IV, Figs 2-3")
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (results/)")
+    _add_run_options(p)
+
+    p = sub.add_parser("simulate", help="one closed-loop run with a printed summary")
+    p.add_argument("--controller", default="amfc", help=f"one of {', '.join(registry.names())} (amfc)")
+    p.add_argument("--command", default="step", help="step|ramp (step)")
+    p.add_argument("--payload", type=_number("payload [kg]", 0.0), default=0.0, help="true payload [kg] (0)")
+    p.add_argument("--csv", type=Path, default=None, help="write the time series to this CSV")
+    p.add_argument("--plot", type=Path, default=None, help="write a PNG of the run")
+    _add_run_options(p)
+
+    p = sub.add_parser("compare", help="controllers × payloads on one command, as one table")
+    p.add_argument("--controllers", type=_controller_list, default=list(registry.names()),
+                   help=f"comma-separated ({','.join(registry.names())})")  # fmt: skip
+    p.add_argument("--command", default="step", help="step|ramp (step)")
+    p.add_argument("--payloads", type=_number_list("payload [kg]"), default=[0.0, 2.5, 5.0],
+                   help="comma-separated [kg] (0,2.5,5)")  # fmt: skip
+    p.add_argument("--out", type=Path, default=None, help="write the table (tracking.csv columns) to this CSV")
+    _add_run_options(p)
+
+    p = sub.add_parser("opcount", help="Table IV: operations per control step, counted by execution")
+    p.add_argument("--robots", type=_robot_list, default=None,
+                   help="comma-separated robots (puma600,ur5,xarm7,chain-2 … chain-30)")  # fmt: skip
+    p.add_argument("--out", type=Path, default=None, help="write the counts to this CSV")
+    p.add_argument("--plot", type=Path, default=None, help="write a log-log PNG of cost against n")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    p = sub.add_parser("bench", help="pytest-benchmark step timings, as a CSV report")
+    p.add_argument("--out", type=Path, default=None, help="write the report to this CSV")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    return parser
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    out: Path = args.out
+    specs = paper_study(_base_spec(args), {k: v for k, v in _designs(args, registry.names()).items() if v})
+    _check_buildable(specs)
+    for name in ("tracking.csv", "table2.csv", "table3.csv", "table4.csv", "fig2.png", "fig3.png"):
+        prepare_folder(out / name)
+    progress = Progress("reproduce", quiet=args.quiet)
+    cells = run_grid(specs, progress.update, keep_result=lambda spec: spec.controller == "amfc")
+    progress.done()
+    write_csv(out / "tracking.csv", TRACKING_COLUMNS, [row.fields() for row in tracking_rows(cells)])
+    tables = {}
+    titles = (
+        ("step", "table2", "Table II: max position tracking error, step command"),
+        ("ramp", "table3", "Table III: max position tracking error, ramp command"),
+    )
+    for command, name, title in titles:
+        rows = paper_table_rows(cells, command)
+        write_csv(out / f"{name}.csv", TABLE_COLUMNS, rows)
+        tables[name] = format_paper_table(f"{title} (AMFC, ours vs paper)", rows)
+    from ..opcount.count import count_table
+    from ..opcount.table import COLUMNS as COUNT_COLUMNS
+    from ..plant.arms import NAMED_ROBOTS
+    from ..report.figures import paper_figure
+
+    write_csv(out / "table4.csv", COUNT_COLUMNS, [row.csv_row() for row in count_table(NAMED_ROBOTS)])
+
+    paper_figure(amfc_results(cells, "step"), "Fig. 2: AMFC, step command, joint 2 (and ΔK_r of joint 3)",
+                 out / "fig2.png")  # fmt: skip
+    paper_figure(amfc_results(cells, "ramp"), "Fig. 3: AMFC, saturated ramp command, joint 2 (and ΔK_r of joint 3)",
+                 out / "fig3.png")  # fmt: skip
+    print(tables["table2"], end="\n\n")
+    print(tables["table3"], end="\n\n")
+    peaks = [
+        f"{c.spec.command} {c.spec.payload:g} kg {max(m.max_abs_torque_nm for m in c.metrics):.0f}"
+        for c in cells
+        if c.spec.controller == "amfc" and c.metrics is not None
+    ]
+    print("AMFC peak torque, max over joints [N·m]: " + ", ".join(peaks))
+    print(f"wrote {out}/tracking.csv, table2.csv, table3.csv, table4.csv, fig2.png, fig3.png")
+    return _grid_exit_code(cells, "tracking.csv")
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    choice(args.controller, "controller", registry.names())
+    choice(args.command, "command", COMMANDS)
+    (spec,) = _specs(args, [(args.controller, args.command, args.payload)])
+    _require_distinct(args.csv, args.plot, "--csv and --plot")
+    for path in (args.csv, args.plot):
+        if path is not None:
+            prepare_folder(path)
+    try:
+        result = run(spec)
+    except SimulationDiverged as exc:
+        print(f"amfc-pin: {spec.controller} at payload {spec.payload:g} kg: {exc}", file=sys.stderr)
+        return ExitCode.DIVERGED
+    metrics = joint_metrics(result)
+    print(f"{spec.controller}, {spec.command} command, payload {spec.payload:g} kg (unknown to the controller"
+          f"{'' if spec.controller == 'amfc' or spec.belief == 'unloaded' else '; baseline told the true model'}),"
+          f" Ts = {spec.ts * 1e3:g} ms, {spec.duration:g} s")  # fmt: skip
+    print(f"{'joint':>5} {'max |x-q| [deg]':>16} {'rms [deg]':>10} {'max |u| [N·m]':>14}")
+    for j, m in enumerate(metrics, start=1):
+        print(f"{j:>5} {m.max_error_deg:>16.4f} {m.rms_error_deg:>10.4f} {m.max_abs_torque_nm:>14.1f}")
+    if args.csv is not None:
+        n = result.q.shape[1]
+        columns = ["t_s"] + [f"{k}{i + 1}_{u}" for k, u in (("q", "rad"), ("qd", "rad_s"), ("u", "nm"),
+                                                             ("x", "rad"), ("r", "rad")) for i in range(n)]  # fmt: skip
+        x, r = result.logs["x"], result.logs["r"]
+        rows = (
+            (float(result.t[k]), *map(float, result.q[k]), *map(float, result.qd[k]), *map(float, result.u[k]),
+             *map(float, x[k, :n]), *map(float, r[k]))
+            for k in range(len(result.t))
+        )  # fmt: skip
+        print(f"wrote {write_csv(args.csv, columns, rows, SERIES_FLOAT_FORMAT)}")
+    if args.plot is not None:
+        from ..report.figures import run_figure
+
+        title = f"{spec.controller}, {spec.command}, payload {spec.payload:g} kg"
+        print(f"wrote {run_figure(result, title, args.plot)}")
+    return 0
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    choice(args.command, "command", COMMANDS)
+    specs = _specs(args, [(c, args.command, p) for c in args.controllers for p in args.payloads])
+    if args.out is not None:
+        prepare_folder(args.out)
+    progress = Progress("compare", quiet=args.quiet)
+    cells = run_grid(specs, progress.update)
+    progress.done()
+    rows = tracking_rows(cells)
+    print(format_tracking(rows))
+    if args.out is not None:
+        print(f"wrote {write_csv(args.out, TRACKING_COLUMNS, [row.fields() for row in rows])}")
+    return _grid_exit_code(cells, str(args.out) if args.out is not None else "the table")
+
+
+def _grid_exit_code(cells: list, where: str) -> int:
+    """0, or :attr:`ExitCode.DIVERGED` with one line on stderr if any cell of the grid diverged."""
+    if any_diverged(cells):
+        print(f"amfc-pin: some runs diverged; see the status column of {where}", file=sys.stderr)
+        return ExitCode.DIVERGED
+    return ExitCode.OK
+
+
+def _require_distinct(a: Path | None, b: Path | None, flags: str) -> None:
+    """Refuse two output options that name one file (the second write would replace the first)."""
+    if a is not None and b is not None and a.resolve() == b.resolve():
+        raise AmfcPinError(f"{flags} name the same file {str(a)!r}; give two names")
+
+
+def _cmd_opcount(args: argparse.Namespace) -> int:
+    _require_distinct(args.out, args.plot, "--out and --plot")
+    for path in (args.out, args.plot):
+        if path is not None:
+            prepare_folder(path)
+    return opcount_command(args.out, args.plot, args.quiet, robots=args.robots)
+
+
+def opcount_command(out: Path | None, plot: Path | None, quiet: bool, robots: Sequence[str] | None = None) -> int:
+    """Count every step on each robot, print the table, write the CSV and the plot."""
+    from ..opcount.count import count_table
+    from ..opcount.table import COLUMNS as COUNT_COLUMNS
+    from ..opcount.table import format_table
+    from ..plant.arms import ROBOTS, load_robot
+
+    names = ROBOTS if robots is None else tuple(robots)
+    for name in names:
+        if name not in ROBOTS:
+            load_robot(name)  # raises, listing the accepted names
+    show = not quiet and sys.stderr.isatty()
+
+    def progress(name: str) -> None:
+        sys.stderr.write(f"\rcounting operations on {name:<10}")
+        sys.stderr.flush()
+
+    rows = count_table(names, progress if show else None)
+    if show:
+        sys.stderr.write("\r" + " " * 40 + "\r")
+        sys.stderr.flush()
+    sys.stdout.write(format_table(rows))
+    if out is not None:
+        write_csv(out, COUNT_COLUMNS, [row.csv_row() for row in rows])
+    if plot is not None:
+        from ..report.figures import plot_counts
+        from ..report.files import save_figure
+
+        save_figure(plot_counts(rows), plot)
+    return ExitCode.OK
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from ..bench.runner import benchmarks_path, command
+
+    benchmarks_path()  # refuse a missing benchmarks folder before any output folder is made
+    if args.out is not None:
+        prepare_folder(args.out)
+
+    return command(args.out, args.quiet)
+
+
+COMMAND_HANDLERS = {
+    "reproduce": _cmd_reproduce,
+    "simulate": _cmd_simulate,
+    "compare": _cmd_compare,
+    "opcount": _cmd_opcount,
+    "bench": _cmd_bench,
+}
+
+
+def run_cli(argv: list[str] | None = None) -> int:
+    """Parse ``argv`` and run the command; returns the exit code. Signals: see :mod:`amfc_pin.cli.entry`."""
+    try:
+        args = build_parser().parse_args(argv)
+        return COMMAND_HANDLERS[args.command_name](args)
+    except SimulationDiverged as exc:
+        print(f"amfc-pin: {exc}", file=sys.stderr)
+        return ExitCode.DIVERGED
+    except AmfcPinError as exc:
+        message = " ".join(str(exc).split())
+        print(f"amfc-pin: error: {message}", file=sys.stderr)
+        return ExitCode.BAD_INPUT

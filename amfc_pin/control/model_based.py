@@ -1,0 +1,147 @@
+"""What the model-based baselines share: the believed model, the PD gains, the desired acceleration."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio
+
+from ..errors import AmfcPinError
+from . import registry
+from .base import measured_state
+from .kernels import tracking_acceleration, tracking_acceleration_call
+from .reference import ReferenceTrajectory
+
+Gain = float | tuple[float, ...]  # one value for every joint, or one per joint
+
+
+def _gain_flag(flag: str, label: str, default: str) -> dict[str, object]:
+    return {"flag": flag, "kind": "number", "label": label, "help": f"baseline {label}, every joint ({default})"}
+
+
+@dataclass(frozen=True)
+class TrackingGains:
+    """PD gains on the tracking error; None means the reference model's own ω² and 2ζω.
+
+    Attributes:
+        k_p: Position gain K_p [1/s²], every joint or per joint.
+        k_v: Velocity gain K_v [1/s], every joint or per joint.
+    """
+
+    k_p: Gain | None = field(default=None, metadata=_gain_flag("--kp", "K_p [1/s²]", "ω²"))
+    k_v: Gain | None = field(default=None, metadata=_gain_flag("--kv", "K_v [1/s]", "2ζω"))
+
+    def __post_init__(self) -> None:
+        for name in ("k_p", "k_v"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            try:
+                arr = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                raise AmfcPinError(f"{name} must be a number or one per joint, got {value!r}") from None
+            if arr.ndim > 1 or arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+                raise AmfcPinError(f"{name} must be finite and > 0 (one value, or one per joint), got {value!r}")
+
+    def report_fields(self) -> dict[str, object]:
+        """No tracking.csv columns of its own (the AMFC's columns stay empty)."""
+        return {}
+
+
+class ModelBasedTracker:
+    """Base of the model-based baselines: a believed model tracking the reference trajectory.
+
+    Args:
+        trajectory: Reference model and command; (x, ẋ, ẍ) is the desired motion.
+        model: The model the controller believes in: by default the unloaded PUMA (a real
+            controller is not told the payload); the true model is an option.
+        gains: K_p, K_v; default ω², 2ζω of the reference model.
+        record: Keep per-step logs of the reference state and command.
+    """
+
+    name = "model-based"
+
+    def __init__(
+        self,
+        trajectory: ReferenceTrajectory,
+        model: pinocchio.Model,
+        gains: TrackingGains | None = None,
+        record: bool = True,
+    ) -> None:
+        ref = trajectory.model
+        n = ref.n
+        if model.nv != n:
+            raise AmfcPinError(f"the believed model has {model.nv} joints; the reference model has {n}")
+        gains = gains or TrackingGains()
+        self.k_p = _per_joint(ref.omega**2 if gains.k_p is None else gains.k_p, n, "K_p")
+        self.k_v = _per_joint(2 * ref.zeta * ref.omega if gains.k_v is None else gains.k_v, n, "K_v")
+        self.trajectory = trajectory
+        self.model = model
+        self.data = model.createData()
+        self.record = record
+        self.kernel_constants = np.vstack([ref.omega**2, 2 * ref.zeta * ref.omega, self.k_p, self.k_v])
+        """The (4, n) constants of :func:`amfc_pin.control.kernels.tracking_acceleration`: ω², 2ζω, K_p, K_v."""
+        self._a = np.zeros(n)
+        self._log: dict[str, list[np.ndarray]] = {}
+
+    def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
+        """Reference model to the plant's initial state."""
+        self.trajectory.reset(q0, qd0)
+        self._log = {"x": [], "r": []}
+
+    def desired_acceleration(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """ẍ + K_v ė + K_p e at the current sample [rad/s²]."""
+        return self._desired_acceleration(*measured_state(q, qd, self.trajectory.model.n))
+
+    def _desired_acceleration(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        traj = self.trajectory
+        tracking_acceleration_call(q, qd, traj.x, traj.r, self.kernel_constants, self._a)
+        return self._a
+
+    def torque(self, q: np.ndarray, qd: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """The model-based torque for desired acceleration ``a`` [N·m]; each baseline defines it."""
+        raise NotImplementedError
+
+    def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Torque for the current sample [N·m], then the reference model one period on."""
+        q, qd = measured_state(q, qd, self.trajectory.model.n)
+        u = self.torque(q, qd, self._desired_acceleration(q, qd))
+        if self.record:
+            self._log["x"].append(self.trajectory.x.copy())
+            self._log["r"].append(self.trajectory.r.copy())
+        self.trajectory.advance()
+        return u
+
+    def logs(self) -> dict[str, np.ndarray]:
+        """Per-step reference state x [rad, rad/s] and command r [rad]."""
+        return {k: np.array(v) for k, v in self._log.items() if v}
+
+
+def _per_joint(value: Gain | np.ndarray, n: int, name: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0 or arr.shape == (1,):
+        return np.full(n, float(arr.reshape(-1)[0]))
+    if arr.shape != (n,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise AmfcPinError(f"{name} needs 1 or {n} finite values > 0, got {arr.tolist()}")
+    return arr.copy()
+
+
+def build(cls: type[ModelBasedTracker]) -> Callable[[registry.Setup, TrackingGains], ModelBasedTracker]:
+    """The registry's ``build`` for baseline class ``cls``: the believed model and the gains."""
+
+    def make(setup: registry.Setup, gains: TrackingGains) -> ModelBasedTracker:
+        return cls(setup.trajectory, setup.believed, gains, record=setup.record)
+
+    return make
+
+
+def counted_acceleration(controller: ModelBasedTracker, inputs: registry.StepInputs,
+                         dyn: registry.CountedDynamics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """Counted q, q̇ and the desired acceleration ẍ + K_v ė + K_p e, the uncompiled kernel's source."""
+    w = dyn.wrap
+    q, qd = w(inputs.q), w(inputs.qd)
+    a = dyn.empty(inputs.q.shape[0])
+    tracking_acceleration.py_func(q, qd, w(inputs.x), w(inputs.r), w(controller.kernel_constants), a)
+    return q, qd, a

@@ -1,0 +1,133 @@
+"""The reference model, eqs. (3)-(4): one critically damped second-order system per joint."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import scipy.linalg
+
+from ..errors import AmfcPinError
+from ..validate import finite_number
+from .kernels import reference_update_call
+
+MAX_OMEGA_TS = 0.5  # ω·Ts above this samples the model too coarsely to call it continuous (issue 5)
+
+
+class ReferenceModel:
+    """ẍ_i + 2ζ_i ω_i ẋ_i + ω_i² x_i = ω_i² r_i (eq. 3), as ẋ = A_m x + B_m r (eq. 4).
+
+    The state is ``x = [positions; velocities]`` (x_{n+i} = ẋ_i). It is discretized exactly for
+    the sampling period Ts with a first-order hold on r (matrix exponential): exact for any r that
+    is linear between samples, so for the step and the saturated ramp whose corner falls on a sample.
+
+    Args:
+        zeta: Damping ratios ζ_i [-], > 0; a scalar applies to every joint.
+        omega: Natural frequencies ω_i [rad/s], > 0.
+        ts: Sampling period Ts [s]; ω_i·Ts must be ≤ 0.5.
+        n: Number of joints when ``zeta`` and ``omega`` are scalars.
+    """
+
+    def __init__(self, zeta: float | np.ndarray, omega: float | np.ndarray, ts: float, n: int) -> None:
+        self.ts = finite_number(ts, "Ts [s]", minimum=0.0, strict=True)
+        self.zeta = _positive_vector(zeta, n, "ζ (damping ratio)")
+        self.omega = _positive_vector(omega, n, "ω (natural frequency) [rad/s]")
+        worst = float(np.max(self.omega)) * self.ts
+        if worst > MAX_OMEGA_TS:
+            raise AmfcPinError(
+                f"Ts = {self.ts:g} s is too coarse for ω = {np.max(self.omega):g} rad/s"
+                f" (ω·Ts = {worst:.3g}); ω·Ts ≤ {MAX_OMEGA_TS} is accepted"
+            )
+        self.n = n
+        w2 = np.diag(self.omega**2)
+        self.a_m = np.block([[np.zeros((n, n)), np.eye(n)], [-w2, -np.diag(2 * self.zeta * self.omega)]])
+        self.b_m = np.vstack([np.zeros((n, n)), w2])
+        # First-order-hold discretization: exp([[A, B, 0], [0, 0, I], [0, 0, 0]]·Ts).
+        aug = np.zeros((4 * n, 4 * n))
+        aug[: 2 * n, : 2 * n] = self.a_m
+        aug[: 2 * n, 2 * n : 3 * n] = self.b_m
+        aug[2 * n : 3 * n, 3 * n :] = np.eye(n)
+        phi = scipy.linalg.expm(aug * self.ts)
+        gamma1 = phi[: 2 * n, 2 * n : 3 * n]
+        gamma2 = phi[: 2 * n, 3 * n :] / self.ts
+        self.a_d = phi[: 2 * n, : 2 * n]
+        """x_{k+1} = a_d x_k + b_d0 r_k + b_d1 r_{k+1}."""
+        self.b_d0 = gamma1 - gamma2
+        self.b_d1 = gamma2
+
+    def advance(self, x: np.ndarray, r_now: np.ndarray, r_next: np.ndarray) -> np.ndarray:
+        """State one sampling period later [rad, rad/s] for r going linearly from r_now to r_next [rad]."""
+        return self.a_d @ x + self.b_d0 @ r_now + self.b_d1 @ r_next
+
+    def per_joint_coefficients(self) -> np.ndarray:
+        """Coefficients of the decoupled update, shape (8, n) — rows: a_pp, a_pv, a_vp, a_vv, b0_p, b1_p, b0_v, b1_v.
+
+        x_p' = a_pp x_p + a_pv x_v + b0_p r_k + b1_p r_{k+1}, and likewise x_v' (the 2×2 block of joint i).
+        """
+        n, i = self.n, np.arange(self.n)
+        return np.array(
+            [
+                self.a_d[i, i],
+                self.a_d[i, n + i],
+                self.a_d[n + i, i],
+                self.a_d[n + i, n + i],
+                self.b_d0[i, i],
+                self.b_d1[i, i],
+                self.b_d0[n + i, i],
+                self.b_d1[n + i, i],
+            ]
+        )
+
+
+def _positive_vector(value: float | np.ndarray, n: int, name: str) -> np.ndarray:
+    arr = (
+        np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+        if np.ndim(value) == 0
+        else np.asarray(value, dtype=float)
+    )
+    if arr.shape != (n,):
+        raise AmfcPinError(f"{name} needs 1 or {n} values, got {arr.size}")
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise AmfcPinError(f"{name} must be finite and > 0, got {arr.tolist()}")
+    return arr
+
+
+class ReferenceTrajectory:
+    """The reference model driven by a command: the desired motion every controller tracks.
+
+    Holds the model state x_k at sample k and the command r_k = r(k·Ts). Each controller asks for
+    (x_k, r_k) in its step, then calls :meth:`advance`.
+
+    Args:
+        model: The discretized reference model.
+        command: r(t) [rad], a callable of time [s] (e.g. :class:`amfc_pin.control.motion.Command`).
+    """
+
+    def __init__(self, model: ReferenceModel, command: Callable[[float], np.ndarray]) -> None:
+        self.model = model
+        self.command = command
+        shape = np.shape(command(0.0))
+        if shape != (model.n,):
+            raise AmfcPinError(f"the command gives {shape} values; the reference model has {model.n} joints")
+        self._update = reference_update_call
+        self._coefficients = model.per_joint_coefficients()
+        self.x = np.zeros(2 * model.n)
+        self.r = np.zeros(model.n)
+        self._x_next = np.zeros(2 * model.n)
+        self._k = 0
+
+    def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
+        """Start the model at the plant's initial state: x_0 = [q0; q̇0]."""
+        self.x = np.concatenate([np.asarray(q0, dtype=float).ravel(), np.asarray(qd0, dtype=float).ravel()])
+        if self.x.shape != (2 * self.model.n,):
+            raise AmfcPinError(f"the initial state needs {self.model.n} positions and velocities, got {self.x.size}")
+        self._k = 0
+        self.r = np.asarray(self.command(0.0), dtype=float)
+
+    def advance(self) -> None:
+        """Move to the next sample: x_{k+1} from x_k, r_k and r_{k+1}."""
+        self._k += 1
+        r_next = np.asarray(self.command(self._k * self.model.ts), dtype=float)
+        self._update(self.x, self.r, r_next, self._coefficients, self._x_next)
+        self.x, self._x_next = self._x_next, self.x
+        self.r = r_next

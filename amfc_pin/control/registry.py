@@ -1,0 +1,242 @@
+"""The controller registry: each controller module declares itself here once, and every command reads it.
+
+A controller module ends with one :func:`register` call giving a :class:`ControllerType`:
+
+* its name as written in the CSVs;
+* its design: a frozen dataclass with units (the default design is ``design_type()``); a field
+  whose ``metadata`` has a ``flag`` (and ``kind``: ``number``, ``pair`` or ``choice``, with
+  ``choices``) is a command-line option of that controller;
+* how it is built from a run's description, a :class:`Setup` (the trajectory, the believed model,
+  the typical pose) and a design;
+* its counted step for Table IV: the same algorithm on counting scalars (:class:`CountedDynamics`);
+* its timed step for the benchmarks: the compiled code on preallocated buffers (:class:`TimedStep`).
+
+Importing :mod:`amfc_pin.control` registers the shipped controllers, then those of the installed
+packages' entry points in :data:`PLUGIN_GROUP`. A test, a notebook or a user's module may register
+more; each then takes part in ``compare``, ``opcount`` and ``bench`` (which runs the benchmarks in a
+subprocess: there only controllers of entry points are seen).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import importlib.metadata
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+import pinocchio
+
+from ..errors import AmfcPinError
+from .base import Controller
+from .reference import ReferenceTrajectory
+
+
+@dataclass(frozen=True, eq=False)
+class Setup:
+    """What a controller is built from: only what a real controller could be told.
+
+    Attributes:
+        trajectory: Reference model and command: the desired motion.
+        believed: The model the controller believes in (the unloaded arm by default; never the
+            payload unless the run says ``belief = "true"``).
+        typical_pose: Joint positions [rad] where fixed gains are computed from ``believed``.
+        record: Keep per-step logs (reference state, command, adaptive gains).
+    """
+
+    trajectory: ReferenceTrajectory
+    believed: pinocchio.Model
+    typical_pose: np.ndarray
+    record: bool = True
+
+
+@dataclass(frozen=True)
+class StepInputs:
+    """The measured and reference signals of one control step (for counting and timing a step).
+
+    Attributes:
+        q: Measured positions [rad], shape (n,).
+        qd: Measured velocities [rad/s], shape (n,).
+        x: Reference-model state [rad, rad/s], shape (2n,).
+        r: Command now [rad], shape (n,).
+        r_next: Command one sampling period on [rad], shape (n,).
+    """
+
+    q: np.ndarray
+    qd: np.ndarray
+    x: np.ndarray
+    r: np.ndarray
+    r_next: np.ndarray
+
+
+class CountedDynamics(Protocol):
+    """What a counted step is given (by :mod:`amfc_pin.opcount`): counting scalars and counted dynamics.
+
+    Every method works on scalars that tally their operations; the dynamics are those of the
+    controller's believed model, equal to Pinocchio's to rounding.
+    """
+
+    def wrap(self, array: np.ndarray) -> np.ndarray:
+        """``array`` as an object array of counting scalars (costs nothing)."""
+        ...
+
+    def empty(self, n: int) -> np.ndarray:
+        """An object array of ``n`` slots for counted outputs."""
+        ...
+
+    def rnea(self, q: Sequence[Any], qd: Sequence[Any], qdd: Sequence[Any]) -> list[Any]:
+        """Inverse dynamics τ [N·m]."""
+        ...
+
+    def crba(self, q: Sequence[Any]) -> list[list[Any]]:
+        """Joint-space inertia M(q) [kg·m²]."""
+        ...
+
+    def nonlinear_effects(self, q: Sequence[Any], qd: Sequence[Any]) -> list[Any]:
+        """b(q, q̇) = C q̇ + g [N·m]."""
+        ...
+
+
+@dataclass(frozen=True)
+class TimedStep:
+    """A controller's per-step computation, ready to time.
+
+    Attributes:
+        step: The timed call: the compiled code on preallocated inputs and outputs; returns the
+            torque [N·m] (for the reference model, its next state [rad, rad/s]).
+        reset: Restores any state ``step`` updates in place (e.g. adaptive gains).
+    """
+
+    step: Callable[[], np.ndarray]
+    reset: Callable[[], None] = lambda: None
+
+
+@dataclass(frozen=True)
+class ExtraStep:
+    """A computation counted and timed beside a controller's step, in a row of its own.
+
+    Attributes:
+        name: Its row's name (e.g. ``amfc-reference-model``).
+        count: As :attr:`ControllerType.count`.
+        timed: As :attr:`ControllerType.timed`.
+        reference: ``reference(controller, inputs)``: what its first timed call must return.
+    """
+
+    name: str
+    count: Callable[[Controller, StepInputs, CountedDynamics], np.ndarray]
+    timed: Callable[[Controller, StepInputs, pinocchio.Model], TimedStep]
+    reference: Callable[[Controller, StepInputs], np.ndarray]
+
+
+@dataclass(frozen=True)
+class ControllerType:
+    """One registered controller.
+
+    Attributes:
+        name: Its name in the CSVs, the CLI and the reports (e.g. ``amfc``).
+        summary: One line saying what it computes (the README's controller list).
+        knows: What it is told of the plant (the README's "what each controller knows").
+        design_type: Frozen dataclass of its gains or design, with units; ``design_type()`` is the
+            shipped default.
+        build: ``build(setup, design)``: the controller for one run.
+        count: ``count(controller, inputs, dynamics)``: its step on counting scalars; returns the
+            counted outputs (torque) as an object array.
+        timed: ``timed(controller, inputs, model)``: its compiled step on ``inputs`` over preallocated
+            buffers, ``model`` being the believed model.
+        extra_steps: Computations counted and timed in rows of their own after the controller's
+            (the AMFC's reference model, which the paper counts apart).
+    """
+
+    name: str
+    summary: str
+    knows: str
+    design_type: type
+    build: Callable[[Setup, Any], Controller]
+    count: Callable[[Controller, StepInputs, CountedDynamics], np.ndarray]
+    timed: Callable[[Controller, StepInputs, pinocchio.Model], TimedStep]
+    extra_steps: tuple[ExtraStep, ...] = ()
+
+    def default_design(self) -> Any:
+        """The shipped design."""
+        return self.design_type()
+
+    def options(self) -> dict[str, dataclasses.Field]:
+        """Its command-line options: flag → design field."""
+        return {f.metadata["flag"]: f for f in dataclasses.fields(self.design_type) if "flag" in f.metadata}
+
+
+_REGISTRY: dict[str, ControllerType] = {}
+PLUGIN_GROUP = "amfc_pin.controllers"
+"""Entry-point group of controller modules: ``NAME = "package.module"``; importing the module registers it."""
+
+
+def load_plugins() -> None:
+    """Import every controller module that an installed package declares in :data:`PLUGIN_GROUP`.
+
+    Raises:
+        AmfcPinError: naming the entry point, if its module fails to import.
+    """
+    for point in importlib.metadata.entry_points(group=PLUGIN_GROUP):
+        try:
+            importlib.import_module(point.value.split(":")[0])
+        except Exception as exc:  # a broken plug-in is named, in one line, whatever it raised
+            raise AmfcPinError(f"controller plug-in {point.name!r} ({point.value}) failed to import: {exc}") from None
+
+
+def register(entry: ControllerType) -> ControllerType:
+    """Add ``entry`` to the registry (replacing one of the same name); returns it."""
+    if not entry.name or entry.name != entry.name.strip() or "," in entry.name:
+        raise AmfcPinError(f"controller name {entry.name!r} must be a non-empty word without commas")
+    if not (dataclasses.is_dataclass(entry.design_type) and entry.design_type.__dataclass_params__.frozen):
+        raise AmfcPinError(f"controller {entry.name!r}: its design must be a frozen dataclass")
+    _REGISTRY[entry.name] = entry
+    return entry
+
+
+def unregister(name: str) -> None:
+    """Remove the controller ``name`` (for tests that register a toy controller)."""
+    _REGISTRY.pop(name, None)
+
+
+def names() -> tuple[str, ...]:
+    """The registered controllers' names, in registration order."""
+    return tuple(_REGISTRY)
+
+
+def get(name: str) -> ControllerType:
+    """The registered controller ``name``.
+
+    Raises:
+        AmfcPinError: for an unknown name, listing the registered ones.
+    """
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise AmfcPinError(f"unknown controller {name!r}; accepted: {', '.join(_REGISTRY)}") from None
+
+
+def step_names() -> tuple[str, ...]:
+    """Every counted and timed step: each controller, then its extra steps, in registration order."""
+    return tuple(name for entry in _REGISTRY.values() for name in (entry.name, *(e.name for e in entry.extra_steps)))
+
+
+def step_owner(name: str) -> tuple[ControllerType, ExtraStep | None]:
+    """The controller a step of :func:`step_names` belongs to, and the extra step (None for its own).
+
+    Raises:
+        AmfcPinError: for a name that is no step, listing the accepted ones.
+    """
+    for entry in _REGISTRY.values():
+        if entry.name == name:
+            return entry, None
+        for extra in entry.extra_steps:
+            if extra.name == name:
+                return entry, extra
+    raise AmfcPinError(f"unknown step {name!r}; accepted: {', '.join(step_names())}")
+
+
+def takers(flag: str) -> tuple[str, ...]:
+    """The controllers whose design has the command-line option ``flag``."""
+    return tuple(name for name, entry in _REGISTRY.items() if flag in entry.options())

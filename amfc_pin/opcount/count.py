@@ -1,0 +1,153 @@
+"""Table IV by execution: the operations each registered controller's step makes, counted by running its code.
+
+Every controller's per-step arithmetic runs on counting scalars (:mod:`amfc_pin.opcount.counting`),
+with every input wrapped — state, reference, command, gains, kernel constants, model constants — so
+no work hides in an uncounted constant. Each controller module says what its step is (its registry
+entry's ``count``): for the shipped ones,
+
+* ``amfc``: the decoupled AMFC law alone, :func:`amfc_pin.control.kernels.amfc_law` (its uncompiled
+  ``py_func``: the very lines the compiled step runs);
+* ``amfc-reference-model``: the reference model's update, :func:`amfc_pin.control.kernels.reference_update`
+  (the trajectory generator, counted apart as the paper does);
+* ``computed-torque``: :func:`~amfc_pin.control.kernels.tracking_acceleration` + CRBA + nonLinearEffects
+  (:mod:`amfc_pin.opcount.dynamics`) + :func:`~amfc_pin.control.kernels.mass_times_plus`;
+* ``newton-euler``: :func:`~amfc_pin.control.kernels.tracking_acceleration` + RNEA.
+
+Controllers are built through the registry as a run builds them (ζ = 1, ω = 3 rad/s, Ts = 1 ms; the
+believed model is the robot's own, unloaded; fixed gains at the robot's typical pose). The counts
+do not depend on the state (the code has no data-dependent branch); the state only makes the values
+checkable.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from ..control import registry
+from ..control.base import Controller
+from ..control.motion import Command
+from ..control.reference import ReferenceModel, ReferenceTrajectory
+from ..paper import OMEGA, ZETA
+from ..plant.arms import Robot, load_robot
+from ..plant.simulator import DEFAULT_TS
+from .counting import Counted, OpCount, counting, unwrap, wrap
+from .dynamics import Chain, chain_from_model, crba, nonlinear_effects, rnea
+from .table import CountRow
+
+COMMAND_STEP = 0.1  # [rad] command r = typical pose + this, for checkable values only (issue 4's choice)
+SAMPLE_SEED = 0  # seed of the sample state (issue 4's choice; counts do not depend on it)
+
+
+class CountedChain:
+    """:class:`~amfc_pin.control.registry.CountedDynamics` of one robot: its chain on counting scalars."""
+
+    def __init__(self, chain: Chain) -> None:
+        self.chain = chain.map(Counted)
+
+    def wrap(self, array: np.ndarray) -> np.ndarray:
+        """``array`` as counting scalars."""
+        return wrap(array)
+
+    def empty(self, n: int) -> np.ndarray:
+        """``n`` object slots."""
+        return np.empty(n, dtype=object)
+
+    def rnea(self, q: Sequence[Any], qd: Sequence[Any], qdd: Sequence[Any]) -> list[Any]:
+        """Counted RNEA [N·m]."""
+        return rnea(self.chain, q, qd, qdd)
+
+    def crba(self, q: Sequence[Any]) -> list[list[Any]]:
+        """Counted CRBA [kg·m²]."""
+        return crba(self.chain, q)
+
+    def nonlinear_effects(self, q: Sequence[Any], qd: Sequence[Any]) -> list[Any]:
+        """Counted b(q, q̇) [N·m]."""
+        return nonlinear_effects(self.chain, q, qd)
+
+
+def trajectory(robot: Robot) -> ReferenceTrajectory:
+    """The counting runs' reference, started at (typical pose, rest).
+
+    The paper's step model (ζ, ω), Ts = 1 ms, a step of :data:`COMMAND_STEP` from the typical pose.
+    """
+    pose = robot.typical_pose
+    model = ReferenceModel(ZETA, OMEGA["step"], DEFAULT_TS, robot.n)
+    traj = ReferenceTrajectory(model, Command("step", pose.copy(), pose + COMMAND_STEP))
+    traj.reset(pose, np.zeros(robot.n))
+    return traj
+
+
+def build_controllers(robot: Robot) -> dict[str, Controller]:
+    """Every registered controller on ``robot`` with its default design, reset to (typical pose, 0).
+
+    Each has its own reference trajectory (:func:`trajectory`) and believes ``robot.model``.
+    """
+    pose, zero = robot.typical_pose, np.zeros(robot.n)
+    controllers = {}
+    for name in registry.names():
+        entry = registry.get(name)
+        setup = registry.Setup(trajectory(robot), robot.model, pose, record=False)
+        controllers[name] = entry.build(setup, entry.default_design())
+        controllers[name].reset(pose, zero)
+    return controllers
+
+
+def sample_inputs(traj: ReferenceTrajectory, seed: int = SAMPLE_SEED) -> registry.StepInputs:
+    """A seeded measured state near the trajectory's current state, and its reference signals."""
+    rng = np.random.default_rng(seed)
+    n = traj.model.n
+    x = traj.x.copy()
+    return registry.StepInputs(
+        q=x[:n] + rng.normal(0.0, 0.05, n),
+        qd=x[n:] + rng.normal(0.0, 0.2, n),
+        x=x,
+        r=traj.r.copy(),
+        r_next=np.asarray(traj.command(traj.model.ts), dtype=float),
+    )
+
+
+def count_step(
+    name: str, controllers: dict[str, Controller], chain: Chain, inputs: registry.StepInputs
+) -> tuple[OpCount, np.ndarray]:
+    """Run step ``name`` (:func:`~amfc_pin.control.registry.step_names`) on counting scalars.
+
+    Args:
+        name: A controller's name, or one of its extra steps' (``amfc-reference-model``).
+        controllers: From :func:`build_controllers`.
+        chain: The robot's dynamics constants, :func:`~amfc_pin.opcount.dynamics.chain_from_model` (floats).
+        inputs: The step's signals.
+
+    Returns:
+        The counts, and the step's output as floats: torque [N·m] (n,), or for
+        ``amfc-reference-model`` the next reference state [rad, rad/s] (2n,).
+    """
+    entry, extra = registry.step_owner(name)
+    count = entry.count if extra is None else extra.count
+    dynamics = CountedChain(chain)
+    with counting() as ops:
+        out = count(controllers[entry.name], inputs, dynamics)
+    return ops, unwrap(out)
+
+
+def count_robot(robot: Robot) -> list[CountRow]:
+    """One :class:`~amfc_pin.opcount.table.CountRow` per step of every registered controller on ``robot``."""
+    controllers = build_controllers(robot)
+    chain = chain_from_model(robot.model)
+    inputs = sample_inputs(trajectory(robot))
+    return [
+        CountRow(robot.name, robot.n, name, count_step(name, controllers, chain, inputs)[0])
+        for name in registry.step_names()
+    ]
+
+
+def count_table(names: Sequence[str], progress: Callable[[str], None] | None = None) -> list[CountRow]:
+    """Count every step on every robot of ``names`` (in order); ``progress(name)`` before each."""
+    rows: list[CountRow] = []
+    for name in names:
+        if progress is not None:
+            progress(name)
+        rows.extend(count_robot(load_robot(name)))
+    return rows

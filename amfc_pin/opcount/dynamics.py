@@ -1,0 +1,436 @@
+"""RNEA, CRBA and nonLinearEffects as scalar loops, for floats or :class:`~amfc_pin.opcount.counting.Counted`.
+
+The model-based baselines' per-step work, written out scalar by scalar so that running it on
+counting scalars gives its operation count (Table IV). For a serial chain of revolute joints, as
+Pinocchio models it: joint k turns about a fixed unit axis of its own frame, placed in its parent's
+frame by ``model.jointPlacements[k]``; link k's inertia is ``model.inertias[k]``; gravity is
+``model.gravity``. Each function equals Pinocchio's (``pin.rnea``, ``pin.crba``,
+``pin.nonLinearEffects``) to rounding, armature included.
+
+How the work is kept small — what a careful implementer of Featherstone's algorithms does:
+
+* Offline, each link frame is turned so that its joint axis is its z axis (Pinocchio's RX, RY and
+  RevoluteUnaligned become RZ); placements and inertias are re-expressed in the turned frames. The
+  motion subspace is then S = e_z (angular), so S q̇ is one entry, Sᵀ f one entry and no product.
+* Quantities in each link's own frame (spatial algebra, Featherstone 2008, ch. 5-6). The
+  parent-to-child rotation R = R_J Rz(q) is composed once per joint (12 mult., 6 add.), then used
+  for every motion and force transform of that joint (9 mult., 6 add. each).
+* The body force f = I a + v ×* I v is taken about the centre of mass (f_lin = m(a + ω̇×c + ω×v_c),
+  f_ang = I_c ω̇ + ω × I_c ω + c × f_lin): 51 mult., 42 add. instead of 66, 54 for the 6×6 form.
+* CRBA's composite inertias are (m, h = m c, Ī about the frame origin), so summing them is additions
+  only; subtree masses are model constants.
+* Structural zeros (:data:`ZERO`): the base at rest, the entries of S, and q̈ = 0 in
+  nonLinearEffects are entries known to be zero; arithmetic on them is skipped, as code written
+  for the first links by hand would. The root link only needs the axial moment n_z.
+
+The resulting counts, for n ≥ 3 joints (n = 2 saves a few more; no divisions; sin and cos once per
+joint whose angle enters):
+
+* :func:`rnea`: 139n - 158 multiplications, 114n - 146 additions (n ≥ 2);
+* :func:`nonlinear_effects`: 139n - 176, 113n - 162;
+* :func:`crba`: 12n² + 59n - 123, 9n² + 52n - 109 (n ≥ 2): n(n-1)/2 force transforms.
+
+Model constants (placements, inertias, gravity) are precomputed from the Pinocchio model once
+(:func:`chain_from_model`); :meth:`Chain.map` turns them into counting scalars.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+import pinocchio
+
+from ..errors import AmfcPinError
+from .counting import cos, sin
+
+__all__ = ["ZERO", "Chain", "Link", "chain_from_model", "crba", "nonlinear_effects", "rnea"]
+
+Scalar = Any  # a float, a Counted, or ZERO
+Vec = tuple  # three scalars
+Mat = tuple  # three rows of three scalars
+
+AXIS_TOLERANCE = 1e-12  # |S_linear| and ||S_angular| - 1| above this: not a revolute joint (float rounding)
+
+
+class _StructuralZero:
+    """An entry that is zero by the algorithm's structure: every operation on it is skipped."""
+
+    __slots__ = ()
+
+    def __add__(self, other: Scalar) -> Scalar:
+        return other
+
+    __radd__ = __add__
+
+    def __sub__(self, other: Scalar) -> Scalar:
+        return -other
+
+    def __rsub__(self, other: Scalar) -> Scalar:
+        return other
+
+    def __mul__(self, other: Scalar) -> _StructuralZero:
+        return self
+
+    __rmul__ = __mul__
+
+    def __neg__(self) -> _StructuralZero:
+        return self
+
+    def __repr__(self) -> str:
+        return "ZERO"
+
+
+ZERO = _StructuralZero()
+"""A structural zero: ``ZERO * x`` is ZERO and ``ZERO + x`` is x, at no cost."""
+
+
+@dataclass(frozen=True)
+class Link:
+    """One joint and the body it carries, in the turned frame whose z axis is the joint axis.
+
+    Attributes:
+        rotation: R_J, rotation of the joint frame at q = 0 in the parent's frame (rows).
+        translation: p_J, joint frame origin in the parent's frame [m].
+        mass: m [kg].
+        com: c, centre of mass [m].
+        inertia_com: I_c, rotational inertia about the centre of mass [kg·m²] (rows).
+        first_moment: h = m c [kg·m].
+        inertia_origin: Ī = I_c - m [c]×[c]×, rotational inertia about the frame origin [kg·m²].
+        subtree_mass: Mass of this link and all links after it [kg].
+        armature: Rotor inertia added to the joint [kg·m²] (``model.armature``).
+    """
+
+    rotation: Mat
+    translation: Vec
+    mass: Scalar
+    com: Vec
+    inertia_com: Mat
+    first_moment: Vec
+    inertia_origin: Mat
+    subtree_mass: Scalar
+    armature: Scalar
+
+
+@dataclass(frozen=True)
+class Chain:
+    """A serial chain of revolute joints, ready for :func:`rnea`, :func:`crba`, :func:`nonlinear_effects`.
+
+    Attributes:
+        links: Links from the base outwards.
+        gravity_root: -g in the first joint's frame at q = 0 [m/s²] (R_J1ᵀ(-g): the base is at rest,
+            so the first link's acceleration is Rz(q₁)ᵀ of it).
+        has_armature: Whether any armature is non-zero (if not, no work is spent on it).
+    """
+
+    links: tuple[Link, ...]
+    gravity_root: Vec
+    has_armature: bool
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return len(self.links)
+
+    def map(self, f: Callable[[float], Scalar]) -> Chain:
+        """The same chain with ``f`` applied to every constant (e.g. ``Counted``)."""
+        links = tuple(Link(**{fl.name: _map(getattr(link, fl.name), f) for fl in fields(Link)}) for link in self.links)
+        return Chain(links, _map(self.gravity_root, f), self.has_armature)
+
+
+def _map(value: object, f: Callable[[float], Scalar]) -> object:
+    if isinstance(value, tuple):
+        return tuple(_map(v, f) for v in value)
+    return f(value)
+
+
+def _rows(matrix: np.ndarray) -> Mat:
+    return tuple(tuple(float(v) for v in row) for row in matrix)
+
+
+def _vec(vector: np.ndarray) -> Vec:
+    return tuple(float(v) for v in vector)
+
+
+def _axis_frame(axis: np.ndarray) -> np.ndarray:
+    """A rotation Q with Q e_z = ``axis`` (identity for z)."""
+    return pinocchio.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), axis).matrix()
+
+
+def _joint_axis(model: pinocchio.Model, k: int) -> np.ndarray:
+    joint = model.joints[k]
+    name = model.names[k]
+    if model.parents[k] != k - 1:
+        raise AmfcPinError(f"joint {name!r} hangs from joint {model.parents[k]}, not {k - 1}; a serial chain is needed")
+    if joint.nq != 1 or joint.nv != 1:
+        raise AmfcPinError(
+            f"joint {name!r} ({joint.shortname()}) has nq={joint.nq}, nv={joint.nv}; need a revolute joint"
+        )
+    data = joint.createData()
+    joint.calc(data, np.zeros(1))
+    s = np.asarray(data.S).reshape(6)
+    if np.linalg.norm(s[:3]) > AXIS_TOLERANCE or abs(np.linalg.norm(s[3:]) - 1.0) > AXIS_TOLERANCE:
+        raise AmfcPinError(f"joint {name!r} ({joint.shortname()}) is not revolute; only revolute joints are accepted")
+    return s[3:] / np.linalg.norm(s[3:])
+
+
+def chain_from_model(model: pinocchio.Model) -> Chain:
+    """The chain constants of a Pinocchio model (done once, offline; no per-step work).
+
+    Raises:
+        AmfcPinError: unless the model is a serial chain of 1-dof revolute joints about fixed axes.
+    """
+    n = model.njoints - 1
+    if n < 1 or model.nq != n or model.nv != n:
+        raise AmfcPinError(f"model {model.name!r} has nq={model.nq}, nv={model.nv} for {n} joints; need 1-dof joints")
+    armature = np.asarray(model.armature, dtype=float)
+    frames = [np.eye(3)] + [_axis_frame(_joint_axis(model, k)) for k in range(1, n + 1)]
+    masses = [model.inertias[k].mass for k in range(1, n + 1)]
+    links = []
+    for k in range(1, n + 1):
+        placement = model.jointPlacements[k]
+        q_parent, q_self = frames[k - 1], frames[k]
+        inertia = model.inertias[k]
+        m = float(inertia.mass)
+        c = q_self.T @ inertia.lever
+        i_c = q_self.T @ inertia.inertia @ q_self
+        cx = pinocchio.skew(c)
+        links.append(
+            Link(
+                rotation=_rows(q_parent.T @ placement.rotation @ q_self),
+                translation=_vec(q_parent.T @ placement.translation),
+                mass=m,
+                com=_vec(c),
+                inertia_com=_rows(i_c),
+                first_moment=_vec(m * c),
+                inertia_origin=_rows(i_c - m * cx @ cx),
+                subtree_mass=float(sum(masses[k - 1 :])),
+                armature=float(armature[k - 1]),
+            )
+        )
+    gravity_root = np.asarray(links[0].rotation).T @ -np.asarray(model.gravity.linear)
+    return Chain(tuple(links), _vec(gravity_root), bool(np.any(armature != 0.0)))
+
+
+# --- 3-vector algebra on scalars (R u: 9 mult., 6 add.; a × b: 6 mult., 3 add.) -----------------
+
+
+def _add(a: Vec, b: Vec) -> Vec:
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+def _sub(a: Vec, b: Vec) -> Vec:
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def _cross(a: Vec, b: Vec) -> Vec:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _dot(a: Vec, b: Vec) -> Scalar:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _mul(r: Mat, u: Vec) -> Vec:
+    """R u."""
+    return (_dot(r[0], u), _dot(r[1], u), _dot(r[2], u))
+
+
+def _mul_t(r: Mat, u: Vec) -> Vec:
+    """Rᵀ u."""
+    return tuple(r[0][j] * u[0] + r[1][j] * u[1] + r[2][j] * u[2] for j in range(3))
+
+
+def _rotate_z(r: Mat, c: Scalar, s: Scalar) -> Mat:
+    """R Rz(q) for cos q = c, sin q = s: 12 mult., 6 add."""
+    return tuple((row[0] * c + row[1] * s, row[1] * c - row[0] * s, row[2]) for row in r)
+
+
+def _rz_t(c: Scalar, s: Scalar, u: Vec) -> Vec:
+    """Rz(q)ᵀ u: 4 mult., 2 add."""
+    return (c * u[0] + s * u[1], c * u[1] - s * u[0], u[2])
+
+
+def _dense(x: Scalar) -> Scalar:
+    return 0.0 if x is ZERO else x
+
+
+def _scalars(x: Sequence[Scalar] | np.ndarray) -> list:
+    return x.tolist() if isinstance(x, np.ndarray) and x.dtype != object else list(x)
+
+
+# --- Transforms along one joint (parent λ, child k; R, p the child's placement in λ) ------------
+
+
+def _motion_to_child(r: Mat, p: Vec, lin: Vec, ang: Vec) -> tuple[Vec, Vec]:
+    """X v: (Rᵀ(v - p × ω), Rᵀ ω)."""
+    return _mul_t(r, _sub(lin, _cross(p, ang))), _mul_t(r, ang)
+
+
+def _force_to_parent(r: Mat, p: Vec, lin: Vec, ang: Vec) -> tuple[Vec, Vec]:
+    """X* f: (R f, R n + p × R f)."""
+    lin_p = _mul(r, lin)
+    return lin_p, _add(_mul(r, ang), _cross(p, lin_p))
+
+
+def _force_to_parent_z(r: Mat, p: Vec, lin: Vec, ang: Vec) -> Scalar:
+    """The z moment of X* f only, (R n + p × R f)_z: what the root link needs."""
+    fx, fy = _dot(r[0], lin), _dot(r[1], lin)
+    return _dot(r[2], ang) + (p[0] * fy - p[1] * fx)
+
+
+def _com_acceleration(link: Link, lin: Vec, ang: Vec, acc_lin: Vec, acc_ang: Vec) -> Vec:
+    """A + ω̇ × c + ω × v_c with v_c = v + ω × c: the centre of mass's acceleration [m/s²]."""
+    c = link.com
+    v_c = _add(lin, _cross(ang, c))
+    return _add(_add(acc_lin, _cross(acc_ang, c)), _cross(ang, v_c))
+
+
+def _body_force(link: Link, lin: Vec, ang: Vec, acc_lin: Vec, acc_ang: Vec) -> tuple[Vec, Vec]:
+    """F = I a + v ×* I v about the frame origin, via the centre of mass: f_lin = m a_c."""
+    a_c, m = _com_acceleration(link, lin, ang, acc_lin, acc_ang), link.mass
+    f_lin = (m * a_c[0], m * a_c[1], m * a_c[2])
+    i_c = link.inertia_com
+    moment = _add(_add(_mul(i_c, acc_ang), _cross(ang, _mul(i_c, ang))), _cross(link.com, f_lin))
+    return f_lin, moment
+
+
+def _body_moment_z(link: Link, ang: Vec, acc_ang: Vec, f_lin: tuple[Scalar, Scalar]) -> Scalar:
+    """(I_c ω̇ + ω × I_c ω + c × f_lin)_z only, from f_lin's x and y."""
+    i_c, c = link.inertia_com, link.com
+    i_w = (_dot(i_c[0], ang), _dot(i_c[1], ang))
+    return _dot(i_c[2], acc_ang) + (ang[0] * i_w[1] - ang[1] * i_w[0]) + (c[0] * f_lin[1] - c[1] * f_lin[0])
+
+
+# --- The algorithms ------------------------------------------------------------------------------
+
+
+def rnea(chain: Chain, q: Sequence[Scalar], qd: Sequence[Scalar], qdd: Sequence[Scalar]) -> list[Scalar]:
+    """Inverse dynamics τ = M(q) q̈ + b(q, q̇) [N·m], Featherstone's RNEA in link coordinates.
+
+    Args:
+        chain: Model constants, from :func:`chain_from_model`.
+        q: Joint positions [rad], n scalars.
+        qd: Joint velocities [rad/s].
+        qdd: Joint accelerations [rad/s²]; entries may be :data:`ZERO`.
+
+    Returns:
+        Joint torques [N·m], n scalars of the inputs' type.
+    """
+    q, qd, qdd = _scalars(q), _scalars(qd), _scalars(qdd)
+    n = chain.n
+    rotations: list[Mat] = [()] * n
+    f_lin: list[Vec] = [()] * n
+    f_ang: list[Vec] = [()] * n
+    root_z: Scalar = ZERO
+    for k, link in enumerate(chain.links):
+        c, s = cos(q[k]), sin(q[k])
+        if k == 0:  # base at rest: v = S q̇, a = X a_0 + S q̈ with a_0 = -g
+            lin, ang = (ZERO, ZERO, ZERO), (ZERO, ZERO, qd[0])
+            acc_lin, acc_ang = _rz_t(c, s, chain.gravity_root), (ZERO, ZERO, qdd[0])
+            a_c = _com_acceleration(link, lin, ang, acc_lin, acc_ang)
+            root_z = _body_moment_z(link, ang, acc_ang, (link.mass * a_c[0], link.mass * a_c[1]))
+            continue
+        r = rotations[k] = _rotate_z(link.rotation, c, s)
+        p = link.translation
+        lin, ang_x = _motion_to_child(r, p, lin, ang)  # v_k = X v_λ + S q̇
+        acc_lin, acc_x = _motion_to_child(r, p, acc_lin, acc_ang)  # a_k = X a_λ + v_k × S q̇ + S q̈
+        ang = (ang_x[0], ang_x[1], ang_x[2] + qd[k])
+        acc_lin = (acc_lin[0] + lin[1] * qd[k], acc_lin[1] - lin[0] * qd[k], acc_lin[2])
+        acc_ang = (acc_x[0] + ang[1] * qd[k], acc_x[1] - ang[0] * qd[k], acc_x[2] + qdd[k])
+        f_lin[k], f_ang[k] = _body_force(link, lin, ang, acc_lin, acc_ang)
+    tau: list[Scalar] = [ZERO] * n
+    for k in range(n - 1, 0, -1):
+        tau[k] = f_ang[k][2]  # Sᵀ f_k
+        if k == 1:
+            root_z = root_z + _force_to_parent_z(rotations[1], chain.links[1].translation, f_lin[1], f_ang[1])
+        else:
+            lin_p, ang_p = _force_to_parent(rotations[k], chain.links[k].translation, f_lin[k], f_ang[k])
+            f_lin[k - 1] = _add(f_lin[k - 1], lin_p)
+            f_ang[k - 1] = _add(f_ang[k - 1], ang_p)
+    tau[0] = root_z
+    if chain.has_armature:
+        tau = [t + link.armature * a for t, link, a in zip(tau, chain.links, qdd, strict=True)]
+    return [_dense(t) for t in tau]
+
+
+def nonlinear_effects(chain: Chain, q: Sequence[Scalar], qd: Sequence[Scalar]) -> list[Scalar]:
+    """b(q, q̇) = C(q, q̇) q̇ + g(q) [N·m]: :func:`rnea` with q̈ a structural zero."""
+    return rnea(chain, q, qd, [ZERO] * chain.n)
+
+
+def _inertia_to_parent(
+    r: Mat, p: Vec, m: Scalar, h: Vec, i_o: Mat
+) -> tuple[Vec, tuple[Scalar, Scalar, Scalar, Scalar, Scalar, Scalar]]:
+    """(h', Ī') of an inertia (m, h, Ī) moved to the parent frame, Ī' as (xx, yy, zz, xy, xz, yz).
+
+    h' = R h + m p and Ī' = R Ī Rᵀ + (y·p + p·h') 1 - y pᵀ - p h'ᵀ with y = R h.
+    """
+    y = _mul(r, h)
+    h_p = (y[0] + m * p[0], y[1] + m * p[1], y[2] + m * p[2])
+    b = tuple(_mul_t(i_o, row) for row in r)  # rows of R Ī (Ī symmetric)
+    d = _dot(y, p) + _dot(p, h_p)
+
+    def entry(i: int, j: int) -> Scalar:
+        rotated = _dot(b[i], r[j])
+        shift = y[i] * p[j] + p[i] * h_p[j]
+        return rotated + d - shift if i == j else rotated - shift
+
+    return h_p, (entry(0, 0), entry(1, 1), entry(2, 2), entry(0, 1), entry(0, 2), entry(1, 2))
+
+
+def _inertia_zz_to_parent(r: Mat, p: Vec, m: Scalar, h: Vec, i_o: Mat) -> Scalar:
+    """Ī'_zz only, (R Ī Rᵀ)_zz + p_x (y_x + h'_x) + p_y (y_y + h'_y): what the root link needs."""
+    y = (_dot(r[0], h), _dot(r[1], h))
+    shift = p[0] * (y[0] + (y[0] + m * p[0])) + p[1] * (y[1] + (y[1] + m * p[1]))
+    return _dot(r[2], _mul(i_o, r[2])) + shift
+
+
+def crba(chain: Chain, q: Sequence[Scalar]) -> list[list[Scalar]]:
+    """Joint-space inertia M(q) [kg·m²], both triangles, by Featherstone's CRBA in link coordinates.
+
+    Args:
+        chain: Model constants, from :func:`chain_from_model`.
+        q: Joint positions [rad], n scalars (M does not depend on q₁, which is not used).
+
+    Returns:
+        M as n rows of n scalars; M[i][j] and M[j][i] are the same object.
+    """
+    q = _scalars(q)
+    n = chain.n
+    links = chain.links
+    rotations: list[Mat] = [()] * n
+    for k in range(1, n):
+        rotations[k] = _rotate_z(links[k].rotation, cos(q[k]), sin(q[k]))
+    # Composite inertias (h, Ī as xx, yy, zz, xy, xz, yz), from the tip inwards; the root needs Ī_zz.
+    first: list[Vec] = [link.first_moment for link in links]
+    inertia: list[tuple] = [
+        (i[0][0], i[1][1], i[2][2], i[0][1], i[0][2], i[1][2]) for i in (link.inertia_origin for link in links)
+    ]
+    root_zz = inertia[0][2]
+    for k in range(n - 1, 0, -1):
+        link = links[k]
+        xx, yy, zz, xy, xz, yz = inertia[k]
+        i_o = ((xx, xy, xz), (xy, yy, yz), (xz, yz, zz))
+        if k == 1:
+            root_zz = root_zz + _inertia_zz_to_parent(rotations[1], link.translation, link.subtree_mass, first[1], i_o)
+        else:
+            h_p, i_p = _inertia_to_parent(rotations[k], link.translation, link.subtree_mass, first[k], i_o)
+            first[k - 1] = _add(first[k - 1], h_p)
+            inertia[k - 1] = tuple(a + b for a, b in zip(inertia[k - 1], i_p, strict=True))
+    m: list[list[Scalar]] = [[ZERO] * n for _ in range(n)]
+    m[0][0] = root_zz
+    for i in range(1, n):
+        h, (_, _, zz, _, xz, yz) = first[i], inertia[i]
+        lin, ang = (-h[1], h[0], ZERO), (xz, yz, zz)  # F = I_i^c S
+        m[i][i] = zz
+        for j in range(i, 1, -1):
+            lin, ang = _force_to_parent(rotations[j], links[j].translation, lin, ang)
+            m[i][j - 1] = m[j - 1][i] = ang[2]
+        m[i][0] = m[0][i] = _force_to_parent_z(rotations[1], links[1].translation, lin, ang)
+    if chain.has_armature:
+        for i, link in enumerate(links):
+            m[i][i] = m[i][i] + link.armature
+    return [[_dense(v) for v in row] for row in m]

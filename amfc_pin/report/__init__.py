@@ -1,0 +1,1 @@
+"""Reports: atomic CSV and PNG files, figures, printed tables, progress on stderr."""

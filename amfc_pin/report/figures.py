@@ -1,0 +1,151 @@
+"""Figures (matplotlib, Agg backend): the paper's Figs 2-3, one run's time series, Table IV against n."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..opcount.table import CountRow
+from ..paper import LOADS_KG, TABLE_IV
+from ..plant.arms import CHAIN_SIZES
+from ..plant.simulator import SimulationResult
+from .files import save_figure
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+LOAD_STYLES = dict(zip(LOADS_KG, (("-", "tab:blue"), ("--", "tab:orange"), ("-.", "tab:red")), strict=True))
+
+
+def _figure(figsize: tuple[float, float]) -> Figure:
+    """A Figure on the Agg canvas, outside pyplot's global state."""
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=figsize)
+
+
+def build_paper_figure(results: dict[float, SimulationResult], title: str) -> Figure:
+    """The paper's four panels for one command, AMFC at each load.
+
+    (a) joint-2 command, reference model and response [deg]; (b) joint-2 position error x - q,
+    magnified [deg]; (c) joint-2 control input [N·m]; (d) joint 3's adaptive feed-forward gain
+    ΔK_r [N·m/rad]. Loads whose run diverged are absent; with none left, a note says so.
+    """
+    fig = _figure((11, 7.5))
+    axes = fig.subplots(2, 2, sharex=True)
+    (ax_a, ax_b), (ax_c, ax_d) = axes
+    first = True
+    for payload, res in sorted(results.items()):
+        style, color = LOAD_STYLES.get(payload, (":", "tab:gray"))
+        label = f"{payload:g} kg"
+        t = res.t
+        x, r = res.logs["x"], res.logs["r"]
+        if first:
+            ax_a.plot(t, np.degrees(r[:, 1]), color="black", lw=1.0, ls=(0, (6, 3)), label="command r₂")
+            ax_a.plot(t, np.degrees(x[:, 1]), color="gray", lw=2.5, alpha=0.5, label="reference model x₂")
+            first = False
+        ax_a.plot(t, np.degrees(res.q[:, 1]), ls=style, color=color, lw=1.2, label=f"response q₂, {label}")
+        ax_b.plot(t, np.degrees(x[:, 1] - res.q[:, 1]), ls=style, color=color, label=label)
+        ax_c.plot(t, res.u[:, 1], ls=style, color=color, label=label)
+        ax_d.plot(t, res.logs["delta_k_r"][:, 2], ls=style, color=color, label=label)
+    ax_a.set(title="(a) joint 2: command, reference model, response", ylabel="joint 2 angle [deg]")
+    ax_b.set(title="(b) joint 2 position error x₂ - q₂ (magnified)", ylabel="error [deg]")
+    ax_c.set(title="(c) joint 2 control input", ylabel="torque u₂ [N·m]", xlabel="time [s]")
+    ax_d.set(title="(d) joint 3 adaptive feed-forward gain", ylabel="ΔK_r,33 [N·m/rad]", xlabel="time [s]")
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3)
+        if results:
+            ax.legend(fontsize=8, title="load" if ax is not ax_a else None)
+    if not results:
+        fig.text(0.5, 0.5, "no run completed: every load diverged (see tracking.csv, status)", ha="center")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def paper_figure(results: dict[float, SimulationResult], title: str, path: str | Path) -> Path:
+    """Write :func:`build_paper_figure` as a PNG, atomically."""
+    return save_figure(build_paper_figure(results, title), path)
+
+
+def run_figure(result: SimulationResult, title: str, path: str | Path) -> Path:
+    """One run, every joint: reference and response [deg], error [deg], torque [N·m]."""
+    n = result.q.shape[1]
+    fig = _figure((9, 8))
+    axes = fig.subplots(3, 1, sharex=True)
+    x = result.logs["x"]
+    for i in range(n):
+        color = f"C{i}"
+        axes[0].plot(result.t, np.degrees(x[:, i]), color=color, lw=2.5, alpha=0.4)
+        axes[0].plot(result.t, np.degrees(result.q[:, i]), color=color, lw=1.0, label=f"joint {i + 1}")
+        axes[1].plot(result.t, np.degrees(x[:, i] - result.q[:, i]), color=color, label=f"joint {i + 1}")
+        axes[2].plot(result.t, result.u[:, i], color=color, label=f"joint {i + 1}")
+    axes[0].set(ylabel="angle [deg]", title="reference model (thick) and response (thin)")
+    axes[1].set(ylabel="error x - q [deg]")
+    axes[2].set(ylabel="torque u [N·m]", xlabel="time [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+_COLOURS = {  # one per controller, and for the paper-only methods
+    "amfc": "tab:blue",
+    "amfc-reference-model": "tab:cyan",
+    "computed-torque": "tab:red",
+    "newton-euler": "tab:green",
+    "recursive-lagrangian": "tab:purple",
+    "dubowsky-desforges": "tab:brown",
+}
+_MARKERS = {"puma600": "o", "ur5": "s", "xarm7": "^"}
+
+
+def plot_counts(rows: Sequence[CountRow]) -> Figure:
+    """Multiplications and additions per step against n on log-log axes, Table IV's formulas dashed.
+
+    Chains are lines, the named robots markers. Returns a matplotlib Figure (Agg; no pyplot state).
+    """
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
+
+    figure = Figure(figsize=(11, 5.6), layout="constrained")
+    axes = figure.subplots(1, 2, sharex=True)
+    chains = [row for row in rows if row.robot.startswith("chain-")]
+    named = [row for row in rows if not row.robot.startswith("chain-")]
+    n_all = sorted({row.n for row in rows}) or list(CHAIN_SIZES)
+    n_line = np.arange(min(n_all), max(n_all) + 1)
+    steps = list(dict.fromkeys(row.controller for row in rows))
+    colours = {name: _COLOURS.get(name, f"C{i}") for i, name in enumerate(steps)}
+    for axis, kind, index in ((axes[0], "multiplications", 0), (axes[1], "additions", 1)):
+        for name in steps:
+            mine = sorted((row.n, getattr(row.ops, kind)) for row in chains if row.controller == name)
+            if mine:
+                axis.plot(*zip(*mine, strict=True), color=colours[name], lw=1.8, label=f"{name} (counted)")
+            for row in (row for row in named if row.controller == name):
+                axis.plot(row.n, getattr(row.ops, kind), _MARKERS.get(row.robot, "D"), color=colours[name], ms=7)
+        for key, formula in TABLE_IV.items():
+            values = [formula.at(int(n))[index] for n in n_line]
+            label = f"Table IV {formula.method}: {formula.text()}"
+            axis.plot(n_line, values, "--", color=_COLOURS[key], lw=1.2, zorder=3, label=label)
+        axis.set_xscale("log")
+        axis.set_yscale("log")
+        axis.xaxis.set_major_locator(FixedLocator([2, 3, 5, 7, 10, 20, 30]))
+        axis.xaxis.set_major_formatter(ScalarFormatter())
+        axis.xaxis.set_minor_formatter(NullFormatter())
+        axis.set_xlabel("number of joints n [-]")
+        axis.set_ylabel(f"{kind} per control step [-]")
+        axis.grid(True, which="both", alpha=0.3)
+        axis.set_title(kind.capitalize())
+    handles, labels = axes[0].get_legend_handles_labels()
+    robots = [r for r in _MARKERS if any(row.robot == r for row in named)]
+    handles += [Line2D([], [], ls="", marker=_MARKERS[r], color="k") for r in robots]
+    labels += robots
+    figure.legend(handles, labels, loc="outside lower center", ncol=4, fontsize=8)
+    figure.suptitle("Operations per control step: counted by execution (solid, markers) vs Table IV (dashed)")
+    return figure

@@ -1,0 +1,159 @@
+"""One run: its description (:class:`RunSpec`), the controller it builds, the run, and its metrics.
+
+A run is a pure function of its :class:`RunSpec`: :func:`run` builds the plant and the controller
+from it, simulates, and returns the time series; nothing else goes in.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..control import registry
+from ..control.base import Controller
+from ..control.motion import Command, paper_command
+from ..control.reference import ReferenceModel, ReferenceTrajectory
+from ..errors import AmfcPinError
+from ..paper import COMMANDS, OMEGA, TYPICAL_POSE_DEG, ZETA
+from ..plant.puma600 import load_puma600
+from ..plant.simulator import DEFAULT_TS, MAX_SAMPLES, SimulationResult, simulate
+from ..validate import choice, finite_number
+
+DEFAULT_DURATION = 4.0  # [s] run length per command (issue 3; the paper leaves it open)
+BELIEFS = ("unloaded", "true")
+ROBOTS = ("puma600",)  # closed-loop runs: the paper's arm (issue 12 adds others)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """What to run: everything a closed-loop run depends on, checked once here.
+
+    Attributes:
+        controller: A registered controller (:func:`amfc_pin.control.registry.names`).
+        command: The motion: ``step`` or ``ramp``, the paper's command between its poses.
+        payload: True payload at the wrist centre [kg]; only the plant knows it.
+        ts: Sampling period [s].
+        duration: Run length [s], a whole number of sampling periods.
+        belief: The model the controller is given: ``unloaded`` (default) or ``true`` (payload included).
+        omega: Reference-model ω [rad/s]; None for the paper's (3 step, 5 ramp).
+        zeta: Reference-model ζ [-].
+        design: The controller's design (an instance of its registry entry's ``design_type``);
+            None for the shipped default.
+        substeps: RK4 steps per sampling period.
+        robot: The arm: ``puma600``.
+        urdf: Another PUMA 600 URDF for the plant and the believed models; None for the shipped one.
+    """
+
+    controller: str
+    command: str = "step"
+    payload: float = 0.0
+    ts: float = DEFAULT_TS
+    duration: float = DEFAULT_DURATION
+    belief: str = "unloaded"
+    omega: float | None = None
+    zeta: float = ZETA
+    design: Any = None
+    substeps: int = 1
+    robot: str = "puma600"
+    urdf: str | None = None
+
+    def __post_init__(self) -> None:
+        entry = registry.get(self.controller)
+        choice(self.command, "command", COMMANDS)
+        choice(self.belief, "believed model", BELIEFS)
+        choice(self.robot, "robot", ROBOTS)
+        finite_number(self.payload, "payload [kg]", minimum=0.0)
+        finite_number(self.ts, "Ts [s]", minimum=0.0, strict=True)
+        finite_number(self.duration, "duration [s]", minimum=0.0, strict=True)
+        finite_number(self.zeta, "ζ (damping ratio)", minimum=0.0, strict=True)
+        if self.omega is not None:
+            finite_number(self.omega, "ω [rad/s]", minimum=0.0, strict=True)
+        if self.design is not None and not isinstance(self.design, entry.design_type):
+            raise AmfcPinError(
+                f"the design of {self.controller} must be a {entry.design_type.__name__},"
+                f" got {type(self.design).__name__}"
+            )
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
+            raise AmfcPinError(f"substeps must be an integer ≥ 1, got {self.substeps!r}")
+        if self.urdf is not None and not isinstance(self.urdf, str):
+            raise AmfcPinError(f"urdf must be a path (str) or None, got {self.urdf!r}")
+        if self.duration < self.ts or self.duration / self.ts > MAX_SAMPLES:
+            raise AmfcPinError(
+                f"duration {self.duration:g} s at Ts = {self.ts:g} s is {self.duration / self.ts:.3g} samples;"
+                f" between 1 and {MAX_SAMPLES:,} are accepted"
+            )
+        periods = self.duration / self.ts
+        if abs(periods - round(periods)) > 1e-9 * max(1.0, periods):
+            raise AmfcPinError(
+                f"duration {self.duration:g} s is {periods:.6g} sampling periods of {self.ts:g} s;"
+                " a whole number of periods is accepted"
+            )
+
+    @property
+    def resolved_design(self) -> Any:
+        """The design that runs: :attr:`design`, or the registry's default."""
+        return registry.get(self.controller).default_design() if self.design is None else self.design
+
+    @property
+    def resolved_omega(self) -> float:
+        """The reference model's ω [rad/s]: :attr:`omega`, or the paper's for the command."""
+        return OMEGA[self.command] if self.omega is None else float(self.omega)
+
+    def motion(self) -> Command:
+        """The command r(t) of this run (the paper's, between its start and goal poses)."""
+        return paper_command(self.command)
+
+    def replace(self, **changes: Any) -> RunSpec:
+        """A copy with ``changes``, checked again."""
+        return dataclasses.replace(self, **changes)
+
+
+def build_controller(spec: RunSpec) -> Controller:
+    """The controller of ``spec``, knowing only what a real controller would.
+
+    It is given the reference trajectory, the believed model (unloaded unless ``belief = "true"``),
+    the typical pose and its design; never the plant or its payload.
+    """
+    trajectory = ReferenceTrajectory(ReferenceModel(spec.zeta, spec.resolved_omega, spec.ts, 3), spec.motion())
+    believed = load_puma600(spec.payload if spec.belief == "true" else 0.0, spec.urdf)
+    setup = registry.Setup(trajectory, believed, np.radians(TYPICAL_POSE_DEG))
+    return registry.get(spec.controller).build(setup, spec.resolved_design)
+
+
+def run(spec: RunSpec) -> SimulationResult:
+    """Simulate ``spec`` on the PUMA 600 carrying ``spec.payload``, from the motion's start at rest."""
+    controller = build_controller(spec)
+    plant = load_puma600(spec.payload, spec.urdf)
+    return simulate(plant, controller, spec.duration, spec.motion().start, ts=spec.ts, substeps=spec.substeps)
+
+
+@dataclass(frozen=True)
+class JointMetrics:
+    """Tracking metrics of one joint over a run.
+
+    Attributes:
+        max_error_deg: max_k |x_i - q_i| at the samples [deg].
+        rms_error_deg: Root mean square of x_i - q_i over the samples [deg].
+        max_abs_torque_nm: max_k |u_i| [N·m].
+    """
+
+    max_error_deg: float
+    rms_error_deg: float
+    max_abs_torque_nm: float
+
+
+def joint_metrics(result: SimulationResult) -> list[JointMetrics]:
+    """Per-joint metrics, the error measured against the reference-model output x."""
+    n = result.q.shape[1]
+    error = np.degrees(result.logs["x"][:, :n] - result.q)
+    return [
+        JointMetrics(
+            float(np.max(np.abs(error[:, i]))),
+            float(np.sqrt(np.mean(error[:, i] ** 2))),
+            float(np.max(np.abs(result.u[:, i]))),
+        )
+        for i in range(n)
+    ]
