@@ -49,7 +49,13 @@ def _flag(flag: str, help_text: str, kind: str = "number", **more: object) -> di
 
 def _prime_flag(flag: str, symbol: str) -> dict[str, object]:
     text = f"AMFC design {symbol}, every joint (10; {FULL_FORM_F_PRIME:g} with --form full)"
-    return _flag(flag, text, label=f"AMFC {symbol}")
+    return _flag(flag, text, label=f"AMFC {symbol}", tune=_PROPORTIONAL_RANGE)
+
+
+# Search boxes of ``tune``: a decade below and above the paper-cell design's values (F = M = 5000 and
+# F' = M' = 10, tools/tune_amfc.py), where F' = 40 already diverged at Ts = 1 ms.
+_INTEGRAL_RANGE = (300.0, 50000.0)
+_PROPORTIONAL_RANGE = (0.3, 60.0)
 
 
 _FORM_FLAG = _flag("--form", "AMFC form: decoupled|full (decoupled)", "choice", choices=FORMS)
@@ -90,9 +96,11 @@ class AmfcDesign:
     """
 
     form: str = field(default="decoupled", metadata=_FORM_FLAG)
-    f: Matrix = field(default=5000.0, metadata=_flag("--f", "AMFC design F, every joint (5000)", label="AMFC F"))
+    f: Matrix = field(default=5000.0, metadata=_flag("--f", "AMFC design F, every joint (5000)", label="AMFC F",
+                                                     tune=_INTEGRAL_RANGE))  # fmt: skip
     f_prime: Matrix | None = field(default=None, metadata=_prime_flag("--f-prime", "F'"))
-    m: Matrix = field(default=5000.0, metadata=_flag("--m", "AMFC design M, every joint (5000)", label="AMFC M"))
+    m: Matrix = field(default=5000.0, metadata=_flag("--m", "AMFC design M, every joint (5000)", label="AMFC M",
+                                                     tune=_INTEGRAL_RANGE))  # fmt: skip
     m_prime: Matrix | None = field(default=None, metadata=_prime_flag("--m-prime", "M'"))
     g_position: Matrix = 1.0
     g_velocity: Matrix = 1.0

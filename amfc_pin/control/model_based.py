@@ -17,8 +17,15 @@ from .reference import ReferenceTrajectory
 Gain = float | tuple[float, ...]  # one value for every joint, or one per joint
 
 
-def _gain_flag(flag: str, label: str, default: str) -> dict[str, object]:
-    return {"flag": flag, "kind": "number", "label": label, "help": f"baseline {label}, every joint ({default})"}
+def _gain_flag(flag: str, label: str, default: str, tune: tuple[float, float]) -> dict[str, object]:
+    help_text = f"baseline {label}, every joint ({default})"
+    return {"flag": flag, "kind": "number", "label": label, "help": help_text, "tune": tune}
+
+
+# Search boxes of ``tune``: closed-loop ω_c = √K_p from 1 to 300 rad/s, and K_v from 1 to 1000 1/s
+# (ζ_c = K_v / (2ω_c) from far under- to far over-damped); Ts = 1 ms bounds what is stable.
+_KP_RANGE = (1.0, 9.0e4)  # [1/s²]
+_KV_RANGE = (1.0, 1.0e3)  # [1/s]
 
 
 @dataclass(frozen=True)
@@ -30,8 +37,8 @@ class TrackingGains:
         k_v: Velocity gain K_v [1/s], every joint or per joint.
     """
 
-    k_p: Gain | None = field(default=None, metadata=_gain_flag("--kp", "K_p [1/s²]", "ω²"))
-    k_v: Gain | None = field(default=None, metadata=_gain_flag("--kv", "K_v [1/s]", "2ζω"))
+    k_p: Gain | None = field(default=None, metadata=_gain_flag("--kp", "K_p [1/s²]", "ω²", _KP_RANGE))
+    k_v: Gain | None = field(default=None, metadata=_gain_flag("--kv", "K_v [1/s]", "2ζω", _KV_RANGE))
 
     def __post_init__(self) -> None:
         for name in ("k_p", "k_v"):

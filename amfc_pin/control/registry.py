@@ -5,7 +5,9 @@ A controller module ends with one :func:`register` call giving a :class:`Control
 * its name as written in the CSVs;
 * its design: a frozen dataclass with units (the default design is ``design_type()``); a field
   whose ``metadata`` has a ``flag`` (and ``kind``: ``number``, ``pair`` or ``choice``, with
-  ``choices``) is a command-line option of that controller;
+  ``choices``) is a command-line option of that controller, and one whose ``metadata`` has
+  ``tune = (low, high)`` is searched by ``amfc-pin tune`` between those bounds, on a log scale (a
+  scalar for every joint);
 * how it is built from a run's description, a :class:`Setup` (the trajectory, the believed model,
   the typical pose) and a design;
 * its counted step for Table IV: the same algorithm on counting scalars (:class:`CountedDynamics`);
@@ -161,6 +163,10 @@ class ControllerType:
     def default_design(self) -> Any:
         """The shipped design."""
         return self.design_type()
+
+    def tunables(self) -> dict[str, tuple[float, float]]:
+        """The design fields ``tune`` searches: field name → (low, high) bounds, searched on a log scale."""
+        return {f.name: tuple(f.metadata["tune"]) for f in dataclasses.fields(self.design_type) if "tune" in f.metadata}
 
     def options(self) -> dict[str, dataclasses.Field]:
         """Its command-line options: flag → design field."""
