@@ -34,7 +34,12 @@ def test_ci_runs_the_readme_test_command(readme: str) -> None:
     assert quick_start(readme)[1] in ci
 
 
-def test_readme_names_every_column(readme: str) -> None:
-    for column in (*TRACKING_COLUMNS, *TABLE_COLUMNS):
-        assert f"`{column}`" in readme or column in readme, column
+def test_docs_name_every_column(readme: str) -> None:
+    from amfc_pin.study.evaluate import EVALUATION_COLUMNS, SUMMARY_COLUMNS
+    from amfc_pin.study.tune import TUNE_COLUMNS
+
+    columns = (ROOT / "docs" / "csv.md").read_text(encoding="utf-8")
+    assert "docs/csv.md" in readme
+    for column in (*TRACKING_COLUMNS, *TABLE_COLUMNS, *TUNE_COLUMNS, *EVALUATION_COLUMNS, *SUMMARY_COLUMNS):
+        assert f"`{column}`" in columns, column
     assert "PLACEHOLDER" not in readme

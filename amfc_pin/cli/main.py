@@ -36,6 +36,8 @@ from ..validate import choice, finite_number
 
 T = TypeVar("T")
 DEFAULT_OUT = Path("results")
+DEFAULT_TUNE_OUT = Path("tune")
+DEFAULT_EVALUATE_OUT = Path("evaluate")
 
 EPILOG = """examples:
   amfc-pin reproduce                      # Tables II-IV and Figs 2-3 into results/
@@ -189,9 +191,36 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
                    help="reference-model ω [rad/s] (paper: 3 step, 5 ramp)")  # fmt: skip
     p.add_argument("--zeta", type=_number("ζ", 0.0, True), default=1.0, help="reference-model ζ (1)")
     p.add_argument("--belief", default="unloaded", help="model given to the controllers: unloaded|true (unloaded)")
+    _add_plant_options(p, reproduce=p.prog.endswith("reproduce"))
     p.add_argument("--urdf", default=None, help="another PUMA 600 URDF for the plant and the believed models")
     _add_design_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def _add_plant_options(p: argparse.ArgumentParser, reproduce: bool = False) -> None:
+    """--torque-limit and --drive: the plant's conditions, unknown to every controller."""
+    if reproduce:  # the paper's conditions: the bare arm, no limit
+        return
+    p.add_argument("--torque-limit", type=_torque_limit, default=None, metavar="none|rated|N1,N2,N3",
+                   help="saturate the applied torque per joint [N·m]: none, rated (97.6,186.4,89.4: Armstrong,"
+                        " Khatib & Burdick 1986, Table 7) or three numbers (none)")  # fmt: skip
+    p.add_argument("--drive", default="ideal", help="drive train: ideal|puma560 (ideal; puma560: Corke &"
+                                                    " Armstrong-Hélouvry 1994 rotor inertia and friction)")  # fmt: skip
+
+
+@_argument
+def _torque_limit(text: str) -> tuple[float, ...] | None:
+    from ..plant.drive import RATED_TORQUE_NM
+
+    if text == "none":
+        return None
+    if text == "rated":
+        return RATED_TORQUE_NM
+    one = _number("torque limit [N·m]", 0.0, True)
+    values = tuple(one(part.strip()) for part in text.split(","))
+    if len(values) != 3:
+        raise AmfcPinError(f"--torque-limit takes none, rated or three numbers N1,N2,N3 [N·m], got {text!r}")
+    return values
 
 
 def _base_spec(args: argparse.Namespace) -> RunSpec:
@@ -201,8 +230,13 @@ def _base_spec(args: argparse.Namespace) -> RunSpec:
         from ..plant.puma600 import load_puma600
 
         load_puma600(0.0, args.urdf)  # a bad URDF is named before anything else runs
+    from ..plant.drive import DRIVES
+
+    drive = getattr(args, "drive", "ideal")
+    choice(drive, "drive (--drive)", DRIVES)
     return RunSpec(registry.names()[0], ts=args.ts, duration=args.duration, belief=args.belief, omega=args.omega,
-                   zeta=args.zeta, urdf=args.urdf)  # fmt: skip
+                   zeta=args.zeta, urdf=args.urdf, torque_limit=getattr(args, "torque_limit", None),
+                   drive=drive)  # fmt: skip
 
 
 def _specs(args: argparse.Namespace, grid: list[tuple[str, str, float]]) -> list[RunSpec]:
@@ -274,7 +308,50 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="pytest-benchmark step timings, as a CSV report")
     p.add_argument("--out", type=Path, default=None, help="write the report to this CSV")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    p = sub.add_parser("tune", help="one tuning procedure for every controller, on the paper's six cells")
+    p.add_argument("--controller", type=_controller_list, default=None, metavar="NAME[,NAME…]",
+                   help="controllers to tune (every registered one)")  # fmt: skip
+    p.add_argument("--out", type=Path, default=DEFAULT_TUNE_OUT, help="output folder: tune.csv, pareto.png,"
+                   " tuned.json (tune/)")  # fmt: skip
+    p.add_argument("--torque-limit", type=_torque_limit, default="rated", metavar="none|rated|N1,N2,N3",
+                   help="applied-torque saturation during tuning (rated: 97.6,186.4,89.4 N·m)")  # fmt: skip
+    p.add_argument("--drive", default="ideal", help="drive train: ideal|puma560 (ideal)")
+    p.add_argument("--budget", type=_count("--budget"), default=None,
+                   help="designs per controller, each on the 6 training runs (120)")  # fmt: skip
+    p.add_argument("--seed", type=_count("--seed", 0), default=None, help="optimizer seed (1983)")
+    p.add_argument("--workers", type=_count("--workers"), default=None, help="processes (one per core)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    p = sub.add_parser("evaluate", help="held-out scenarios under rated limits, every controller tuned")
+    p.add_argument("--out", type=Path, default=DEFAULT_EVALUATE_OUT,
+                   help="output folder: evaluation.csv, evaluation.png, summary (evaluate/)")  # fmt: skip
+    p.add_argument("--controllers", type=_controller_list, default=None,
+                   help="comma-separated (every registered one)")  # fmt: skip
+    p.add_argument("--drives", type=_drive_list, default=None, help="comma-separated (ideal,puma560)")
+    p.add_argument("--workers", type=_count("--workers"), default=None, help="processes (one per core)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     return parser
+
+
+def _count(flag: str, minimum: int = 1) -> Callable[[str], int]:
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise AmfcPinError(f"{flag} takes a whole number ≥ {minimum}, got {text!r}") from None
+        if value < minimum:
+            raise AmfcPinError(f"{flag} takes a whole number ≥ {minimum}, got {value}")
+        return value
+
+    return _argument(parse)
+
+
+@_argument
+def _drive_list(text: str) -> list[str]:
+    from ..plant.drive import DRIVES
+
+    return [choice(name, "drive", DRIVES) for name in _items(text, "--drives", "ideal,puma560")]
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -341,14 +418,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"{j:>5} {m.max_error_deg:>16.4f} {m.rms_error_deg:>10.4f} {m.max_abs_torque_nm:>14.1f}")
     if args.csv is not None:
         n = result.q.shape[1]
-        columns = ["t_s"] + [f"{k}{i + 1}_{u}" for k, u in (("q", "rad"), ("qd", "rad_s"), ("u", "nm"),
-                                                             ("x", "rad"), ("r", "rad")) for i in range(n)]  # fmt: skip
-        x, r = result.logs["x"], result.logs["r"]
-        rows = (
-            (float(result.t[k]), *map(float, result.q[k]), *map(float, result.qd[k]), *map(float, result.u[k]),
-             *map(float, x[k, :n]), *map(float, r[k]))
-            for k in range(len(result.t))
-        )  # fmt: skip
+        series = (("q", "rad", result.q), ("qd", "rad_s", result.qd), ("u", "nm", result.u),
+                  ("x", "rad", result.logs["x"][:, :n]), ("r", "rad", result.logs["r"]),
+                  ("u_applied", "nm", result.applied))  # fmt: skip
+        columns = ["t_s"] + [f"{key}{i + 1}_{unit}" for key, unit, _ in series for i in range(n)]
+        rows = ((float(result.t[k]), *(float(v) for _, _, a in series for v in a[k])) for k in range(len(result.t)))
         print(f"wrote {write_csv(args.csv, columns, rows, SERIES_FLOAT_FORMAT)}")
     if args.plot is not None:
         from ..report.figures import run_figure
@@ -437,12 +511,120 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return command(args.out, args.quiet)
 
 
+def _workers(args: argparse.Namespace) -> int:
+    import os
+
+    return args.workers or os.cpu_count() or 1
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    import json
+
+    from ..plant.drive import DRIVES
+    from ..report.figures import pareto_figure
+    from ..report.files import save_figure
+    from ..study.paper_study import worker_pool
+    from ..study.tune import DEFAULT_BUDGET, DEFAULT_SEED, TUNE_COLUMNS, best, pareto_front, tune
+
+    choice(args.drive, "drive (--drive)", DRIVES)
+    controllers = args.controller or list(registry.names())
+    for name in controllers:
+        if not registry.get(name).tunables():
+            raise AmfcPinError(f"controller {name!r} declares no tunable gains; tune takes {_tunable_names()}")
+    budget = args.budget or DEFAULT_BUDGET
+    seed = DEFAULT_SEED if args.seed is None else args.seed
+    base = RunSpec(controllers[0], torque_limit=args.torque_limit, drive=args.drive)
+    paths = [args.out / name for name in ("tune.csv", "pareto.png", "tuned.json")]
+    for path in paths:
+        prepare_folder(path)
+    progress = Progress("tune", quiet=args.quiet)
+    results = {}
+    with worker_pool(_workers(args)) as pool:
+        for name in controllers:
+            results[name] = tune(name, base, budget, seed, pool,
+                                 lambda i, total, text: progress.update(i - 1, total, text))  # fmt: skip
+    progress.done()
+    rows = [t.fields(base) for trials in results.values() for t in trials]
+    write_csv(paths[0], TUNE_COLUMNS, rows)
+    limit = "none" if base.torque_limit is None else ",".join(f"{v:g}" for v in base.torque_limit)
+    fronts = {n: [(t.peak_torque_nm, t.worst_max_error_deg) for t in pareto_front(ts)] for n, ts in results.items()}
+    clouds = {n: [(t.peak_torque_nm, t.worst_max_error_deg) for t in ts if t.feasible] for n, ts in results.items()}
+    title = f"tune: torque limit {limit} N·m, drive {base.drive}, {budget} designs × 6 runs each, seed {seed}"
+    save_figure(pareto_figure(fronts, clouds, title), paths[1])
+    from ..plant.drive import RATED_TORQUE_NM
+
+    limit_flag = "rated" if base.torque_limit == RATED_TORQUE_NM else limit
+    command = (f"amfc-pin tune --controller {','.join(controllers)} --torque-limit {limit_flag} --drive {base.drive}"
+               f" --budget {budget} --seed {seed}")  # fmt: skip
+    chosen = {name: best(trials) for name, trials in results.items()}
+    payload = {
+        "command": command,
+        "designs": {name: t.values for name, t in chosen.items()},
+        "status": {name: t.status for name, t in chosen.items()},
+        "worst_max_error_deg": {name: t.worst_max_error_deg for name, t in chosen.items()},
+    }
+    text = (json.dumps(payload, indent=2, sort_keys=True) + "\n").encode("utf-8")
+    from ..report.files import atomic_write
+
+    atomic_write(paths[2], lambda handle: handle.write(text))
+    print(f"{'controller':<16}{'best design':<52}{'worst [deg]':>12}{'peak |u| [N·m]':>16}  status")
+    for name, t in chosen.items():
+        worst = "—" if t.worst_max_error_deg is None else f"{t.worst_max_error_deg:.3f}"
+        peak = "—" if t.peak_torque_nm is None else f"{t.peak_torque_nm:.0f}"
+        print(f"{name:<16}{t.design_text():<52}{worst:>12}{peak:>16}  {t.status}")
+    print(f"wrote {paths[0]}, {paths[1].name}, {paths[2].name}")
+    return ExitCode.OK
+
+
+def _tunable_names() -> str:
+    return ", ".join(n for n in registry.names() if registry.get(n).tunables())
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from ..plant.drive import DRIVES
+    from ..report.figures import evaluation_figure
+    from ..report.files import save_figure
+    from ..study.evaluate import EVALUATION_COLUMNS, SUMMARY_COLUMNS, evaluate, format_summary, summarize, tuned_designs
+    from ..study.paper_study import worker_pool
+
+    controllers = args.controllers or list(registry.names())
+    drives = args.drives or list(DRIVES)
+    designs, command = tuned_designs()
+    paths = [args.out / name for name in ("evaluation.csv", "evaluation.png", "summary.csv")]
+    for path in paths:
+        prepare_folder(path)
+    progress = Progress("evaluate", quiet=args.quiet)
+    with worker_pool(_workers(args)) as pool:
+        rows, cells, cases = evaluate(designs, controllers, drives, pool, progress.update)
+    progress.done()
+    write_csv(paths[0], EVALUATION_COLUMNS, [row.fields() for row in rows])
+    summary = summarize(cells, cases, controllers)
+    write_csv(paths[2], SUMMARY_COLUMNS, [dataclasses.astuple(s) for s in summary])
+    errors: dict[tuple[str, str, bool], list[float]] = {}
+    per = len(cases)
+    for i, name in enumerate(controllers):
+        for cell, case in zip(cells[i * per : (i + 1) * per], cases, strict=True):
+            if cell.metrics is not None:
+                errors.setdefault((name, case.drive, case.feasible), []).append(
+                    max(m.max_error_deg for m in cell.metrics)
+                )
+    title = "held-out scenarios, rated torque limits, every controller believing the unloaded model"
+    save_figure(evaluation_figure(errors, controllers, drives, title), paths[1])
+    untuned = [name for name in controllers if name not in designs]
+    print(f"designs: {command}" + (f"; default (untuned) designs for {', '.join(untuned)}" if untuned else ""))
+    print(format_summary(summary))
+    print(f"wrote {paths[0]}, {paths[1].name}, {paths[2].name}")
+    return _grid_exit_code(cells, str(paths[0]))
+
+
 COMMAND_HANDLERS = {
     "reproduce": _cmd_reproduce,
     "simulate": _cmd_simulate,
     "compare": _cmd_compare,
     "opcount": _cmd_opcount,
     "bench": _cmd_bench,
+    "tune": _cmd_tune,
+    "evaluate": _cmd_evaluate,
 }
 
 

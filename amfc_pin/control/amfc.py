@@ -52,10 +52,10 @@ def _prime_flag(flag: str, symbol: str) -> dict[str, object]:
     return _flag(flag, text, label=f"AMFC {symbol}", tune=_PROPORTIONAL_RANGE)
 
 
-# Search boxes of ``tune``: a decade below and above the paper-cell design's values (F = M = 5000 and
-# F' = M' = 10, tools/tune_amfc.py), where F' = 40 already diverged at Ts = 1 ms.
-_INTEGRAL_RANGE = (300.0, 50000.0)
-_PROPORTIONAL_RANGE = (0.3, 60.0)
+# Search boxes of ``tune``: from far below the paper-cell design's values (F = M = 5000 and F' = M' = 10,
+# tools/tune_amfc.py) to a decade above; F' = 40 already diverged at Ts = 1 ms.
+_INTEGRAL_RANGE = (10.0, 50000.0)
+_PROPORTIONAL_RANGE = (0.1, 60.0)
 
 
 _FORM_FLAG = _flag("--form", "AMFC form: decoupled|full (decoupled)", "choice", choices=FORMS)

@@ -1,4 +1,4 @@
-"""Closed-loop simulation: sampled controller, zero-order hold, Pinocchio forward dynamics, RK4."""
+"""Closed-loop simulation: sampled controller, zero-order hold, torque limits, friction, Pinocchio's ABA, RK4."""
 
 from __future__ import annotations
 
@@ -11,8 +11,9 @@ import pinocchio
 
 from ..control.base import Controller
 from ..errors import AmfcPinError, SimulationDiverged
-from ..jit import VEC, entry_point
+from ..jit import MAT, VEC, entry_point
 from ..validate import finite_number
+from .drive import Drive
 
 DEFAULT_TS = 1e-3  # [s] sampling period (issue: Ts = 1 ms by default; the paper gives none)
 DEFAULT_Q_BOUND = 4 * math.pi  # [rad] |q| past two turns from zero is called a divergence
@@ -27,8 +28,13 @@ class SimulationResult:
         t: Sample times, shape (N+1,) [s].
         q: Joint positions, shape (N+1, n) [rad].
         qd: Joint velocities, shape (N+1, n) [rad/s].
-        u: Torque the controller returned at each sample, shape (N+1, n) [N·m].
+        u: Torque the controller commanded at each sample, shape (N+1, n) [N·m].
         logs: Whatever the controller recorded, each of first dimension N+1.
+        applied: Torque applied to the plant (``u`` saturated at the torque limit), shape (N+1, n)
+            [N·m]; the same array as ``u`` when there is no limit.
+        saturated: Whether any joint's command exceeded its limit at each sample, shape (N+1,).
+        friction_work: Work done on the arm by the drive's friction since t = 0, shape (N+1,) [J]
+            (≤ 0; zero without friction), integrated by the same RK4 steps as the state.
     """
 
     t: np.ndarray
@@ -36,6 +42,14 @@ class SimulationResult:
     qd: np.ndarray
     u: np.ndarray
     logs: dict[str, np.ndarray] = field(default_factory=dict)
+    applied: np.ndarray | None = None
+    saturated: np.ndarray | None = None
+    friction_work: np.ndarray | None = None
+
+    @property
+    def saturated_fraction(self) -> float:
+        """Share of the samples in which any joint's command exceeded its limit [-]."""
+        return 0.0 if self.saturated is None else float(np.mean(self.saturated))
 
 
 @numba.njit(cache=True)
@@ -67,7 +81,27 @@ def _rk4_finish(
     return bad
 
 
+@numba.njit(cache=True)
+def _friction(v: np.ndarray, c: np.ndarray, tau: np.ndarray, total: np.ndarray) -> float:
+    """Write tau + τ_f(v) into ``total`` and return the friction power τ_f·v [W].
+
+    τ_f = -(B v + Tc⁺ max(σ, 0) + |Tc⁻| min(σ, 0)) with σ = tanh(v / v_s) [N·m].
+
+    ``c`` (4, n): rows B·G² [N·m·s/rad], |G|·Tc⁺ [N·m], |G|·|Tc⁻| [N·m], 1/v_s [s/rad]
+    (:meth:`amfc_pin.plant.drive.Drive.friction_parameters`).
+    """
+    power = 0.0
+    for i in range(v.shape[0]):
+        sigma = np.tanh(v[i] * c[3, i])
+        coulomb = c[1, i] * sigma if sigma > 0.0 else c[2, i] * sigma
+        f = -(c[0, i] * v[i] + coulomb)
+        total[i] = tau[i] + f
+        power += f * v[i]
+    return power
+
+
 _rk4_stage_call = entry_point(_rk4_stage, VEC, VEC, VEC, VEC, numba.float64, VEC, VEC)
+_friction_call = entry_point(_friction, VEC, MAT, VEC, VEC)
 _rk4_finish_call = entry_point(_rk4_finish, *([VEC] * 9), numba.float64, numba.float64)
 
 
@@ -93,12 +127,15 @@ def simulate(
     ts: float = DEFAULT_TS,
     substeps: int = 1,
     q_bound: float = DEFAULT_Q_BOUND,
+    torque_limit: np.ndarray | None = None,
+    drive: Drive | None = None,
 ) -> SimulationResult:
     """Run ``controller`` on the plant ``model`` for ``duration``.
 
-    The controller is called at t_k = k·Ts, k = 0 … N (N = round(duration / Ts)); its torque is held
-    over [t_k, t_k+1) while the plant is integrated by ``substeps`` fixed RK4 steps of Pinocchio's
-    forward dynamics (ABA). No friction.
+    The controller is called at t_k = k·Ts, k = 0 … N (N = round(duration / Ts)); its torque,
+    saturated at ``torque_limit``, is held over [t_k, t_k+1) while the plant is integrated by
+    ``substeps`` fixed RK4 steps of Pinocchio's forward dynamics (ABA), with the drive's friction
+    torque added at every RK4 stage (its rotor inertia is the model's ``armature``).
 
     Args:
         model: The plant (e.g. :func:`amfc_pin.load_puma600`), the true dynamics.
@@ -109,6 +146,11 @@ def simulate(
         ts: Sampling period Ts [s], > 0.
         substeps: RK4 steps per sampling period, ≥ 1.
         q_bound: A position with |q_i| above this [rad] stops the run as diverged.
+        torque_limit: Symmetric per-joint saturation of the commanded torque [N·m], shape (n,),
+            each > 0; None for no limit.
+        drive: The drive train whose friction acts on the joints (:mod:`amfc_pin.plant.drive`);
+            None or a frictionless drive for none. Its armature must already be in ``model``
+            (:meth:`~amfc_pin.plant.drive.Drive.apply`).
 
     Raises:
         SimulationDiverged: at the first sample where the state is non-finite or past ``q_bound``,
@@ -132,6 +174,18 @@ def simulate(
             f"duration / Ts = {duration / ts:.3g} samples is more than the {MAX_SAMPLES:,} accepted;"
             " shorten the run or lengthen Ts"
         )
+    limit = None
+    if torque_limit is not None:
+        limit = np.array(torque_limit, dtype=float).reshape(-1)
+        if limit.shape != (n,) or not np.all(limit > 0.0):
+            raise AmfcPinError(f"torque limit needs {n} values > 0 [N·m] (inf for none), got {limit.tolist()}")
+    friction = None
+    if drive is not None and drive.has_friction:
+        friction = drive.friction_parameters()
+        if friction.shape != (4, n):
+            raise AmfcPinError(f"drive {drive.name!r} is for {friction.shape[1]} joints; the model has {n}")
+        if not np.allclose(np.asarray(model.armature), drive.armature, rtol=0, atol=0):
+            raise AmfcPinError(f"the model's armature is not drive {drive.name!r}'s; apply the drive to the model")
     steps = round(duration / ts)
     data = model.createData()
     h = ts / substeps
@@ -141,8 +195,13 @@ def simulate(
     q_out = np.empty((steps + 1, n))
     qd_out = np.empty((steps + 1, n))
     u_out = np.empty((steps + 1, n))
+    applied_out = u_out if limit is None else np.empty((steps + 1, n))
+    saturated = np.zeros(steps + 1, dtype=bool)
+    work_out = np.zeros(steps + 1)
+    work = 0.0
     q2, q3, q4 = np.empty(n), np.empty(n), np.empty(n)
     v2, v3, v4 = np.empty(n), np.empty(n), np.empty(n)
+    total = np.empty(n)
     controller.reset(q.copy(), qd.copy())
     for k in range(steps + 1):
         t = float(t_out[k])
@@ -157,17 +216,37 @@ def simulate(
                 t,
                 j + 1,
             )
+        if limit is not None:
+            saturated[k] = bool(np.any(np.abs(tau) > limit))
+            tau = np.clip(tau, -limit, limit)
+            applied_out[k] = tau
         if k == steps:
             break
         for _ in range(substeps):
-            a1 = aba(model, data, q, qd, tau)
-            _rk4_stage_call(q, qd, qd, a1, 0.5 * h, q2, v2)
-            a2 = aba(model, data, q2, v2, tau)
-            _rk4_stage_call(q, qd, v2, a2, 0.5 * h, q3, v3)
-            a3 = aba(model, data, q3, v3, tau)
-            _rk4_stage_call(q, qd, v3, a3, h, q4, v4)
-            a4 = aba(model, data, q4, v4, tau)
+            if friction is None:
+                a1 = aba(model, data, q, qd, tau)
+                _rk4_stage_call(q, qd, qd, a1, 0.5 * h, q2, v2)
+                a2 = aba(model, data, q2, v2, tau)
+                _rk4_stage_call(q, qd, v2, a2, 0.5 * h, q3, v3)
+                a3 = aba(model, data, q3, v3, tau)
+                _rk4_stage_call(q, qd, v3, a3, h, q4, v4)
+                a4 = aba(model, data, q4, v4, tau)
+            else:  # friction is a function of the stage's velocity; its power is integrated alongside
+                p1 = _friction_call(qd, friction, tau, total)
+                a1 = aba(model, data, q, qd, total)
+                _rk4_stage_call(q, qd, qd, a1, 0.5 * h, q2, v2)
+                p2 = _friction_call(v2, friction, tau, total)
+                a2 = aba(model, data, q2, v2, total)
+                _rk4_stage_call(q, qd, v2, a2, 0.5 * h, q3, v3)
+                p3 = _friction_call(v3, friction, tau, total)
+                a3 = aba(model, data, q3, v3, total)
+                _rk4_stage_call(q, qd, v3, a3, h, q4, v4)
+                p4 = _friction_call(v4, friction, tau, total)
+                a4 = aba(model, data, q4, v4, total)
+                work += (h / 6.0) * (p1 + 2.0 * p2 + 2.0 * p3 + p4)
             bad = _rk4_finish_call(q, qd, v2, v3, v4, a1, a2, a3, a4, h, q_bound)
             if bad >= 0:
                 raise _divergence(t + ts, bad, q, qd, q_bound)
-    return SimulationResult(t=t_out, q=q_out, qd=qd_out, u=u_out, logs=controller.logs())
+        work_out[k + 1] = work
+    return SimulationResult(t=t_out, q=q_out, qd=qd_out, u=u_out, logs=controller.logs(), applied=applied_out,
+                            saturated=saturated, friction_work=work_out)  # fmt: skip

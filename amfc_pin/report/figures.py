@@ -149,3 +149,67 @@ def plot_counts(rows: Sequence[CountRow]) -> Figure:
     figure.legend(handles, labels, loc="outside lower center", ncol=4, fontsize=8)
     figure.suptitle("Operations per control step: counted by execution (solid, markers) vs Table IV (dashed)")
     return figure
+
+
+def pareto_figure(fronts: dict[str, list[tuple[float, float]]], clouds: dict[str, list[tuple[float, float]]],
+                  title: str) -> Figure:  # fmt: skip
+    """Worst max error [deg] against peak torque [N·m]: every controller's feasible designs and its front.
+
+    Args:
+        fronts: Per controller, the non-dominated (peak torque [N·m], worst max error [deg]) points.
+        clouds: Per controller, every feasible design's point (drawn faint).
+        title: The figure's title (the conditions: torque limit, drive, budget).
+    """
+    fig = _figure((8.5, 6))
+    ax = fig.subplots()
+    for i, (name, front) in enumerate(fronts.items()):
+        color = f"C{i}"
+        cloud = clouds.get(name, [])
+        if cloud:
+            ax.scatter(*zip(*cloud, strict=True), s=10, color=color, alpha=0.25, linewidths=0)
+        if front:
+            ax.step(*zip(*front, strict=True), where="post", color=color, lw=1.8, marker="o", ms=4,
+                    label=f"{name} ({len(cloud)} feasible)")  # fmt: skip
+        else:
+            ax.plot([], [], color=color, label=f"{name} (no feasible design)")
+    ax.set(xscale="log", yscale="log", xlabel="peak commanded torque, max over joints and runs [N·m]",
+           ylabel="worst max tracking error over the training runs [deg]", title=title)  # fmt: skip
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def evaluation_figure(errors: dict[tuple[str, str, bool], list[float]], controllers: Sequence[str],
+                      drives: Sequence[str], title: str) -> Figure:  # fmt: skip
+    """The distribution of max error [deg] per controller and drive, feasible and infeasible scenarios apart.
+
+    Args:
+        errors: (controller, drive, feasible) → the max errors over joints of each scenario [deg];
+            a diverged run is absent here and counted in the tick label.
+        controllers: Controller names, in order.
+        drives: Drive names, in order.
+        title: The figure's title.
+    """
+    fig = _figure((11, 5.5))
+    axes = fig.subplots(1, 2, sharey=True)
+    width = 0.8 / max(1, len(drives))
+    for ax, feasible in zip(axes, (True, False), strict=True):
+        for j, drive in enumerate(drives):
+            data = [errors.get((c, drive, feasible), []) for c in controllers]
+            positions = [i + (j - (len(drives) - 1) / 2) * width for i in range(len(controllers))]
+            kept = [(d, pos) for d, pos in zip(data, positions, strict=True) if d]
+            if kept:
+                parts = ax.boxplot([d for d, _ in kept], positions=[pos for _, pos in kept], widths=width * 0.9,
+                                   patch_artist=True, showfliers=True)  # fmt: skip
+                for box in parts["boxes"]:
+                    box.set(facecolor=f"C{j}", alpha=0.5)
+            ax.plot([], [], color=f"C{j}", lw=6, alpha=0.5, label=f"drive {drive}")
+        ax.set_xticks(range(len(controllers)), controllers, rotation=30, ha="right")
+        ax.set(yscale="log", title="feasible scenarios" if feasible else "infeasible scenarios (need > 80 % rated)")
+        ax.grid(True, which="both", axis="y", alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[0].set_ylabel("max tracking error over joints, per scenario [deg]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import concurrent.futures
+import multiprocessing
 from collections.abc import Callable, Iterable
 from dataclasses import astuple, dataclass, fields
 
@@ -10,6 +12,8 @@ from ..errors import SimulationDiverged
 from ..paper import LOADS_KG, paper_max_error
 from ..plant.simulator import SimulationResult
 from .spec import JointMetrics, RunSpec, joint_metrics, run
+
+AMFC = "amfc"  # the paper's method: Tables II-III and Figs 2-3 report it
 
 
 @dataclass(frozen=True)
@@ -37,6 +41,10 @@ class TrackingRow:
         amfc_design: AMFC rows: the design matrices used.
         q_weights: AMFC rows: Q's position and velocity weights.
         urdf: ``shipped``, or the plant's URDF path.
+        torque_limit_nm: This joint's torque limit [N·m]; None (empty) for none.
+        saturated_fraction: Share of the run's samples in which any joint's command exceeded its
+            limit [-]; 0 without a limit, None if the run diverged.
+        drive: The plant's drive train, ``ideal`` or ``puma560``.
     """
 
     controller: str
@@ -57,6 +65,9 @@ class TrackingRow:
     amfc_design: str | None = None
     q_weights: str | None = None
     urdf: str = "shipped"
+    torque_limit_nm: float | None = None
+    saturated_fraction: float | None = None
+    drive: str = "ideal"
 
     def fields(self) -> tuple[object, ...]:
         """The CSV fields in :data:`TRACKING_COLUMNS` order."""
@@ -81,6 +92,7 @@ class Cell:
     metrics: list[JointMetrics] | None
     status: str
     result: SimulationResult | None = None
+    saturated_fraction: float | None = None
 
 
 def run_cell(spec: RunSpec, keep_result: bool = False) -> Cell:
@@ -89,26 +101,55 @@ def run_cell(spec: RunSpec, keep_result: bool = False) -> Cell:
         result = run(spec)
     except SimulationDiverged as exc:
         return Cell(spec, None, f"diverged: {exc}")
-    return Cell(spec, joint_metrics(result), "ok", result if keep_result else None)
+    return Cell(spec, joint_metrics(result), "ok", result if keep_result else None, result.saturated_fraction)
 
 
 def run_grid(
     specs: Iterable[RunSpec],
     progress: Callable[[int, int, RunSpec], None] | None = None,
     keep_result: Callable[[RunSpec], bool] = lambda spec: False,
+    workers: int | concurrent.futures.Executor = 1,
 ) -> list[Cell]:
-    """Run every spec in order, calling ``progress(i, total, spec)`` before each.
+    """Run every spec, calling ``progress(i, total, spec)`` as each starts (serially) or ends (in parallel).
 
     Only the time series that ``keep_result(spec)`` asks for are kept (the figures' runs): the rest
-    are reduced to their metrics at once, so a long study's memory stays that of a few runs.
+    are reduced to their metrics at once, so a long study's memory stays that of a few runs. With
+    ``workers > 1`` the runs go to that many processes (or to ``workers`` itself, an executor from
+    :func:`worker_pool`); each run is a pure function of its spec, so the cells (returned in
+    ``specs`` order) are the same for any worker count.
     """
     specs = list(specs)
-    cells = []
-    for i, spec in enumerate(specs):
+    if isinstance(workers, concurrent.futures.Executor):
+        return _run_on(workers, specs, progress, keep_result)
+    if workers <= 1 or len(specs) <= 1:
+        cells = []
+        for i, spec in enumerate(specs):
+            if progress is not None:
+                progress(i, len(specs), spec)
+            cells.append(run_cell(spec, keep_result(spec)))
+        return cells
+    with worker_pool(workers) as pool:
+        return _run_on(pool, specs, progress, keep_result)
+
+
+def worker_pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
+    """``workers`` processes for :func:`run_grid` (forked where the platform can: no re-import)."""
+    context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else None)
+    return concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context)
+
+
+def _run_on(
+    pool: concurrent.futures.Executor,
+    specs: list[RunSpec],
+    progress: Callable[[int, int, RunSpec], None] | None,
+    keep_result: Callable[[RunSpec], bool],
+) -> list[Cell]:
+    futures = [pool.submit(run_cell, spec, keep_result(spec)) for spec in specs]
+    index = {future: i for i, future in enumerate(futures)}
+    for done, future in enumerate(concurrent.futures.as_completed(futures)):
         if progress is not None:
-            progress(i, len(specs), spec)
-        cells.append(run_cell(spec, keep_result(spec)))
-    return cells
+            progress(done, len(specs), specs[index[future]])
+    return [future.result() for future in futures]
 
 
 def paper_study(base: RunSpec | None = None, designs: dict[str, object] | None = None) -> list[RunSpec]:
@@ -121,13 +162,13 @@ def paper_study(base: RunSpec | None = None, designs: dict[str, object] | None =
         base: The settings every run shares (Ts, duration, ω, ζ, URDF).
         designs: A design per controller name; the others run with their defaults.
     """
-    base = base or RunSpec("amfc", "step")
+    base = base or RunSpec(AMFC, "step")
     designs = designs or {}
     specs = []
     for command in ("step", "ramp"):
         for controller in registry.names():
             design = designs.get(controller)
-            for belief in ("unloaded",) if controller == "amfc" else ("unloaded", "true"):
+            for belief in ("unloaded",) if controller == AMFC else ("unloaded", "true"):
                 for payload in LOADS_KG:
                     specs.append(base.replace(controller=controller, command=command, payload=payload, belief=belief,
                                               design=design))  # fmt: skip
@@ -135,8 +176,12 @@ def paper_study(base: RunSpec | None = None, designs: dict[str, object] | None =
 
 
 def believed_model(spec: RunSpec) -> str:
-    """What the controller was told of the plant: ``none`` for the AMFC, else ``unloaded``/``true``."""
-    return "none" if spec.controller == "amfc" else spec.belief
+    """What the controller was told of the plant: ``unloaded`` or ``true`` (the payload included).
+
+    The AMFC is told the believed model's inertia D at the typical pose only (for K_y, K_r); the
+    model-based controllers the whole believed model.
+    """
+    return spec.belief
 
 
 def tracking_rows(cells: Iterable[Cell]) -> list[TrackingRow]:
@@ -146,7 +191,7 @@ def tracking_rows(cells: Iterable[Cell]) -> list[TrackingRow]:
         spec = cell.spec
         design_fields = spec.resolved_design.report_fields() if hasattr(spec.resolved_design, "report_fields") else {}
         for joint, m in enumerate(cell.metrics or [None] * 3, start=1):
-            paper = paper_max_error(spec.command, spec.payload, joint) if spec.controller == "amfc" else None
+            paper = paper_max_error(spec.command, spec.payload, joint) if spec.controller == AMFC else None
             rows.append(
                 TrackingRow(
                     controller=spec.controller,
@@ -164,6 +209,9 @@ def tracking_rows(cells: Iterable[Cell]) -> list[TrackingRow]:
                     zeta=float(spec.zeta),
                     duration_s=float(spec.duration),
                     urdf=spec.urdf or "shipped",
+                    torque_limit_nm=None if spec.torque_limit is None else float(spec.torque_limit[joint - 1]),
+                    saturated_fraction=cell.saturated_fraction,
+                    drive=spec.drive,
                     **design_fields,
                 )
             )
@@ -186,7 +234,7 @@ def paper_table_rows(cells: Iterable[Cell], command: str) -> list[tuple[object, 
     rows = []
     for cell in cells:
         spec = cell.spec
-        if spec.controller != "amfc" or spec.command != command:
+        if spec.controller != AMFC or spec.command != command:
             continue
         metrics = cell.metrics
         row: list[object] = [float(spec.payload)]
@@ -244,5 +292,5 @@ def amfc_results(cells: Iterable[Cell], command: str) -> dict[float, SimulationR
     return {
         float(c.spec.payload): c.result
         for c in cells
-        if c.spec.controller == "amfc" and c.spec.command == command and c.result is not None
+        if c.spec.controller == AMFC and c.spec.command == command and c.result is not None
     }

@@ -7,10 +7,12 @@ from it, simulates, and returns the time series; nothing else goes in.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import pinocchio
 
 from ..control import registry
 from ..control.base import Controller
@@ -18,6 +20,8 @@ from ..control.motion import Command, paper_command
 from ..control.reference import ReferenceModel, ReferenceTrajectory
 from ..errors import AmfcPinError
 from ..paper import COMMANDS, OMEGA, TYPICAL_POSE_DEG, ZETA
+from ..plant.drive import DRIVES, Drive
+from ..plant.drive import drive as make_drive
 from ..plant.puma600 import load_puma600
 from ..plant.simulator import DEFAULT_TS, MAX_SAMPLES, SimulationResult, simulate
 from ..validate import choice, finite_number
@@ -25,6 +29,7 @@ from ..validate import choice, finite_number
 DEFAULT_DURATION = 4.0  # [s] run length per command (issue 3; the paper leaves it open)
 BELIEFS = ("unloaded", "true")
 ROBOTS = ("puma600",)  # closed-loop runs: the paper's arm (issue 12 adds others)
+FRICTION_STEP_BOUND = 0.5  # h·slope/inertia: RK4's real stability bound is 2.785; 0.5 keeps it accurate too
 
 
 @dataclass(frozen=True)
@@ -42,9 +47,16 @@ class RunSpec:
         zeta: Reference-model ζ [-].
         design: The controller's design (an instance of its registry entry's ``design_type``);
             None for the shipped default.
-        substeps: RK4 steps per sampling period.
+        substeps: RK4 steps per sampling period; None to choose (1 without friction; with friction,
+            enough that h·(friction slope)/(joint inertia) ≤ :data:`FRICTION_STEP_BOUND`).
         robot: The arm: ``puma600``.
         urdf: Another PUMA 600 URDF for the plant and the believed models; None for the shipped one.
+        start: Start pose [rad], one per joint; None for the paper's (Section III).
+        goal: Goal pose [rad]; None for the paper's.
+        torque_limit: Symmetric saturation of the applied torque per joint [N·m]; None for none
+            (the paper's conditions). Unknown to the controller.
+        drive: The drive train: ``ideal`` (the paper's bare arm) or ``puma560`` (rotor inertia and
+            friction, :mod:`amfc_pin.plant.drive`). Unknown to the controller.
     """
 
     controller: str
@@ -56,9 +68,13 @@ class RunSpec:
     omega: float | None = None
     zeta: float = ZETA
     design: Any = None
-    substeps: int = 1
+    substeps: int | None = None
     robot: str = "puma600"
     urdf: str | None = None
+    start: tuple[float, ...] | None = None
+    goal: tuple[float, ...] | None = None
+    torque_limit: tuple[float, ...] | None = None
+    drive: str = "ideal"
 
     def __post_init__(self) -> None:
         entry = registry.get(self.controller)
@@ -76,8 +92,20 @@ class RunSpec:
                 f"the design of {self.controller} must be a {entry.design_type.__name__},"
                 f" got {type(self.design).__name__}"
             )
-        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
-            raise AmfcPinError(f"substeps must be an integer ≥ 1, got {self.substeps!r}")
+        if self.substeps is not None and (
+            isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1
+        ):
+            raise AmfcPinError(f"substeps must be an integer ≥ 1 or None, got {self.substeps!r}")
+        choice(self.drive, "drive", DRIVES)
+        for name in ("start", "goal", "torque_limit"):
+            value = getattr(self, name)
+            if value is None:
+                continue
+            if not isinstance(value, tuple) or len(value) != 3:
+                raise AmfcPinError(f"{name} takes one value per joint (3 for the PUMA), got {value!r}")
+            for v in value:
+                finite_number(v, f"{name} entry", minimum=0.0 if name == "torque_limit" else None,
+                              strict=name == "torque_limit")  # fmt: skip
         if self.urdf is not None and not isinstance(self.urdf, str):
             raise AmfcPinError(f"urdf must be a path (str) or None, got {self.urdf!r}")
         if self.duration < self.ts or self.duration / self.ts > MAX_SAMPLES:
@@ -103,8 +131,30 @@ class RunSpec:
         return OMEGA[self.command] if self.omega is None else float(self.omega)
 
     def motion(self) -> Command:
-        """The command r(t) of this run (the paper's, between its start and goal poses)."""
-        return paper_command(self.command)
+        """The command r(t) of this run: ``command`` from ``start`` to ``goal`` (the paper's poses by default)."""
+        paper = paper_command(self.command)
+        start = paper.start if self.start is None else np.array(self.start, dtype=float)
+        goal = paper.goal if self.goal is None else np.array(self.goal, dtype=float)
+        return Command(self.command, start, goal)
+
+    def plant(self) -> tuple[pinocchio.Model, Drive]:
+        """The true plant: the arm with its payload and the drive's rotor inertia, and the drive."""
+        drive = make_drive(self.drive)
+        return drive.apply(load_puma600(self.payload, self.urdf)), drive
+
+    def resolved_substeps(self, plant: pinocchio.Model, drive: Drive) -> int:
+        """:attr:`substeps`, or the number that keeps RK4 well inside its stability region with friction."""
+        if self.substeps is not None:
+            return self.substeps
+        if not drive.has_friction:
+            return 1
+        # The friction's largest slope ∂τ_f/∂q̇ over the smallest joint inertia at the start pose.
+        slope = np.asarray(drive.viscous) + np.maximum(drive.coulomb_positive, drive.coulomb_negative) / (
+            drive.velocity_scale
+        )
+        inertia = np.diag(pinocchio.crba(plant, plant.createData(), self.motion().start))
+        rate = float(np.max(slope / inertia))
+        return max(1, math.ceil(self.ts * rate / FRICTION_STEP_BOUND))
 
     def replace(self, **changes: Any) -> RunSpec:
         """A copy with ``changes``, checked again."""
@@ -126,8 +176,10 @@ def build_controller(spec: RunSpec) -> Controller:
 def run(spec: RunSpec) -> SimulationResult:
     """Simulate ``spec`` on the PUMA 600 carrying ``spec.payload``, from the motion's start at rest."""
     controller = build_controller(spec)
-    plant = load_puma600(spec.payload, spec.urdf)
-    return simulate(plant, controller, spec.duration, spec.motion().start, ts=spec.ts, substeps=spec.substeps)
+    plant, drive = spec.plant()
+    limit = None if spec.torque_limit is None else np.array(spec.torque_limit)
+    return simulate(plant, controller, spec.duration, spec.motion().start, ts=spec.ts,
+                    substeps=spec.resolved_substeps(plant, drive), torque_limit=limit, drive=drive)  # fmt: skip
 
 
 @dataclass(frozen=True)

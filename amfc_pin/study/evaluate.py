@@ -1,0 +1,260 @@
+"""Held-out evaluation: every registered controller, with its tuned design, on scenarios the tuner never saw.
+
+* **Payloads** :data:`PAYLOADS_KG` (1, 4 and 7.5 kg; the training set has 0, 2.5 and 5).
+* **Motions** (:func:`motions`): :data:`MOTION_COUNT` seeded point-to-point steps, start and goal drawn
+  uniformly in :data:`MOTION_BOX_DEG` (a box around the paper's workspace, our choice) and at least
+  :data:`MIN_DISTANCE_DEG` apart on some joint; none is the paper's motion. Each motion's reference
+  ω is the largest of :data:`OMEGA_CANDIDATES` for which the motion is feasible at the heaviest payload
+  with the ``puma560`` drive (else the smallest), so that most motions can be tracked at all.
+* **Drives** ``ideal`` and ``puma560``; rated torque limits; every controller believes the unloaded,
+  ideal-drive model.
+* **Feasibility** is labelled, not hidden (:mod:`amfc_pin.study.feasibility`): the true model's
+  inverse dynamics along the reference needs ≤ 80 % of the rated torque on every joint.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import importlib.resources
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import astuple, dataclass
+from typing import Any
+
+import numpy as np
+
+from ..control import registry
+from ..errors import AmfcPinError
+from ..plant.drive import DRIVES, RATED_TORQUE_NM
+from .feasibility import feasible, nominal_peak_torque
+from .paper_study import TRACKING_COLUMNS, Cell, TrackingRow, run_grid, tracking_rows
+from .spec import RunSpec
+
+PAYLOADS_KG = (1.0, 4.0, 7.5)  # [kg] issue 10's held-out payloads
+MOTION_SEED = 1986  # issue 10's choice: the seed of the held-out motions (any fixed seed would do)
+MOTION_COUNT = 24  # motions (issue 10: at least 20, with at least 20 feasible)
+MOTION_BOX_DEG = ((-150.0, -30.0), (-200.0, -110.0), (60.0, 160.0))  # [deg] joints 1-3, our choice
+MIN_DISTANCE_DEG = 20.0  # [deg] goal - start on at least one joint
+OMEGA_CANDIDATES = (3.0, 2.5, 2.0, 1.5)  # [rad/s] the paper's step ω first, then slower
+DURATION = 4.0  # [s] as the paper's cells
+TUNED_DESIGNS = "tuned.json"  # package data: the designs `tune` found under rated limits
+EVALUATION_COLUMNS = (*TRACKING_COLUMNS, "scenario", "nominal_peak_torque_nm", "feasible")
+
+
+@dataclass(frozen=True)
+class Motion:
+    """A held-out point-to-point motion.
+
+    Attributes:
+        name: ``m01`` … (in draw order).
+        start: Start pose [rad].
+        goal: Goal pose [rad].
+        omega: Reference-model ω [rad/s].
+    """
+
+    name: str
+    start: tuple[float, ...]
+    goal: tuple[float, ...]
+    omega: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One held-out scenario: a motion, a payload and a drive, under rated limits.
+
+    Attributes:
+        motion: The motion.
+        payload: True payload [kg].
+        drive: ``ideal`` or ``puma560``.
+        nominal_peak_torque_nm: What the true model needs along the reference, per joint [N·m].
+        feasible: Whether that need is ≤ 80 % of rated on every joint.
+    """
+
+    motion: Motion
+    payload: float
+    drive: str
+    nominal_peak_torque_nm: tuple[float, ...]
+    feasible: bool
+
+    @property
+    def name(self) -> str:
+        """e.g. ``m07-4kg-puma560``."""
+        return f"{self.motion.name}-{self.payload:g}kg-{self.drive}"
+
+    def spec(self, controller: str, design: Any = None) -> RunSpec:
+        """The run of ``controller`` on this scenario."""
+        return scenario_spec(self.motion, self.payload, self.drive, controller, design)
+
+
+def scenario_spec(motion: Motion, payload: float, drive: str, controller: str = "amfc", design: Any = None) -> RunSpec:
+    """A held-out run: a step from ``motion.start`` to ``motion.goal``, rated limits, unloaded belief."""
+    return RunSpec(controller, "step", payload, duration=DURATION, omega=motion.omega, design=design,
+                   start=motion.start, goal=motion.goal, torque_limit=RATED_TORQUE_NM, drive=drive)  # fmt: skip
+
+
+def motions() -> list[Motion]:
+    """The :data:`MOTION_COUNT` seeded held-out motions (see the module docstring)."""
+    rng = np.random.default_rng(MOTION_SEED)
+    low, high = np.radians(np.array(MOTION_BOX_DEG)).T
+    out: list[Motion] = []
+    while len(out) < MOTION_COUNT:
+        start, goal = rng.uniform(low, high), rng.uniform(low, high)
+        if np.degrees(np.max(np.abs(goal - start))) < MIN_DISTANCE_DEG:
+            continue
+        name = f"m{len(out) + 1:02d}"
+        chosen = OMEGA_CANDIDATES[-1]
+        for omega in OMEGA_CANDIDATES:
+            trial = Motion(name, tuple(map(float, start)), tuple(map(float, goal)), omega)
+            need = nominal_peak_torque(scenario_spec(trial, max(PAYLOADS_KG), "puma560"))
+            if feasible(need, RATED_TORQUE_NM):
+                chosen = omega
+                break
+        out.append(Motion(name, tuple(map(float, start)), tuple(map(float, goal)), chosen))
+    return out
+
+
+def scenarios(drives: Sequence[str] = DRIVES) -> list[Scenario]:
+    """Every held-out scenario: motions × :data:`PAYLOADS_KG` × ``drives``, with its feasibility label."""
+    out = []
+    for drive in drives:
+        for motion in motions():
+            for payload in PAYLOADS_KG:
+                need = nominal_peak_torque(scenario_spec(motion, payload, drive))
+                out.append(Scenario(motion, payload, drive, tuple(map(float, need)), feasible(need, RATED_TORQUE_NM)))
+    return out
+
+
+def tuned_designs() -> tuple[dict[str, Any], str]:
+    """The shipped tuned designs by controller (registered controllers only) and the command that made them.
+
+    A registered controller without a tuned design runs with its default design.
+    """
+    text = importlib.resources.files(__package__).joinpath(TUNED_DESIGNS).read_text(encoding="utf-8")
+    data = json.loads(text)
+    designs = {}
+    for name, values in data.get("designs", {}).items():
+        if name in registry.names():
+            designs[name] = dataclasses.replace(registry.get(name).default_design(), **values)
+    return designs, data.get("command", "")
+
+
+@dataclass(frozen=True)
+class EvaluationRow:
+    """A row of ``evaluation.csv``: the tracking.csv row of one joint, and its scenario.
+
+    Attributes:
+        tracking: The tracking.csv fields.
+        scenario: The scenario's name.
+        nominal_peak_torque_nm: What the true model needs on this joint along the reference [N·m].
+        feasible: Whether the scenario is feasible (every joint's need ≤ 80 % of rated).
+    """
+
+    tracking: TrackingRow
+    scenario: str
+    nominal_peak_torque_nm: float
+    feasible: bool
+
+    def fields(self) -> tuple[object, ...]:
+        """The CSV fields (:data:`EVALUATION_COLUMNS`)."""
+        return (*astuple(self.tracking), self.scenario, self.nominal_peak_torque_nm, str(self.feasible).lower())
+
+
+def evaluate(
+    designs: dict[str, Any],
+    controllers: Sequence[str],
+    drives: Sequence[str] = DRIVES,
+    workers: int | concurrent.futures.Executor = 1,
+    progress: Callable[[int, int, RunSpec], None] | None = None,
+) -> tuple[list[EvaluationRow], list[Cell], list[Scenario]]:
+    """Run every controller on every held-out scenario; the rows, the cells and the scenarios.
+
+    Raises:
+        AmfcPinError: for an unknown controller or drive.
+    """
+    for name in controllers:
+        registry.get(name)
+    for drive in drives:
+        if drive not in DRIVES:
+            raise AmfcPinError(f"unknown drive {drive!r}; accepted: {', '.join(DRIVES)}")
+    cases = scenarios(drives)
+    specs = [case.spec(name, designs.get(name)) for name in controllers for case in cases]
+    owners = [case for _ in controllers for case in cases]
+    cells = run_grid(specs, progress, workers=workers)
+    rows = []
+    for cell, case in zip(cells, owners, strict=True):
+        for row in tracking_rows([cell]):
+            need = case.nominal_peak_torque_nm[row.joint - 1]
+            rows.append(EvaluationRow(row, case.name, need, case.feasible))
+    return rows, cells, cases
+
+
+@dataclass(frozen=True)
+class Summary:
+    """One line of the held-out table: a controller on one drive, feasible or infeasible scenarios.
+
+    Attributes:
+        controller: Controller name.
+        drive: Drive name.
+        feasible: Which scenarios.
+        scenarios: How many.
+        diverged: How many of them diverged.
+        worst_max_error_deg: Worst, over the scenarios that completed, of the max error over joints [deg].
+        median_max_error_deg: Its median [deg].
+        peak_torque_nm: Largest commanded |u| [N·m].
+        median_saturated_fraction: Median share of samples saturated [-].
+    """
+
+    controller: str
+    drive: str
+    feasible: bool
+    scenarios: int
+    diverged: int
+    worst_max_error_deg: float | None
+    median_max_error_deg: float | None
+    peak_torque_nm: float | None
+    median_saturated_fraction: float | None
+
+
+SUMMARY_COLUMNS = tuple(f.name for f in dataclasses.fields(Summary))
+
+
+def summarize(cells: list[Cell], cases: list[Scenario], controllers: Sequence[str]) -> list[Summary]:
+    """The held-out table from :func:`evaluate`'s cells (in its order: controller-major)."""
+    out = []
+    per = len(cases)
+    for i, name in enumerate(controllers):
+        mine = list(zip(cells[i * per : (i + 1) * per], cases, strict=True))
+        for drive in dict.fromkeys(case.drive for case in cases):
+            for flag in (True, False):
+                group = [c for c, case in mine if case.drive == drive and case.feasible == flag]
+                done = [c for c in group if c.metrics is not None]
+                errors = [max(m.max_error_deg for m in c.metrics) for c in done]
+                torques = [max(m.max_abs_torque_nm for m in c.metrics) for c in done]
+                saturation = [c.saturated_fraction for c in done]
+                out.append(Summary(name, drive, flag, len(group), len(group) - len(done),
+                                   max(errors) if errors else None,
+                                   float(np.median(errors)) if errors else None,
+                                   max(torques) if torques else None,
+                                   float(np.median(saturation)) if saturation else None))  # fmt: skip
+    return out
+
+
+def format_summary(rows: list[Summary]) -> str:
+    """The held-out table as text."""
+    head = (f"{'controller':<16}{'drive':<9}{'scenarios':<12}{'n':>4}{'diverged':>9}{'worst [deg]':>13}"
+            f"{'median [deg]':>14}{'peak |u| [N·m]':>16}{'median sat.':>13}")  # fmt: skip
+    lines = [head, "-" * len(head)]
+
+    def num(v: float | None, digits: int) -> str:
+        return "—" if v is None else f"{v:.{digits}f}"
+
+    for r in rows:
+        if not r.scenarios:
+            continue
+        lines.append(
+            f"{r.controller:<16}{r.drive:<9}{'feasible' if r.feasible else 'infeasible':<12}{r.scenarios:>4}"
+            f"{r.diverged:>9}{num(r.worst_max_error_deg, 3):>13}{num(r.median_max_error_deg, 3):>14}"
+            f"{num(r.peak_torque_nm, 0):>16}{num(r.median_saturated_fraction, 3):>13}"
+        )
+    return "\n".join(lines)

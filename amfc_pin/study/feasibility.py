@@ -1,0 +1,62 @@
+"""What a run's reference motion demands of the actuators: the true model's inverse dynamics along it.
+
+Any controller that tracked the reference exactly would apply this torque; so a motion whose need
+exceeds the torque limit cannot be tracked by any controller, and tracking quality and graceful
+saturation are two different questions (issue 10). Computed with the *true* plant: the payload and
+the drive train (rotor inertia and friction) included.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio
+
+from ..control.reference import ReferenceModel, ReferenceTrajectory
+from .spec import RunSpec
+
+FEASIBLE_SHARE = 0.8  # issue 10: a scenario is feasible when its need is ≤ 80 % of the limit on every joint
+
+
+def nominal_torque(spec: RunSpec) -> np.ndarray:
+    """τ(t_k) = RNEA(x, ẋ, ẍ) - τ_f(ẋ) of the true plant along the reference, shape (N+1, n) [N·m].
+
+    The reference (x, ẋ) is the run's reference model driven by its command from the start at
+    rest, and ẍ = ω²(r - x) - 2ζω ẋ is its own acceleration (eq. 3).
+    """
+    plant, drive = spec.plant()
+    data = plant.createData()
+    model = ReferenceModel(spec.zeta, spec.resolved_omega, spec.ts, plant.nv)
+    trajectory = ReferenceTrajectory(model, spec.motion())
+    n = plant.nv
+    trajectory.reset(spec.motion().start, np.zeros(n))
+    steps = round(spec.duration / spec.ts)
+    states = np.empty((steps + 1, 2 * n))
+    commands = np.empty((steps + 1, n))
+    for k in range(steps + 1):
+        states[k], commands[k] = trajectory.x, trajectory.r
+        if k < steps:
+            trajectory.advance()
+    positions, velocities = states[:, :n], states[:, n:]
+    accelerations = model.omega**2 * (commands - positions) - 2.0 * model.zeta * model.omega * velocities
+    out = -drive.friction_torque(velocities)
+    rnea = pinocchio.rnea
+    for k in range(steps + 1):
+        out[k] += rnea(plant, data, positions[k], velocities[k], accelerations[k])
+    return out
+
+
+def nominal_peak_torque(spec: RunSpec) -> np.ndarray:
+    """max_k |τ_i(t_k)| of :func:`nominal_torque`, per joint [N·m]."""
+    return np.max(np.abs(nominal_torque(spec)), axis=0)
+
+
+def nominal_saturated_fraction(spec: RunSpec) -> float:
+    """Share of samples in which the nominal torque exceeds the run's limit on some joint [-] (0 without one)."""
+    if spec.torque_limit is None:
+        return 0.0
+    return float(np.mean(np.any(np.abs(nominal_torque(spec)) > np.asarray(spec.torque_limit), axis=1)))
+
+
+def feasible(peak: np.ndarray, limit: tuple[float, ...] | None) -> bool:
+    """Whether a need of ``peak`` [N·m] is within :data:`FEASIBLE_SHARE` of ``limit`` on every joint."""
+    return limit is None or bool(np.all(peak <= FEASIBLE_SHARE * np.asarray(limit)))

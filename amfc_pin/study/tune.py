@@ -1,0 +1,191 @@
+"""One tuning procedure for every controller: the same training set, objective, optimizer and budget.
+
+* **Training set** (:data:`TRAINING_SET`): the paper's six cells, step and saturated ramp at 0, 2.5 and
+  5 kg, from the paper's start pose. The held-out scenarios of :mod:`amfc_pin.study.evaluate` are
+  never run here.
+* **Objective**: the worst max tracking error [deg] over the six cells and the three joints.
+* **Feasibility**: a design is infeasible if a run diverges, or if in some cell it needs the limit
+  in more than :data:`EXTRA_SATURATION` (2 %) of the samples beyond the share that the reference
+  itself needs (:func:`~amfc_pin.study.feasibility.nominal_saturated_fraction`: under rated limits
+  the paper's 5 kg step cannot be tracked by anyone). Infeasible designs get objective
+  :data:`INFEASIBLE` plus their error, so the search still moves toward feasibility.
+* **Search**: scipy's ``differential_evolution`` (seeded, Latin-hypercube start, no polishing) over
+  the log10 of each field the controller's design declares tunable (its ``tune`` bounds, one value
+  for every joint), stopped after exactly ``budget`` designs. Each design costs 6 closed-loop runs.
+  Every controller gets the same budget and population size, whatever its number of gains.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.optimize
+
+from ..control import registry
+from ..errors import AmfcPinError
+from ..paper import COMMANDS, LOADS_KG
+from .feasibility import nominal_saturated_fraction
+from .paper_study import Cell, run_grid
+from .spec import RunSpec
+
+TRAINING_SET = tuple((command, payload) for command in COMMANDS for payload in LOADS_KG)
+"""(command, payload [kg]) of the paper's six cells: the only runs the tuner sees."""
+EXTRA_SATURATION = 0.02  # [-] issue 10's "stated share": 2 % of the samples (80 ms of a 4-s run)
+INFEASIBLE = 1.0e3  # [deg] objective offset of an infeasible design
+DIVERGED = 1.0e6  # [deg] objective of a design whose run diverged
+POPULATION = 10  # designs per generation, for every controller (ceil(10 / d) × d with d gains)
+DEFAULT_BUDGET = 120  # designs per controller (720 closed-loop runs)
+DEFAULT_SEED = 1983  # the optimizer's seed (issue 10's choice; any fixed seed would do)
+TUNE_COLUMNS = (
+    "controller",
+    "trial",
+    "design",
+    "worst_max_error_deg",
+    "peak_torque_nm",
+    "saturated_fraction",
+    "status",
+    "objective",
+    "torque_limit_nm",
+    "drive",
+)
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One evaluated design: a row of ``tune.csv``.
+
+    Attributes:
+        controller: Registered controller name.
+        trial: 0-based index in the order the optimizer asked for it.
+        values: The tuned fields' values (every joint).
+        design: The design dataclass.
+        worst_max_error_deg: Worst max |x - q| over the training cells and joints [deg]; None if diverged.
+        peak_torque_nm: Largest commanded |u| over the cells and joints [N·m]; None if diverged.
+        saturated_fraction: Largest share of samples saturated in any cell [-]; None if diverged.
+        status: ``ok``, ``saturated`` (needs the limit too often) or ``diverged``.
+        objective: What the optimizer minimized [deg].
+    """
+
+    controller: str
+    trial: int
+    values: dict[str, float]
+    design: Any
+    worst_max_error_deg: float | None
+    peak_torque_nm: float | None
+    saturated_fraction: float | None
+    status: str
+    objective: float
+
+    @property
+    def feasible(self) -> bool:
+        """Stable, and within the saturation allowance in every cell."""
+        return self.status == "ok"
+
+    def design_text(self) -> str:
+        """The tuned values, e.g. ``f=5000 f_prime=10 m=5000 m_prime=10``."""
+        return " ".join(f"{name}={value:.6g}" for name, value in self.values.items())
+
+    def fields(self, base: RunSpec) -> tuple[object, ...]:
+        """The CSV fields (:data:`TUNE_COLUMNS`)."""
+        limit = "none" if base.torque_limit is None else " ".join(f"{v:g}" for v in base.torque_limit)
+        return (self.controller, self.trial, self.design_text(), self.worst_max_error_deg, self.peak_torque_nm,
+                self.saturated_fraction, self.status, self.objective, limit, base.drive)  # fmt: skip
+
+
+class _BudgetSpent(Exception):
+    """Raised inside the objective once the budget is spent, to stop the optimizer."""
+
+
+def training_specs(base: RunSpec, controller: str, design: Any) -> list[RunSpec]:
+    """The six training runs of ``design`` under ``base``'s plant conditions."""
+    return [base.replace(controller=controller, command=c, payload=p, design=design, start=None, goal=None)
+            for c, p in TRAINING_SET]  # fmt: skip
+
+
+def score(cells: list[Cell], allowance: list[float]) -> tuple[float | None, float | None, float | None, str, float]:
+    """(worst error, peak torque, saturated fraction, status, objective) of one design's training cells."""
+    if any(cell.metrics is None for cell in cells):
+        return None, None, None, "diverged", DIVERGED
+    worst = max(m.max_error_deg for cell in cells for m in cell.metrics)
+    peak = max(m.max_abs_torque_nm for cell in cells for m in cell.metrics)
+    saturation = [cell.saturated_fraction or 0.0 for cell in cells]
+    over = any(s > a + EXTRA_SATURATION for s, a in zip(saturation, allowance, strict=True))
+    status = "saturated" if over else "ok"
+    return worst, peak, max(saturation), status, worst + (INFEASIBLE if over else 0.0)
+
+
+def tune(
+    controller: str,
+    base: RunSpec,
+    budget: int = DEFAULT_BUDGET,
+    seed: int = DEFAULT_SEED,
+    workers: int | concurrent.futures.Executor = 1,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> list[Trial]:
+    """Search ``controller``'s tunable gains on the training set; every evaluated design, in order.
+
+    Args:
+        controller: A registered controller with at least one tunable field.
+        base: Plant conditions and settings every run shares (torque limit, drive, Ts, duration).
+        budget: Designs to evaluate, ≥ :data:`POPULATION` (each costs 6 closed-loop runs).
+        seed: The optimizer's seed.
+        workers: Processes for the six runs of each design, or an executor (:func:`worker_pool`).
+        progress: ``progress(done, budget, text)`` after each design.
+
+    Raises:
+        AmfcPinError: for a controller without tunable fields or a budget below the population.
+    """
+    entry = registry.get(controller)
+    bounds = entry.tunables()
+    if not bounds:
+        raise AmfcPinError(f"controller {controller!r} declares no tunable gains (design field metadata 'tune')")
+    if isinstance(budget, bool) or not isinstance(budget, int) or budget < POPULATION:
+        raise AmfcPinError(f"the tuning budget must be an integer ≥ {POPULATION} designs, got {budget!r}")
+    names = list(bounds)
+    log_bounds = [(math.log10(low), math.log10(high)) for low, high in bounds.values()]
+    default = entry.default_design()
+    allowance = [nominal_saturated_fraction(spec) for spec in training_specs(base, controller, default)]
+    trials: list[Trial] = []
+
+    def objective(x: np.ndarray) -> float:
+        if len(trials) >= budget:
+            raise _BudgetSpent
+        values = {name: float(10.0**v) for name, v in zip(names, x, strict=True)}
+        design = dataclasses.replace(default, **values)
+        cells = run_grid(training_specs(base, controller, design), workers=workers)
+        worst, peak, saturation, status, value = score(cells, allowance)
+        trials.append(Trial(controller, len(trials), values, design, worst, peak, saturation, status, value))
+        if progress is not None:
+            best = min(t.objective for t in trials)
+            progress(len(trials), budget, f"{controller}: best {best:.4g}")
+        return value
+
+    popsize = math.ceil(POPULATION / len(names))
+    generations = math.ceil(budget / (popsize * len(names)))
+    try:
+        scipy.optimize.differential_evolution(objective, log_bounds, seed=seed, popsize=popsize, maxiter=generations,
+                                              init="latinhypercube", polish=False, tol=0.0)  # fmt: skip
+    except _BudgetSpent:
+        pass
+    return trials
+
+
+def best(trials: list[Trial]) -> Trial:
+    """The trial with the smallest objective, earliest on ties: the best feasible one if any is feasible."""
+    return min(trials, key=lambda t: (t.objective, t.trial))
+
+
+def pareto_front(trials: list[Trial]) -> list[Trial]:
+    """The feasible trials that no other feasible trial beats in both worst error and peak torque."""
+    points = sorted((t for t in trials if t.feasible), key=lambda t: (t.peak_torque_nm, t.worst_max_error_deg))
+    front: list[Trial] = []
+    for t in points:
+        if not front or t.worst_max_error_deg < front[-1].worst_max_error_deg:
+            front.append(t)
+    return front

@@ -1,0 +1,137 @@
+"""A fair comparison: nothing of the plant reaches a controller; one tuning procedure; held-out scenarios."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from amfc_pin.control import registry
+from amfc_pin.control.reference import ReferenceModel, ReferenceTrajectory
+from amfc_pin.paper import GOAL_POSE_DEG, LOADS_KG, START_POSE_DEG
+from amfc_pin.plant.drive import RATED_TORQUE_NM
+from amfc_pin.study.evaluate import PAYLOADS_KG, motions, scenario_spec, scenarios
+from amfc_pin.study.feasibility import FEASIBLE_SHARE, nominal_peak_torque
+from amfc_pin.study.spec import RunSpec, build_controller
+from amfc_pin.study.tune import TRAINING_SET, best, pareto_front, tune
+
+from cli_helpers import cli
+
+
+def torques(spec: RunSpec, seed: int = 11, steps: int = 30) -> np.ndarray:
+    """The controller of ``spec`` stepped on seeded measured states (the same for every spec)."""
+    controller = build_controller(spec)
+    rng = np.random.default_rng(seed)
+    start = spec.motion().start
+    controller.reset(start, np.zeros(3))
+    out = []
+    for k in range(steps):
+        q = start + rng.normal(0.0, 0.05, 3)
+        qd = rng.normal(0.0, 0.3, 3)
+        out.append(np.array(controller.step(k * spec.ts, q, qd)))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("controller", registry.names())
+def test_neither_payload_nor_drive_nor_limit_reaches_a_controller(controller: str) -> None:
+    reference = torques(RunSpec(controller, payload=0.0))
+    for changes in ({"payload": 5.0}, {"payload": 7.5, "drive": "puma560"}, {"torque_limit": RATED_TORQUE_NM}):
+        np.testing.assert_array_equal(torques(RunSpec(controller, **changes)), reference, err_msg=str(changes))
+    # The test can fail: told the true model, a controller's torques change.
+    assert not np.array_equal(torques(RunSpec(controller, payload=5.0, belief="true")), reference)
+
+
+def test_tune_runs_every_controller_with_one_budget() -> None:
+    base = RunSpec("amfc", torque_limit=RATED_TORQUE_NM)
+    for name in registry.names():
+        trials = tune(name, base, budget=10)
+        assert len(trials) == 10, name
+        assert {tuple(t.values) for t in trials} == {tuple(registry.get(name).tunables())}
+        bounds = registry.get(name).tunables()
+        for t in trials:
+            assert all(bounds[k][0] <= v <= bounds[k][1] for k, v in t.values.items())
+            assert t.status in ("ok", "saturated", "diverged")
+        chosen = best(trials)
+        assert chosen.objective == min(t.objective for t in trials)
+        front = pareto_front(trials)
+        for a in front:  # no feasible design beats a front point in both error and torque
+            assert not any(
+                b.worst_max_error_deg < a.worst_max_error_deg and b.peak_torque_nm < a.peak_torque_nm
+                for b in trials
+                if b.feasible
+            )
+
+
+def test_tune_cli_writes_tune_csv_pareto_and_tuned_json(tmp_path: Path) -> None:
+    proc = cli("tune", "--controller", "amfc,computed-torque", "--budget", "10", "--out", "t", cwd=tmp_path,
+               timeout=300)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    with (tmp_path / "t" / "tune.csv").open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [r["controller"] for r in rows] == ["amfc"] * 10 + ["computed-torque"] * 10
+    assert all(r["torque_limit_nm"] == "97.6 186.4 89.4" and r["drive"] == "ideal" for r in rows)
+    assert (tmp_path / "t" / "pareto.png").read_bytes().startswith(b"\x89PNG")
+    tuned = json.loads((tmp_path / "t" / "tuned.json").read_text())
+    assert set(tuned["designs"]) == {"amfc", "computed-torque"}
+    assert tuned["command"].startswith("amfc-pin tune --controller amfc,computed-torque --torque-limit rated")
+
+
+def test_held_out_scenarios_do_not_overlap_the_training_set() -> None:
+    assert not set(PAYLOADS_KG) & set(LOADS_KG)
+    assert {c for c, _ in TRAINING_SET} == {"step", "ramp"} and {p for _, p in TRAINING_SET} == set(LOADS_KG)
+    paper = {tuple(np.round(START_POSE_DEG, 6)), tuple(np.round(GOAL_POSE_DEG, 6))}
+    found = motions()
+    assert len(found) >= 20
+    for m in found:
+        assert tuple(np.round(np.degrees(m.start), 6)) not in paper
+        assert tuple(np.round(np.degrees(m.goal), 6)) not in paper
+    assert len({m.start for m in found}) == len(found)
+
+
+def independent_peak(spec: RunSpec) -> np.ndarray:
+    """The nominal need by CRBA + nonLinearEffects and the drive's own friction, not by RNEA."""
+    plant, drive = spec.plant()
+    data = plant.createData()
+    ref = ReferenceModel(spec.zeta, spec.resolved_omega, spec.ts, 3)
+    traj = ReferenceTrajectory(ref, spec.motion())
+    traj.reset(spec.motion().start, np.zeros(3))
+    peak = np.zeros(3)
+    for _ in range(round(spec.duration / spec.ts) + 1):
+        q, v = traj.x[:3], traj.x[3:]
+        a = ref.omega**2 * (traj.r - q) - 2 * ref.zeta * ref.omega * v
+        tau = pin.crba(plant, data, q) @ a + pin.nonLinearEffects(plant, data, q, v) - drive.friction_torque(v)
+        peak = np.maximum(peak, np.abs(tau))
+        traj.advance()
+    return peak
+
+
+def test_feasibility_label_against_an_independent_inverse_dynamics() -> None:
+    cases = scenarios()
+    feasible = [c for c in cases if c.feasible]
+    assert len({c.motion.name for c in feasible if c.drive == "puma560"}) >= 20
+    assert any(not c.feasible for c in cases)  # some motions are impossible at rated torque: labelled
+    for case in (cases[0], cases[-1], next(c for c in cases if not c.feasible)):
+        peak = independent_peak(scenario_spec(case.motion, case.payload, case.drive))
+        # Two algorithms for the same inverse dynamics: 1e-9 N·m is rounding.
+        np.testing.assert_allclose(case.nominal_peak_torque_nm, peak, rtol=1e-10, atol=1e-9)
+        assert case.feasible == bool(np.all(peak <= FEASIBLE_SHARE * np.array(RATED_TORQUE_NM)))
+    assert nominal_peak_torque(scenario_spec(cases[0].motion, 1.0, "ideal")).shape == (3,)
+
+
+def test_evaluate_writes_its_reports(tmp_path: Path) -> None:
+    proc = cli("evaluate", "--controllers", "amfc,newton-euler", "--drives", "ideal", "--out", "e", cwd=tmp_path,
+               timeout=600)  # fmt: skip
+    assert proc.returncode in (0, 3), proc.stderr
+    with (tmp_path / "e" / "evaluation.csv").open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 2 * len(motions()) * len(PAYLOADS_KG) * 3
+    assert {r["scenario"].split("-")[-1] for r in rows} == {"ideal"}
+    assert {r["torque_limit_nm"] for r in rows} == {f"{v:g}" for v in RATED_TORQUE_NM}
+    assert {r["feasible"] for r in rows} == {"true", "false"}
+    assert all(r["believed_model"] == "unloaded" for r in rows)
+    assert (tmp_path / "e" / "evaluation.png").read_bytes().startswith(b"\x89PNG")
+    assert "feasible" in proc.stdout and "infeasible" in proc.stdout
