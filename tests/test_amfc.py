@@ -101,11 +101,17 @@ def test_zero_adaptation_is_the_linear_model_following_law(form: str) -> None:
     assert np.all(result.logs["delta_k_r"] == 0.0)
 
 
+# Measured with the shipped design (reproduce, 5 kg step): 0.098 / 0.152 / 0.112 deg. The regression bound
+# is twice that; the paper's Table II (1.407 / 0.959 / 0.793) is 6-14× looser and bounds nothing.
+BOUND_5KG_STEP_DEG = (0.2, 0.3, 0.22)
+
+
 def test_closed_loop_error_bound_at_5kg() -> None:
-    """Step at 5 kg, payload unknown: max error under the paper's Table II everywhere, and it settles."""
+    """Step at 5 kg, payload unknown: max error within 2× of what is measured, and it settles."""
     result = run(RunSpec("amfc", "step", 5.0))
     metrics = joint_metrics(result)
     for joint, m in enumerate(metrics):
+        assert m.max_error_deg <= BOUND_5KG_STEP_DEG[joint]
         assert m.max_error_deg <= TABLE_II[5.0][joint]
     error = np.degrees(np.abs(result.logs["x"][:, :3] - result.q))
     late = result.t >= 3.0
@@ -141,7 +147,8 @@ FULL_F = np.array([[5000.0, 1000.0, 0.0], [1000.0, 5000.0, 500.0], [0.0, 500.0, 
 def test_full_form_takes_full_design_matrices_and_runs() -> None:
     design = AmfcDesign(f=FULL_F, m=FULL_F, f_prime=1.0, m_prime=1.0, g_matrix=np.eye(6) + 0.1 * np.ones((6, 6)))
     result = closed_loop(make(design=design, form="full"), duration=1.0)
-    assert max(m.max_error_deg for m in joint_metrics(result)) < TABLE_II[5.0][2]
+    # Measured 0.086 deg (worst joint, 1 s at 5 kg); 2× is the regression bound.
+    assert max(m.max_error_deg for m in joint_metrics(result)) < 0.17
 
 
 @pytest.mark.parametrize(

@@ -5,23 +5,12 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-import pytest
-
 from amfc_pin.paper import TABLE_II, TABLE_III
 from amfc_pin.study.paper_study import TRACKING_COLUMNS
 
 from cli_helpers import cli
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-
-
-@pytest.fixture(scope="module")
-def reproduced(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
-    folder = tmp_path_factory.mktemp("reproduce")
-    proc = cli("reproduce", "--out", "results", cwd=folder)
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stderr == ""  # not a terminal: no progress
-    return folder / "results", proc.stdout
 
 
 def read_csv(path: Path) -> list[dict[str, str]]:

@@ -43,3 +43,26 @@ def test_docs_name_every_column(readme: str) -> None:
     for column in (*TRACKING_COLUMNS, *TABLE_COLUMNS, *TUNE_COLUMNS, *EVALUATION_COLUMNS, *SUMMARY_COLUMNS):
         assert f"`{column}`" in columns, column
     assert "PLACEHOLDER" not in readme
+
+
+def test_readme_tables_are_the_committed_reports(readme: str) -> None:
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, str(ROOT / "tools" / "readme_tables.py"), "--check"], capture_output=True,
+                          text=True, timeout=120)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    for block in ("controllers", "paper-tables", "baselines", "tuned", "held-out"):
+        assert f"<!-- generated:{block} -->" in readme, block
+
+
+def test_readme_lists_every_registered_controller(readme: str) -> None:
+    from amfc_pin.control import registry
+
+    for name in registry.names():
+        assert f"| `{name}` |" in readme, name
+
+
+def test_committed_tracking_csv_is_what_reproduce_writes(reproduced_tracking) -> None:
+    committed = ROOT / "docs" / "results" / "tracking.csv"
+    assert reproduced_tracking.read_bytes() == committed.read_bytes()

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from amfc_pin.control import registry
-from amfc_pin.plant.puma600 import load_puma600
 from amfc_pin.plant.simulator import simulate
 from amfc_pin.study.spec import RunSpec, build_controller, run
 
@@ -24,12 +23,13 @@ WARMUP_ROUNDS = 1
 @pytest.mark.parametrize("controller", registry.names())
 def test_simulator(benchmark, controller: str) -> None:
     spec = RunSpec(controller, "step", PAYLOAD_KG, ts=TS, duration=SIMULATED_S)
-    plant = load_puma600(spec.payload, spec.urdf)
+    plant, drive = spec.plant()
     q0 = spec.motion().start
     reference = run(spec)
+    options = {"ts": spec.ts, "substeps": spec.resolved_substeps(plant, drive), "drive": drive}
 
     def setup() -> tuple[tuple, dict]:
-        return (plant, build_controller(spec), spec.duration, q0), {"ts": spec.ts, "substeps": spec.substeps}
+        return (plant, build_controller(spec), spec.duration, q0), options
 
     benchmark.group = "simulator-puma600"
     benchmark.extra_info.update(

@@ -1,0 +1,170 @@
+"""Paste the README's result tables from the committed reports under ``docs/`` (never typed by hand).
+
+Each table sits between ``<!-- generated:NAME -->`` and ``<!-- /generated -->`` in README.md and is
+made from:
+
+* ``controllers``: the controller registry (name, what it computes, what it knows) and Table IV's
+  counts in ``docs/results/table4.csv`` (``amfc-pin reproduce``);
+* ``paper-tables``: ``docs/results/table2.csv`` and ``table3.csv`` (``amfc-pin reproduce``);
+* ``baselines``: ``docs/results/tracking.csv`` (``amfc-pin reproduce``);
+* ``tuned``: ``docs/tune/tuned.json`` (``amfc-pin tune``) beside each controller's old default design;
+* ``held-out``: ``docs/evaluate/summary.csv`` (``amfc-pin evaluate``).
+
+Run ``python tools/readme_tables.py`` to rewrite README.md; ``--check`` exits 1 if it is out of date
+(tests/test_readme.py runs the check).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+BLOCK = re.compile(r"(<!-- generated:(?P<name>[a-z0-9-]+) -->\n)(?P<body>.*?)(<!-- /generated -->)", re.DOTALL)
+
+
+def read(path: Path) -> list[dict[str, str]]:
+    """The rows of a CSV report."""
+    with path.open(newline="", encoding="utf-8") as handle:
+        return list(csv.DictReader(handle))
+
+
+def num(text: str | float | None, digits: int = 3) -> str:
+    """A number for a table cell; an em dash for a missing one."""
+    if text in (None, ""):
+        return "—"
+    return f"{float(text):.{digits}g}" if digits < 0 else f"{float(text):.{digits}f}"
+
+
+def controllers() -> str:
+    """The registry's controllers with Table IV's counts."""
+    from amfc_pin.control import registry
+
+    counts = {(r["robot"], r["controller"]): r for r in read(DOCS / "results" / "table4.csv")}
+    lines = ["| controller | what it computes | what it is told of the plant | mult. / add. per step, n = 3 · 6 · 7 |",
+             "|---|---|---|---|"]  # fmt: skip
+    for name in registry.names():
+        entry = registry.get(name)
+        cost = " · ".join(
+            f"{counts[(robot, name)]['multiplications']} / {counts[(robot, name)]['additions']}"
+            for robot in ("puma600", "ur5", "xarm7")
+            if (robot, name) in counts
+        )
+        lines.append(f"| `{name}` | {entry.summary} | {entry.knows} | {cost or '—'} |")
+    return "\n".join(lines)
+
+
+def paper_tables() -> str:
+    """Tables II and III, ours beside the paper's."""
+    lines = ["| command | load [kg] | joint 1 [deg] | joint 2 [deg] | joint 3 [deg] |", "|---|---|---|---|---|"]
+    for command, name in (("step (Table II)", "table2.csv"), ("ramp (Table III)", "table3.csv")):
+        for row in read(DOCS / "results" / name):
+            cells = []
+            for j in (1, 2, 3):
+                ours, paper = row[f"joint{j}_deg"], row[f"joint{j}_paper_deg"]
+                text = num(ours)
+                if paper:
+                    text += f" (paper {float(paper):.3f}, {100 * float(ours) / float(paper):.0f} %)"
+                cells.append(text)
+            lines.append(f"| {command} | {float(row['load_kg']):g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def baselines() -> str:
+    """Every controller on the paper's cells: error / peak torque per load."""
+    rows = read(DOCS / "results" / "tracking.csv")
+    groups: dict[tuple[str, str, str], dict[float, tuple[float, float]]] = {}
+    for r in rows:
+        key = (r["controller"], r["believed_model"], r["command"])
+        error, torque = float(r["max_error_deg"] or "nan"), float(r["max_abs_torque_nm"] or "nan")
+        old = groups.setdefault(key, {}).get(float(r["payload_kg"]), (0.0, 0.0))
+        groups[key][float(r["payload_kg"])] = (max(old[0], error), max(old[1], torque))
+    loads = sorted({float(r["payload_kg"]) for r in rows})
+    head = "| controller | believed model | command | " + " | ".join(f"{p:g} kg" for p in loads) + " |"
+    lines = [head, "|---|---|---|" + "---|" * len(loads)]
+    for (name, belief, command), cells in groups.items():
+        values = " | ".join(f"{cells[p][0]:.3g}° / {cells[p][1]:.0f} N·m" for p in loads)
+        lines.append(f"| `{name}` | {belief} | {command} | {values} |")
+    return "\n".join(lines)
+
+
+def tuned() -> str:
+    """The tuned designs beside the old defaults."""
+    from amfc_pin.control import registry
+
+    data = json.loads((DOCS / "tune" / "tuned.json").read_text(encoding="utf-8"))
+    lines = [f"`{data['command']}`:", "", "| controller | old default | tuned (rated limits) | worst training error"
+             " [deg] | status |", "|---|---|---|---|---|"]  # fmt: skip
+    for name in registry.names():
+        if name not in data["designs"]:
+            continue
+        default = registry.get(name).default_design()
+        old = " ".join(
+            f"{k}={'ω²' if v is None and k == 'k_p' else '2ζω' if v is None and k == 'k_v' else v}"
+            for k, v in ((f.name, getattr(default, f.name)) for f in dataclasses.fields(default))
+            if k in data["designs"][name]
+        )
+        new = " ".join(f"{k}={v:.4g}" for k, v in data["designs"][name].items())
+        worst = data["worst_max_error_deg"][name]
+        lines.append(f"| `{name}` | {old} | {new} | {num(worst)} | {data['status'][name]} |")
+    return "\n".join(lines)
+
+
+def held_out() -> str:
+    """The held-out summary."""
+    rows = read(DOCS / "evaluate" / "summary.csv")
+    head = ("| controller | drive | scenarios | n | diverged | worst max error [deg] | median [deg] |"
+            " peak commanded |u| [N·m] | median saturated share |")  # fmt: skip
+    lines = [head, "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["scenarios"] == "0":
+            continue
+        kind = "feasible" if r["feasible"] == "True" else "infeasible"
+        lines.append(f"| `{r['controller']}` | {r['drive']} | {kind} | {r['scenarios']} | {r['diverged']} |"
+                     f" {num(r['worst_max_error_deg'])} | {num(r['median_max_error_deg'])} |"
+                     f" {num(r['peak_torque_nm'], 0)} | {num(r['median_saturated_fraction'])} |")  # fmt: skip
+    return "\n".join(lines)
+
+
+TABLES = {
+    "controllers": controllers,
+    "paper-tables": paper_tables,
+    "baselines": baselines,
+    "tuned": tuned,
+    "held-out": held_out,
+}
+
+
+def render(text: str) -> str:
+    """``text`` with every generated block made anew."""
+
+    def block(match: re.Match[str]) -> str:
+        name = match.group("name")
+        if name not in TABLES:
+            raise SystemExit(f"README: unknown generated block {name!r}; known: {', '.join(TABLES)}")
+        return f"{match.group(1)}{TABLES[name]()}\n{match.group(4)}"
+
+    return BLOCK.sub(block, text)
+
+
+def main(argv: list[str]) -> int:
+    """Rewrite README.md, or with ``--check`` exit 1 when it differs from what the reports give."""
+    path = ROOT / "README.md"
+    old = path.read_text(encoding="utf-8")
+    new = render(old)
+    if "--check" in argv:
+        if new != old:
+            print("README.md is out of date: run python tools/readme_tables.py", file=sys.stderr)
+            return 1
+        return 0
+    path.write_text(new, encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
