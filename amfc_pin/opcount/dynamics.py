@@ -38,53 +38,30 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
-from typing import Any
 
 import numpy as np
 import pinocchio
 
 from ..errors import AmfcPinError
 from .counting import cos, sin
+from .spatial import ZERO, Mat, Scalar, Vec
+from .spatial import add as _add
+from .spatial import cross as _cross
+from .spatial import dense as _dense
+from .spatial import dot as _dot
+from .spatial import force_to_parent as _force_to_parent
+from .spatial import force_to_parent_z as _force_to_parent_z
+from .spatial import motion_to_child as _motion_to_child
+from .spatial import mul as _mul
+from .spatial import mul_t as _mul_t
+from .spatial import rotate_z as _rotate_z
+from .spatial import rz_t as _rz_t
+from .spatial import scalars as _scalars
 
 __all__ = ["ZERO", "Chain", "Link", "chain_from_model", "crba", "nonlinear_effects", "rnea"]
 
-Scalar = Any  # a float, a Counted, or ZERO
-Vec = tuple  # three scalars
-Mat = tuple  # three rows of three scalars
 
 AXIS_TOLERANCE = 1e-12  # |S_linear| and ||S_angular| - 1| above this: not a revolute joint (float rounding)
-
-
-class _StructuralZero:
-    """An entry that is zero by the algorithm's structure: every operation on it is skipped."""
-
-    __slots__ = ()
-
-    def __add__(self, other: Scalar) -> Scalar:
-        return other
-
-    __radd__ = __add__
-
-    def __sub__(self, other: Scalar) -> Scalar:
-        return -other
-
-    def __rsub__(self, other: Scalar) -> Scalar:
-        return other
-
-    def __mul__(self, other: Scalar) -> _StructuralZero:
-        return self
-
-    __rmul__ = __mul__
-
-    def __neg__(self) -> _StructuralZero:
-        return self
-
-    def __repr__(self) -> str:
-        return "ZERO"
-
-
-ZERO = _StructuralZero()
-"""A structural zero: ``ZERO * x`` is ZERO and ``ZERO + x`` is x, at no cost."""
 
 
 @dataclass(frozen=True)
@@ -123,11 +100,15 @@ class Chain:
         gravity_root: -g in the first joint's frame at q = 0 [m/s²] (R_J1ᵀ(-g): the base is at rest,
             so the first link's acceleration is Rz(q₁)ᵀ of it).
         has_armature: Whether any armature is non-zero (if not, no work is spent on it).
+        axis_frames: Per joint, Q_k: the turned frame in Pinocchio's joint frame (Q_k e_z = the joint
+            axis, same origin; rows). Offline constants, which :meth:`map` leaves as floats: they
+            only convert parameters between Pinocchio's frames and the turned ones.
     """
 
     links: tuple[Link, ...]
     gravity_root: Vec
     has_armature: bool
+    axis_frames: tuple[Mat, ...] = ()
 
     @property
     def n(self) -> int:
@@ -137,7 +118,7 @@ class Chain:
     def map(self, f: Callable[[float], Scalar]) -> Chain:
         """The same chain with ``f`` applied to every constant (e.g. ``Counted``)."""
         links = tuple(Link(**{fl.name: _map(getattr(link, fl.name), f) for fl in fields(Link)}) for link in self.links)
-        return Chain(links, _map(self.gravity_root, f), self.has_armature)
+        return Chain(links, _map(self.gravity_root, f), self.has_armature, self.axis_frames)
 
 
 def _map(value: object, f: Callable[[float], Scalar]) -> object:
@@ -211,74 +192,8 @@ def chain_from_model(model: pinocchio.Model) -> Chain:
             )
         )
     gravity_root = np.asarray(links[0].rotation).T @ -np.asarray(model.gravity.linear)
-    return Chain(tuple(links), _vec(gravity_root), bool(np.any(armature != 0.0)))
-
-
-# --- 3-vector algebra on scalars (R u: 9 mult., 6 add.; a × b: 6 mult., 3 add.) -----------------
-
-
-def _add(a: Vec, b: Vec) -> Vec:
-    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
-
-
-def _sub(a: Vec, b: Vec) -> Vec:
-    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
-
-
-def _cross(a: Vec, b: Vec) -> Vec:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def _dot(a: Vec, b: Vec) -> Scalar:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _mul(r: Mat, u: Vec) -> Vec:
-    """R u."""
-    return (_dot(r[0], u), _dot(r[1], u), _dot(r[2], u))
-
-
-def _mul_t(r: Mat, u: Vec) -> Vec:
-    """Rᵀ u."""
-    return tuple(r[0][j] * u[0] + r[1][j] * u[1] + r[2][j] * u[2] for j in range(3))
-
-
-def _rotate_z(r: Mat, c: Scalar, s: Scalar) -> Mat:
-    """R Rz(q) for cos q = c, sin q = s: 12 mult., 6 add."""
-    return tuple((row[0] * c + row[1] * s, row[1] * c - row[0] * s, row[2]) for row in r)
-
-
-def _rz_t(c: Scalar, s: Scalar, u: Vec) -> Vec:
-    """Rz(q)ᵀ u: 4 mult., 2 add."""
-    return (c * u[0] + s * u[1], c * u[1] - s * u[0], u[2])
-
-
-def _dense(x: Scalar) -> Scalar:
-    return 0.0 if x is ZERO else x
-
-
-def _scalars(x: Sequence[Scalar] | np.ndarray) -> list:
-    return x.tolist() if isinstance(x, np.ndarray) and x.dtype != object else list(x)
-
-
-# --- Transforms along one joint (parent λ, child k; R, p the child's placement in λ) ------------
-
-
-def _motion_to_child(r: Mat, p: Vec, lin: Vec, ang: Vec) -> tuple[Vec, Vec]:
-    """X v: (Rᵀ(v - p × ω), Rᵀ ω)."""
-    return _mul_t(r, _sub(lin, _cross(p, ang))), _mul_t(r, ang)
-
-
-def _force_to_parent(r: Mat, p: Vec, lin: Vec, ang: Vec) -> tuple[Vec, Vec]:
-    """X* f: (R f, R n + p × R f)."""
-    lin_p = _mul(r, lin)
-    return lin_p, _add(_mul(r, ang), _cross(p, lin_p))
-
-
-def _force_to_parent_z(r: Mat, p: Vec, lin: Vec, ang: Vec) -> Scalar:
-    """The z moment of X* f only, (R n + p × R f)_z: what the root link needs."""
-    fx, fy = _dot(r[0], lin), _dot(r[1], lin)
-    return _dot(r[2], ang) + (p[0] * fy - p[1] * fx)
+    axis_frames = tuple(_rows(frame) for frame in frames[1:])
+    return Chain(tuple(links), _vec(gravity_root), bool(np.any(armature != 0.0)), axis_frames)
 
 
 def _com_acceleration(link: Link, lin: Vec, ang: Vec, acc_lin: Vec, acc_ang: Vec) -> Vec:
