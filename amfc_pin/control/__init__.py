@@ -5,7 +5,7 @@ any that other installed packages declare under the entry-point group ``amfc_pin
 (each entry names a module that calls :func:`~amfc_pin.control.registry.register` when imported).
 """
 
-from . import amfc, computed_torque, newton_euler  # noqa: F401  (each registers itself)
+from . import amfc, computed_torque, newton_euler, passivity, pd_gravity, slotine_li  # noqa: F401  (each registers itself)
 from .base import Controller
 from .registry import ControllerType, get, load_plugins, names, register
 

@@ -109,7 +109,125 @@ def mass_times_plus(m: np.ndarray, a: np.ndarray, b: np.ndarray, u: np.ndarray) 
         u[i] = acc
 
 
+# --- Slotine-Li, passivity, PD + gravity (issue 11) ----------------------------------------------
+# Per joint i: e = x_i - q_i, ė = ẋ_i - q̇_i, ẍ = ω²(r - x) - 2ζω ẋ (the reference model's own
+# acceleration, eq. 3), q̇_r = ẋ + Λ e, q̈_r = ẍ + Λ ė and s = q̇ - q̇_r = -(ė + Λ e).
+
+
+@numba.njit(cache=True)
+def sliding_reference(
+    q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray, out: np.ndarray
+) -> None:
+    """Reference velocity, reference acceleration and sliding variable: 4 mult., 7 add. per joint.
+
+    Args:
+        q: Measured positions [rad], shape (n,).
+        qd: Measured velocities [rad/s], shape (n,).
+        x: Reference-model state [rad; rad/s], shape (2n,).
+        r: Command [rad], shape (n,).
+        c: Constants, shape (3, n), rows ω² [1/s²], 2ζω [1/s], Λ [1/s].
+        out: Shape (3, n), rows q̇_r [rad/s], q̈_r [rad/s²], s [rad/s].
+    """
+    n = q.shape[0]
+    for i in range(n):
+        xp = x[i]
+        xv = x[n + i]
+        lam = c[2, i]
+        qd_r = xv + lam * (xp - q[i])
+        out[0, i] = qd_r
+        out[1, i] = c[0, i] * (r[i] - xp) - c[1, i] * xv + lam * (xv - qd[i])
+        out[2, i] = qd[i] - qd_r
+
+
+@numba.njit(cache=True)
+def sliding_reference_halves(
+    q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray, out: np.ndarray
+) -> None:
+    """What the two-call Pinocchio form needs: q̈_r, s, v₊ = ½(q̇ + q̇_r), v₋ = ½(q̇ - q̇_r).
+
+    Same constants as :func:`sliding_reference`. ``out`` has shape (4, n), rows q̈_r [rad/s²],
+    s [rad/s], v₊ [rad/s], v₋ [rad/s] (v₋ = ½s, v₊ = q̇ - ½s). 5 mult., 8 add. per joint.
+    """
+    n = q.shape[0]
+    for i in range(n):
+        xp = x[i]
+        xv = x[n + i]
+        lam = c[2, i]
+        s = qd[i] - (xv + lam * (xp - q[i]))
+        half = 0.5 * s
+        out[0, i] = c[0, i] * (r[i] - xp) - c[1, i] * xv + lam * (xv - qd[i])
+        out[1, i] = s
+        out[2, i] = qd[i] - half
+        out[3, i] = half
+
+
+@numba.njit(cache=True)
+def damped(tau: np.ndarray, s: np.ndarray, k_d: np.ndarray, u: np.ndarray) -> None:
+    """U = τ - K_D s [N·m] (diagonal K_D [N·m·s/rad]): 1 mult., 1 add. per joint."""
+    for i in range(tau.shape[0]):
+        u[i] = tau[i] - k_d[i] * s[i]
+
+
+@numba.njit(cache=True)
+def damped_difference(tau_a: np.ndarray, tau_b: np.ndarray, s: np.ndarray, k_d: np.ndarray, u: np.ndarray) -> None:
+    """U = τ_a - τ_b - K_D s [N·m]: the passivity torque from two RNEA calls."""
+    for i in range(tau_a.shape[0]):
+        u[i] = tau_a[i] - tau_b[i] - k_d[i] * s[i]
+
+
+@numba.njit(cache=True)
+def slotine_li_law(
+    y_a: np.ndarray, y_b: np.ndarray, s: np.ndarray, k_d: np.ndarray, gain: np.ndarray, theta: np.ndarray, u: np.ndarray
+) -> None:
+    """Slotine-Li's torque and adaptation from two regressor calls; Y_SL = Y_a - Y_b is never stored.
+
+    u = Y_SL θ̂ - K_D s with the current θ̂, then θ̂ ← θ̂ - Ts Γ Y_SLᵀ s (explicit Euler, the same
+    Y_SL and s). Only the blocks a serial chain fills are read: joint i's row of link k's ten
+    columns is zero for k < i (link k does not move with joint i), and Pinocchio leaves it so.
+
+    Args:
+        y_a: Regressor Y(q, v₊, q̈_r) of the believed model, shape (n, 10n).
+        y_b: Regressor Y₀(q, v₋, 0) of the same model without gravity, shape (n, 10n).
+        s: Sliding variable [rad/s], shape (n,).
+        k_d: Diagonal of K_D [N·m·s/rad], shape (n,).
+        gain: Diagonal of Ts·Γ, shape (10n,).
+        theta: θ̂ (Pinocchio's dynamic parameters, ten per link), shape (10n,), updated in place.
+        u: Output torque [N·m], shape (n,).
+    """
+    n = s.shape[0]
+    for i in range(n):
+        u[i] = -k_d[i] * s[i]
+    for k in range(n):
+        for j in range(10 * k, 10 * k + 10):
+            th = theta[j]
+            y = y_a[0, j] - y_b[0, j]
+            u[0] = u[0] + y * th
+            grad = y * s[0]
+            for i in range(1, k + 1):
+                y = y_a[i, j] - y_b[i, j]
+                u[i] = u[i] + y * th
+                grad = grad + y * s[i]
+            theta[j] = th - gain[j] * grad
+
+
+@numba.njit(cache=True)
+def pd_gravity(q: np.ndarray, qd: np.ndarray, x: np.ndarray, c: np.ndarray, g: np.ndarray, u: np.ndarray) -> None:
+    """U = K_p (x - q) + K_d (ẋ - q̇) + ĝ(q) [N·m]: 2 mult., 4 add. per joint.
+
+    ``c`` has shape (2, n), rows K_p [N·m/rad], K_d [N·m·s/rad]; ``g`` is ĝ(q) [N·m].
+    """
+    n = q.shape[0]
+    for i in range(n):
+        u[i] = c[0, i] * (x[i] - q[i]) + c[1, i] * (x[n + i] - qd[i]) + g[i]
+
+
 amfc_law_call = entry_point(amfc_law, VEC, VEC, VEC, VEC, MAT, MAT, VEC)
 reference_update_call = entry_point(reference_update, VEC, VEC, VEC, MAT, VEC)
 tracking_acceleration_call = entry_point(tracking_acceleration, VEC, VEC, VEC, VEC, MAT, VEC)
 mass_times_plus_call = entry_point(mass_times_plus, MAT, VEC, VEC, VEC)
+sliding_reference_call = entry_point(sliding_reference, VEC, VEC, VEC, VEC, MAT, MAT)
+sliding_reference_halves_call = entry_point(sliding_reference_halves, VEC, VEC, VEC, VEC, MAT, MAT)
+damped_call = entry_point(damped, VEC, VEC, VEC, VEC)
+damped_difference_call = entry_point(damped_difference, VEC, VEC, VEC, VEC, VEC)
+slotine_li_law_call = entry_point(slotine_li_law, MAT, MAT, VEC, VEC, VEC, VEC, VEC)
+pd_gravity_call = entry_point(pd_gravity, VEC, VEC, VEC, MAT, VEC, VEC)

@@ -100,6 +100,34 @@ class CountedDynamics(Protocol):
         """b(q, q̇) = C q̇ + g [N·m]."""
         ...
 
+    def gravity(self, q: Sequence[Any]) -> list[Any]:
+        """ĝ(q) [N·m], the generalized gravity torque."""
+        ...
+
+    def passivity_torque(
+        self, q: Sequence[Any], qd: Sequence[Any], qd_r: Sequence[Any], qdd_r: Sequence[Any]
+    ) -> list[Any]:
+        """M(q) q̈_r + C(q, q̇) q̇_r + g(q) [N·m], C Christoffel-consistent (``computeCoriolisMatrix``'s)."""
+        ...
+
+    def slotine_li_torque(
+        self,
+        q: Sequence[Any],
+        qd: Sequence[Any],
+        qd_r: Sequence[Any],
+        qdd_r: Sequence[Any],
+        s: Sequence[Any],
+        theta: np.ndarray,
+        gain: np.ndarray,
+    ) -> list[Any]:
+        """Y_SL(q, q̇, q̇_r, q̈_r) θ̂ [N·m], then θ̂ ← θ̂ - diag(gain) Y_SLᵀ s.
+
+        ``theta`` (10n floats, Pinocchio's parameter order) is θ̂: read, and updated in place with the
+        counted result; ``gain`` (10n floats) is Ts Γ's diagonal in the same order. The counted code
+        keeps θ̂ in its own link frames, as an implementation would; those conversions are not counted.
+        """
+        ...
+
 
 @dataclass(frozen=True)
 class TimedStep:

@@ -33,8 +33,9 @@ from ..control.reference import ReferenceModel, ReferenceTrajectory
 from ..paper import OMEGA, ZETA
 from ..plant.arms import Robot, load_robot
 from ..plant.simulator import DEFAULT_TS
+from . import adaptive
 from .counting import Counted, OpCount, counting, unwrap, wrap
-from .dynamics import Chain, chain_from_model, crba, nonlinear_effects, rnea
+from .dynamics import ZERO, Chain, chain_from_model, crba, nonlinear_effects, rnea
 from .table import CountRow
 
 COMMAND_STEP = 0.1  # [rad] command r = typical pose + this, for checkable values only (issue 4's choice)
@@ -46,6 +47,8 @@ class CountedChain:
 
     def __init__(self, chain: Chain) -> None:
         self.chain = chain.map(Counted)
+        self.frame_maps = adaptive.frame_maps(chain)
+        """T_k per link: Pinocchio's parameters to the chain's turned frames (offline, not counted)."""
 
     def wrap(self, array: np.ndarray) -> np.ndarray:
         """``array`` as counting scalars."""
@@ -66,6 +69,59 @@ class CountedChain:
     def nonlinear_effects(self, q: Sequence[Any], qd: Sequence[Any]) -> list[Any]:
         """Counted b(q, q̇) [N·m]."""
         return nonlinear_effects(self.chain, q, qd)
+
+    def gravity(self, q: Sequence[Any]) -> list[Any]:
+        """Counted ĝ(q) [N·m]: RNEA with structural-zero q̇, q̈ (:func:`~amfc_pin.opcount.adaptive.gravity`)."""
+        return adaptive.gravity(self.chain, q)
+
+    def passivity_torque(
+        self, q: Sequence[Any], qd: Sequence[Any], qd_r: Sequence[Any], qdd_r: Sequence[Any]
+    ) -> list[Any]:
+        """Counted one-pass M q̈_r + C q̇_r + g [N·m] (:func:`~amfc_pin.opcount.adaptive.passivity_torque`)."""
+        return adaptive.passivity_torque(self.chain, q, qd, qd_r, qdd_r)
+
+    def slotine_li_torque(
+        self,
+        q: Sequence[Any],
+        qd: Sequence[Any],
+        qd_r: Sequence[Any],
+        qdd_r: Sequence[Any],
+        s: Sequence[Any],
+        theta: np.ndarray,
+        gain: np.ndarray,
+    ) -> list[Any]:
+        """Counted O(n) Y_SL θ̂ [N·m] and its update (:func:`~amfc_pin.opcount.adaptive.slotine_li_torque`).
+
+        θ̂ and Ts Γ go into the turned frames (θ̂'_k = T_k θ̂_k, Γ'_k = T_k Γ_k T_kᵀ) as fresh
+        counting scalars, uncounted: an implementation keeps them there. The updated θ̂' comes back
+        into ``theta`` as floats in Pinocchio's order (T_k⁻¹ θ̂'_k), uncounted too.
+        """
+        return self._slotine_li(adaptive.slotine_li_torque, q, qd, qd_r, qdd_r, s, theta, gain)
+
+    def slotine_li_torque_explicit(
+        self,
+        q: Sequence[Any],
+        qd: Sequence[Any],
+        qd_r: Sequence[Any],
+        qdd_r: Sequence[Any],
+        s: Sequence[Any],
+        theta: np.ndarray,
+        gain: np.ndarray,
+    ) -> list[Any]:
+        """As :meth:`slotine_li_torque`, with Y formed by the recursive regressor (O(n²); for comparison)."""
+        return self._slotine_li(adaptive.slotine_li_torque_explicit, q, qd, qd_r, qdd_r, s, theta, gain)
+
+    def _slotine_li(
+        self, algorithm: Callable[..., list[Any]], q: Sequence[Any], qd: Sequence[Any], qd_r: Sequence[Any],
+        qdd_r: Sequence[Any], s: Sequence[Any], theta: np.ndarray, gain: np.ndarray,
+    ) -> list[Any]:  # fmt: skip
+        maps = self.frame_maps
+        turned = [list(wrap(t @ theta[10 * k : 10 * k + 10])) for k, t in enumerate(maps)]
+        gains = [adaptive.turned_gain(t, gain[10 * k : 10 * k + 10], Counted) for k, t in enumerate(maps)]
+        tau = algorithm(self.chain, q, qd, qd_r, qdd_r, s, turned, gains)
+        for k, (t, link) in enumerate(zip(maps, turned, strict=True)):
+            theta[10 * k : 10 * k + 10] = np.linalg.solve(t, unwrap([0.0 if v is ZERO else v for v in link]))
+        return tau
 
 
 def trajectory(robot: Robot) -> ReferenceTrajectory:

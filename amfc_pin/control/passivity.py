@@ -1,0 +1,158 @@
+"""Passivity-based control: u = M̂ q̈_r + Ĉ q̇_r + ĝ - K_D s on the believed model (Slotine-Li without adaptation).
+
+It separates what adaptation buys from what the structure buys: the same law as
+:mod:`amfc_pin.control.slotine_li` with θ̂ fixed at the believed parameters (Γ = 0).
+
+The step that runs (and is timed): :func:`~amfc_pin.control.kernels.sliding_reference_halves`, two
+``pinocchio.rnea`` calls, RNEA(q, v₊, q̈_r) - RNEA₀(q, v₋, 0) (:mod:`amfc_pin.control.regressor`'s
+identity, RNEA₀ without gravity), and :func:`~amfc_pin.control.kernels.damped_difference`. The step
+that is counted is the one-pass form (:func:`amfc_pin.opcount.adaptive.passivity_torque`, about 1.5
+RNEAs); both give the same torque to rounding (tested).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio
+
+from . import registry
+from .kernels import damped, damped_difference_call, sliding_reference, sliding_reference_halves_call
+from .reference import ReferenceModel, ReferenceTrajectory
+from .regressor import without_gravity
+from .sliding import (
+    DEFAULT_K_D,
+    DEFAULT_LAMBDA,
+    K_D_FLAG,
+    LAMBDA_FLAG,
+    Gain,
+    LawTracker,
+    check_gain,
+    per_joint,
+    sliding_constants,
+)
+
+
+@dataclass(frozen=True)
+class PassivityGains:
+    """Gains of the passivity-based controller (Slotine-Li's, without adaptation).
+
+    Attributes:
+        lambda_: Λ [1/s], every joint or per joint.
+        k_d: K_D [N·m·s/rad], every joint or per joint.
+    """
+
+    lambda_: Gain = field(default=DEFAULT_LAMBDA, metadata=LAMBDA_FLAG)
+    k_d: Gain = field(default=DEFAULT_K_D, metadata=K_D_FLAG)
+
+    def __post_init__(self) -> None:
+        check_gain(self.lambda_, "Λ [1/s]")
+        check_gain(self.k_d, "K_D [N·m·s/rad]")
+
+    def report_fields(self) -> dict[str, object]:
+        """No tracking.csv columns of its own."""
+        return {}
+
+
+class PassivityLaw:
+    """Passivity step: u = RNEA(q, v₊, q̈_r) - RNEA₀(q, v₋, 0) - K_D s.
+
+    Args:
+        model: The believed model.
+        reference: The reference model (ω, ζ, Ts).
+        gains: Λ, K_D.
+    """
+
+    def __init__(self, model: pinocchio.Model, reference: ReferenceModel, gains: PassivityGains) -> None:
+        n = model.nv
+        self.model, self.data = model, model.createData()
+        self.model0 = without_gravity(model)
+        self.data0 = self.model0.createData()
+        self.gains = gains
+        self.constants = sliding_constants(reference, gains.lambda_)
+        self.k_d = per_joint(gains.k_d, n, "K_D [N·m·s/rad]")
+        self.signals = np.zeros((4, n))
+        """Rows q̈_r [rad/s²], s [rad/s], v₊, v₋ [rad/s] of the last step."""
+        self._zero = np.zeros(n)
+        self.u = np.zeros(n)
+
+    def reset(self) -> None:
+        """Nothing to reset (no state)."""
+
+    def torque(self, q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """U [N·m] (the returned array is reused)."""
+        sig = self.signals
+        sliding_reference_halves_call(q, qd, x, r, self.constants, sig)
+        tau_a = pinocchio.rnea(self.model, self.data, q, sig[2], sig[0])
+        tau_b = pinocchio.rnea(self.model0, self.data0, q, sig[3], self._zero)
+        damped_difference_call(tau_a, tau_b, sig[1], self.k_d, self.u)
+        return self.u
+
+    def state_logs(self) -> dict[str, np.ndarray]:
+        """No state."""
+        return {}
+
+    def signal_logs(self) -> dict[str, np.ndarray]:
+        """S [rad/s] of the step."""
+        return {"s": self.signals[1]}
+
+
+class PassivityController(LawTracker):
+    """Passivity-based control (``passivity``) of the believed model's arm.
+
+    Args:
+        trajectory: Reference model and command.
+        model: The believed model.
+        gains: Λ, K_D; default :class:`PassivityGains`.
+        record: Keep per-step logs (``x``, ``r``, ``s``).
+    """
+
+    name = "passivity"
+
+    def __init__(
+        self, trajectory: ReferenceTrajectory, model: pinocchio.Model, gains: PassivityGains | None = None,
+        record: bool = True,
+    ) -> None:  # fmt: skip
+        self.gains = gains or PassivityGains()
+        super().__init__(trajectory, PassivityLaw(model, trajectory.model, self.gains), record)
+
+
+def _build(setup: registry.Setup, gains: PassivityGains) -> PassivityController:
+    return PassivityController(setup.trajectory, setup.believed, gains, record=setup.record)
+
+
+def _count(ctrl: PassivityController, inputs: registry.StepInputs, dyn: registry.CountedDynamics) -> np.ndarray:
+    """Sliding signals + the one-pass M q̈_r + C q̇_r + g + damping, counted."""
+    w, law, n = dyn.wrap, ctrl.law, inputs.q.shape[0]
+    q, qd = w(inputs.q), w(inputs.qd)
+    ref = np.empty((3, n), dtype=object)
+    sliding_reference.py_func(q, qd, w(inputs.x), w(inputs.r), w(law.constants), ref)
+    tau = dyn.empty(n)
+    tau[:] = dyn.passivity_torque(q, qd, ref[0], ref[1])
+    u = dyn.empty(n)
+    damped.py_func(tau, ref[2], w(law.k_d), u)
+    return u
+
+
+def _timed(ctrl: PassivityController, inputs: registry.StepInputs, model: pinocchio.Model) -> registry.TimedStep:
+    q, qd, x, r = inputs.q, inputs.qd, inputs.x, inputs.r
+    law = PassivityLaw(model, ctrl.trajectory.model, ctrl.gains)
+
+    def passivity_step() -> np.ndarray:
+        return law.torque(q, qd, x, r)
+
+    return registry.TimedStep(passivity_step)
+
+
+ENTRY = registry.register(
+    registry.ControllerType(
+        name="passivity",
+        summary="passivity-based: u = M̂ q̈_r + Ĉ q̇_r + ĝ - K_D s on the believed model (Slotine-Li with Γ = 0)",
+        knows="the believed (unloaded) model: structure and every inertial parameter; no joint acceleration",
+        design_type=PassivityGains,
+        build=_build,
+        count=_count,
+        timed=_timed,
+    )
+)

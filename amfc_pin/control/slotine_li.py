@@ -1,0 +1,243 @@
+"""Slotine & Li's adaptive controller (IJRR 6(3), 1987) on a believed Pinocchio model.
+
+u = Y_SL(q, q̇, q̇_r, q̈_r) θ̂ - K_D s and θ̂̇ = -Γ Y_SLᵀ s, with q̇_r = ẋ + Λ e, q̈_r = ẍ + Λ ė,
+s = q̇ - q̇_r (:mod:`amfc_pin.control.sliding`). Integration: explicit Euler at the sampling period,
+θ̂_{k+1} = θ̂_k - Ts Γ Y_SL,kᵀ s_k, the torque of step k using θ̂_k (the estimate before this step's
+update). θ̂(0) is the believed model's parameters (:func:`~amfc_pin.control.regressor.dynamic_parameters`).
+
+The step that runs (and is timed): :func:`~amfc_pin.control.kernels.sliding_reference_halves`, two
+``computeJointTorqueRegressor`` calls (:mod:`amfc_pin.control.regressor`'s identity) and
+:func:`~amfc_pin.control.kernels.slotine_li_law`, which reads Y's n(n+1)/2 filled blocks: O(n²) in
+the products of Y θ̂ and Yᵀ s. The step that is *counted* (Table IV) is the O(n) recursive form a
+careful implementer would write, Y never formed (:func:`amfc_pin.opcount.adaptive.slotine_li_torque`);
+both give the same torque and θ̂ update to rounding (tested).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio
+
+from ..errors import AmfcPinError
+from ..validate import finite_number
+from . import registry
+from .kernels import damped, sliding_reference, sliding_reference_halves_call, slotine_li_law_call
+from .reference import ReferenceModel, ReferenceTrajectory
+from .regressor import dynamic_parameters, without_gravity
+from .sliding import (
+    DEFAULT_K_D,
+    DEFAULT_LAMBDA,
+    K_D_FLAG,
+    LAMBDA_FLAG,
+    Gain,
+    LawTracker,
+    check_gain,
+    flag,
+    per_joint,
+    sequence_of_numbers,
+    sliding_constants,
+)
+
+# (γ_m, γ_h, γ_I) = γ_m (1, L², L⁴) with L = 0.32 m, the PUMA's link-length scale, rounded: masses,
+# first moments and inertias then adapt at comparable relative rates (docs/issue11-readme.md).
+DEFAULT_GAMMA = (20.0, 2.0, 0.2)  # [kg²/(N·m·rad)], [(kg·m)²/(N·m·rad)], [(kg·m²)²/(N·m·rad)]
+GAMMA_SCALE_RANGE = (0.05, 20.0)  # [-] tune's box: Γ from 1/20 to 20 times the default (2.5× overshoots m₃)
+# Γ's inertia block for three values: γ_I times the inverse of the Frobenius metric of (I_xx, I_xy,
+# I_yy, I_xz, I_yz, I_zz), so that Γ is the same in every link frame (T Γ Tᵀ = Γ for a frame turn T).
+INERTIA_METRIC_INVERSE = (1.0, 0.5, 1.0, 0.5, 0.5, 1.0)
+
+
+@dataclass(frozen=True)
+class SlotineLiGains:
+    """Gains of the Slotine-Li adaptive controller.
+
+    Attributes:
+        lambda_: Λ [1/s], every joint or per joint: on s = 0 the error decays as e^{-Λt}.
+        k_d: K_D [N·m·s/rad], every joint or per joint: the damping on s.
+        gamma_scale: Γ's scale [-]: Γ = ``gamma_scale`` × the Γ of ``gamma``; 0 switches adaptation
+            off (Slotine-Li is then the passivity controller on θ̂(0)).
+        gamma: Γ's shape, in Pinocchio's parameter coordinates (m, h_x, h_y, h_z, I_xx, I_xy, I_yy,
+            I_xz, I_yz, I_zz per link). Three values (γ_m [kg²/(N·m·rad)], γ_h [(kg·m)²/(N·m·rad)],
+            γ_I [(kg·m²)²/(N·m·rad)]) give every link diag(γ_m, γ_h I₃, γ_I W⁻¹), W⁻¹ =
+            diag(1, ½, 1, ½, ½, 1) (:data:`INERTIA_METRIC_INVERSE`), the same in every link frame;
+            ten values apply to every link, 10n to each. θ̂̇ = -Γ Y_SLᵀ s is in θ per second and
+            Y_SLᵀ s in N·m·rad/(θ·s), so Γ's unit is θ² per N·m·rad.
+    """
+
+    lambda_: Gain = field(default=DEFAULT_LAMBDA, metadata=LAMBDA_FLAG)
+    k_d: Gain = field(default=DEFAULT_K_D, metadata=K_D_FLAG)
+    gamma_scale: float = field(
+        default=1.0, metadata=flag("--gamma", "Slotine-Li Γ scale [-] of (γ_m, γ_h, γ_I) = (20, 2, 0.2)", "1",
+                                   GAMMA_SCALE_RANGE)
+    )  # fmt: skip
+    gamma: tuple[float, ...] = DEFAULT_GAMMA
+
+    def __post_init__(self) -> None:
+        check_gain(self.lambda_, "Λ [1/s]")
+        check_gain(self.k_d, "K_D [N·m·s/rad]")
+        finite_number(self.gamma_scale, "Γ scale", minimum=0.0)
+        values = sequence_of_numbers(self.gamma, "Γ (gamma)")
+        if len(values) not in (3, 10) and (len(values) == 0 or len(values) % 10):
+            raise AmfcPinError(f"Γ (gamma) takes 3, 10 or 10n values, got {len(values)}")
+
+    def report_fields(self) -> dict[str, object]:
+        """No tracking.csv columns of its own (the AMFC's columns stay empty)."""
+        return {}
+
+
+def gamma_diagonal(gains: SlotineLiGains, n: int) -> np.ndarray:
+    """Γ's diagonal (10n,) from ``gains`` (:attr:`SlotineLiGains.gamma` times its scale).
+
+    Raises:
+        AmfcPinError: if ``gamma`` has 10n values for another n.
+    """
+    g = np.asarray(gains.gamma, dtype=float).ravel()
+    if g.size == 3:
+        g = np.concatenate([[g[0]], np.full(3, g[1]), g[2] * np.asarray(INERTIA_METRIC_INVERSE)])
+    if g.size == 10:
+        g = np.tile(g, n)
+    if g.size != 10 * n:
+        raise AmfcPinError(f"Γ (gamma) needs 3, 10 or {10 * n} values for {n} joints, got {g.size}")
+    return np.ascontiguousarray(float(gains.gamma_scale) * g)
+
+
+class SlotineLiLaw:
+    """Slotine-Li's step on preallocated buffers: one kernel, two regressor calls, one kernel.
+
+    Args:
+        model: The believed model: its kinematics and gravity build Y_SL, its parameters are θ̂(0).
+        reference: The reference model (ω, ζ, Ts).
+        gains: Λ, K_D, Γ.
+        theta0: θ̂(0) (10n,); default the believed model's own parameters.
+
+    Raises:
+        AmfcPinError: for a gain or θ̂(0) of the wrong size or sign.
+    """
+
+    def __init__(
+        self, model: pinocchio.Model, reference: ReferenceModel, gains: SlotineLiGains,
+        theta0: np.ndarray | None = None,
+    ) -> None:  # fmt: skip
+        n = model.nv
+        self.model, self.data = model, model.createData()
+        self.model0 = without_gravity(model)
+        self.data0 = self.model0.createData()
+        self.gains = gains
+        self.constants = sliding_constants(reference, gains.lambda_)
+        """(3, n) constants of the sliding kernels: ω², 2ζω, Λ."""
+        self.k_d = per_joint(gains.k_d, n, "K_D [N·m·s/rad]")
+        self.gamma = gamma_diagonal(gains, n)
+        self.gain = np.ascontiguousarray(reference.ts * self.gamma)
+        """Ts Γ's diagonal: the explicit-Euler step of θ̂̇ = -Γ Y_SLᵀ s."""
+        theta0 = dynamic_parameters(model) if theta0 is None else np.asarray(theta0, dtype=float)
+        if theta0.shape != (10 * n,) or not np.all(np.isfinite(theta0)):
+            raise AmfcPinError(f"θ̂(0) needs {10 * n} finite values, got shape {theta0.shape}")
+        self.theta0 = np.ascontiguousarray(theta0.copy())
+        self.theta = self.theta0.copy()
+        """θ̂, in Pinocchio's parameter order; updated in place by every :meth:`torque`."""
+        self.signals = np.zeros((4, n))
+        """Rows q̈_r [rad/s²], s [rad/s], v₊, v₋ [rad/s] of the last step."""
+        self._zero = np.zeros(n)
+        self.u = np.zeros(n)
+
+    def reset(self) -> None:
+        """θ̂ back to θ̂(0)."""
+        self.theta[:] = self.theta0
+
+    def torque(self, q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """U [N·m] with the current θ̂, then θ̂ one explicit-Euler step on (the returned array is reused)."""
+        sig = self.signals
+        sliding_reference_halves_call(q, qd, x, r, self.constants, sig)
+        y_a = pinocchio.computeJointTorqueRegressor(self.model, self.data, q, sig[2], sig[0])
+        y_b = pinocchio.computeJointTorqueRegressor(self.model0, self.data0, q, sig[3], self._zero)
+        slotine_li_law_call(y_a, y_b, sig[1], self.k_d, self.gain, self.theta, self.u)
+        return self.u
+
+    def state_logs(self) -> dict[str, np.ndarray]:
+        """θ̂ before the step: the estimate this step's torque uses."""
+        return {"theta": self.theta}
+
+    def signal_logs(self) -> dict[str, np.ndarray]:
+        """S [rad/s] of the step."""
+        return {"s": self.signals[1]}
+
+
+class SlotineLiController(LawTracker):
+    """Slotine-Li adaptive control (``slotine-li``) of the believed model's arm.
+
+    Args:
+        trajectory: Reference model and command.
+        model: The believed model (by default the unloaded PUMA: the payload is not told).
+        gains: Λ, K_D, Γ; default :class:`SlotineLiGains`.
+        theta0: θ̂(0) (10n,); default the believed model's parameters.
+        record: Keep per-step logs: ``x``, ``r``, ``theta`` (θ̂ used at each step, (N+1, 10n)), ``s``.
+    """
+
+    name = "slotine-li"
+
+    def __init__(
+        self, trajectory: ReferenceTrajectory, model: pinocchio.Model, gains: SlotineLiGains | None = None,
+        theta0: np.ndarray | None = None, record: bool = True,
+    ) -> None:  # fmt: skip
+        self.gains = gains or SlotineLiGains()
+        super().__init__(trajectory, SlotineLiLaw(model, trajectory.model, self.gains, theta0), record)
+
+
+# --- Registry entry ----------------------------------------------------------------------------
+
+
+def _build(setup: registry.Setup, gains: SlotineLiGains) -> SlotineLiController:
+    """θ̂(0) and Y_SL's kinematics from the believed model; nothing else of the plant."""
+    return SlotineLiController(setup.trajectory, setup.believed, gains, record=setup.record)
+
+
+def counted_step(
+    ctrl: SlotineLiController, inputs: registry.StepInputs, dyn: registry.CountedDynamics, theta: np.ndarray
+) -> np.ndarray:
+    """The counted step from θ̂ = ``theta`` (floats, Pinocchio's order), which it updates in place.
+
+    :func:`~amfc_pin.control.kernels.sliding_reference`, the O(n) Slotine-Li pass
+    (:meth:`~amfc_pin.control.registry.CountedDynamics.slotine_li_torque`: Y_SL θ̂ and the update,
+    Y never formed) and :func:`~amfc_pin.control.kernels.damped`. Returns u [N·m] (counted).
+    """
+    w, law, n = dyn.wrap, ctrl.law, inputs.q.shape[0]
+    q, qd = w(inputs.q), w(inputs.qd)
+    ref = np.empty((3, n), dtype=object)
+    sliding_reference.py_func(q, qd, w(inputs.x), w(inputs.r), w(law.constants), ref)
+    tau = dyn.empty(n)
+    tau[:] = dyn.slotine_li_torque(q, qd, ref[0], ref[1], ref[2], theta, law.gain)
+    u = dyn.empty(n)
+    damped.py_func(tau, ref[2], w(law.k_d), u)
+    return u
+
+
+def _count(ctrl: SlotineLiController, inputs: registry.StepInputs, dyn: registry.CountedDynamics) -> np.ndarray:
+    """One step from θ̂(0): the sliding signals, the O(n) pass and its update, the damping."""
+    return counted_step(ctrl, inputs, dyn, ctrl.law.theta0.copy())
+
+
+def _timed(ctrl: SlotineLiController, inputs: registry.StepInputs, model: pinocchio.Model) -> registry.TimedStep:
+    """The controller's own law on ``model``, fresh: θ̂ moves on at every call; ``reset`` restores θ̂(0)."""
+    q, qd, x, r = inputs.q, inputs.qd, inputs.x, inputs.r
+    law = SlotineLiLaw(model, ctrl.trajectory.model, ctrl.gains, ctrl.law.theta0)
+
+    def slotine_li_step() -> np.ndarray:
+        return law.torque(q, qd, x, r)
+
+    return registry.TimedStep(slotine_li_step, law.reset)
+
+
+ENTRY = registry.register(
+    registry.ControllerType(
+        name="slotine-li",
+        summary="Slotine & Li 1987: u = Y_SL(q, q̇, q̇_r, q̈_r) θ̂ - K_D s, θ̂̇ = -Γ Y_SLᵀ s (explicit Euler at Ts)",
+        knows="the model's structure (kinematics, gravity's direction) and the believed parameters as θ̂(0),"
+        " which it adapts; no joint acceleration, no inverse inertia",
+        design_type=SlotineLiGains,
+        build=_build,
+        count=_count,
+        timed=_timed,
+    )
+)
