@@ -43,6 +43,7 @@ EPILOG = """examples:
   amfc-pin compare --command step --payloads 0,2.5,5 --out compare.csv
   amfc-pin opcount --out opcount.csv --plot opcount.png
   amfc-pin bench --out bench.csv
+  amfc-pin payload-estimate --out payload.png   # Slotine-Li's inferred payload, three loads
 """
 
 
@@ -271,6 +272,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", type=Path, default=None, help="write a log-log PNG of cost against n")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
+    p = sub.add_parser("payload-estimate", help="Slotine-Li's inferred payload (link 3's Δm̂, Δĥ) at 0, 2.5, 5 kg")
+    p.add_argument("--command", default="step", help="step|ramp (step)")
+    p.add_argument("--out", type=Path, default=None, help="write the figure (PNG) to this file")
+    p.add_argument("--csv", type=Path, default=None, help="write the time series to this CSV")
+    _add_run_options(p)
+
     p = sub.add_parser("bench", help="pytest-benchmark step timings, as a CSV report")
     p.add_argument("--out", type=Path, default=None, help="write the report to this CSV")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -298,10 +305,11 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         tables[name] = format_paper_table(f"{title} (AMFC, ours vs paper)", rows)
     from ..opcount.count import count_table
     from ..opcount.table import COLUMNS as COUNT_COLUMNS
+    from ..opcount.table import csv_rows
     from ..plant.arms import NAMED_ROBOTS
     from ..report.figures import paper_figure
 
-    write_csv(out / "table4.csv", COUNT_COLUMNS, [row.csv_row() for row in count_table(NAMED_ROBOTS)])
+    write_csv(out / "table4.csv", COUNT_COLUMNS, csv_rows(count_table(NAMED_ROBOTS)))
 
     paper_figure(amfc_results(cells, "step"), "Fig. 2: AMFC, step command, joint 2 (and ΔK_r of joint 3)",
                  out / "fig2.png")  # fmt: skip
@@ -399,7 +407,7 @@ def opcount_command(out: Path | None, plot: Path | None, quiet: bool, robots: Se
     """Count every step on each robot, print the table, write the CSV and the plot."""
     from ..opcount.count import count_table
     from ..opcount.table import COLUMNS as COUNT_COLUMNS
-    from ..opcount.table import format_table
+    from ..opcount.table import csv_rows, format_table
     from ..plant.arms import ROBOTS, load_robot
 
     names = ROBOTS if robots is None else tuple(robots)
@@ -418,12 +426,44 @@ def opcount_command(out: Path | None, plot: Path | None, quiet: bool, robots: Se
         sys.stderr.flush()
     sys.stdout.write(format_table(rows))
     if out is not None:
-        write_csv(out, COUNT_COLUMNS, [row.csv_row() for row in rows])
+        write_csv(out, COUNT_COLUMNS, csv_rows(rows))
     if plot is not None:
         from ..report.figures import plot_counts
         from ..report.files import save_figure
 
         save_figure(plot_counts(rows), plot)
+    return ExitCode.OK
+
+
+def _cmd_payload_estimate(args: argparse.Namespace) -> int:
+    from ..paper import LOADS_KG
+    from ..study.payload import CONTROLLER, format_estimates, payload_runs
+
+    choice(args.command, "command", COMMANDS)
+    specs = _specs(args, [(CONTROLLER, args.command, load) for load in LOADS_KG])
+    _require_distinct(args.out, args.csv, "--out and --csv")
+    for path in (args.out, args.csv):
+        if path is not None:
+            prepare_folder(path)
+    estimates = payload_runs(specs[0], LOADS_KG)
+    print(f"Slotine-Li, {args.command} command: link 3's estimate against a point mass at the wrist centre"
+          f" (Ts = {specs[0].ts * 1e3:g} ms, {specs[0].duration:g} s; fractions of the true change)")  # fmt: skip
+    print(format_estimates(estimates))
+    if args.csv is not None:
+        columns = ["payload_kg", "t_s", "delta_mass_kg", "delta_hx_kg_m", "delta_hy_kg_m", "delta_hz_kg_m",
+                   "true_delta_mass_kg", "true_delta_hx_kg_m", "true_delta_hy_kg_m", "true_delta_hz_kg_m"]  # fmt: skip
+        rows = (
+            (load, float(est.t[k]), float(est.delta_mass[k]), *map(float, est.delta_first_moment[k]),
+             est.true_delta_mass, *map(float, est.true_delta_first_moment))
+            for load, est in sorted(estimates.items())
+            for k in range(len(est.t))
+        )  # fmt: skip
+        print(f"wrote {write_csv(args.csv, columns, rows, SERIES_FLOAT_FORMAT)}")
+    if args.out is not None:
+        from ..report.figures import payload_figure
+
+        title = f"Slotine-Li's inferred payload, {args.command} command (point mass at the wrist centre)"
+        print(f"wrote {payload_figure(estimates, title, args.out)}")
     return ExitCode.OK
 
 
@@ -443,6 +483,7 @@ COMMAND_HANDLERS = {
     "compare": _cmd_compare,
     "opcount": _cmd_opcount,
     "bench": _cmd_bench,
+    "payload-estimate": _cmd_payload_estimate,
 }
 
 

@@ -27,7 +27,24 @@ COLUMNS = (
 )
 """CSV columns: ``other_ops`` = divisions + sqrt_trig (square roots and sin/cos calls); ``paper_*``
 is Table IV's formula at n for the method named in ``paper_method`` (empty where the paper has none
-for this controller); the last four are Table IV's other methods at n, on every row."""
+for this controller); the last four are Table IV's other methods at n, on every row.
+
+After each robot's counted rows comes one reference row per entry of :data:`REFERENCES`: its
+``controller`` is the reference's name, its counted columns are empty, and ``paper_*`` and
+``paper_method`` hold the published formula at n and its method (not Kim & Shin's)."""
+
+BALAFOUTIS_PATEL_RNEA = PaperFormula("Balafoutis-Patel RNEA", (93, -108), (81, -100))
+"""The best published RNEA for a serial revolute chain: 93n - 108 multiplications, 81n - 100 additions.
+
+Balafoutis & Patel, *Dynamic Analysis of Robot Manipulators: A Cartesian Tensor Approach*, Kluwer,
+1991; as tabulated in Featherstone, *Rigid Body Dynamics Algorithms*, Springer, 2008, Table 10.1."""
+
+REFERENCES = {"balafoutis-patel-rnea": BALAFOUTIS_PATEL_RNEA}
+"""Published counts printed beside ours for scale (row name → formula); not from Kim & Shin 1983."""
+REFERENCE_NOTE = (
+    "reference = Balafoutis & Patel 1991, best published RNEA alone (Featherstone, RBDA 2008, Table 10.1);"
+    " not in Kim & Shin"
+)
 
 
 @dataclass(frozen=True)
@@ -73,6 +90,24 @@ class CountRow:
         )
 
 
+def reference_row(robot: str, n: int, name: str) -> tuple[object, ...]:
+    """The CSV fields of reference ``name`` (:data:`REFERENCES`) at ``robot``'s n, in :data:`COLUMNS` order."""
+    formula = REFERENCES[name]
+    pm, pa = formula.at(n)
+    others = [v for key in TABLE_IV_ONLY for v in TABLE_IV[key].at(n)]
+    return (robot, n, name, None, None, None, pm, pa, None, None, formula.method, *others)
+
+
+def csv_rows(rows: Sequence[CountRow]) -> list[tuple[object, ...]]:
+    """The CSV rows: each robot's counted rows, then its reference rows (:func:`reference_row`)."""
+    out: list[tuple[object, ...]] = []
+    for i, row in enumerate(rows):
+        out.append(row.csv_row())
+        if i + 1 == len(rows) or rows[i + 1].robot != row.robot:
+            out.extend(reference_row(row.robot, row.n, name) for name in REFERENCES)
+    return out
+
+
 def format_table(rows: Sequence[CountRow]) -> str:
     """Rows as text in Table IV's style, Table IV's formula at n beside our counts."""
     head = (
@@ -95,5 +130,10 @@ def format_table(rows: Sequence[CountRow]) -> str:
             for key in TABLE_IV_ONLY:
                 blank = f"{row.robot:<10}{row.n:>3}  {'(paper only)':<22}{'':>21}   "
                 lines.append(blank + paper_part(TABLE_IV[key], row.n))
+            for formula in REFERENCES.values():
+                blank = f"{row.robot:<10}{row.n:>3}  {'(reference)':<22}{'':>21}   "
+                lines.append(blank + paper_part(formula, row.n))
     lines.append("other = divisions + square roots and sin/cos calls (Table IV counts only mult. and add.)")
+    if rows:
+        lines.append(REFERENCE_NOTE)
     return "\n".join(lines) + "\n"

@@ -1,4 +1,4 @@
-"""Figures (matplotlib, Agg backend): the paper's Figs 2-3, one run's time series, Table IV against n."""
+"""Figures (matplotlib, Agg backend): Figs 2-3, one run, Table IV against n, Slotine-Li's inferred payload."""
 
 from __future__ import annotations
 
@@ -8,10 +8,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..opcount.table import CountRow
+from ..opcount.table import REFERENCES, CountRow
 from ..paper import LOADS_KG, TABLE_IV
 from ..plant.arms import CHAIN_SIZES
 from ..plant.simulator import SimulationResult
+from ..study.payload import PayloadEstimate
 from .files import save_figure
 
 if TYPE_CHECKING:
@@ -94,6 +95,43 @@ def run_figure(result: SimulationResult, title: str, path: str | Path) -> Path:
     return save_figure(fig, path)
 
 
+def build_payload_figure(estimates: dict[float, PayloadEstimate], title: str) -> Figure:
+    """Slotine-Li's link-3 estimate over time, one line per load, the true point mass dashed.
+
+    (a) Δm̂₃ [kg] against m_p; (b) Δĥ₃ along the payload's direction m_p p_wc [kg·m] against
+    m_p |p_wc|; (c) the part of Δĥ₃ across that direction [kg·m] (zero for the truth).
+    """
+    fig = _figure((9, 8.5))
+    axes = fig.subplots(3, 1, sharex=True)
+    for payload, est in sorted(estimates.items()):
+        style, color = LOAD_STYLES.get(payload, (":", "tab:gray"))
+        label = f"{payload:g} kg"
+        wanted = est.true_delta_first_moment
+        norm = float(np.linalg.norm(wanted))
+        along = est.first_moment_along() * norm if norm else np.zeros_like(est.t)
+        axes[0].plot(est.t, est.delta_mass, ls=style, color=color, label=f"estimate, {label}")
+        axes[0].axhline(est.true_delta_mass, color=color, lw=0.8, ls=(0, (2, 2)))
+        axes[1].plot(est.t, along, ls=style, color=color, label=f"estimate, {label}")
+        axes[1].axhline(norm, color=color, lw=0.8, ls=(0, (2, 2)))
+        axes[2].plot(est.t, est.first_moment_across(), ls=style, color=color, label=label)
+    axes[0].set(title="(a) link 3 mass: change of the estimate (true: dotted)", ylabel="Δm̂₃ [kg]")
+    axes[1].set(title="(b) link 3 first moment along the wrist centre (true: m_p |p_wc|, dotted)",
+                ylabel="Δĥ₃ · u_wc [kg·m]")  # fmt: skip
+    axes[2].set(title="(c) link 3 first moment across that direction", ylabel="|Δĥ₃,⊥| [kg·m]", xlabel="time [s]")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        if estimates:
+            ax.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def payload_figure(estimates: dict[float, PayloadEstimate], title: str, path: str | Path) -> Path:
+    """Write :func:`build_payload_figure` as a PNG, atomically."""
+    return save_figure(build_payload_figure(estimates, title), path)
+
+
 _COLOURS = {  # one per controller, and for the paper-only methods
     "amfc": "tab:blue",
     "amfc-reference-model": "tab:cyan",
@@ -101,6 +139,9 @@ _COLOURS = {  # one per controller, and for the paper-only methods
     "newton-euler": "tab:green",
     "recursive-lagrangian": "tab:purple",
     "dubowsky-desforges": "tab:brown",
+    "slotine-li": "tab:olive",
+    "passivity": "tab:pink",
+    "pd-gravity": "tab:gray",
 }
 _MARKERS = {"puma600": "o", "ur5": "s", "xarm7": "^"}
 
@@ -133,6 +174,10 @@ def plot_counts(rows: Sequence[CountRow]) -> Figure:
             values = [formula.at(int(n))[index] for n in n_line]
             label = f"Table IV {formula.method}: {formula.text()}"
             axis.plot(n_line, values, "--", color=_COLOURS[key], lw=1.2, zorder=3, label=label)
+        for formula in REFERENCES.values():
+            values = [formula.at(int(n))[index] for n in n_line]
+            label = f"{formula.method} (reference, RBDA Table 10.1): {formula.text()}"
+            axis.plot(n_line, values, ":", color="black", lw=1.2, zorder=3, label=label)
         axis.set_xscale("log")
         axis.set_yscale("log")
         axis.xaxis.set_major_locator(FixedLocator([2, 3, 5, 7, 10, 20, 30]))
