@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from amfc_pin.control import registry
 from amfc_pin.paper import TABLE_II, TABLE_III
 from amfc_pin.study.paper_study import TRACKING_COLUMNS
 
@@ -42,7 +43,8 @@ def test_tracking_columns_and_amfc_beats_the_paper(reproduced: tuple[Path, str])
         header = handle.readline().strip().split(",")
     assert tuple(header[:8]) == TRACKING_COLUMNS[:8]
     rows = read_csv(out / "tracking.csv")
-    assert {r["controller"] for r in rows} == {"amfc", "computed-torque", "newton-euler"}
+    assert {r["controller"] for r in rows} == set(registry.names())
+    assert {"slotine-li", "passivity", "pd-gravity"} <= set(registry.names())
     checked = 0
     for r in rows:
         if r["controller"] != "amfc":
@@ -124,3 +126,47 @@ def test_compare_writes_tracking_columns(tmp_path: Path) -> None:
     assert list(rows[0].keys()) == list(TRACKING_COLUMNS)
     assert len(rows) == 2 * 2 * 3
     assert {r["status"] for r in rows} == {"ok"}
+
+
+ISSUE_11_CONTROLLERS = "amfc,slotine-li,pd-gravity,passivity,computed-torque,newton-euler"
+
+
+def test_compare_runs_the_six_controllers(tmp_path: Path) -> None:
+    # Issue 11's acceptance line, as users type it (1 s runs to keep the test short).
+    proc = cli("compare", "--controllers", ISSUE_11_CONTROLLERS, "--payloads", "0,5", "--duration", "1",
+               "--out", "six.csv", cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    rows = read_csv(tmp_path / "six.csv")
+    assert [r["controller"] for r in rows[::6]] == ISSUE_11_CONTROLLERS.split(",")
+    assert all(r["status"] == "ok" for r in rows)
+    loaded = {r["controller"]: float(r["max_error_deg"]) for r in rows if r["payload_kg"] == "5" and r["joint"] == "2"}
+    # With the unloaded belief the adaptive law beats its fixed twin, which beats plain PD + gravity.
+    assert loaded["slotine-li"] < loaded["passivity"] < loaded["pd-gravity"] < loaded["newton-euler"]
+
+
+def test_shared_and_own_flags_of_the_new_controllers(tmp_path: Path) -> None:
+    # --kd is Slotine-Li's and passivity's K_D (same law, same unit); PD + gravity's gains are torques
+    # per error and have flags of their own; a flag no selected controller takes is refused.
+    proc = cli("compare", "--controllers", "slotine-li,passivity", "--kd", "150", "--lambda", "15", "--gamma", "2",
+               "--payloads", "5", "--duration", "0.5", cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    proc = cli("simulate", "--controller", "passivity", "--gamma", "2", "--duration", "0.1", cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "amfc-pin: error: --gamma is an option of slotine-li only; passivity does not take it"
+    proc = cli("simulate", "--controller", "pd-gravity", "--kp", "9", "--duration", "0.1", cwd=tmp_path)
+    assert proc.returncode == 2 and "--kp is an option of computed-torque, newton-euler only" in proc.stderr
+    proc = cli("simulate", "--controller", "pd-gravity", "--pd-kp", "2000", "--pd-kd", "100", "--duration", "0.5",
+               cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_payload_estimate_command(tmp_path: Path) -> None:
+    proc = cli("payload-estimate", "--duration", "1", "--out", "payload.png", "--csv", "payload.csv", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "payload.png").read_bytes().startswith(PNG_SIGNATURE)
+    rows = read_csv(tmp_path / "payload.csv")
+    assert {r["payload_kg"] for r in rows} == {"0", "2.5", "5"} and len(rows) == 3 * 1001
+    last = [r for r in rows if r["payload_kg"] == "5"][-1]
+    assert 0.5 < float(last["delta_mass_kg"]) / 5.0 < 1.0  # seen 0.75 after 1 s (the estimate settles by 0.5 s)
+    table = [line.split() for line in proc.stdout.splitlines() if line.split()[:1] == ["5"]]
+    assert table and table[0][2] == "5"

@@ -12,7 +12,7 @@ from amfc_pin.errors import AmfcPinError
 from amfc_pin.opcount.count import build_controllers, count_step, count_table, sample_inputs
 from amfc_pin.opcount.counting import counting, wrap
 from amfc_pin.opcount.dynamics import chain_from_model, crba, nonlinear_effects, rnea
-from amfc_pin.opcount.table import COLUMNS, format_table
+from amfc_pin.opcount.table import COLUMNS, REFERENCES, format_table
 from amfc_pin.paper import TABLE_IV as PAPER
 from amfc_pin.plant.arms import NAMED_ROBOTS, ROBOTS, load_robot
 
@@ -65,7 +65,9 @@ def test_command_writes_one_row_per_robot_and_controller_and_a_plot(run):
     assert run["status"] == 0
     assert tuple(run["header"][: len(REQUIRED)]) == REQUIRED
     assert tuple(run["header"]) == COLUMNS
-    assert [(r["robot"], r["controller"]) for r in run["rows"]] == [(b, c) for b in ROBOTS for c in CONTROLLERS]
+    assert [(r["robot"], r["controller"]) for r in run["rows"]] == [
+        (b, c) for b in ROBOTS for c in (*CONTROLLERS, *REFERENCES)
+    ]
     assert run["plot"].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert run["stderr"] == ""  # progress only on a terminal
     assert "Newton-Euler" in run["stdout"] and "150n-48 / 131n-48" in run["stdout"]
@@ -194,10 +196,47 @@ def test_command_counts_only_the_robots_asked_for(tmp_path, capsys):
     with out.open(newline="") as handle:
         rows = list(csv.DictReader(handle))
     assert [(r["robot"], r["controller"]) for r in rows] == [
-        (b, c) for b in ("puma600", "chain-4") for c in CONTROLLERS
+        (b, c) for b in ("puma600", "chain-4") for c in (*CONTROLLERS, *REFERENCES)
     ]
     assert plot.stat().st_size > 0
     assert capsys.readouterr().err == ""
     with pytest.raises(AmfcPinError, match="accepted"):
         command(tmp_path / "never.csv", None, quiet=True, robots=["r2d2"])
     assert not (tmp_path / "never.csv").exists()
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_balafoutis_patel_reference_row_beside_the_counts(run, robot):
+    # 93n - 108 mult., 81n - 100 add.: Balafoutis & Patel 1991, as in Featherstone's RBDA, Table 10.1.
+    row = _row(run, robot, "balafoutis-patel-rnea")
+    n = int(row["n"])
+    assert (int(row["paper_multiplications"]), int(row["paper_additions"])) == (93 * n - 108, 81 * n - 100)
+    assert row["multiplications"] == row["additions"] == row["other_ops"] == ""  # a published formula, not counted
+    assert row["paper_method"] == "Balafoutis-Patel RNEA"
+    # Our counted RNEA alone (Newton-Euler less its 4n, 6n tracking) is above the published best from n = 3.
+    ne = _row(run, robot, "newton-euler")
+    assert int(ne["multiplications"]) - 4 * n > int(row["paper_multiplications"])
+
+
+def test_reference_line_and_its_citation_in_the_text(run):
+    lines = run["stdout"].splitlines()
+    (line,) = [s for s in lines if s.startswith("puma600") and "(reference)" in s]
+    assert line.split()[-4:] == ["93n-108", "81n-100", "171", "143"]
+    assert sum("(reference)" in s for s in lines) == len(ROBOTS)
+    assert any("Balafoutis & Patel 1991" in s and "Table 10.1" in s for s in lines)
+
+
+@pytest.mark.parametrize(
+    ("controller", "mult", "add"),
+    [  # counted at n = 3, 6, 7 (puma600, ur5, xarm7); the fits hold on chain-4 … chain-12 (test_slotine_li)
+        ("slotine-li", (614, 1592, 1918), (453, 1215, 1469)),
+        ("passivity", (395, 1016, 1223), (301, 808, 977)),
+        ("pd-gravity", (109, 277, 333), (78, 207, 250)),
+    ],
+)
+def test_new_controllers_have_rows_at_n_3_6_7(run, controller, mult, add):
+    for robot, m, a in zip(NAMED_ROBOTS, mult, add, strict=True):
+        row = _row(run, robot, controller)
+        assert (int(row["multiplications"]), int(row["additions"])) == (m, a), robot
+        assert int(row["sqrt_trig"]) == 2 * int(row["n"]) and int(row["divisions"]) == 0
+        assert row["paper_method"] == ""  # Table IV has no such method
