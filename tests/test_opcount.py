@@ -221,7 +221,7 @@ def test_balafoutis_patel_reference_row_beside_the_counts(run, robot):
 def test_reference_line_and_its_citation_in_the_text(run):
     lines = run["stdout"].splitlines()
     (line,) = [s for s in lines if s.startswith("puma600") and "(reference)" in s]
-    assert line.split()[-4:] == ["93n-108", "81n-100", "171", "143"]
+    assert line.split()[-5:] == ["93n-108", "/", "81n-100", "171", "143"]
     assert sum("(reference)" in s for s in lines) == len(ROBOTS)
     assert any("Balafoutis & Patel 1991" in s and "Table 10.1" in s for s in lines)
 

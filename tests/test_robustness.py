@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from amfc_pin.control import registry
+
 from cli_helpers import amfc_pin_executable, cli, write_bad_urdfs
 
 REPORTS = ("tracking.csv", "table2.csv", "table3.csv", "table4.csv", "fig2.png", "fig3.png")
@@ -213,6 +215,6 @@ def test_progress_only_on_a_terminal(tmp_path: Path) -> None:
         pass
     os.close(leader)
     assert proc.returncode == 0
-    assert b"compare: [1/3]" in shown
+    assert b"compare: [1/%d]" % len(registry.names()) in shown  # one run per registered controller
     quiet = cli("compare", "--duration", "0.2", "--payloads", "0", cwd=tmp_path)
     assert quiet.stderr == ""
