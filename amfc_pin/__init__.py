@@ -20,9 +20,12 @@ __all__ = [
     "DecoupledAmfc",
     "FullAmfc",
     "NewtonEulerController",
+    "PassivityController",
+    "PdGravityController",
     "RunSpec",
     "SimulationDiverged",
     "SimulationResult",
+    "SlotineLiController",
     "TrackingGains",
     "load_puma600",
     "puma600_urdf_path",
@@ -40,6 +43,9 @@ _WHERE = {
     "ComputedTorqueController": "control.computed_torque",
     "NewtonEulerController": "control.newton_euler",
     "TrackingGains": "control.model_based",
+    "SlotineLiController": "control.slotine_li",
+    "PassivityController": "control.passivity",
+    "PdGravityController": "control.pd_gravity",
     "SimulationResult": "plant.simulator",
     "simulate": "plant.simulator",
     "load_puma600": "plant.puma600",
@@ -54,6 +60,9 @@ if TYPE_CHECKING:
     from .control.computed_torque import ComputedTorqueController
     from .control.model_based import TrackingGains
     from .control.newton_euler import NewtonEulerController
+    from .control.passivity import PassivityController
+    from .control.pd_gravity import PdGravityController
+    from .control.slotine_li import SlotineLiController
     from .errors import AmfcPinError, SimulationDiverged
     from .plant.puma600 import load_puma600, puma600_urdf_path
     from .plant.simulator import SimulationResult, simulate

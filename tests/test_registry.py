@@ -127,8 +127,16 @@ def test_the_toy_is_counted_by_execution_in_opcount(plugin, tmp_path) -> None:
 def test_the_toy_is_timed_in_bench(plugin, tmp_path) -> None:
     proc = amfc_pin(plugin, tmp_path, "bench", "--quiet", "--out", "b.csv", timeout=600)
     assert proc.returncode == 0, proc.stderr + proc.stdout
-    kinds = {(r["benchmark"], r["robot"]) for r in rows(tmp_path / "b.csv") if r["controller"] == "toy-pd"}
+    table = rows(tmp_path / "b.csv")
+    kinds = {(r["benchmark"], r["robot"]) for r in table if r["controller"] == "toy-pd"}
     assert {("step", "puma600"), ("controller-step", "ur5"), ("simulator", "puma600")} <= kinds
+    # The shipped controllers of issue 11 get every kind of row at n = 3, 6, 7 (the simulator: the PUMA).
+    wanted = {(b, r) for b in ("step", "controller-step") for r in ("puma600", "ur5", "xarm7")} | {
+        ("simulator", "puma600")
+    }
+    for name in ("slotine-li", "passivity", "pd-gravity"):
+        assert wanted <= {(r["benchmark"], r["robot"]) for r in table if r["controller"] == name}, name
+        assert all(float(r["median_us"]) > 0 for r in table if r["controller"] == name)
 
 
 def test_an_option_of_the_toy_is_refused_for_the_others(plugin, tmp_path) -> None:
