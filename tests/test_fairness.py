@@ -135,3 +135,14 @@ def test_evaluate_writes_its_reports(tmp_path: Path) -> None:
     assert all(r["believed_model"] == "unloaded" for r in rows)
     assert (tmp_path / "e" / "evaluation.png").read_bytes().startswith(b"\x89PNG")
     assert "feasible" in proc.stdout and "infeasible" in proc.stdout
+
+
+def test_shipped_tuned_designs_cover_every_controller_with_their_command() -> None:
+    from amfc_pin.study.evaluate import tuned_designs
+
+    designs, command = tuned_designs()
+    assert command.startswith("amfc-pin tune --controller ") and "--torque-limit rated" in command
+    assert set(designs) == set(registry.names())
+    for name, design in designs.items():
+        assert isinstance(design, registry.get(name).design_type)
+        assert design != registry.get(name).default_design()  # tuned, not the old default

@@ -42,20 +42,26 @@ def num(text: str | float | None, digits: int = 3) -> str:
 
 
 def controllers() -> str:
-    """The registry's controllers with Table IV's counts."""
+    """Every registered controller: what it computes and needs, its counted cost, its step time, how it tracks."""
     from amfc_pin.control import registry
 
     counts = {(r["robot"], r["controller"]): r for r in read(DOCS / "results" / "table4.csv")}
-    lines = ["| controller | what it computes | what it is told of the plant | mult. / add. per step, n = 3 · 6 · 7 |",
-             "|---|---|---|---|"]  # fmt: skip
+    bench = {(r["robot"], r["controller"]): r for r in read(DOCS / "results" / "bench.csv") if r["benchmark"] == "step"}
+    held = {r["controller"]: r for r in read(DOCS / "evaluate" / "summary.csv")
+            if r["drive"] == "ideal" and r["feasible"] == "True"}  # fmt: skip
+    robots = ("puma600", "ur5", "xarm7")
+    lines = ["| controller | what it computes | model structure | inertial parameters | gravity | acceleration |"
+             " mult. / add. per step, n = 3 · 6 · 7 | step time × AMFC's, n = 3 · 6 · 7 |"
+             " held-out median max error, feasible, ideal drive [deg] |",
+             "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for name in registry.names():
         entry = registry.get(name)
-        cost = " · ".join(
-            f"{counts[(robot, name)]['multiplications']} / {counts[(robot, name)]['additions']}"
-            for robot in ("puma600", "ur5", "xarm7")
-            if (robot, name) in counts
-        )
-        lines.append(f"| `{name}` | {entry.summary} | {entry.knows} | {cost or '—'} |")
+        cost = " · ".join(f"{counts[(r, name)]['multiplications']} / {counts[(r, name)]['additions']}"
+                          for r in robots if (r, name) in counts)  # fmt: skip
+        time = " · ".join(f"{float(bench[(r, name)]['ratio_to_amfc']):.2g}" for r in robots if (r, name) in bench)
+        median = num(held[name]["median_max_error_deg"]) if name in held else "—"
+        needs = " | ".join(entry.needs)
+        lines.append(f"| `{name}` | {entry.summary} | {needs} | {cost or '—'} | {time or '—'} | {median} |")
     return "\n".join(lines)
 
 
@@ -104,12 +110,14 @@ def tuned() -> str:
         if name not in data["designs"]:
             continue
         default = registry.get(name).default_design()
-        old = " ".join(
-            f"{k}={'ω²' if v is None and k == 'k_p' else '2ζω' if v is None and k == 'k_v' else v}"
-            for k, v in ((f.name, getattr(default, f.name)) for f in dataclasses.fields(default))
-            if k in data["designs"][name]
-        )
-        new = " ".join(f"{k}={v:.4g}" for k, v in data["designs"][name].items())
+        order = [f.name for f in dataclasses.fields(default) if f.name in data["designs"][name]]
+
+        def shown(field: str, design: object = default) -> str:
+            value = design.resolved(field) if hasattr(design, "resolved") else getattr(design, field)
+            return {"k_p": "ω² (9)", "k_v": "2ζω (6)"}.get(field, "?") if value is None else f"{value:.4g}"
+
+        old = " ".join(f"{k}={shown(k)}" for k in order)
+        new = " ".join(f"{k}={data['designs'][name][k]:.4g}" for k in order)
         worst = data["worst_max_error_deg"][name]
         lines.append(f"| `{name}` | {old} | {new} | {num(worst)} | {data['status'][name]} |")
     return "\n".join(lines)
@@ -119,7 +127,7 @@ def held_out() -> str:
     """The held-out summary."""
     rows = read(DOCS / "evaluate" / "summary.csv")
     head = ("| controller | drive | scenarios | n | diverged | worst max error [deg] | median [deg] |"
-            " peak commanded |u| [N·m] | median saturated share |")  # fmt: skip
+            " peak commanded torque [N·m] | median saturated share |")  # fmt: skip
     lines = [head, "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["scenarios"] == "0":
@@ -131,12 +139,33 @@ def held_out() -> str:
     return "\n".join(lines)
 
 
+def goal() -> str:
+    """Issue 10's goal, read off the held-out summary: the AMFC's worst error against the best baseline's."""
+    rows = [r for r in read(DOCS / "evaluate" / "summary.csv") if r["scenarios"] != "0"]
+    lines = []
+    for drive in dict.fromkeys(r["drive"] for r in rows):
+        for flag, kind in (("True", "feasible"), ("False", "infeasible")):
+            group = {r["controller"]: r for r in rows if r["drive"] == drive and r["feasible"] == flag}
+            if "amfc" not in group:
+                continue
+            amfc = float(group["amfc"]["worst_max_error_deg"])
+            others = {n: float(r["worst_max_error_deg"]) for n, r in group.items() if n != "amfc"}
+            best = min(others, key=others.get)
+            beaten = sorted(n for n, v in others.items() if v < amfc)
+            verdict = ("met: no baseline's worst is smaller" if not beaten
+                       else f"not met: {', '.join(f'`{n}` ({others[n]:.2f}°)' for n in beaten)} beat it")  # fmt: skip
+            lines.append(f"- {drive} drive, {kind} scenarios: the AMFC's worst max error is {amfc:.2f}°, the best"
+                         f" baseline's (`{best}`) {others[best]:.2f}°; {verdict}.")  # fmt: skip
+    return "\n".join(lines)
+
+
 TABLES = {
     "controllers": controllers,
     "paper-tables": paper_tables,
     "baselines": baselines,
     "tuned": tuned,
     "held-out": held_out,
+    "goal": goal,
 }
 
 

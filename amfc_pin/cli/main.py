@@ -590,7 +590,9 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     fronts = {n: [(t.peak_torque_nm, t.worst_max_error_deg) for t in pareto_front(ts)] for n, ts in results.items()}
     clouds = {n: [(t.peak_torque_nm, t.worst_max_error_deg) for t in ts if t.feasible] for n, ts in results.items()}
     title = f"tune: torque limit {limit} N·m, drive {base.drive}, {budget} designs × 6 runs each, seed {seed}"
-    save_figure(pareto_figure(fronts, clouds, title), paths[1])
+    saturating = {n: [(t.peak_torque_nm, t.worst_max_error_deg) for t in ts if t.status == "saturated"]
+                  for n, ts in results.items()}  # fmt: skip
+    save_figure(pareto_figure(fronts, clouds, title, saturating), paths[1])
     from ..plant.drive import RATED_TORQUE_NM
 
     limit_flag = "rated" if base.torque_limit == RATED_TORQUE_NM else limit

@@ -557,6 +557,7 @@ ENTRY = registry.register(
         summary="Kim & Shin's adaptive model following control, eqs. (5)-(13): fixed model-following gains from"
         " D at one pose plus integral-and-proportional adaptive gains",
         knows="the believed (unloaded) model's inertia D at the typical pose, for K_y and K_r; nothing else",
+        needs=("no", "D(q) at one pose, once (for K_y, K_r)", "no (adapted)", "no"),
         design_type=AmfcDesign,
         build=_build,
         count=_count,

@@ -56,6 +56,7 @@ ENTRY = registry.register(
         name="computed-torque",
         summary="computed torque: u = M(q)(ẍ + K_v ė + K_p e) + b(q, q̇) on the believed model (CRBA, nonLinearEffects)",
         knows="the believed (unloaded) model: structure and every inertial parameter; the reference acceleration",
+        needs=("yes", "all, fixed", "yes (in b)", "reference ẍ"),
         design_type=TrackingGains,
         build=build(ComputedTorqueController),
         count=_count,

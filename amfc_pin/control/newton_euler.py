@@ -45,6 +45,7 @@ ENTRY = registry.register(
         name="newton-euler",
         summary="Newton-Euler: u = RNEA(q, q̇, ẍ + K_v ė + K_p e) on the believed model",
         knows="the believed (unloaded) model: structure and every inertial parameter; the reference acceleration",
+        needs=("yes", "all, fixed", "yes (in RNEA)", "reference ẍ"),
         design_type=TrackingGains,
         build=build(NewtonEulerController),
         count=_count,

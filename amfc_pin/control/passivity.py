@@ -150,6 +150,7 @@ ENTRY = registry.register(
         name="passivity",
         summary="passivity-based: u = M̂ q̈_r + Ĉ q̇_r + ĝ - K_D s on the believed model (Slotine-Li with Γ = 0)",
         knows="the believed (unloaded) model: structure and every inertial parameter; no joint acceleration",
+        needs=("yes", "all, fixed", "yes (ĝ)", "reference ẍ (in q̈_r)"),
         design_type=PassivityGains,
         build=_build,
         count=_count,

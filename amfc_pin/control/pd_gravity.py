@@ -135,6 +135,7 @@ ENTRY = registry.register(
         name="pd-gravity",
         summary="PD + gravity (Takegaki & Arimoto 1981): u = K_p (x - q) + K_d (ẋ - q̇) + ĝ(q) on the believed model",
         knows="the believed (unloaded) model's gravity torque ĝ(q) only (structure, masses, first moments)",
+        needs=("yes (for ĝ)", "masses and first moments", "yes (ĝ)", "no"),
         design_type=PdGravityGains,
         build=_build,
         count=_count,

@@ -177,6 +177,8 @@ class ControllerType:
             buffers, ``model`` being the believed model.
         extra_steps: Computations counted and timed in rows of their own after the controller's
             (the AMFC's reference model, which the paper counts apart).
+        needs: What it needs to know, for the README's table: (model structure, inertial parameters,
+            gravity, joint acceleration).
     """
 
     name: str
@@ -187,6 +189,7 @@ class ControllerType:
     count: Callable[[Controller, StepInputs, CountedDynamics], np.ndarray]
     timed: Callable[[Controller, StepInputs, pinocchio.Model], TimedStep]
     extra_steps: tuple[ExtraStep, ...] = ()
+    needs: tuple[str, str, str, str] = ("?", "?", "?", "?")
 
     def default_design(self) -> Any:
         """The shipped design."""

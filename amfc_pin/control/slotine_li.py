@@ -235,6 +235,7 @@ ENTRY = registry.register(
         summary="Slotine & Li 1987: u = Y_SL(q, q̇, q̇_r, q̈_r) θ̂ - K_D s, θ̂̇ = -Γ Y_SLᵀ s (explicit Euler at Ts)",
         knows="the model's structure (kinematics, gravity's direction) and the believed parameters as θ̂(0),"
         " which it adapts; no joint acceleration, no inverse inertia",
+        needs=("yes (regressor)", "all, as θ̂(0), adapted", "yes (in Y θ̂)", "reference ẍ (in q̈_r)"),
         design_type=SlotineLiGains,
         build=_build,
         count=_count,

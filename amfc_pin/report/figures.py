@@ -196,27 +196,40 @@ def plot_counts(rows: Sequence[CountRow]) -> Figure:
     return figure
 
 
-def pareto_figure(fronts: dict[str, list[tuple[float, float]]], clouds: dict[str, list[tuple[float, float]]],
-                  title: str) -> Figure:  # fmt: skip
+def pareto_figure(
+    fronts: dict[str, list[tuple[float, float]]],
+    clouds: dict[str, list[tuple[float, float]]],
+    title: str,
+    infeasible: dict[str, list[tuple[float, float]]] | None = None,
+) -> Figure:
     """Worst max error [deg] against peak torque [N·m]: every controller's feasible designs and its front.
 
     Args:
         fronts: Per controller, the non-dominated (peak torque [N·m], worst max error [deg]) points.
         clouds: Per controller, every feasible design's point (drawn faint).
         title: The figure's title (the conditions: torque limit, drive, budget).
+        infeasible: Per controller, its designs that saturate too often; drawn (as crosses) for a
+            controller with no feasible design, so that it is on the figure at all.
     """
     fig = _figure((8.5, 6))
     ax = fig.subplots()
+    styles = ("-", "--", "-.", ":")
+    markers = ("o", "s", "^", "D", "v", "P")
     for i, (name, front) in enumerate(fronts.items()):
-        color = f"C{i}"
+        color, style, marker = f"C{i}", styles[i % len(styles)], markers[i % len(markers)]
         cloud = clouds.get(name, [])
         if cloud:
             ax.scatter(*zip(*cloud, strict=True), s=10, color=color, alpha=0.25, linewidths=0)
         if front:
-            ax.step(*zip(*front, strict=True), where="post", color=color, lw=1.8, marker="o", ms=4,
+            ax.step(*zip(*front, strict=True), where="post", color=color, ls=style, lw=1.8, marker=marker, ms=4,
                     label=f"{name} ({len(cloud)} feasible)")  # fmt: skip
+            continue
+        crosses = (infeasible or {}).get(name, [])
+        label = f"{name}: no feasible design" + (f" (× its {len(crosses)} saturating ones)" if crosses else "")
+        if crosses:
+            ax.scatter(*zip(*crosses, strict=True), s=18, color=color, marker="x", alpha=0.6, label=label)
         else:
-            ax.plot([], [], color=color, label=f"{name} (no feasible design)")
+            ax.plot([], [], color=color, label=label)
     ax.set(xscale="log", yscale="log", xlabel="peak commanded torque, max over joints and runs [N·m]",
            ylabel="worst max tracking error over the training runs [deg]", title=title)  # fmt: skip
     ax.grid(True, which="both", alpha=0.3)

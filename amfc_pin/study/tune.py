@@ -8,7 +8,8 @@
   in more than :data:`EXTRA_SATURATION` (2 %) of the samples beyond the share that the reference
   itself needs (:func:`~amfc_pin.study.feasibility.nominal_saturated_fraction`: under rated limits
   the paper's 5 kg step cannot be tracked by anyone). Infeasible designs get objective
-  :data:`INFEASIBLE` plus their error, so the search still moves toward feasibility.
+  :data:`INFEASIBLE` × (1 + the excess share) plus their error, so the search moves toward feasibility
+  first and the least infeasible design wins when none is feasible.
 * **Search**: scipy's ``differential_evolution`` (seeded, Latin-hypercube start, no polishing) over
   the log10 of each field the controller's design declares tunable (its ``tune`` bounds, one value
   for every joint), stopped after exactly ``budget`` designs. Each design costs 6 closed-loop runs.
@@ -115,9 +116,11 @@ def score(cells: list[Cell], allowance: list[float]) -> tuple[float | None, floa
     worst = max(m.max_error_deg for cell in cells for m in cell.metrics)
     peak = max(m.max_abs_torque_nm for cell in cells for m in cell.metrics)
     saturation = [cell.saturated_fraction or 0.0 for cell in cells]
-    over = any(s > a + EXTRA_SATURATION for s, a in zip(saturation, allowance, strict=True))
-    status = "saturated" if over else "ok"
-    return worst, peak, max(saturation), status, worst + (INFEASIBLE if over else 0.0)
+    excess = max(s - a - EXTRA_SATURATION for s, a in zip(saturation, allowance, strict=True))
+    if excess <= 0.0:
+        return worst, peak, max(saturation), "ok", worst
+    # Infeasible: ranked by how far past the allowance it saturates (1 % of the samples weighs 10°), then error.
+    return worst, peak, max(saturation), "saturated", INFEASIBLE * (1.0 + excess) + worst
 
 
 def tune(
