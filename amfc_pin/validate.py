@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from numbers import Real
+from numbers import Integral, Real
 
 from .errors import AmfcPinError
 
@@ -18,8 +18,11 @@ def finite_number(value: object, name: str, *, minimum: float | None = None, str
         strict: If True, ``minimum`` itself is refused too (``value > minimum``).
     """
     if isinstance(value, bool) or not isinstance(value, Real):
-        raise AmfcPinError(f"{name} must be a number, got {value!r}")
-    x = float(value)
+        raise AmfcPinError(f"{name} must be a number, got {short(value)}")
+    try:
+        x = float(value)
+    except (OverflowError, ValueError, TypeError):  # e.g. 10**400: an int beyond every float
+        raise AmfcPinError(f"{name} must be a finite number, got {short(value)}") from None
     if not math.isfinite(x):
         raise AmfcPinError(f"{name} must be finite, got {x!r}")
     if minimum is not None and (x <= minimum if strict else x < minimum):
@@ -28,8 +31,55 @@ def finite_number(value: object, name: str, *, minimum: float | None = None, str
     return x
 
 
+def integer(value: object, name: str, *, minimum: int) -> int:
+    """Return ``value`` as an int, refusing booleans, non-integers and values below ``minimum``.
+
+    Args:
+        value: The integer to check (an ``int`` or a numpy integer).
+        name: What it is, for the message (e.g. ``"substeps"``).
+        minimum: Smallest accepted value.
+    """
+    if isinstance(value, bool) or not isinstance(value, Integral):
+        raise AmfcPinError(f"{name} must be an integer ≥ {minimum}, got {short(value)}")
+    if value < minimum:
+        raise AmfcPinError(f"{name} must be an integer ≥ {minimum}, got {int(value)}")
+    return int(value)
+
+
+def whole_periods(duration: float, ts: float, max_samples: int) -> int:
+    """The number of sampling periods in ``duration``, refusing a fraction of one and runs too long.
+
+    Args:
+        duration: Run length [s], finite and > 0.
+        ts: Sampling period [s], finite and > 0.
+        max_samples: Largest accepted number of periods.
+
+    Raises:
+        AmfcPinError: unless ``duration / ts`` is a whole number (to 1e-9 relative) from 1 to
+            ``max_samples``; the run is never rounded to a length nobody asked for.
+    """
+    periods = duration / ts
+    if not 1.0 - 1e-9 <= periods <= max_samples:
+        raise AmfcPinError(
+            f"duration {duration:g} s at Ts = {ts:g} s is {periods:.3g} samples;"
+            f" between 1 and {max_samples:,} are accepted"
+        )
+    if abs(periods - round(periods)) > 1e-9 * max(1.0, periods):
+        raise AmfcPinError(
+            f"duration {duration:g} s is {periods:.6g} sampling periods of {ts:g} s;"
+            " a whole number of periods is accepted"
+        )
+    return round(periods)
+
+
+def short(value: object) -> str:
+    """``repr(value)``, cut to 60 characters (a 400-digit integer is not a message)."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def choice(value: str, name: str, accepted: tuple[str, ...]) -> str:
     """Return ``value`` if it is one of ``accepted``; otherwise say which names are."""
-    if value not in accepted:
-        raise AmfcPinError(f"unknown {name} {value!r}; accepted: {', '.join(accepted)}")
+    if not isinstance(value, str) or value not in accepted:
+        raise AmfcPinError(f"unknown {name} {short(value)}; accepted: {', '.join(accepted)}")
     return value

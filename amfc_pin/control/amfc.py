@@ -30,7 +30,7 @@ import scipy.linalg
 
 from ..errors import AmfcPinError
 from ..paper import Q_POSITION_WEIGHT, Q_VELOCITY_WEIGHT
-from ..validate import choice, finite_number
+from ..validate import choice, finite_number, short
 from . import registry
 from .base import measured_state
 from .kernels import amfc_law, amfc_law_call, reference_update, reference_update_call
@@ -182,10 +182,10 @@ _LABELS = {"f": "F", "f_prime": "F'", "m": "M", "m_prime": "M'", "n_command": "N
 def _finite_array(value: object, label: str) -> None:
     try:
         arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise AmfcPinError(f"{label} must be a number, a list of numbers or a matrix, got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise AmfcPinError(f"{label} must be a number, a list of numbers or a matrix, got {short(value)}") from None
     if not np.all(np.isfinite(arr)):
-        raise AmfcPinError(f"{label} must be finite, got {value!r}")
+        raise AmfcPinError(f"{label} must be finite, got {short(value)}")
 
 
 def _square(value: Matrix | None, n: int, label: str) -> np.ndarray:
@@ -287,11 +287,22 @@ class AmfcBase:
         self, trajectory: ReferenceTrajectory, d_nominal: np.ndarray, design: AmfcDesign | None = None,
         record: bool = True,
     ) -> None:  # fmt: skip
+        if not isinstance(trajectory, ReferenceTrajectory):
+            raise AmfcPinError(f"trajectory must be a ReferenceTrajectory, got {type(trajectory).__name__}")
         ref = trajectory.model
         n = ref.n
-        d = np.asarray(d_nominal, dtype=float)
-        if d.shape != (n, n):
-            raise AmfcPinError(f"nominal inertia must be {n}×{n}, got shape {d.shape}")
+        try:
+            d = np.asarray(d_nominal, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            raise AmfcPinError(
+                f"nominal inertia D must be a {n}×{n} matrix of numbers [kg·m²], got {short(d_nominal)}"
+            ) from None
+        if d.shape != (n, n) or not np.all(np.isfinite(d)):
+            raise AmfcPinError(f"nominal inertia D must be a finite {n}×{n} matrix [kg·m²], got shape {d.shape}")
+        if design is not None and not isinstance(design, AmfcDesign):
+            raise AmfcPinError(f"design must be an AmfcDesign or None, got {type(design).__name__}")
+        if not isinstance(record, bool):
+            raise AmfcPinError(f"record must be True or False, got {record!r}")
         design = AmfcDesign(form=self.form) if design is None else design
         if design.form != self.form:
             raise AmfcPinError(f"{type(self).__name__} runs the {self.form} form; the design says {design.form!r}")
@@ -460,6 +471,8 @@ def amfc_controller(
 ) -> AmfcBase:
     """The AMFC of ``design.form`` (:class:`DecoupledAmfc` by default, or :class:`FullAmfc`)."""
     design = AmfcDesign() if design is None else design
+    if not isinstance(design, AmfcDesign):
+        raise AmfcPinError(f"design must be an AmfcDesign or None, got {type(design).__name__}")
     cls = FullAmfc if design.form == "full" else DecoupledAmfc
     return cls(trajectory, d_nominal, design, record)
 

@@ -9,6 +9,7 @@ import numpy as np
 import pinocchio
 
 from ..errors import AmfcPinError
+from ..validate import short
 from . import registry
 from .base import measured_state
 from .kernels import tracking_acceleration, tracking_acceleration_call
@@ -47,8 +48,8 @@ class TrackingGains:
                 continue
             try:
                 arr = np.asarray(value, dtype=float)
-            except (TypeError, ValueError):
-                raise AmfcPinError(f"{name} must be a number or one per joint, got {value!r}") from None
+            except (TypeError, ValueError, OverflowError):
+                raise AmfcPinError(f"{name} must be a number or one per joint, got {short(value)}") from None
             if arr.ndim > 1 or arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
                 raise AmfcPinError(f"{name} must be finite and > 0 (one value, or one per joint), got {value!r}")
 
@@ -77,6 +78,14 @@ class ModelBasedTracker:
         gains: TrackingGains | None = None,
         record: bool = True,
     ) -> None:
+        if not isinstance(trajectory, ReferenceTrajectory):
+            raise AmfcPinError(f"trajectory must be a ReferenceTrajectory, got {type(trajectory).__name__}")
+        if not isinstance(model, pinocchio.Model):
+            raise AmfcPinError(f"model must be a pinocchio.Model (the believed model), got {type(model).__name__}")
+        if gains is not None and not isinstance(gains, TrackingGains):
+            raise AmfcPinError(f"gains must be a TrackingGains or None, got {type(gains).__name__}")
+        if not isinstance(record, bool):
+            raise AmfcPinError(f"record must be True or False, got {record!r}")
         ref = trajectory.model
         n = ref.n
         if model.nv != n:

@@ -8,7 +8,7 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import AmfcPinError
-from ..validate import finite_number
+from ..validate import finite_number, integer, short
 from .kernels import reference_update_call
 
 MAX_OMEGA_TS = 0.5  # ω·Ts above this samples the model too coarsely to call it continuous (issue 5)
@@ -30,6 +30,7 @@ class ReferenceModel:
 
     def __init__(self, zeta: float | np.ndarray, omega: float | np.ndarray, ts: float, n: int) -> None:
         self.ts = finite_number(ts, "Ts [s]", minimum=0.0, strict=True)
+        n = integer(n, "n (number of joints)", minimum=1)
         self.zeta = _positive_vector(zeta, n, "ζ (damping ratio)")
         self.omega = _positive_vector(omega, n, "ω (natural frequency) [rad/s]")
         worst = float(np.max(self.omega)) * self.ts
@@ -80,11 +81,14 @@ class ReferenceModel:
 
 
 def _positive_vector(value: float | np.ndarray, n: int, name: str) -> np.ndarray:
-    arr = (
-        np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
-        if np.ndim(value) == 0
-        else np.asarray(value, dtype=float)
-    )
+    try:
+        arr = (
+            np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+            if np.ndim(value) == 0
+            else np.asarray(value, dtype=float)
+        )
+    except (TypeError, ValueError, OverflowError):
+        raise AmfcPinError(f"{name} must be a number or {n} numbers, got {short(value)}") from None
     if arr.shape != (n,):
         raise AmfcPinError(f"{name} needs 1 or {n} values, got {arr.size}")
     if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
@@ -104,6 +108,10 @@ class ReferenceTrajectory:
     """
 
     def __init__(self, model: ReferenceModel, command: Callable[[float], np.ndarray]) -> None:
+        if not isinstance(model, ReferenceModel):
+            raise AmfcPinError(f"model must be a ReferenceModel, got {type(model).__name__}")
+        if not callable(command):
+            raise AmfcPinError(f"command must be a callable r(t) [rad], got {type(command).__name__}")
         self.model = model
         self.command = command
         shape = np.shape(command(0.0))

@@ -217,10 +217,9 @@ def get(name: str) -> ControllerType:
     Raises:
         AmfcPinError: for an unknown name, listing the registered ones.
     """
-    try:
+    if isinstance(name, str) and name in _REGISTRY:
         return _REGISTRY[name]
-    except KeyError:
-        raise AmfcPinError(f"unknown controller {name!r}; accepted: {', '.join(_REGISTRY)}") from None
+    raise AmfcPinError(f"unknown controller {name!r}; accepted: {', '.join(_REGISTRY)}")
 
 
 def step_names() -> tuple[str, ...]:

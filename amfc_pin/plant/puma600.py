@@ -91,6 +91,8 @@ def load_urdf(path: str | Path, joints: tuple[str, ...] = PUMA600_JOINTS) -> pin
         AmfcPinError: if the file is missing or does not parse, lacks the joints, or has a
             non-physical inertia.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise AmfcPinError(f"URDF path must be a str or a path, got {type(path).__name__}")
     path = Path(path)
     if path.is_dir():
         raise AmfcPinError(f"URDF {str(path)!r} is a folder; give the path of a URDF file")

@@ -12,7 +12,7 @@ import pinocchio
 from ..control.base import Controller
 from ..errors import AmfcPinError, SimulationDiverged
 from ..jit import VEC, entry_point
-from ..validate import finite_number
+from ..validate import finite_number, integer, short, whole_periods
 
 DEFAULT_TS = 1e-3  # [s] sampling period (issue: Ts = 1 ms by default; the paper gives none)
 DEFAULT_Q_BOUND = 4 * math.pi  # [rad] |q| past two turns from zero is called a divergence
@@ -84,6 +84,17 @@ def _divergence(t: float, joint: int, q: np.ndarray, qd: np.ndarray, q_bound: fl
     )
 
 
+def _joint_vector(value: object, n: int, name: str) -> np.ndarray:
+    """``value`` as a new float vector of ``n`` finite entries."""
+    try:
+        vector = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError, OverflowError):
+        raise AmfcPinError(f"{name} must be {n} numbers, got {short(value)}") from None
+    if vector.shape != (n,) or not np.all(np.isfinite(vector)):
+        raise AmfcPinError(f"{name} must be {n} finite numbers for this {n}-joint model, got {value!r}")
+    return vector
+
+
 def simulate(
     model: pinocchio.Model,
     controller: Controller,
@@ -96,14 +107,14 @@ def simulate(
 ) -> SimulationResult:
     """Run ``controller`` on the plant ``model`` for ``duration``.
 
-    The controller is called at t_k = k·Ts, k = 0 … N (N = round(duration / Ts)); its torque is held
+    The controller is called at t_k = k·Ts, k = 0 … N (N = duration / Ts, a whole number); its torque is held
     over [t_k, t_k+1) while the plant is integrated by ``substeps`` fixed RK4 steps of Pinocchio's
     forward dynamics (ABA). No friction.
 
     Args:
         model: The plant (e.g. :func:`amfc_pin.load_puma600`), the true dynamics.
         controller: Any :class:`~amfc_pin.control.base.Controller`.
-        duration: Simulated time [s], > 0.
+        duration: Simulated time [s], > 0: a whole number N of sampling periods, 1 ≤ N ≤ 200 000.
         q0: Initial joint positions [rad].
         qd0: Initial joint velocities [rad/s]; zero by default.
         ts: Sampling period Ts [s], > 0.
@@ -113,26 +124,26 @@ def simulate(
     Raises:
         SimulationDiverged: at the first sample where the state is non-finite or past ``q_bound``,
             or the controller's torque is non-finite; the message names the time and joint.
-        AmfcPinError: for a bad argument.
+        AmfcPinError: for a bad argument (naming it and what is accepted), or a controller that
+            returns a torque of the wrong shape or type (naming the controller).
     """
+    if not isinstance(model, pinocchio.Model):
+        raise AmfcPinError(f"model must be a pinocchio.Model (e.g. load_puma600()), got {type(model).__name__}")
+    if not isinstance(controller, Controller):
+        raise AmfcPinError(
+            "controller must implement the Controller protocol (name, reset, step, logs),"
+            f" got {type(controller).__name__}"
+        )
     ts = finite_number(ts, "Ts [s]", minimum=0.0, strict=True)
     duration = finite_number(duration, "duration [s]", minimum=0.0, strict=True)
-    if not isinstance(substeps, int) or substeps < 1:
-        raise AmfcPinError(f"substeps must be an integer ≥ 1, got {substeps!r}")
-    n = model.nv
-    q = np.array(q0, dtype=float).reshape(-1)
-    qd = np.zeros(n) if qd0 is None else np.array(qd0, dtype=float).reshape(-1)
-    if q.shape != (model.nq,) or qd.shape != (n,) or model.nq != n:
-        raise AmfcPinError(f"q0 and qd0 must have {n} entries each for this {n}-joint model")
+    substeps = integer(substeps, "substeps", minimum=1)
     q_bound = finite_number(q_bound, "q bound [rad]", minimum=0.0, strict=True)
-    if duration < ts:
-        raise AmfcPinError(f"duration ({duration:g} s) must be at least one sampling period Ts ({ts:g} s)")
-    if duration / ts > MAX_SAMPLES:
-        raise AmfcPinError(
-            f"duration / Ts = {duration / ts:.3g} samples is more than the {MAX_SAMPLES:,} accepted;"
-            " shorten the run or lengthen Ts"
-        )
-    steps = round(duration / ts)
+    n = model.nv
+    if model.nq != n:
+        raise AmfcPinError(f"the model has nq = {model.nq}, nv = {n}; a model of revolute joints (nq = nv) is needed")
+    q = _joint_vector(q0, n, "q0 (initial positions [rad])")
+    qd = np.zeros(n) if qd0 is None else _joint_vector(qd0, n, "qd0 (initial velocities [rad/s])")
+    steps = whole_periods(duration, ts, MAX_SAMPLES)
     data = model.createData()
     h = ts / substeps
     aba = pinocchio.aba
@@ -143,12 +154,22 @@ def simulate(
     u_out = np.empty((steps + 1, n))
     q2, q3, q4 = np.empty(n), np.empty(n), np.empty(n)
     v2, v3, v4 = np.empty(n), np.empty(n), np.empty(n)
+    shape = (n,)
     controller.reset(q.copy(), qd.copy())
     for k in range(steps + 1):
         t = float(t_out[k])
         q_out[k] = q
         qd_out[k] = qd
-        tau = np.asarray(controller.step(t, q_out[k], qd_out[k]), dtype=float)
+        out = controller.step(t, q_out[k], qd_out[k])
+        try:
+            tau = np.asarray(out, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise AmfcPinError(f"controller {controller.name!r} returned a torque that is not numbers: {exc}") from None
+        if tau.shape != shape:
+            raise AmfcPinError(
+                f"controller {controller.name!r} returned a torque of shape {tau.shape} at t = {t:.4f} s;"
+                f" the {n}-joint model needs shape ({n},) [N·m]"
+            )
         u_out[k] = tau
         if not np.isfinite(tau).all():
             j = int(np.argmax(~np.isfinite(tau)))

@@ -20,7 +20,7 @@ from ..errors import AmfcPinError
 from ..paper import COMMANDS, OMEGA, TYPICAL_POSE_DEG, ZETA
 from ..plant.puma600 import load_puma600
 from ..plant.simulator import DEFAULT_TS, MAX_SAMPLES, SimulationResult, simulate
-from ..validate import choice, finite_number
+from ..validate import choice, finite_number, integer, whole_periods
 
 DEFAULT_DURATION = 4.0  # [s] run length per command (issue 3; the paper leaves it open)
 BELIEFS = ("unloaded", "true")
@@ -76,21 +76,10 @@ class RunSpec:
                 f"the design of {self.controller} must be a {entry.design_type.__name__},"
                 f" got {type(self.design).__name__}"
             )
-        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
-            raise AmfcPinError(f"substeps must be an integer ≥ 1, got {self.substeps!r}")
+        integer(self.substeps, "substeps", minimum=1)
         if self.urdf is not None and not isinstance(self.urdf, str):
             raise AmfcPinError(f"urdf must be a path (str) or None, got {self.urdf!r}")
-        if self.duration < self.ts or self.duration / self.ts > MAX_SAMPLES:
-            raise AmfcPinError(
-                f"duration {self.duration:g} s at Ts = {self.ts:g} s is {self.duration / self.ts:.3g} samples;"
-                f" between 1 and {MAX_SAMPLES:,} are accepted"
-            )
-        periods = self.duration / self.ts
-        if abs(periods - round(periods)) > 1e-9 * max(1.0, periods):
-            raise AmfcPinError(
-                f"duration {self.duration:g} s is {periods:.6g} sampling periods of {self.ts:g} s;"
-                " a whole number of periods is accepted"
-            )
+        whole_periods(self.duration, self.ts, MAX_SAMPLES)
 
     @property
     def resolved_design(self) -> Any:
@@ -111,12 +100,18 @@ class RunSpec:
         return dataclasses.replace(self, **changes)
 
 
+def _require_spec(spec: object) -> None:
+    if not isinstance(spec, RunSpec):
+        raise AmfcPinError(f"a run is described by a RunSpec, got {type(spec).__name__}")
+
+
 def build_controller(spec: RunSpec) -> Controller:
     """The controller of ``spec``, knowing only what a real controller would.
 
     It is given the reference trajectory, the believed model (unloaded unless ``belief = "true"``),
     the typical pose and its design; never the plant or its payload.
     """
+    _require_spec(spec)
     trajectory = ReferenceTrajectory(ReferenceModel(spec.zeta, spec.resolved_omega, spec.ts, 3), spec.motion())
     believed = load_puma600(spec.payload if spec.belief == "true" else 0.0, spec.urdf)
     setup = registry.Setup(trajectory, believed, np.radians(TYPICAL_POSE_DEG))
@@ -125,6 +120,7 @@ def build_controller(spec: RunSpec) -> Controller:
 
 def run(spec: RunSpec) -> SimulationResult:
     """Simulate ``spec`` on the PUMA 600 carrying ``spec.payload``, from the motion's start at rest."""
+    _require_spec(spec)
     controller = build_controller(spec)
     plant = load_puma600(spec.payload, spec.urdf)
     return simulate(plant, controller, spec.duration, spec.motion().start, ts=spec.ts, substeps=spec.substeps)
