@@ -11,13 +11,12 @@ each kernel for its one signature (:func:`amfc_pin.jit.entry_point`).
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
-from ..jit import MAT, VEC, entry_point
+from ..jit import MAT, VEC, entry_point, njit
 
 
-@numba.njit(cache=True)
+@njit
 def amfc_law(
     q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray, state: np.ndarray, u: np.ndarray
 ) -> None:
@@ -68,7 +67,7 @@ def amfc_law(
         u[i] = gp * yp + gv * yv + gr * ri
 
 
-@numba.njit(cache=True)
+@njit
 def reference_update(x: np.ndarray, r_now: np.ndarray, r_next: np.ndarray, c: np.ndarray, x_out: np.ndarray) -> None:
     """Reference model one sampling period on, eq. (4) discretized exactly, joint by joint.
 
@@ -82,7 +81,7 @@ def reference_update(x: np.ndarray, r_now: np.ndarray, r_next: np.ndarray, c: np
         x_out[n + i] = c[2, i] * xp + c[3, i] * xv + c[6, i] * r_now[i] + c[7, i] * r_next[i]
 
 
-@numba.njit(cache=True)
+@njit
 def tracking_acceleration(
     q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray, a_out: np.ndarray
 ) -> None:
@@ -98,7 +97,7 @@ def tracking_acceleration(
         a_out[i] = c[0, i] * (r[i] - xp) - c[1, i] * xv + c[3, i] * (xv - qd[i]) + c[2, i] * (xp - q[i])
 
 
-@numba.njit(cache=True)
+@njit
 def mass_times_plus(m: np.ndarray, a: np.ndarray, b: np.ndarray, u: np.ndarray) -> None:
     """U = M a + b for symmetric M (n, n) [N·m]."""
     n = a.shape[0]

@@ -11,7 +11,7 @@ import pinocchio
 
 from ..control.base import Controller
 from ..errors import AmfcPinError, SimulationDiverged
-from ..jit import VEC, entry_point
+from ..jit import VEC, entry_point, njit
 from ..validate import finite_number, integer, short, whole_periods
 
 DEFAULT_TS = 1e-3  # [s] sampling period (issue: Ts = 1 ms by default; the paper gives none)
@@ -38,7 +38,7 @@ class SimulationResult:
     logs: dict[str, np.ndarray] = field(default_factory=dict)
 
 
-@numba.njit(cache=True)
+@njit
 def _rk4_stage(
     q: np.ndarray, v: np.ndarray, dq: np.ndarray, dv: np.ndarray, h: float, q_out: np.ndarray, v_out: np.ndarray
 ) -> None:
@@ -48,7 +48,7 @@ def _rk4_stage(
         v_out[i] = v[i] + h * dv[i]
 
 
-@numba.njit(cache=True)
+@njit
 def _rk4_finish(
     q: np.ndarray, v: np.ndarray, v2: np.ndarray, v3: np.ndarray, v4: np.ndarray,
     a1: np.ndarray, a2: np.ndarray, a3: np.ndarray, a4: np.ndarray, h: float, q_bound: float,
