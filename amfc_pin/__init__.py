@@ -9,8 +9,7 @@ script's start-up) stays light. The package's rooms, from the bottom up: ``error
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING
+TYPE_CHECKING = False  # typing.TYPE_CHECKING without importing typing: the console script starts light
 
 __all__ = [
     "AmfcDesign",
@@ -69,5 +68,7 @@ def __getattr__(name: str) -> object:
         except PackageNotFoundError:
             return "unknown"
     if name in _WHERE:
+        import importlib
+
         return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

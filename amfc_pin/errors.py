@@ -12,6 +12,7 @@ class ExitCode(enum.IntEnum):
     BENCHMARK_FAILED = 1  # a benchmark failed or pytest did not run
     BAD_INPUT = 2  # one line ``amfc-pin: error: ...`` on stderr
     DIVERGED = 3  # a run diverged; a grid's reports are still written, the cell marked in ``status``
+    STDOUT_FAILED = 4  # stdout could not be written (e.g. a full disk); the files were written
     INTERRUPTED = 130  # Ctrl-C (SIGINT)
     BROKEN_PIPE = 141  # stdout closed by its reader
     TERMINATED = 143  # SIGTERM

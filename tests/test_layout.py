@@ -15,6 +15,7 @@ LAYERS = {
     "validate": 0,
     "paper": 0,
     "jit": 0,
+    "signals": 0,
     "control": 1,
     "plant": 2,
     "opcount": 3,

@@ -1,42 +1,171 @@
-"""The ``amfc-pin`` console script: light to import, so Ctrl-C is handled even during start-up.
+"""The ``amfc-pin`` console script: light to import, so that signals are handled from the start.
 
-The heavy imports (numpy, Pinocchio, numba) happen inside :func:`main`, under its signal handling.
+:func:`console_main` installs the signal handling (:mod:`amfc_pin.signals`) before anything else;
+the heavy imports (numpy, Pinocchio, numba) happen afterwards, inside :func:`main`. It also makes
+the environment safe for the run:
+
+* file descriptors 0-2 that the caller closed are opened on /dev/null, so that no report's
+  temporary file can become "stdout";
+* stdout and stderr never stop a run: text their encoding lacks is written in ASCII ("N·m" as
+  "N*m"), a closed pipe (exit 141) or a full disk (exit 4, one line) is noted and the run goes
+  on, so its files are still written;
+* matplotlib always draws with Agg (files only), whatever ``MPLBACKEND`` says;
+* an exception a signal raised inside a library callback is not printed ("Exception ignored").
+
 Exit codes beyond the CLI's own: 130 Ctrl-C, 143 SIGTERM, 141 stdout closed by its reader (a pipe
-into ``head``), each with at most one line on stderr.
+into ``head``), 4 stdout could not be written; each with at most one line on stderr.
 """
 
 from __future__ import annotations
 
+import codecs
 import os
-import signal
 import sys
 
+from .. import TYPE_CHECKING, signals
 from ..errors import AmfcPinError, ExitCode
 
+if TYPE_CHECKING:  # typing costs ~5 ms at start-up, before the signal handling is in place
+    from typing import Any, TextIO
 
-class Terminated(BaseException):
-    """SIGTERM, turned into an exception so that pending temporary files are cleaned up."""
+Terminated = signals.Terminated  # where it was before it moved to the signals module
+
+# Characters of amfc-pin's output and what an ASCII-only stdout or stderr shows instead.
+ASCII_FALLBACKS = {
+    "·": "*", "×": "x", "µ": "u", "°": " deg", "—": "-", "–": "-", "…": "...", "≥": ">=", "≤": "<=",
+    "±": "+/-", "≈": "~", "→": "->", "ω": "omega", "ζ": "zeta", "Δ": "D", "π": "pi", "²": "^2", "³": "^3",
+    "⁻": "^-", "¹": "1", "ᵀ": "^T", "⁺": "^+", "\u0307": "'", "’": "'", "“": '"', "”": '"',
+}  # fmt: skip
+ASCII_ERRORS = "amfc-pin-ascii"  # the codecs error handler that writes them
 
 
-def _on_sigterm(signum: int, frame: object) -> None:
-    raise Terminated
+def _ascii_fallback(exc: UnicodeError) -> tuple[str, int]:
+    if not isinstance(exc, UnicodeEncodeError):
+        raise exc
+    return "".join(ASCII_FALLBACKS.get(ch, "?") for ch in exc.object[exc.start : exc.end]), exc.end
 
 
-def _deaf() -> None:
-    """Ignore Ctrl-C and SIGTERM from now on (the run is over; only the exit is left)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+codecs.register_error(ASCII_ERRORS, _ascii_fallback)
+
+
+class SafeStream:
+    """A text stream that never raises: a write error is recorded and later writes are dropped.
+
+    Args:
+        stream: The stream written to (``sys.stdout`` or ``sys.stderr``).
+
+    Attributes:
+        broken: The reader closed the pipe (EPIPE).
+        error: Any other write error (e.g. ENOSPC on ``/dev/full``), or None.
+        lines: Complete lines written.
+    """
+
+    def __init__(self, stream: TextIO) -> None:
+        self.stream = stream
+        self.broken = False
+        self.error: OSError | None = None
+        self.lines = 0
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            reconfigure(errors=ASCII_ERRORS)
+
+    @property
+    def failed(self) -> bool:
+        """Some output was lost."""
+        return self.broken or self.error is not None
+
+    def _guard(self, action: Any, *args: object) -> None:
+        if self.failed:
+            return
+        try:
+            action(*args)
+        except BrokenPipeError:
+            self.broken = True
+        except OSError as exc:
+            self.error = exc
+
+    def write(self, text: str) -> int:
+        """Write ``text``; returns its length whatever happened."""
+        self._guard(self.stream.write, text)
+        self.lines += text.count("\n")
+        return len(text)
+
+    def flush(self) -> None:
+        """Flush, recording any error."""
+        self._guard(self.stream.flush)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.stream, name)
+
+
+def _open_standard_descriptors() -> None:
+    """Open /dev/null on each of file descriptors 0, 1, 2 that is closed (``amfc-pin >&-``)."""
+    for fd in (0, 1, 2):
+        try:
+            os.fstat(fd)
+        except OSError:
+            null = os.open(os.devnull, os.O_RDWR)
+            if null != fd:
+                os.dup2(null, fd)
+                os.close(null)
+    if sys.stdout is None:
+        sys.stdout = open(1, "w", closefd=False)
+    if sys.stderr is None:
+        sys.stderr = open(2, "w", closefd=False)
 
 
 def _quiet_stdout() -> None:
     """Point stdout at /dev/null, so that the interpreter's final flush into a closed pipe stays silent."""
     devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, sys.stdout.fileno())
+    os.dup2(devnull, 1)
     os.close(devnull)
+
+
+def _unraisable(info: Any) -> None:
+    """Stay silent about a signal's exception that a callback swallowed (the signal is recorded)."""
+    if isinstance(info.exc_value, (KeyboardInterrupt, Terminated)) and signals.received() is not None:
+        return
+    sys.__unraisablehook__(info)
+
+
+def _say(line: str) -> None:
+    """Write ``line`` to stderr unless a line is there already (at most one line per run)."""
+    stream = sys.stderr
+    if isinstance(stream, SafeStream) and stream.lines:
+        return
+    print(line, file=stream)
+
+
+def _run(argv: list[str] | None) -> int:
+    """The command; its exceptions as exit codes (a recorded signal is decided by :func:`main`)."""
+    try:
+        from .main import run_cli
+
+        signals.check()  # a signal swallowed during the imports ends the run here
+        code = run_cli(argv)
+        signals.check()
+        signals.hold()
+        return code
+    except BaseException as exc:
+        signals.hold()
+        if signals.received() is not None:
+            return ExitCode.OK  # replaced by the signal's code
+        if isinstance(exc, SystemExit):  # --help, --version
+            return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        if isinstance(exc, AmfcPinError):  # raised while importing (e.g. a broken controller plug-in)
+            print(f"amfc-pin: error: {' '.join(str(exc).split())}", file=sys.stderr)
+            return ExitCode.BAD_INPUT
+        if isinstance(exc, BrokenPipeError):
+            _quiet_stdout()
+            return ExitCode.BROKEN_PIPE
+        raise
 
 
 def main(argv: list[str] | None = None, console: bool = False) -> int:
     """Run ``amfc-pin``; returns the exit code.
+
+    A signal received at any moment of the run decides the exit code (130 SIGINT, 143 SIGTERM,
+    the first one if both), with the line ``amfc-pin: interrupted`` or ``amfc-pin: terminated``.
 
     Args:
         argv: Arguments, without the program name; None for ``sys.argv[1:]``.
@@ -44,43 +173,45 @@ def main(argv: list[str] | None = None, console: bool = False) -> int:
             so that a late signal cannot turn the exit code into a death by signal. In-process
             callers (tests) leave it False and get their signal handlers back.
     """
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    signals.install()
     try:
-        from .main import run_cli
-
-        code = run_cli(argv)
-    except AmfcPinError as exc:  # raised while importing (e.g. a broken controller plug-in)
-        print(f"amfc-pin: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        code = ExitCode.BAD_INPUT
-    except KeyboardInterrupt:
-        if console:
-            _deaf()
-        print("amfc-pin: interrupted", file=sys.stderr)
-        code = ExitCode.INTERRUPTED
-    except Terminated:
-        if console:
-            _deaf()
-        print("amfc-pin: terminated", file=sys.stderr)
-        code = ExitCode.TERMINATED
-    except BrokenPipeError:
-        _quiet_stdout()
-        code = ExitCode.BROKEN_PIPE
+        try:
+            code = _run(argv)
+        except BaseException:
+            if signals.received() is None:
+                raise
+            code = ExitCode.OK
+        signum = signals.received()
+        if signum is not None:
+            _say(f"amfc-pin: {signals.MESSAGES[signum]}")
+            code = signals.EXIT_CODES[signum]
     finally:
         if console:
-            _deaf()
+            signals.ignore()
         else:
-            signal.signal(signal.SIGTERM, previous)
+            signals.uninstall()
     return int(code)
 
 
 def console_main() -> int:
-    """The console script ``amfc-pin``."""
+    """The console script ``amfc-pin`` (and ``python -m amfc_pin``)."""
+    signals.install()  # first: a Ctrl-C from here on is one line, never a traceback
+    _open_standard_descriptors()
+    sys.stdout = stdout = SafeStream(sys.stdout)
+    sys.stderr = SafeStream(sys.stderr)
+    sys.unraisablehook = _unraisable
+    os.environ["MPLBACKEND"] = "Agg"  # figures go to files; a bad MPLBACKEND must not matter
     code = main(console=True)
-    try:
-        sys.stdout.flush()
-    except BrokenPipeError:
+    stdout.flush()
+    if stdout.broken:
         _quiet_stdout()
-        code = ExitCode.BROKEN_PIPE
+        if code == ExitCode.OK:
+            code = ExitCode.BROKEN_PIPE
+    elif stdout.error is not None:
+        _quiet_stdout()
+        if code == ExitCode.OK:
+            _say(f"amfc-pin: error: cannot write to stdout ({stdout.error.strerror}); the files asked for are written")
+            code = ExitCode.STDOUT_FAILED
     return int(code)
 
 

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import signals
 from ..control import registry
 from ..control.base import Controller
 from ..control.motion import Command
@@ -147,6 +148,7 @@ def count_table(names: Sequence[str], progress: Callable[[str], None] | None = N
     """Count every step on every robot of ``names`` (in order); ``progress(name)`` before each."""
     rows: list[CountRow] = []
     for name in names:
+        signals.check()  # a safe point between robots
         if progress is not None:
             progress(name)
         rows.extend(count_robot(load_robot(name)))

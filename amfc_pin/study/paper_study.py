@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from dataclasses import astuple, dataclass, fields
 
+from .. import signals
 from ..control import registry
 from ..errors import SimulationDiverged
 from ..paper import LOADS_KG, paper_max_error
@@ -105,6 +106,7 @@ def run_grid(
     specs = list(specs)
     cells = []
     for i, spec in enumerate(specs):
+        signals.check()  # a safe point: a signal swallowed by a library ends the grid here
         if progress is not None:
             progress(i, len(specs), spec)
         cells.append(run_cell(spec, keep_result(spec)))

@@ -1,0 +1,126 @@
+"""SIGINT and SIGTERM, recorded so that none is lost: the CLI's handler and the checks at safe points.
+
+Python runs a signal handler between two bytecodes of whatever code is running, and the exception
+it raises can land inside a library's callback (llvmlite's and ctypes' callbacks, importlib,
+``__del__``), which prints "Exception ignored" and carries on. So the handler first *records* the
+signal, then raises :class:`KeyboardInterrupt` (SIGINT) or :class:`Terminated` (SIGTERM) to stop
+the work at once. If that exception is swallowed, the record stays: :func:`check`, called at every
+safe point (after the imports, at each run of a grid, right before each report is renamed into
+place, at the end of a command), raises it again. A run that received a signal therefore ends with
+130 or 143 and never replaces an output after the signal arrived.
+
+The handler raises only once per run: a second signal (Ctrl-C then SIGTERM at once) is recorded,
+never raised in the middle of the clean-up of the first. Inside :func:`deferred` (the few lines
+that create, write and rename a report's temporary file) signals are only recorded, and raised
+when the block ends.
+
+Only the console script installs the handler (:func:`install`); through the Python API the
+interpreter's own SIGINT handling is untouched and :func:`check` does nothing.
+"""
+
+from __future__ import annotations
+
+import signal
+
+
+class Terminated(BaseException):
+    """SIGTERM, turned into an exception so that pending temporary files are cleaned up."""
+
+
+HANDLED = (signal.SIGINT, signal.SIGTERM)  # SIGINT's handler is installed first (tests read the order)
+_EXCEPTIONS: dict[int, type[BaseException]] = {signal.SIGINT: KeyboardInterrupt, signal.SIGTERM: Terminated}
+EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}  # 128 + the signal's number, as a shell reports it
+MESSAGES = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminated"}
+
+_received: int | None = None  # the first signal recorded since install()
+_raised = False  # the handler has raised once
+_depth = 0  # nesting of deferred()
+_previous: dict[int, object] = {}
+_installed = False
+
+
+def _handler(signum: int, frame: object) -> None:
+    global _received, _raised
+    if _received is None:
+        _received = signum
+    if _raised or _depth:
+        return
+    _raised = True
+    raise _EXCEPTIONS[_received]()
+
+
+def install() -> None:
+    """Handle SIGINT and SIGTERM from now on (a signal the parent set to be ignored stays ignored).
+
+    Installing again before :func:`uninstall` changes nothing (and forgets no recorded signal).
+    """
+    global _received, _raised, _depth
+    if _installed:
+        return
+    _received, _raised, _depth = None, False, 0
+    for signum in HANDLED:
+        previous = signal.getsignal(signum)
+        if previous is signal.SIG_IGN:  # e.g. SIGINT of a background job of a non-interactive shell
+            continue
+        _previous[signum] = previous
+        signal.signal(signum, _handler)
+    _set_installed(True)
+
+
+def _set_installed(value: bool) -> None:
+    global _installed
+    _installed = value
+
+
+def uninstall() -> None:
+    """Restore the handlers that :func:`install` replaced (in-process callers, tests)."""
+    for signum, previous in _previous.items():
+        signal.signal(signum, previous)  # type: ignore[arg-type]
+    _previous.clear()
+    _set_installed(False)
+
+
+def hold() -> None:
+    """From now on a signal is only recorded, never raised (the run's result is being decided)."""
+    global _raised
+    _raised = True
+
+
+def ignore() -> None:
+    """Ignore SIGINT and SIGTERM from now on: the run is over, only the exit is left.
+
+    A signal recorded until now still decides the exit code (:func:`received`).
+    """
+    hold()  # a signal arriving before the next line is recorded, not raised
+    for signum in HANDLED:
+        signal.signal(signum, signal.SIG_IGN)
+
+
+def received() -> int | None:
+    """The first signal recorded since :func:`install`, or None."""
+    return _received
+
+
+def check() -> None:
+    """A safe point: raise the recorded signal's exception, if a signal arrived (even one swallowed)."""
+    if _received is not None:
+        raise _EXCEPTIONS[_received]()
+
+
+class deferred:
+    """Record signals without raising inside the block; raise the recorded one when it ends.
+
+    Code inside must look at :func:`received` before it commits anything (a rename), and must be
+    short: a signal waits for the block's end. (A class, not ``contextlib``: this module is imported
+    at start-up, before the signal handling exists, and stays small.)
+    """
+
+    def __enter__(self) -> None:
+        global _depth
+        _depth += 1
+
+    def __exit__(self, *exc_info: object) -> None:
+        global _depth
+        _depth -= 1
+        if _depth == 0:
+            check()
