@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.resources
+import importlib.util
 import json
 import re
 import subprocess
@@ -157,6 +158,30 @@ def format_table(rows: Sequence[BenchRow]) -> str:
     return "\n".join(lines)
 
 
+TEST_EXTRA = 'pip install "amfc-pin[test]"'  # what installs pytest and pytest-benchmark
+
+
+def require_pytest() -> None:
+    """Refuse ``bench`` when pytest or pytest-benchmark is missing, naming the extra that installs them.
+
+    Raises:
+        AmfcPinError: in one line, e.g. "bench needs pytest, which is not installed; install it with ...".
+    """
+    missing = []
+    for module, package in (("pytest", "pytest"), ("pytest_benchmark", "pytest-benchmark")):
+        try:
+            found = importlib.util.find_spec(module) is not None
+        except (ImportError, ValueError):
+            found = False
+        if not found:
+            missing.append(package)
+    if missing:
+        them = " and ".join(missing)
+        raise AmfcPinError(
+            f"bench runs the benchmarks with {them}, not installed here; install the test extra: {TEST_EXTRA}"
+        )
+
+
 def benchmarks_path() -> Path:
     """The ``benchmarks/`` folder: package data of :mod:`amfc_pin.bench`.
 
@@ -203,13 +228,17 @@ def run_pytest(benchmarks: Path, json_path: Path, progress: Progress) -> tuple[i
         cmd, cwd=benchmarks.parent, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
     ) as proc:
         assert proc.stdout is not None
-        for line in proc.stdout:
-            output.append(line)
-            if match := _COLLECTED_LINE.search(line):
-                total = int(match.group(1))
-            elif match := _RESULT_LINE.match(line):
-                progress.update(done, max(total, done + 1), f"{match.group(1)} {match.group(2)}")
-                done += 1
+        try:
+            for line in proc.stdout:
+                output.append(line)
+                if match := _COLLECTED_LINE.search(line):
+                    total = int(match.group(1))
+                elif match := _RESULT_LINE.match(line):
+                    progress.update(done, max(total, done + 1), f"{match.group(1)} {match.group(2)}")
+                    done += 1
+        except BaseException:  # a signal: the benchmarks stop with us
+            proc.kill()
+            raise
     progress.done()
     return proc.returncode, "".join(output)
 
@@ -244,6 +273,7 @@ def command(out: Path | None = None, quiet: bool = False) -> int:
         AmfcPinError: if no ``benchmarks/`` folder is found (neither in the package nor beside it),
             or the output folder cannot be written.
     """
+    require_pytest()
     benchmarks = benchmarks_path()
     if out is not None:
         prepare_folder(out)  # refuse an unwritable path before the benchmarks run, not after

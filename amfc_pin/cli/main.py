@@ -8,16 +8,18 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib.metadata
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
+from .. import signals
 from ..control import registry
 from ..errors import AmfcPinError, ExitCode, SimulationDiverged
 from ..paper import COMMANDS
 from ..plant.simulator import DEFAULT_TS
-from ..report.files import SERIES_FLOAT_FORMAT, prepare_folder, write_csv
+from ..report.files import SERIES_FLOAT_FORMAT, prepare_outputs, write_csv
 from ..report.progress import Progress
 from ..study.paper_study import (
     TABLE_COLUMNS,
@@ -244,15 +246,15 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command_name", metavar="COMMAND", required=True, parser_class=_Parser)
 
     p = sub.add_parser("reproduce", help="the paper's study: tracking.csv, Tables II-IV, Figs 2-3")
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (results/)")
+    p.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (results/)")
     _add_run_options(p)
 
     p = sub.add_parser("simulate", help="one closed-loop run with a printed summary")
     p.add_argument("--controller", default="amfc", help=f"one of {', '.join(registry.names())} (amfc)")
     p.add_argument("--command", default="step", help="step|ramp (step)")
     p.add_argument("--payload", type=_number("payload [kg]", 0.0), default=0.0, help="true payload [kg] (0)")
-    p.add_argument("--csv", type=Path, default=None, help="write the time series to this CSV")
-    p.add_argument("--plot", type=Path, default=None, help="write a PNG of the run")
+    p.add_argument("--csv", default=None, help="write the time series to this CSV")
+    p.add_argument("--plot", default=None, help="write a PNG of the run")
     _add_run_options(p)
 
     p = sub.add_parser("compare", help="controllers × payloads on one command, as one table")
@@ -261,28 +263,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--command", default="step", help="step|ramp (step)")
     p.add_argument("--payloads", type=_number_list("payload [kg]"), default=[0.0, 2.5, 5.0],
                    help="comma-separated [kg] (0,2.5,5)")  # fmt: skip
-    p.add_argument("--out", type=Path, default=None, help="write the table (tracking.csv columns) to this CSV")
+    p.add_argument("--out", default=None, help="write the table (tracking.csv columns) to this CSV")
     _add_run_options(p)
 
     p = sub.add_parser("opcount", help="Table IV: operations per control step, counted by execution")
     p.add_argument("--robots", type=_robot_list, default=None,
                    help="comma-separated robots (puma600,ur5,xarm7,chain-2 … chain-30)")  # fmt: skip
-    p.add_argument("--out", type=Path, default=None, help="write the counts to this CSV")
-    p.add_argument("--plot", type=Path, default=None, help="write a log-log PNG of cost against n")
+    p.add_argument("--out", default=None, help="write the counts to this CSV")
+    p.add_argument("--plot", default=None, help="write a log-log PNG of cost against n")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     p = sub.add_parser("bench", help="pytest-benchmark step timings, as a CSV report")
-    p.add_argument("--out", type=Path, default=None, help="write the report to this CSV")
+    p.add_argument("--out", default=None, help="write the report to this CSV")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     return parser
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    out: Path = args.out
     specs = paper_study(_base_spec(args), {k: v for k, v in _designs(args, registry.names()).items() if v})
     _check_buildable(specs)
-    for name in ("tracking.csv", "table2.csv", "table3.csv", "table4.csv", "fig2.png", "fig3.png"):
-        prepare_folder(out / name)
+    names = ("tracking.csv", "table2.csv", "table3.csv", "table4.csv", "fig2.png", "fig3.png")
+    prepare_outputs([(f"--out {name}", os.path.join(args.out, name)) for name in names], _inputs(args))
+    out = Path(args.out)
     progress = Progress("reproduce", quiet=args.quiet)
     cells = run_grid(specs, progress.update, keep_result=lambda spec: spec.controller == "amfc")
     progress.done()
@@ -323,10 +325,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     choice(args.controller, "controller", registry.names())
     choice(args.command, "command", COMMANDS)
     (spec,) = _specs(args, [(args.controller, args.command, args.payload)])
-    _require_distinct(args.csv, args.plot, "--csv and --plot")
-    for path in (args.csv, args.plot):
-        if path is not None:
-            prepare_folder(path)
+    prepare_outputs([("--csv", args.csv), ("--plot", args.plot)], _inputs(args))
     try:
         result = run(spec)
     except SimulationDiverged as exc:
@@ -361,8 +360,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 def _cmd_compare(args: argparse.Namespace) -> int:
     choice(args.command, "command", COMMANDS)
     specs = _specs(args, [(c, args.command, p) for c in args.controllers for p in args.payloads])
-    if args.out is not None:
-        prepare_folder(args.out)
+    prepare_outputs([("--out", args.out)], _inputs(args))
     progress = Progress("compare", quiet=args.quiet)
     cells = run_grid(specs, progress.update)
     progress.done()
@@ -381,21 +379,19 @@ def _grid_exit_code(cells: list, where: str) -> int:
     return ExitCode.OK
 
 
-def _require_distinct(a: Path | None, b: Path | None, flags: str) -> None:
-    """Refuse two output options that name one file (the second write would replace the first)."""
-    if a is not None and b is not None and a.resolve() == b.resolve():
-        raise AmfcPinError(f"{flags} name the same file {str(a)!r}; give two names")
+def _inputs(args: argparse.Namespace) -> list[tuple[str, str | None]]:
+    """The files a command reads, which no output may name."""
+    return [("--urdf", getattr(args, "urdf", None))]
 
 
 def _cmd_opcount(args: argparse.Namespace) -> int:
-    _require_distinct(args.out, args.plot, "--out and --plot")
-    for path in (args.out, args.plot):
-        if path is not None:
-            prepare_folder(path)
+    prepare_outputs([("--out", args.out), ("--plot", args.plot)])
     return opcount_command(args.out, args.plot, args.quiet, robots=args.robots)
 
 
-def opcount_command(out: Path | None, plot: Path | None, quiet: bool, robots: Sequence[str] | None = None) -> int:
+def opcount_command(
+    out: str | Path | None, plot: str | Path | None, quiet: bool, robots: Sequence[str] | None = None
+) -> int:
     """Count every step on each robot, print the table, write the CSV and the plot."""
     from ..opcount.count import count_table
     from ..opcount.table import COLUMNS as COUNT_COLUMNS
@@ -428,11 +424,11 @@ def opcount_command(out: Path | None, plot: Path | None, quiet: bool, robots: Se
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
-    from ..bench.runner import benchmarks_path, command
+    from ..bench.runner import benchmarks_path, command, require_pytest
 
+    require_pytest()  # one line naming the extra to install, before anything is made
     benchmarks_path()  # refuse a missing benchmarks folder before any output folder is made
-    if args.out is not None:
-        prepare_folder(args.out)
+    prepare_outputs([("--out", args.out)])
 
     return command(args.out, args.quiet)
 
@@ -452,9 +448,11 @@ def run_cli(argv: list[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         return COMMAND_HANDLERS[args.command_name](args)
     except SimulationDiverged as exc:
+        signals.check()
         print(f"amfc-pin: {exc}", file=sys.stderr)
         return ExitCode.DIVERGED
     except AmfcPinError as exc:
+        signals.check()  # a signal's exception was turned into this one by some library: the signal wins
         message = " ".join(str(exc).split())
         print(f"amfc-pin: error: {message}", file=sys.stderr)
         return ExitCode.BAD_INPUT
