@@ -18,12 +18,49 @@ def amfc_pin_executable() -> list[str]:
     return [found] if found else [sys.executable, "-m", "amfc_pin"]
 
 
-def cli(*args: str, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess[str]:
-    """Run ``amfc-pin ARGS`` in ``cwd`` with stderr not a terminal (so no progress is shown)."""
-    env = dict(os.environ, PYTHONWARNINGS="error")
-    return subprocess.run(
-        [*amfc_pin_executable(), *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, env=env
-    )
+def cli(
+    *args: str, cwd: Path, timeout: float = 120, env: dict[str, str] | None = None, stdout_to: str | None = None
+) -> subprocess.CompletedProcess[str]:
+    """Run ``amfc-pin ARGS`` in ``cwd`` with stderr not a terminal (so no progress is shown).
+
+    Args:
+        args: The arguments.
+        cwd: Folder to run in.
+        timeout: Seconds before the run is killed.
+        env: Variables to set on top of this process's environment.
+        stdout_to: A shell redirection of stdout instead of a pipe: ``">&-"`` (closed), ``">/dev/full"``.
+    """
+    full_env = dict(os.environ, PYTHONWARNINGS="error", **(env or {}))
+    command = [*amfc_pin_executable(), *args]
+    if stdout_to is not None:
+        command = ["sh", "-c", f'exec "$@" {stdout_to}', "sh", *command]
+    return subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=timeout, env=full_env)
+
+
+def snapshot(folder: Path) -> dict[str, bytes | None]:
+    """Every file (its bytes) and folder (None) under ``folder``, by relative path; links are not followed."""
+    found: dict[str, bytes | None] = {}
+    for path in sorted(folder.rglob("*")):
+        key = str(path.relative_to(folder))
+        found[key] = None if path.is_dir() and not path.is_symlink() else (
+            ("-> " + os.readlink(path)).encode() if path.is_symlink() else path.read_bytes())  # fmt: skip
+    return found
+
+
+def assert_kept(before: dict[str, bytes | None], folder: Path) -> None:
+    """Every file and folder of ``before`` is still under ``folder``, byte for byte."""
+    after = snapshot(folder)
+    for key, value in before.items():
+        assert key in after, f"{key} is gone"
+        assert after[key] == value, f"{key} was changed"
+
+
+def assert_stderr_lines(proc: subprocess.CompletedProcess[str], most: int = 1) -> list[str]:
+    """No traceback, at most ``most`` lines on stderr; returns them."""
+    assert "Traceback" not in proc.stderr and "Exception ignored" not in proc.stderr, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) <= most, proc.stderr
+    return lines
 
 
 def write_bad_urdfs(folder: Path) -> None:

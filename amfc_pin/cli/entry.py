@@ -9,7 +9,8 @@ the environment safe for the run:
 * stdout and stderr never stop a run: text their encoding lacks is written in ASCII ("N·m" as
   "N*m"), a closed pipe (exit 141) or a full disk (exit 4, one line) is noted and the run goes
   on, so its files are still written;
-* matplotlib always draws with Agg (files only), whatever ``MPLBACKEND`` says;
+* matplotlib always draws with Agg (files only), whatever ``MPLBACKEND`` says, and its warnings
+  below errors (a read-only HOME's font cache) are not shown;
 * an exception a signal raised inside a library callback is not printed ("Exception ignored").
 
 Exit codes beyond the CLI's own: 130 Ctrl-C, 143 SIGTERM, 141 stdout closed by its reader (a pipe
@@ -20,6 +21,7 @@ from __future__ import annotations
 
 import codecs
 import os
+import signal
 import sys
 
 from .. import TYPE_CHECKING, signals
@@ -139,6 +141,7 @@ def _say(line: str) -> None:
 def _run(argv: list[str] | None) -> int:
     """The command; its exceptions as exit codes (a recorded signal is decided by :func:`main`)."""
     try:
+        signals.check()  # a signal during the console script's set-up
         from .main import run_cli
 
         signals.check()  # a signal swallowed during the imports ends the run here
@@ -195,13 +198,30 @@ def main(argv: list[str] | None = None, console: bool = False) -> int:
 
 def console_main() -> int:
     """The console script ``amfc-pin`` (and ``python -m amfc_pin``)."""
-    signals.install()  # first: a Ctrl-C from here on is one line, never a traceback
-    _open_standard_descriptors()
-    sys.stdout = stdout = SafeStream(sys.stdout)
-    sys.stderr = SafeStream(sys.stderr)
-    sys.unraisablehook = _unraisable
-    os.environ["MPLBACKEND"] = "Agg"  # figures go to files; a bad MPLBACKEND must not matter
-    code = main(console=True)
+    stdout = None
+    try:
+        signals.install()  # first: a Ctrl-C from here on is one line, never a traceback
+        _open_standard_descriptors()
+        stdout = SafeStream(sys.stdout)
+        sys.stdout = stdout
+        sys.stderr = SafeStream(sys.stderr)
+        sys.unraisablehook = _unraisable
+        os.environ["MPLBACKEND"] = "Agg"  # figures go to files; a bad MPLBACKEND must not matter
+        import logging  # (after the signal handling: ~3 ms)
+
+        # With a read-only HOME matplotlib warns, in two lines, that it caches its fonts in a temporary
+        # folder; that costs it time, not correctness, and the README says so (set MPLCONFIGDIR).
+        logging.getLogger("matplotlib").setLevel(logging.ERROR)
+        code = main(console=True)  # from its return on, SIGINT and SIGTERM are ignored
+    except BaseException as exc:  # a signal during the set-up above, before main() handles them
+        signals.ignore()
+        signum = signals.received()
+        if signum is None and isinstance(exc, KeyboardInterrupt):  # before install(): Python's own handler
+            signum = signal.SIGINT
+        if signum is None:
+            raise
+        _say(f"amfc-pin: {signals.MESSAGES[signum]}")
+        return signals.EXIT_CODES[signum]
     stdout.flush()
     if stdout.broken:
         _quiet_stdout()

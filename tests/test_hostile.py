@@ -1,0 +1,283 @@
+"""Issue 9's cases through the real CLI: never lose a user's file, never crash on a hostile environment.
+
+Each test runs ``amfc-pin`` in a subprocess and checks the exit code, the one stderr line (or none),
+and that every file that existed before is byte-identical afterwards.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from amfc_pin.report.files import temporary_name
+
+from cli_helpers import amfc_pin_executable, assert_kept, assert_stderr_lines, cli, snapshot
+
+SHORT = ("--duration", "0.05", "--payloads", "0", "--controllers", "amfc,newton-euler")  # a compare of ~0.1 s
+
+
+def refused(proc: subprocess.CompletedProcess[str], *needles: str) -> str:
+    """Exit 2 with one line ``amfc-pin: error: ...`` containing ``needles``."""
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    (line,) = assert_stderr_lines(proc)
+    assert line.startswith("amfc-pin: error: "), line
+    for needle in needles:
+        assert needle in line, (needle, line)
+    return line
+
+
+@pytest.fixture
+def work(tmp_path: Path) -> Path:
+    """A folder with a user's files in it: a model, a CSV, a folder, a link to the folder."""
+    from amfc_pin import puma600_urdf_path
+
+    (tmp_path / "g.urdf").write_bytes(puma600_urdf_path().read_bytes())
+    (tmp_path / "f").write_text("a user's file, not a folder\n")
+    (tmp_path / "o.csv").write_text("the user's previous table\n")
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "tracking.csv").write_bytes(puma600_urdf_path().read_bytes())  # a model, oddly named
+    (tmp_path / "here").symlink_to(".")
+    return tmp_path
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> bytes:
+    """What ``compare SHORT --out`` writes in an ordinary environment."""
+    folder = tmp_path_factory.mktemp("reference")
+    proc = cli("compare", *SHORT, "--out", "ref.csv", cwd=folder)
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    return (folder / "ref.csv").read_bytes()
+
+
+# --- Data loss ------------------------------------------------------------------------------------
+
+REFUSED_PATHS = [
+    (["compare", "--out", "f/"], ["'f/'", "names a folder"]),
+    (["compare", "--out", "sub/."], ["names a folder"]),
+    (["simulate", "--csv", "new/"], ["names a folder"]),
+    (["compare", "--urdf", "g.urdf", "--out", "g.urdf"], ["--out 'g.urdf' is the input --urdf"]),
+    (["compare", "--urdf", "g.urdf", "--out", "sub/../g.urdf"], ["is the input --urdf"]),
+    (["compare", "--urdf", "g.urdf", "--out", "here/g.urdf"], ["is the input --urdf"]),  # through a link
+    (["simulate", "--urdf", "here/g.urdf", "--plot", "g.urdf"], ["--plot 'g.urdf' is the input --urdf"]),
+    (["reproduce", "--urdf", "sub/tracking.csv", "--out", "here/sub"], ["--out tracking.csv", "is the input --urdf"]),
+    (["simulate", "--csv", "o.csv", "--plot", "sub/../o.csv"], ["--csv and --plot name the same file"]),
+    (["simulate", "--csv", "o.csv", "--plot", "here/o.csv"], ["--csv and --plot name the same file"]),
+    (["opcount", "--out", "x.csv", "--plot", "./x.csv"], ["--out and --plot name the same file"]),
+    (["simulate", "--csv", "new1/x.csv", "--plot", "/dev/null"], ["--plot '/dev/null'", "not a regular file"]),
+    (["simulate", "--csv", "new1/x.csv", "--plot", "/proc/amfc-pin/x.png"], ["cannot create folder"]),
+    (["compare", "--out", "new1/deeper/" + "n" * 230 + ".csv"], ["too long"]),
+]
+
+
+@pytest.mark.parametrize(("args", "needles"), REFUSED_PATHS, ids=[" ".join(a)[:60] for a, _ in REFUSED_PATHS])
+def test_outputs_never_replace_inputs_or_each_other_and_a_refusal_makes_nothing(
+    args: list[str], needles: list[str], work: Path
+) -> None:
+    before = snapshot(work)
+    refused(cli(*args, "--quiet", cwd=work, timeout=60), *needles)
+    assert snapshot(work) == before  # nothing changed and nothing made: no new1/, no temporary
+
+
+def test_stale_temporaries_are_removed_only_when_amfc_pin_made_them_and_their_writer_is_dead(work: Path) -> None:
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    users = [".o.csv.backup.tmp", ".o.csv.12345.abcd.tmp", ".amfc-pin.o.csv.tmp", f".amfc-pin.{dead.pid}.o.csv.tmp"]
+    for name in users:
+        (work / name).write_text("the user's own\n")
+    stale = temporary_name("o.csv").replace(f".{os.getpid()}.", f".{dead.pid}.", 1)
+    live = temporary_name("o.csv")  # this test's process is alive: another run writing o.csv
+    other = temporary_name("p.csv").replace(f".{os.getpid()}.", f".{dead.pid}.", 1)  # another report's
+    for name in (stale, live, other):
+        (work / name).write_text("partial\n")
+    before = {k: v for k, v in snapshot(work).items() if k not in (stale, "o.csv")}
+    proc = cli("compare", *SHORT, "--out", "o.csv", cwd=work)
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    assert not (work / stale).exists()
+    assert_kept(before, work)  # the user's .o.csv.backup.tmp and the rest survive
+
+
+def test_the_temporary_pattern_is_one_and_whole() -> None:
+    from amfc_pin.report.files import is_temporary
+
+    name = temporary_name("o.csv")
+    assert is_temporary(name, "o.csv") == os.getpid()
+    assert is_temporary(name, "p.csv") is None
+    for other in (".o.csv.backup.tmp", f".o.csv.{os.getpid()}.abcd.tmp", name + ".tmp2", name[1:], "x" + name):
+        assert is_temporary(other) is None, other
+
+
+# --- Crashes with tracebacks ----------------------------------------------------------------------
+
+
+def test_an_unwritable_numba_cache_compiles_in_memory(work: Path, reference: bytes) -> None:
+    # The read-only installation's stand-in: numba finds no writable cache folder anywhere (its only
+    # locator points under a regular file, as HOME does), the case that raised "cannot cache function".
+    env = {
+        "NUMBA_CACHE_LOCATOR_CLASSES": "UserProvidedCacheLocator",
+        "NUMBA_CACHE_DIR": str(work / "f" / "numba-cache"),
+        "HOME": str(work / "f"),
+    }
+    before = snapshot(work)
+    proc = cli("compare", *SHORT, "--out", "new.csv", cwd=work, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert assert_stderr_lines(proc, most=0) == []
+    assert (work / "new.csv").read_bytes() == reference
+    refused(cli("simulate", "--payload", "-1", cwd=work, env=env), "payload [kg]")  # bad input: one line too
+    assert_kept(before, work)
+
+
+def test_numba_disable_jit_runs_the_python_kernels_and_writes_the_same_bytes(work: Path, reference: bytes) -> None:
+    before = snapshot(work)
+    proc = cli("compare", *SHORT, "--out", "nojit.csv", cwd=work, env={"NUMBA_DISABLE_JIT": "1"})
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    assert (work / "nojit.csv").read_bytes() == reference
+    assert_kept(before, work)
+
+
+@pytest.mark.parametrize(
+    ("redirect", "code", "line"),
+    [
+        (">&-", 0, None),  # closed: as if to /dev/null (the user threw the table away)
+        (">/dev/full", 4, "amfc-pin: error: cannot write to stdout (No space left on device)"),
+    ],
+    ids=["closed", "full"],
+)
+def test_a_closed_or_full_stdout_still_writes_the_files(
+    redirect: str, code: int, line: str | None, work: Path, reference: bytes
+) -> None:
+    before = snapshot(work)
+    proc = cli("compare", *SHORT, "--out", "out.csv", cwd=work, stdout_to=redirect)
+    assert proc.returncode == code, proc.stderr
+    lines = assert_stderr_lines(proc)
+    assert lines == ([] if line is None else [lines[0]]) and (line is None or lines[0].startswith(line)), lines
+    assert (work / "out.csv").read_bytes() == reference
+    assert_kept(before, work)
+
+
+def test_a_closed_stdout_is_never_a_report_file(work: Path) -> None:
+    # With fd 1 closed, the first file opened would get it; a print must never land in a report.
+    proc = cli("simulate", "--duration", "0.05", "--csv", "run.csv", "--plot", "run.png", cwd=work, stdout_to=">&-")
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    text = (work / "run.csv").read_text()
+    assert text.startswith("t_s,") and "wrote" not in text and "joint" not in text
+    assert (work / "run.png").read_bytes().startswith(b"\x89PNG")
+
+
+def test_an_ascii_only_stdout_gets_ascii_fallbacks(work: Path) -> None:
+    before = snapshot(work)
+    proc = cli("simulate", "--duration", "0.05", "--csv", "run.csv", cwd=work, env={"PYTHONIOENCODING": "ascii"})
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    assert "max |u| [N*m]" in proc.stdout and "wrote run.csv" in proc.stdout
+    assert (work / "run.csv").read_text().startswith("t_s,q1_rad")
+    error = cli("simulate", "--payload", "-1", cwd=work, env={"PYTHONIOENCODING": "ascii"})
+    refused(error, "payload [kg] must be >= 0")  # stderr too, not "\u2265"
+    assert_kept(before, work)
+
+
+def test_a_bad_mplbackend_does_not_matter(work: Path) -> None:
+    before = snapshot(work)
+    proc = cli("simulate", "--duration", "0.05", "--plot", "run.png", cwd=work, env={"MPLBACKEND": "no-such-backend"})
+    assert proc.returncode == 0 and proc.stderr == "", proc.stderr
+    assert (work / "run.png").read_bytes().startswith(b"\x89PNG")
+    assert_kept(before, work)
+
+
+# --- Lost signals (the random-moment trials are in test_signals.py) --------------------------------
+
+SWALLOWED_SIGINT = """
+import os, signal, sys
+import amfc_pin.study.paper_study as study
+
+class Swallows:
+    def __del__(self):  # as a library's callback does: the exception raised in it is "ignored"
+        os.kill(os.getpid(), signal.SIGINT)
+        for _ in range(1000):
+            pass
+
+real = study.run_cell
+def run_cell(*args, **kwargs):
+    Swallows()  # the signal's exception is raised and swallowed inside __del__
+    return real(*args, **kwargs)
+study.run_cell = run_cell
+
+from amfc_pin.cli.entry import console_main
+sys.argv = ["amfc-pin", *sys.argv[1:]]
+sys.exit(console_main())
+"""
+
+
+def test_a_signal_whose_exception_a_callback_swallows_still_ends_the_run(work: Path) -> None:
+    before = snapshot(work)
+    proc = subprocess.run([sys.executable, "-c", SWALLOWED_SIGINT, "compare", *SHORT, "--out", "o.csv"], cwd=work,
+                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert proc.returncode == 130, (proc.returncode, proc.stderr)
+    assert assert_stderr_lines(proc) == ["amfc-pin: interrupted"]
+    assert snapshot(work) == before  # o.csv not replaced, no temporary left
+
+
+SIGINT_THEN_SIGTERM_IN_A_WRITE = """
+import os, signal, sys
+real_fsync = os.fsync
+
+def fsync(fd):  # both signals arrive at once, in the middle of writing a report
+    real_fsync(fd)
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    os.kill(os.getpid(), signal.SIGINT)
+    os.kill(os.getpid(), signal.SIGTERM)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+    for _ in range(1000):
+        pass
+os.fsync = fsync
+
+from amfc_pin.cli.entry import console_main
+sys.argv = ["amfc-pin", *sys.argv[1:]]
+sys.exit(console_main())
+"""
+
+
+def test_sigint_then_sigterm_during_a_write_leaves_no_temporary(work: Path) -> None:
+    before = snapshot(work)
+    proc = subprocess.run([sys.executable, "-c", SIGINT_THEN_SIGTERM_IN_A_WRITE, "compare", *SHORT, "--out",
+                           "o.csv"], cwd=work, capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert proc.returncode == 130, (proc.returncode, proc.stderr)  # the first signal decides
+    assert assert_stderr_lines(proc) == ["amfc-pin: interrupted"]
+    assert snapshot(work) == before  # the old o.csv, and no .amfc-pin.*.tmp
+
+
+# --- Entry points -----------------------------------------------------------------------------------
+
+
+def test_python_dash_m_works_like_the_console_script(work: Path) -> None:
+    env = dict(os.environ, PYTHONWARNINGS="error")
+    module = [sys.executable, "-m", "amfc_pin"]
+    for args in (["--version"], ["simulate", "--payload", "-1"], ["compare", *SHORT]):
+        by_module = subprocess.run([*module, *args], cwd=work, capture_output=True, text=True, env=env, timeout=60)
+        by_script = cli(*args, cwd=work)
+        assert amfc_pin_executable() != module  # the console script is installed, so this compares two
+        assert (by_module.returncode, by_module.stdout, by_module.stderr) == (
+            by_script.returncode,
+            by_script.stdout,
+            by_script.stderr,
+        ), args
+    assert by_module.returncode == 0 and "amfc" in by_module.stdout
+
+
+BENCH_WITHOUT_PYTEST = """
+import sys
+sys.modules["pytest"] = None  # as if pytest were not installed: importing it fails, find_spec says None
+from amfc_pin.cli.entry import console_main
+sys.argv = ["amfc-pin", *sys.argv[1:]]
+sys.exit(console_main())
+"""
+
+
+def test_bench_without_pytest_says_so_in_one_line(work: Path) -> None:
+    before = snapshot(work)
+    proc = subprocess.run([sys.executable, "-c", BENCH_WITHOUT_PYTEST, "bench", "--out", "new/bench.csv"], cwd=work,
+                          capture_output=True, text=True, timeout=60)  # fmt: skip
+    refused(proc, "pytest", 'pip install "amfc-pin[test]"')
+    assert snapshot(work) == before  # no new/ either

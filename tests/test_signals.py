@@ -1,0 +1,124 @@
+"""Signals are never lost (issue 9): SIGINT and SIGTERM at 200 seeded random moments of a run's first second.
+
+Each trial starts ``amfc-pin reproduce`` over a folder of complete earlier reports (a run takes about
+5 s, so every signal arrives long before the first write) and sends SIGINT, SIGTERM, or SIGINT then
+SIGTERM at once, at a moment drawn uniformly from the first second after the process started. No
+trial may exit 0, change an existing report or leave a temporary file behind. Once amfc-pin's handler
+is installed (read from ``/proc/PID/status`` just before the signal is sent), a trial must end with
+exactly 130 (SIGINT first) or 143 and exactly one line on stderr.
+
+Before the handler exists the signal meets the interpreter itself, for the first ~20 ms (Python's own
+start-up and ``site``, which Pinocchio's ``cmeel.pth`` makes import ``pathlib``): SIGTERM kills the
+process by its default action, silently; SIGINT is Python's own KeyboardInterrupt, which it reports
+with its own traceback. amfc-pin cannot act before its first line runs, so for those trials only the
+files are judged (and the exit: never 0); they are counted, and must stay a minority (here, with
+three trials at once on two cores, 15-25 % of the trials land before the handler, in the first ~100-500 ms).
+"""
+
+from __future__ import annotations
+
+import random
+import shutil
+import signal
+import subprocess
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from cli_helpers import amfc_pin_executable, cli, snapshot
+
+TRIALS = 200
+SEED = 9  # issue 9
+PARALLEL = 3  # trials at once: on 2 cores more would slow every start-up, and the handler's installation with it
+KINDS = (("SIGINT", (signal.SIGINT,)), ("SIGTERM", (signal.SIGTERM,)), ("both", (signal.SIGINT, signal.SIGTERM)))
+EXPECTED = {signal.SIGINT: (130, "amfc-pin: interrupted"), signal.SIGTERM: (143, "amfc-pin: terminated")}
+
+
+@dataclass(frozen=True)
+class Trial:
+    index: int
+    delay: float  # [s] after the process started
+    kind: str
+    handled: bool  # amfc-pin's handler was installed when the signal was sent
+    returncode: int
+    stderr: str
+    files_kept: bool
+    extra_files: tuple[str, ...]
+
+
+def handler_installed(pid: int) -> bool:
+    """SIGTERM is caught: amfc-pin's handler is in place (it installs SIGINT's first, then SIGTERM's)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    caught = next(int(line.split()[1], 16) for line in status.splitlines() if line.startswith("SigCgt:"))
+    return bool(caught & (1 << (signal.SIGTERM - 1)))
+
+
+def run_trial(index: int, delay: float, kind: str, folder: Path, reports: Path) -> Trial:
+    out = folder / "out"
+    shutil.copytree(reports, out)
+    before = snapshot(out)
+    start = time.monotonic()
+    proc = subprocess.Popen([*amfc_pin_executable(), "reproduce", "--quiet", "--out", "out"], cwd=folder,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    time.sleep(max(0.0, start + delay - time.monotonic()))
+    handled = handler_installed(proc.pid)
+    for signum in dict(KINDS)[kind]:
+        proc.send_signal(signum)
+    _, stderr = proc.communicate(timeout=120)
+    after = snapshot(out)
+    kept = all(after.get(name) == data for name, data in before.items())
+    extra = tuple(sorted(set(after) - set(before)))
+    return Trial(index, delay, kind, handled, proc.returncode, stderr, kept, extra)
+
+
+@pytest.fixture(scope="module")
+def reports(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Complete reports of a short earlier run, which no interrupted run may change."""
+    folder = tmp_path_factory.mktemp("earlier")
+    proc = cli("reproduce", "--quiet", "--duration", "0.1", "--out", "out", cwd=folder)
+    assert proc.returncode == 0, proc.stderr
+    return folder / "out"
+
+
+def test_no_signal_in_the_first_second_is_lost(reports: Path, tmp_path: Path) -> None:
+    rng = random.Random(SEED)
+    plan = [(i, rng.uniform(0.0, 1.0), rng.choices([k for k, _ in KINDS], weights=(9, 9, 2))[0]) for i in range(TRIALS)]
+    folders = [tmp_path / f"trial{i:03d}" for i in range(TRIALS)]
+    for folder in folders:
+        folder.mkdir()
+    started = time.monotonic()
+    with ThreadPoolExecutor(PARALLEL) as pool:
+        trials = list(pool.map(lambda p: run_trial(*p, folders[p[0]], reports), plan))
+    wall = time.monotonic() - started
+
+    problems = []
+    for t in trials:
+        state = "in place" if t.handled else "not yet"
+        where = f"trial {t.index} ({t.kind} at {t.delay * 1e3:.0f} ms, handler {state})"
+        if t.returncode == 0:
+            problems.append(f"{where}: exit 0")
+        if not t.files_kept or t.extra_files:
+            problems.append(f"{where}: reports changed or files left: {t.extra_files}")
+        if t.handled:
+            first = dict(KINDS)[t.kind][0]
+            code, line = EXPECTED[first]
+            if t.returncode != code or t.stderr.strip().splitlines() != [line]:
+                problems.append(f"{where}: exit {t.returncode}, stderr {t.stderr!r}")
+    early = [t for t in trials if not t.handled]
+    summary = (
+        f"{TRIALS} trials in {wall:.0f} s; {len(early)} before amfc-pin's handler"
+        f" (at most {max((t.delay for t in early), default=0) * 1e3:.0f} ms; exits"
+        f" {sorted({t.returncode for t in early})}); exits after it"
+        f" {sorted({t.returncode for t in trials if t.handled})}"
+    )
+    print(summary)
+    assert not problems, summary + "\n" + "\n".join(problems)
+    # Most trials test amfc-pin itself; the interpreter's start-up, slower with trials in parallel, takes
+    # 15-25 % of them here.
+    assert sum(t.handled for t in trials) >= TRIALS * 6 // 10, summary
