@@ -11,13 +11,12 @@ each kernel for its one signature (:func:`amfc_pin.jit.entry_point`).
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
-from ..jit import MAT, VEC, entry_point
+from ..jit import MAT, VEC, entry_point, njit
 
 
-@numba.njit(cache=True)
+@njit
 def amfc_law(
     q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray, state: np.ndarray, u: np.ndarray
 ) -> None:
@@ -68,7 +67,7 @@ def amfc_law(
         u[i] = gp * yp + gv * yv + gr * ri
 
 
-@numba.njit(cache=True)
+@njit
 def reference_update(x: np.ndarray, r_now: np.ndarray, r_next: np.ndarray, c: np.ndarray, x_out: np.ndarray) -> None:
     """Reference model one sampling period on, eq. (4) discretized exactly, joint by joint.
 
@@ -82,7 +81,7 @@ def reference_update(x: np.ndarray, r_now: np.ndarray, r_next: np.ndarray, c: np
         x_out[n + i] = c[2, i] * xp + c[3, i] * xv + c[6, i] * r_now[i] + c[7, i] * r_next[i]
 
 
-@numba.njit(cache=True)
+@njit
 def tracking_acceleration(
     q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray, a_out: np.ndarray
 ) -> None:
@@ -98,7 +97,7 @@ def tracking_acceleration(
         a_out[i] = c[0, i] * (r[i] - xp) - c[1, i] * xv + c[3, i] * (xv - qd[i]) + c[2, i] * (xp - q[i])
 
 
-@numba.njit(cache=True)
+@njit
 def mass_times_plus(m: np.ndarray, a: np.ndarray, b: np.ndarray, u: np.ndarray) -> None:
     """U = M a + b for symmetric M (n, n) [N·m]."""
     n = a.shape[0]
@@ -114,7 +113,7 @@ def mass_times_plus(m: np.ndarray, a: np.ndarray, b: np.ndarray, u: np.ndarray) 
 # acceleration, eq. 3), q̇_r = ẋ + Λ e, q̈_r = ẍ + Λ ė and s = q̇ - q̇_r = -(ė + Λ e).
 
 
-@numba.njit(cache=True)
+@njit
 def sliding_reference(
     q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray, out: np.ndarray
 ) -> None:
@@ -139,7 +138,7 @@ def sliding_reference(
         out[2, i] = qd[i] - qd_r
 
 
-@numba.njit(cache=True)
+@njit
 def sliding_reference_halves(
     q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray, out: np.ndarray
 ) -> None:
@@ -161,21 +160,21 @@ def sliding_reference_halves(
         out[3, i] = half
 
 
-@numba.njit(cache=True)
+@njit
 def damped(tau: np.ndarray, s: np.ndarray, k_d: np.ndarray, u: np.ndarray) -> None:
     """U = τ - K_D s [N·m] (diagonal K_D [N·m·s/rad]): 1 mult., 1 add. per joint."""
     for i in range(tau.shape[0]):
         u[i] = tau[i] - k_d[i] * s[i]
 
 
-@numba.njit(cache=True)
+@njit
 def damped_difference(tau_a: np.ndarray, tau_b: np.ndarray, s: np.ndarray, k_d: np.ndarray, u: np.ndarray) -> None:
     """U = τ_a - τ_b - K_D s [N·m]: the passivity torque from two RNEA calls."""
     for i in range(tau_a.shape[0]):
         u[i] = tau_a[i] - tau_b[i] - k_d[i] * s[i]
 
 
-@numba.njit(cache=True)
+@njit
 def slotine_li_law(
     y_a: np.ndarray, y_b: np.ndarray, s: np.ndarray, k_d: np.ndarray, gain: np.ndarray, theta: np.ndarray, u: np.ndarray
 ) -> None:
@@ -210,7 +209,7 @@ def slotine_li_law(
             theta[j] = th - gain[j] * grad
 
 
-@numba.njit(cache=True)
+@njit
 def pd_gravity(q: np.ndarray, qd: np.ndarray, x: np.ndarray, c: np.ndarray, g: np.ndarray, u: np.ndarray) -> None:
     """U = K_p (x - q) + K_d (ẋ - q̇) + ĝ(q) [N·m]: 2 mult., 4 add. per joint.
 

@@ -11,8 +11,8 @@ import pinocchio
 
 from ..control.base import Controller
 from ..errors import AmfcPinError, SimulationDiverged
-from ..jit import MAT, VEC, entry_point
-from ..validate import finite_number
+from ..jit import MAT, VEC, entry_point, njit
+from ..validate import finite_number, integer, short, whole_periods
 from .drive import Drive
 
 DEFAULT_TS = 1e-3  # [s] sampling period (issue: Ts = 1 ms by default; the paper gives none)
@@ -52,7 +52,7 @@ class SimulationResult:
         return 0.0 if self.saturated is None else float(np.mean(self.saturated))
 
 
-@numba.njit(cache=True)
+@njit
 def _rk4_stage(
     q: np.ndarray, v: np.ndarray, dq: np.ndarray, dv: np.ndarray, h: float, q_out: np.ndarray, v_out: np.ndarray
 ) -> None:
@@ -62,7 +62,7 @@ def _rk4_stage(
         v_out[i] = v[i] + h * dv[i]
 
 
-@numba.njit(cache=True)
+@njit
 def _rk4_finish(
     q: np.ndarray, v: np.ndarray, v2: np.ndarray, v3: np.ndarray, v4: np.ndarray,
     a1: np.ndarray, a2: np.ndarray, a3: np.ndarray, a4: np.ndarray, h: float, q_bound: float,
@@ -81,7 +81,7 @@ def _rk4_finish(
     return bad
 
 
-@numba.njit(cache=True)
+@njit
 def _friction(v: np.ndarray, c: np.ndarray, tau: np.ndarray, total: np.ndarray) -> float:
     """Write tau + τ_f(v) into ``total`` and return the friction power τ_f·v [W].
 
@@ -118,6 +118,17 @@ def _divergence(t: float, joint: int, q: np.ndarray, qd: np.ndarray, q_bound: fl
     )
 
 
+def _joint_vector(value: object, n: int, name: str) -> np.ndarray:
+    """``value`` as a new float vector of ``n`` finite entries."""
+    try:
+        vector = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError, OverflowError):
+        raise AmfcPinError(f"{name} must be {n} numbers, got {short(value)}") from None
+    if vector.shape != (n,) or not np.all(np.isfinite(vector)):
+        raise AmfcPinError(f"{name} must be {n} finite numbers for this {n}-joint model, got {value!r}")
+    return vector
+
+
 def simulate(
     model: pinocchio.Model,
     controller: Controller,
@@ -132,7 +143,7 @@ def simulate(
 ) -> SimulationResult:
     """Run ``controller`` on the plant ``model`` for ``duration``.
 
-    The controller is called at t_k = k·Ts, k = 0 … N (N = round(duration / Ts)); its torque,
+    The controller is called at t_k = k·Ts, k = 0 … N (N = duration / Ts, a whole number); its torque,
     saturated at ``torque_limit``, is held over [t_k, t_k+1) while the plant is integrated by
     ``substeps`` fixed RK4 steps of Pinocchio's forward dynamics (ABA), with the drive's friction
     torque added at every RK4 stage (its rotor inertia is the model's ``armature``).
@@ -140,7 +151,7 @@ def simulate(
     Args:
         model: The plant (e.g. :func:`amfc_pin.load_puma600`), the true dynamics.
         controller: Any :class:`~amfc_pin.control.base.Controller`.
-        duration: Simulated time [s], > 0.
+        duration: Simulated time [s], > 0: a whole number N of sampling periods, 1 ≤ N ≤ 200 000.
         q0: Initial joint positions [rad].
         qd0: Initial joint velocities [rad/s]; zero by default.
         ts: Sampling period Ts [s], > 0.
@@ -155,25 +166,26 @@ def simulate(
     Raises:
         SimulationDiverged: at the first sample where the state is non-finite or past ``q_bound``,
             or the controller's torque is non-finite; the message names the time and joint.
-        AmfcPinError: for a bad argument.
+        AmfcPinError: for a bad argument (naming it and what is accepted), or a controller that
+            returns a torque of the wrong shape or type (naming the controller).
     """
+    if not isinstance(model, pinocchio.Model):
+        raise AmfcPinError(f"model must be a pinocchio.Model (e.g. load_puma600()), got {type(model).__name__}")
+    if not isinstance(controller, Controller):
+        raise AmfcPinError(
+            "controller must implement the Controller protocol (name, reset, step, logs),"
+            f" got {type(controller).__name__}"
+        )
     ts = finite_number(ts, "Ts [s]", minimum=0.0, strict=True)
     duration = finite_number(duration, "duration [s]", minimum=0.0, strict=True)
-    if not isinstance(substeps, int) or substeps < 1:
-        raise AmfcPinError(f"substeps must be an integer ≥ 1, got {substeps!r}")
-    n = model.nv
-    q = np.array(q0, dtype=float).reshape(-1)
-    qd = np.zeros(n) if qd0 is None else np.array(qd0, dtype=float).reshape(-1)
-    if q.shape != (model.nq,) or qd.shape != (n,) or model.nq != n:
-        raise AmfcPinError(f"q0 and qd0 must have {n} entries each for this {n}-joint model")
+    substeps = integer(substeps, "substeps", minimum=1)
     q_bound = finite_number(q_bound, "q bound [rad]", minimum=0.0, strict=True)
-    if duration < ts:
-        raise AmfcPinError(f"duration ({duration:g} s) must be at least one sampling period Ts ({ts:g} s)")
-    if duration / ts > MAX_SAMPLES:
-        raise AmfcPinError(
-            f"duration / Ts = {duration / ts:.3g} samples is more than the {MAX_SAMPLES:,} accepted;"
-            " shorten the run or lengthen Ts"
-        )
+    n = model.nv
+    if model.nq != n:
+        raise AmfcPinError(f"the model has nq = {model.nq}, nv = {n}; a model of revolute joints (nq = nv) is needed")
+    q = _joint_vector(q0, n, "q0 (initial positions [rad])")
+    qd = np.zeros(n) if qd0 is None else _joint_vector(qd0, n, "qd0 (initial velocities [rad/s])")
+    steps = whole_periods(duration, ts, MAX_SAMPLES)
     limit = None
     if torque_limit is not None:
         limit = np.array(torque_limit, dtype=float).reshape(-1)
@@ -186,7 +198,6 @@ def simulate(
             raise AmfcPinError(f"drive {drive.name!r} is for {friction.shape[1]} joints; the model has {n}")
         if not np.allclose(np.asarray(model.armature), drive.armature, rtol=0, atol=0):
             raise AmfcPinError(f"the model's armature is not drive {drive.name!r}'s; apply the drive to the model")
-    steps = round(duration / ts)
     data = model.createData()
     h = ts / substeps
     aba = pinocchio.aba
@@ -202,12 +213,22 @@ def simulate(
     q2, q3, q4 = np.empty(n), np.empty(n), np.empty(n)
     v2, v3, v4 = np.empty(n), np.empty(n), np.empty(n)
     total = np.empty(n)
+    shape = (n,)
     controller.reset(q.copy(), qd.copy())
     for k in range(steps + 1):
         t = float(t_out[k])
         q_out[k] = q
         qd_out[k] = qd
-        tau = np.asarray(controller.step(t, q_out[k], qd_out[k]), dtype=float)
+        out = controller.step(t, q_out[k], qd_out[k])
+        try:
+            tau = np.asarray(out, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise AmfcPinError(f"controller {controller.name!r} returned a torque that is not numbers: {exc}") from None
+        if tau.shape != shape:
+            raise AmfcPinError(
+                f"controller {controller.name!r} returned a torque of shape {tau.shape} at t = {t:.4f} s;"
+                f" the {n}-joint model needs shape ({n},) [N·m]"
+            )
         u_out[k] = tau
         if not np.isfinite(tau).all():
             j = int(np.argmax(~np.isfinite(tau)))

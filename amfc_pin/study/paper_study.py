@@ -7,6 +7,7 @@ import multiprocessing
 from collections.abc import Callable, Iterable
 from dataclasses import astuple, dataclass, fields
 
+from .. import signals
 from ..control import registry
 from ..errors import SimulationDiverged
 from ..paper import LOADS_KG, paper_max_error
@@ -124,6 +125,7 @@ def run_grid(
     if workers <= 1 or len(specs) <= 1:
         cells = []
         for i, spec in enumerate(specs):
+            signals.check()  # a safe point: a signal swallowed by a library ends the grid here
             if progress is not None:
                 progress(i, len(specs), spec)
             cells.append(run_cell(spec, keep_result(spec)))
