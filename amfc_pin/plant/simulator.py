@@ -13,6 +13,7 @@ from ..control.base import Controller
 from ..errors import AmfcPinError, SimulationDiverged
 from ..jit import MAT, VEC, entry_point
 from ..validate import finite_number
+from .conditions import Sensor, measure_call
 from .drive import Drive
 
 DEFAULT_TS = 1e-3  # [s] sampling period (issue: Ts = 1 ms by default; the paper gives none)
@@ -129,6 +130,7 @@ def simulate(
     q_bound: float = DEFAULT_Q_BOUND,
     torque_limit: np.ndarray | None = None,
     drive: Drive | None = None,
+    sensor: Sensor | None = None,
 ) -> SimulationResult:
     """Run ``controller`` on the plant ``model`` for ``duration``.
 
@@ -151,6 +153,9 @@ def simulate(
         drive: The drive train whose friction acts on the joints (:mod:`amfc_pin.plant.drive`);
             None or a frictionless drive for none. Its armature must already be in ``model``
             (:meth:`~amfc_pin.plant.drive.Drive.apply`).
+        sensor: What the controller measures instead of the true state (noise, encoder quantization,
+            delay: :mod:`amfc_pin.plant.conditions`); None for the true state. Its noise has shape
+            (2, N+1, n).
 
     Raises:
         SimulationDiverged: at the first sample where the state is non-finite or past ``q_bound``,
@@ -187,6 +192,13 @@ def simulate(
         if not np.allclose(np.asarray(model.armature), drive.armature, rtol=0, atol=0):
             raise AmfcPinError(f"the model's armature is not drive {drive.name!r}'s; apply the drive to the model")
     steps = round(duration / ts)
+    if sensor is not None:
+        if sensor.noise.shape != (2, steps + 1, n):
+            raise AmfcPinError(
+                f"the sensor's noise has shape {sensor.noise.shape}; this run needs (2, {steps + 1}, {n})"
+            )
+        measured_q, measured_qd = np.empty((steps + 1, n)), np.empty((steps + 1, n))
+        noise, quantum, delay = sensor.noise, float(sensor.quantum), int(sensor.delay)
     data = model.createData()
     h = ts / substeps
     aba = pinocchio.aba
@@ -207,7 +219,12 @@ def simulate(
         t = float(t_out[k])
         q_out[k] = q
         qd_out[k] = qd
-        tau = np.asarray(controller.step(t, q_out[k], qd_out[k]), dtype=float)
+        if sensor is None:
+            tau = np.asarray(controller.step(t, q_out[k], qd_out[k]), dtype=float)
+        else:  # the measurement of sample k, then the one d samples old goes to the controller
+            measure_call(q, qd, noise[0, k], noise[1, k], quantum, measured_q[k], measured_qd[k])
+            used = k - delay if k >= delay else 0
+            tau = np.asarray(controller.step(t, measured_q[used], measured_qd[used]), dtype=float)
         u_out[k] = tau
         if not np.isfinite(tau).all():
             j = int(np.argmax(~np.isfinite(tau)))

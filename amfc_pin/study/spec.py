@@ -7,6 +7,7 @@ from it, simulates, and returns the time series; nothing else goes in.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -20,6 +21,8 @@ from ..control.motion import Command, paper_command
 from ..control.reference import ReferenceModel, ReferenceTrajectory
 from ..errors import AmfcPinError
 from ..paper import COMMANDS, OMEGA, TYPICAL_POSE_DEG, ZETA
+from ..plant.conditions import MAX_MODEL_ERROR, Sensor, perturbed_model
+from ..plant.conditions import sensor as make_sensor
 from ..plant.drive import DRIVES, Drive
 from ..plant.drive import drive as make_drive
 from ..plant.puma600 import load_puma600
@@ -57,6 +60,15 @@ class RunSpec:
             (the paper's conditions). Unknown to the controller.
         drive: The drive train: ``ideal`` (the paper's bare arm) or ``puma560`` (rotor inertia and
             friction, :mod:`amfc_pin.plant.drive`). Unknown to the controller.
+        seed: The run's seed [-], ≥ 0: the sensor noise and the model error are drawn from it
+            (:mod:`amfc_pin.plant.conditions`); nothing else is random.
+        noise_q: Gaussian noise σ_q on the measured positions [rad], ≥ 0.
+        noise_qd: Gaussian noise σ_q̇ on the measured velocities [rad/s], ≥ 0.
+        encoder_counts: Encoder counts per joint revolution [-] (positions rounded to 2π/counts);
+            0 for none.
+        delay: Measurement delay [samples], ≥ 0: the law at sample k gets the sample k - delay.
+        model_error: Relative error ε [-] of the believed model's inertial parameters (each link's
+            mass, first moments and inertia), 0 ≤ ε ≤ 0.9; 0 for none.
     """
 
     controller: str
@@ -75,6 +87,12 @@ class RunSpec:
     goal: tuple[float, ...] | None = None
     torque_limit: tuple[float, ...] | None = None
     drive: str = "ideal"
+    seed: int = 0
+    noise_q: float = 0.0
+    noise_qd: float = 0.0
+    encoder_counts: int = 0
+    delay: int = 0
+    model_error: float = 0.0
 
     def __post_init__(self) -> None:
         entry = registry.get(self.controller)
@@ -113,6 +131,17 @@ class RunSpec:
                 f"duration {self.duration:g} s at Ts = {self.ts:g} s is {self.duration / self.ts:.3g} samples;"
                 f" between 1 and {MAX_SAMPLES:,} are accepted"
             )
+        for name in ("seed", "encoder_counts", "delay"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+                raise AmfcPinError(f"{name} must be a whole number ≥ 0, got {value!r}")
+        if 0 < self.encoder_counts < 4:
+            raise AmfcPinError(f"encoder_counts must be 0 (none) or ≥ 4 counts/rev, got {self.encoder_counts}")
+        finite_number(self.noise_q, "noise_q σ [rad]", minimum=0.0)
+        finite_number(self.noise_qd, "noise_qd σ [rad/s]", minimum=0.0)
+        error = finite_number(self.model_error, "model_error [-]", minimum=0.0)
+        if error > MAX_MODEL_ERROR:
+            raise AmfcPinError(f"model_error must be ≤ {MAX_MODEL_ERROR:g} (relative), got {error:g}")
         periods = self.duration / self.ts
         if abs(periods - round(periods)) > 1e-9 * max(1.0, periods):
             raise AmfcPinError(
@@ -156,9 +185,25 @@ class RunSpec:
         rate = float(np.max(slope / inertia))
         return max(1, math.ceil(self.ts * rate / FRICTION_STEP_BOUND))
 
+    @property
+    def steps(self) -> int:
+        """N, the number of sampling periods of the run."""
+        return round(self.duration / self.ts)
+
+    def sensor(self, n: int = 3) -> Sensor | None:
+        """What the controller measures (noise, quantization, delay); None for the true state."""
+        return make_sensor(n, self.steps, float(self.noise_q), float(self.noise_qd), int(self.encoder_counts),
+                      int(self.delay), int(self.seed))  # fmt: skip
+
     def replace(self, **changes: Any) -> RunSpec:
         """A copy with ``changes``, checked again."""
         return dataclasses.replace(self, **changes)
+
+
+@functools.lru_cache(maxsize=64)
+def _reference_model(zeta: float, omega: float, ts: float, n: int) -> ReferenceModel:
+    """The discretized reference model, built once per process and settings (its matrix exponential costs ms)."""
+    return ReferenceModel(zeta, omega, ts, n)
 
 
 def build_controller(spec: RunSpec) -> Controller:
@@ -167,8 +212,10 @@ def build_controller(spec: RunSpec) -> Controller:
     It is given the reference trajectory, the believed model (unloaded unless ``belief = "true"``),
     the typical pose and its design; never the plant or its payload.
     """
-    trajectory = ReferenceTrajectory(ReferenceModel(spec.zeta, spec.resolved_omega, spec.ts, 3), spec.motion())
+    trajectory = ReferenceTrajectory(_reference_model(float(spec.zeta), spec.resolved_omega, float(spec.ts), 3),
+                                     spec.motion())  # fmt: skip
     believed = load_puma600(spec.payload if spec.belief == "true" else 0.0, spec.urdf)
+    believed = perturbed_model(believed, float(spec.model_error), int(spec.seed))
     setup = registry.Setup(trajectory, believed, np.radians(TYPICAL_POSE_DEG))
     return registry.get(spec.controller).build(setup, spec.resolved_design)
 
@@ -179,7 +226,8 @@ def run(spec: RunSpec) -> SimulationResult:
     plant, drive = spec.plant()
     limit = None if spec.torque_limit is None else np.array(spec.torque_limit)
     return simulate(plant, controller, spec.duration, spec.motion().start, ts=spec.ts,
-                    substeps=spec.resolved_substeps(plant, drive), torque_limit=limit, drive=drive)  # fmt: skip
+                    substeps=spec.resolved_substeps(plant, drive), torque_limit=limit, drive=drive,
+                    sensor=spec.sensor(plant.nv))  # fmt: skip
 
 
 @dataclass(frozen=True)

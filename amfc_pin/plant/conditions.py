@@ -1,0 +1,123 @@
+"""Plant conditions a sweep varies and no controller is told: the sensor (noise, quantization, delay), model error.
+
+Both closed loops (:func:`amfc_pin.plant.simulator.simulate` on Pinocchio and
+:mod:`amfc_pin.plant.compiled`) measure through the same kernel, :func:`measure`, on the same noise
+arrays, so they agree to rounding of the plant alone.
+
+The sensor (issue 13's choices):
+
+* **Noise.** Gaussian, σ_q [rad] on each position and σ_q̇ [rad/s] on each velocity, independent per
+  joint and sample, drawn once per run from ``numpy.random.default_rng`` on the run's seed
+  (stream :data:`NOISE_STREAM`).
+* **Encoder quantization.** ``counts`` per joint revolution: the measured position is rounded to the
+  nearest multiple of 2π/counts [rad] (after the noise, as an encoder reads a jittering shaft:
+  y_q = Δ·floor((q + n_q)/Δ + ½)); the velocity is not quantized (a tachometer).
+* **Delay.** The controller at sample k is given the measurement taken at sample max(k - d, 0): d
+  samples of latency between the sensor and the law; the reference model is not delayed.
+
+The believed-model error: each link's mass, first moment (m·c, per component) and rotational
+inertia about its centre of mass (scaled as a whole, so it stays physical) are multiplied by
+(1 + ε·u) with u uniform in [-1, 1], independent per link and parameter, drawn from the run's seed
+(stream :data:`MODEL_STREAM`). ε < 1 keeps every mass positive.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+import pinocchio
+
+from ..errors import AmfcPinError
+from ..jit import VEC, entry_point
+
+NOISE_STREAM = 1  # SeedSequence spawn key of the sensor noise
+MODEL_STREAM = 2  # SeedSequence spawn key of the believed-model error
+MAX_MODEL_ERROR = 0.9  # [-] ε above this could make a mass or an inertia nearly zero
+
+
+def stream(seed: int, key: int) -> np.random.Generator:
+    """The generator of stream ``key`` of a run's ``seed`` (independent streams of one seed)."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(key,)))
+
+
+@dataclass(frozen=True, eq=False)
+class Sensor:
+    """What the controller is given instead of the true (q, q̇).
+
+    Attributes:
+        noise: (2, N+1, n): noise added to the position [rad] and the velocity [rad/s] at each sample.
+        quantum: Encoder step 2π/counts [rad]; 0 for none.
+        delay: Samples between a measurement and its use [-], ≥ 0.
+    """
+
+    noise: np.ndarray
+    quantum: float = 0.0
+    delay: int = 0
+
+
+def sensor(n: int, steps: int, sigma_q: float = 0.0, sigma_qd: float = 0.0, counts: int = 0, delay: int = 0,
+           seed: int = 0) -> Sensor | None:  # fmt: skip
+    """The sensor of one run of ``steps`` sampling periods on ``n`` joints; None for a perfect one.
+
+    Args:
+        n: Joints.
+        steps: N, sampling periods of the run (N+1 samples).
+        sigma_q: Position noise σ_q [rad], ≥ 0.
+        sigma_qd: Velocity noise σ_q̇ [rad/s], ≥ 0.
+        counts: Encoder counts per revolution; 0 for no quantization.
+        delay: Measurement delay [samples], ≥ 0.
+        seed: The run's seed.
+    """
+    if sigma_q == 0.0 and sigma_qd == 0.0 and counts == 0 and delay == 0:
+        return None
+    noise = np.zeros((2, steps + 1, n))
+    if sigma_q > 0.0 or sigma_qd > 0.0:
+        rng = stream(seed, NOISE_STREAM)
+        noise[0] = sigma_q * rng.standard_normal((steps + 1, n))
+        noise[1] = sigma_qd * rng.standard_normal((steps + 1, n))
+    return Sensor(noise, 2.0 * math.pi / counts if counts else 0.0, int(delay))
+
+
+@numba.njit(cache=True)
+def measure(q: np.ndarray, qd: np.ndarray, noise_q: np.ndarray, noise_qd: np.ndarray, quantum: float,
+            y_q: np.ndarray, y_qd: np.ndarray) -> None:  # fmt: skip
+    """Y_q = quantize(q + n_q) [rad], y_q̇ = q̇ + n_q̇ [rad/s]; no quantization when ``quantum`` is 0."""
+    for i in range(q.shape[0]):
+        p = q[i] + noise_q[i]
+        if quantum > 0.0:
+            p = quantum * math.floor(p / quantum + 0.5)
+        y_q[i] = p
+        y_qd[i] = qd[i] + noise_qd[i]
+
+
+measure_call = entry_point(measure, VEC, VEC, VEC, VEC, numba.float64, VEC, VEC)
+
+
+def perturbed_model(model: pinocchio.Model, relative: float, seed: int) -> pinocchio.Model:
+    """A copy of ``model`` whose links' inertial parameters are off by up to ``relative`` (see the module).
+
+    Args:
+        model: The believed model to perturb (not changed).
+        relative: ε [-], 0 ≤ ε ≤ :data:`MAX_MODEL_ERROR`; 0 returns ``model`` itself.
+        seed: The run's seed.
+
+    Raises:
+        AmfcPinError: for ε out of range.
+    """
+    if not 0.0 <= relative <= MAX_MODEL_ERROR:
+        raise AmfcPinError(f"model error must be between 0 and {MAX_MODEL_ERROR:g} (relative), got {relative:g}")
+    if relative == 0.0:
+        return model
+    out = pinocchio.Model(model)
+    rng = stream(seed, MODEL_STREAM)
+    for k in range(1, out.njoints):
+        inertia = out.inertias[k]
+        u = rng.uniform(-1.0, 1.0, 5)
+        mass = inertia.mass * (1.0 + relative * u[0])
+        first_moment = inertia.mass * np.asarray(inertia.lever) * (1.0 + relative * u[1:4])
+        rotational = np.asarray(inertia.inertia) * (1.0 + relative * u[4])
+        out.inertias[k] = pinocchio.Inertia(mass, first_moment / mass, rotational)
+    return out

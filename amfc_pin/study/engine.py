@@ -1,0 +1,94 @@
+"""One run reduced to its metrics, on the compiled closed loop where the controller has one, else on Pinocchio.
+
+Sweeps and ``tune`` run thousands of closed loops and keep only metrics: :func:`run_outcome` runs a
+:class:`~amfc_pin.study.spec.RunSpec` on :mod:`amfc_pin.plant.compiled` (plant checked against
+``pinocchio.aba`` first) when its controller has a compiled step, and on
+:func:`~amfc_pin.study.spec.run` (Pinocchio) otherwise. Both are the same run to rounding (the tests
+compare whole trajectories to 1e-9 rad); ``simulate`` and ``reproduce`` always use Pinocchio.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import AmfcPinError, SimulationDiverged
+from ..plant.compiled import STATUS_OK, STATUS_TORQUE, CompiledResult, LoopProblem, loop_problem, run_compiled
+from .spec import JointMetrics, RunSpec, build_controller, joint_metrics, run
+
+ENGINES = ("auto", "compiled", "pinocchio")
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What a sweep keeps of a run.
+
+    Attributes:
+        metrics: Per-joint metrics, or None if the run diverged.
+        status: ``ok`` or ``diverged``.
+        saturated_fraction: Share of samples with a command beyond a limit [-]; None if diverged.
+        diverged_time_s: When the run diverged [s]; None if it did not.
+        diverged_joint: The 1-based joint that diverged; None if none.
+        engine: ``compiled`` or ``pinocchio``.
+        plant_check: The compiled chains' checks against ``pinocchio.aba`` (states, seed, tolerance,
+            worst error), one text; empty on Pinocchio.
+    """
+
+    metrics: list[JointMetrics] | None
+    status: str
+    saturated_fraction: float | None
+    diverged_time_s: float | None
+    diverged_joint: int | None
+    engine: str
+    plant_check: str = ""
+
+
+def compiled_problem(spec: RunSpec) -> LoopProblem | None:
+    """The compiled loop's arrays for ``spec``, or None if its controller has no compiled step."""
+    controller = build_controller(spec)
+    plant, drive = spec.plant()
+    limit = None if spec.torque_limit is None else np.array(spec.torque_limit, dtype=float)
+    return loop_problem(plant, controller, spec.duration, spec.motion().start, spec.ts,
+                        spec.resolved_substeps(plant, drive), limit, drive, spec.sensor(plant.nv))  # fmt: skip
+
+
+def _from_compiled(result: CompiledResult, ts: float) -> Outcome:
+    checks = "; ".join(check.summary() for check in result.checks)
+    if result.status != STATUS_OK:
+        time = result.step * ts
+        joint = result.joint + 1
+        return Outcome(None, "diverged", None, time, joint, "compiled", checks)
+    metrics = [JointMetrics(float(np.degrees(e)), float(np.degrees(r)), float(u))
+               for e, r, u in zip(result.max_error, result.rms_error, result.max_torque, strict=True)]  # fmt: skip
+    return Outcome(metrics, "ok", result.saturated_fraction, None, None, "compiled", checks)
+
+
+def run_outcome(spec: RunSpec, engine: str = "auto") -> Outcome:
+    """Run ``spec`` and keep its metrics; a divergence is an outcome, not an exception.
+
+    Args:
+        spec: The run.
+        engine: ``auto`` (compiled where the controller has a compiled step), ``compiled`` (refuse
+            a controller without one) or ``pinocchio``.
+
+    Raises:
+        AmfcPinError: for an unknown engine, ``compiled`` for a controller without a compiled
+            step, or a compiled plant that fails its check against ``pinocchio.aba``.
+    """
+    if engine not in ENGINES:
+        raise AmfcPinError(f"unknown engine {engine!r}; accepted: {', '.join(ENGINES)}")
+    if engine != "pinocchio":
+        problem = compiled_problem(spec)
+        if problem is not None:
+            return _from_compiled(run_compiled(problem, record=False), spec.ts)
+        if engine == "compiled":
+            raise AmfcPinError(f"controller {spec.controller!r} (this design) has no compiled step; use engine auto")
+    try:
+        result = run(spec)
+    except SimulationDiverged as exc:
+        return Outcome(None, "diverged", None, exc.time, exc.joint, "pinocchio")
+    return Outcome(joint_metrics(result), "ok", result.saturated_fraction, None, None, "pinocchio")
+
+
+__all__ = ["ENGINES", "STATUS_TORQUE", "Outcome", "compiled_problem", "run_outcome"]
