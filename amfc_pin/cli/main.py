@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib.metadata
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -33,26 +32,15 @@ from ..study.paper_study import (
 )
 from ..study.spec import BELIEFS, DEFAULT_DURATION, RunSpec, build_controller, joint_metrics, run
 from ..validate import choice, finite_number
+from . import commands
 
 T = TypeVar("T")
 DEFAULT_OUT = Path("results")
 DEFAULT_TUNE_OUT = Path("tune")
 DEFAULT_EVALUATE_OUT = Path("evaluate")
 
-EPILOG = """examples:
-  amfc-pin reproduce                      # Tables II-IV and Figs 2-3 into results/
-  amfc-pin simulate --controller amfc --command ramp --payload 5 --plot run.png
-  amfc-pin compare --command step --payloads 0,2.5,5 --out compare.csv
-  amfc-pin opcount --out opcount.csv --plot opcount.png
-  amfc-pin bench --out bench.csv
-"""
-
-
-class _Parser(argparse.ArgumentParser):
-    """argparse whose usage errors are one line and exit 2, like every other bad input."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        raise AmfcPinError(f"{message} (see '{self.prog} --help')")
+EPILOG = commands.EPILOG
+_Parser = commands.Parser
 
 
 def _argument(parse: Callable[[str], T]) -> Callable[[str], T]:
@@ -263,25 +251,15 @@ def _check_buildable(specs: list[RunSpec]) -> None:
             built.add((spec.controller, spec.command, spec.belief))
 
 
-def _version() -> str:
-    try:
-        return importlib.metadata.version("amfc-pin")
-    except importlib.metadata.PackageNotFoundError:
-        return "unknown (not installed)"
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``amfc-pin``."""
-    parser = _Parser(prog="amfc-pin", description=__doc__.splitlines()[0], epilog=EPILOG,
-                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
-    parser.add_argument("--version", action="version", version=f"amfc-pin {_version()}")
-    sub = parser.add_subparsers(dest="command_name", metavar="COMMAND", required=True, parser_class=_Parser)
+    parser, sub = commands.top_parser()
 
-    p = sub.add_parser("reproduce", help="the paper's study: tracking.csv, Tables II-IV, Figs 2-3")
+    p = sub.add_parser("reproduce", help=commands.COMMANDS["reproduce"])
     p.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (results/)")
     _add_run_options(p)
 
-    p = sub.add_parser("simulate", help="one closed-loop run with a printed summary")
+    p = sub.add_parser("simulate", help=commands.COMMANDS["simulate"])
     p.add_argument("--controller", default="amfc", help=f"one of {', '.join(registry.names())} (amfc)")
     p.add_argument("--command", default="step", help="step|ramp (step)")
     p.add_argument("--payload", type=_number("payload [kg]", 0.0), default=0.0, help="true payload [kg] (0)")
@@ -289,7 +267,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", type=Path, default=None, help="write a PNG of the run")
     _add_run_options(p)
 
-    p = sub.add_parser("compare", help="controllers × payloads on one command, as one table")
+    p = sub.add_parser("compare", help=commands.COMMANDS["compare"])
     p.add_argument("--controllers", type=_controller_list, default=list(registry.names()),
                    help=f"comma-separated ({','.join(registry.names())})")  # fmt: skip
     p.add_argument("--command", default="step", help="step|ramp (step)")
@@ -298,18 +276,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=None, help="write the table (tracking.csv columns) to this CSV")
     _add_run_options(p)
 
-    p = sub.add_parser("opcount", help="Table IV: operations per control step, counted by execution")
+    p = sub.add_parser("opcount", help=commands.COMMANDS["opcount"])
     p.add_argument("--robots", type=_robot_list, default=None,
                    help="comma-separated robots (puma600,ur5,xarm7,chain-2 … chain-30)")  # fmt: skip
     p.add_argument("--out", type=Path, default=None, help="write the counts to this CSV")
     p.add_argument("--plot", type=Path, default=None, help="write a log-log PNG of cost against n")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
-    p = sub.add_parser("bench", help="pytest-benchmark step timings, as a CSV report")
+    p = sub.add_parser("bench", help=commands.COMMANDS["bench"])
     p.add_argument("--out", type=Path, default=None, help="write the report to this CSV")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
-    p = sub.add_parser("tune", help="one tuning procedure for every controller, on the paper's six cells")
+    p = sub.add_parser("tune", help=commands.COMMANDS["tune"])
     p.add_argument("--controller", type=_controller_list, default=None, metavar="NAME[,NAME…]",
                    help="controllers to tune (every registered one)")  # fmt: skip
     p.add_argument("--out", type=Path, default=DEFAULT_TUNE_OUT, help="output folder: tune.csv, pareto.png,"
@@ -323,7 +301,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=_count("--workers"), default=None, help="processes (one per core)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
-    p = sub.add_parser("evaluate", help="held-out scenarios under rated limits, every controller tuned")
+    p = sub.add_parser("evaluate", help=commands.COMMANDS["evaluate"])
     p.add_argument("--out", type=Path, default=DEFAULT_EVALUATE_OUT,
                    help="output folder: evaluation.csv, evaluation.png, summary (evaluate/)")  # fmt: skip
     p.add_argument("--controllers", type=_controller_list, default=None,
@@ -331,7 +309,51 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--drives", type=_drive_list, default=None, help="comma-separated (ideal,puma560)")
     p.add_argument("--workers", type=_count("--workers"), default=None, help="processes (one per core)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    p = sub.add_parser("sweep", help=commands.COMMANDS["sweep"])
+    p.add_argument("spec", metavar="SPEC.toml", help="a sweep spec (TOML), or a shipped one by name:"
+                   f" {', '.join(_shipped_specs())}")  # fmt: skip
+    p.add_argument("--out", type=Path, required=True, help="output folder: runs.csv, summary.csv, summary.png")
+    p.add_argument(
+        "--workers",
+        type=_count("--workers"),
+        default=None,
+        help="worker processes of a local Dask cluster, one per core by default; 1 runs in this process",
+    )
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on the existing Dask cluster at ADDRESS (tcp://HOST:PORT) instead")  # fmt: skip
+    p.add_argument("--resume", action="store_true", help="run only the runs missing from --out, then merge")
+    p.add_argument("--limit", type=_count("--limit"), default=None,
+                   help="run only this many of the run ids, spread evenly (a small-size check)")  # fmt: skip
+    p.add_argument("--samples", type=_count("--samples"), default=None, help="monte-carlo: this many samples instead")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     return parser
+
+
+def _shipped_specs() -> list[str]:
+    """Names of the sweep specs shipped as package data (``amfc_pin/study/sweeps/*.toml``)."""
+    import importlib.resources
+
+    folder = importlib.resources.files("amfc_pin.study").joinpath("sweeps")
+    return sorted(p.name.removesuffix(".toml") for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def _sweep_text(spec: str) -> str:
+    """The TOML text of ``spec``: a file, or a shipped spec by name (with or without ``.toml``)."""
+    import importlib.resources
+
+    path = Path(spec)
+    if path.is_file():
+        try:
+            return path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            raise AmfcPinError(f"cannot read sweep spec {spec!r}: {exc}") from None
+    name = path.name.removesuffix(".toml")
+    if path.parent == Path(".") and name in _shipped_specs():
+        return importlib.resources.files("amfc_pin.study").joinpath("sweeps", f"{name}.toml").read_text("utf-8")
+    raise AmfcPinError(
+        f"no sweep spec file {spec!r}; give a TOML file or a shipped spec: {', '.join(_shipped_specs())}"
+    )
 
 
 def _count(flag: str, minimum: int = 1) -> Callable[[str], int]:
@@ -617,6 +639,22 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return _grid_exit_code(cells, str(paths[0]))
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from ..report.sweeps import default_workers, run_sweep
+    from ..study.sweep import parse
+
+    spec = parse(_sweep_text(args.spec), limit=args.limit, samples=args.samples)
+    if args.scheduler is not None and args.workers is not None:
+        raise AmfcPinError("--scheduler runs on that cluster's workers; drop --workers")
+    workers = args.workers or default_workers()
+    report = run_sweep(spec, args.out, workers, args.scheduler, args.resume, args.quiet)
+    where = f"the cluster at {args.scheduler}" if args.scheduler else f"{report.workers} worker(s)"
+    print(f"{spec.name}: {report.total} runs ({report.ran} run now, {report.diverged} diverged) on {where}"
+          f" in {report.wall_s:.1f} s")  # fmt: skip
+    print("wrote " + ", ".join(str(p) for p in report.outputs))
+    return ExitCode.OK
+
+
 COMMAND_HANDLERS = {
     "reproduce": _cmd_reproduce,
     "simulate": _cmd_simulate,
@@ -625,6 +663,7 @@ COMMAND_HANDLERS = {
     "bench": _cmd_bench,
     "tune": _cmd_tune,
     "evaluate": _cmd_evaluate,
+    "sweep": _cmd_sweep,
 }
 
 

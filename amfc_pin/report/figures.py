@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -16,6 +17,8 @@ from .files import save_figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
+
+    from ..study.sweep import RunRecord, SweepSpec
 
 LOAD_STYLES = dict(zip(LOADS_KG, (("-", "tab:blue"), ("--", "tab:orange"), ("-.", "tab:red")), strict=True))
 
@@ -211,5 +214,103 @@ def evaluation_figure(errors: dict[tuple[str, str, bool], list[float]], controll
         ax.legend(fontsize=8)
     axes[0].set_ylabel("max tracking error over joints, per scenario [deg]")
     fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def _numeric(values: Sequence[str]) -> list[float] | None:
+    try:
+        return [float(v) for v in values]
+    except ValueError:
+        return None
+
+
+def sweep_figure(spec: SweepSpec, recs: Sequence[RunRecord]) -> Figure:
+    """A sweep's max error against each axis, per controller.
+
+    Each panel holds one axis: the median over the other axes (solid) and the 95th percentile (dashed)
+    of each run's max error over joints [deg]; diverged runs are counted in the legend. Monte-carlo
+    axes drawn from a distribution are scatter plots of every run.
+    """
+    from ..study.sweep import column_name, discrete_axes
+
+    panels = [a for a in discrete_axes(spec) if len(spec.axes[a]) > 1]
+    panels += [a for a, v in spec.axes.items() if a != "controller" and not isinstance(v, list)]
+    panels = panels or ["controller"]
+    cols = min(3, len(panels))
+    rows = math.ceil(len(panels) / cols)
+    fig = _figure((5.0 * cols, 3.6 * rows + 0.6))
+    axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
+    controllers = spec.controllers()
+    colors = {c: f"C{i}" for i, c in enumerate(controllers)}
+    for ax, axis in zip(axes, panels, strict=False):
+        column = column_name(axis)
+        for controller in controllers:
+            mine = [r for r in recs if r.values.get("controller", controllers[0]) == controller]
+            if axis != "controller" and not isinstance(spec.axes[axis], list):
+                ok = [r for r in mine if r.max_error_deg is not None]
+                ax.scatter([float(r.values[column]) for r in ok], [r.max_error_deg for r in ok], s=6, alpha=0.5,
+                           color=colors[controller], label=controller)  # fmt: skip
+                continue
+            values = list(dict.fromkeys(r.values[column] for r in mine))
+            xs = _numeric(values) if axis != "controller" else None
+            positions = xs if xs is not None else list(range(len(values)))
+            med, p95, div = [], [], 0
+            for value in values:
+                errors = [r.max_error_deg for r in mine if r.values[column] == value and r.max_error_deg is not None]
+                div += sum(r.diverged for r in mine if r.values[column] == value)
+                med.append(float(np.median(errors)) if errors else np.nan)
+                p95.append(float(np.percentile(errors, 95)) if errors else np.nan)
+            label = controller + (f" ({div} diverged)" if div else "")
+            ax.plot(positions, med, "o-", color=colors[controller], label=label)
+            ax.plot(positions, p95, "--", color=colors[controller], alpha=0.6)
+            if xs is None:
+                ax.set_xticks(positions, values, rotation=20, fontsize=8)
+        ax.set(xlabel=column, ylabel="max |x - q| over joints [deg]", yscale="log")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    for ax in axes[len(panels) :]:
+        ax.set_visible(False)
+    fig.suptitle(f"{spec.name}: {len(recs)} runs ({spec.mode}); median solid, 95th percentile dashed")
+    fig.tight_layout()
+    return fig
+
+
+def stability_figure(spec: SweepSpec, recs: Sequence[RunRecord]) -> Figure:
+    """Stable (o) and diverged (x) runs over the spec's ``figure.x`` and ``figure.y`` axes, with the boundary.
+
+    A point is diverged if any run at it diverged. The boundary at each x lies between the largest
+    stable y below the smallest diverged y and that diverged y (their geometric mean, on log axes).
+    """
+    from ..study.sweep import column_name
+
+    cx, cy = column_name(spec.figure["x"]), column_name(spec.figure["y"])
+    points: dict[tuple[float, float], bool] = {}
+    for r in recs:
+        key = (float(r.values[cx]), float(r.values[cy]))
+        points[key] = points.get(key, False) or r.diverged
+    fig = _figure((7.5, 5.5))
+    ax = fig.subplots()
+    stable = [k for k, d in points.items() if not d]
+    broken = [k for k, d in points.items() if d]
+    if stable:
+        ax.scatter(*zip(*stable, strict=True), marker="o", color="tab:green", label="stable")
+    if broken:
+        ax.scatter(*zip(*broken, strict=True), marker="x", color="tab:red", s=50, label="diverged")
+    boundary = []
+    for x in sorted({k[0] for k in points}):
+        ys = sorted((k[1], d) for k, d in points.items() if k[0] == x)
+        first_bad = next((y for y, d in ys if d), None)
+        if first_bad is None:
+            continue
+        below = [y for y, d in ys if not d and y < first_bad]
+        if below:
+            boundary.append((x, math.sqrt(below[-1] * first_bad) if below[-1] > 0 else 0.5 * first_bad))
+    if boundary:
+        ax.plot(*zip(*boundary, strict=True), "k-", lw=1.5, label="stability boundary")
+    ax.set(xlabel=cx, ylabel=cy, xscale="log", yscale="log",
+           title=f"{spec.name}: {len(recs)} runs, stable or diverged")  # fmt: skip
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
     fig.tight_layout()
     return fig

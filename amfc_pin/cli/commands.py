@@ -1,0 +1,87 @@
+"""The command table and the light parser: ``amfc-pin --help`` and ``--version`` without numpy, Pinocchio or numba.
+
+:func:`run_cli` builds :mod:`amfc_pin.cli.main`'s full parser (which imports the registry and so the
+controllers) only when a subcommand is named; the top-level help, ``--version`` and usage errors come
+from :func:`light_parser`, which has the same top-level options and subcommands with the same help
+lines (``tests/test_cli.py`` checks that both print the same help).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+import sys
+
+from ..errors import AmfcPinError, ExitCode
+
+DESCRIPTION = "The ``amfc-pin`` command line: a thin layer over the study, the reports and the figures."
+COMMANDS = {
+    "reproduce": "the paper's study: tracking.csv, Tables II-IV, Figs 2-3",
+    "simulate": "one closed-loop run with a printed summary",
+    "compare": "controllers × payloads on one command, as one table",
+    "opcount": "Table IV: operations per control step, counted by execution",
+    "bench": "pytest-benchmark step timings, as a CSV report",
+    "tune": "one tuning procedure for every controller, on the paper's six cells",
+    "evaluate": "held-out scenarios under rated limits, every controller tuned",
+    "sweep": "many runs from a TOML spec (grid or monte-carlo) on Dask: runs.csv, summary.csv, figures",
+}
+EPILOG = """examples:
+  amfc-pin reproduce                      # Tables II-IV and Figs 2-3 into results/
+  amfc-pin simulate --controller amfc --command ramp --payload 5 --plot run.png
+  amfc-pin compare --command step --payloads 0,2.5,5 --out compare.csv
+  amfc-pin opcount --out opcount.csv --plot opcount.png
+  amfc-pin bench --out bench.csv
+  amfc-pin sweep robustness --out robustness   # a shipped spec (sweeps/robustness.toml)
+"""
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse whose usage errors are one line and exit 2, like every other bad input."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        """Raise the usage error as :class:`AmfcPinError` (one line, exit 2)."""
+        raise AmfcPinError(f"{message} (see '{self.prog} --help')")
+
+
+def version() -> str:
+    """The installed version of amfc-pin."""
+    try:
+        return importlib.metadata.version("amfc-pin")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown (not installed)"
+
+
+def top_parser() -> tuple[argparse.ArgumentParser, argparse._SubParsersAction]:
+    """The top-level parser and its subcommand action (no subcommand added yet)."""
+    parser = Parser(prog="amfc-pin", description=DESCRIPTION.splitlines()[0], epilog=EPILOG,
+                    formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser.add_argument("--version", action="version", version=f"amfc-pin {version()}")
+    sub = parser.add_subparsers(dest="command_name", metavar="COMMAND", required=True, parser_class=Parser)
+    return parser, sub
+
+
+def light_parser() -> argparse.ArgumentParser:
+    """The top level only: every subcommand with its help line, none of their options."""
+    parser, sub = top_parser()
+    for name, text in COMMANDS.items():
+        sub.add_parser(name, help=text)
+    return parser
+
+
+def _names_a_command(argv: list[str]) -> bool:
+    return any(arg in COMMANDS for arg in argv if not arg.startswith("-"))
+
+
+def run_cli(argv: list[str] | None = None) -> int:
+    """Parse ``argv`` and run the command; returns the exit code (:func:`amfc_pin.cli.main.run_cli`)."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if _names_a_command(argv):
+        from .main import run_cli as full
+
+        return full(argv)
+    try:
+        light_parser().parse_args(argv)
+    except AmfcPinError as exc:
+        print(f"amfc-pin: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return ExitCode.BAD_INPUT
+    return ExitCode.OK  # unreachable: without a command argparse prints help, a version or an error

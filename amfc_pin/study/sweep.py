@@ -1,0 +1,603 @@
+"""Sweeps: a TOML description of many runs, each a pure function of (spec, run id), and their summary.
+
+A sweep spec (``amfc-pin sweep SPEC.toml``; ``sweeps/robustness.toml`` is an example)::
+
+    name = "robustness"          # a label for the figures
+    mode = "grid"                # "grid": the product of the axes; "monte-carlo": ``samples`` draws
+    seed = 13                    # every run's seed is drawn from (seed, run id)
+    designs = "default"          # or "tuned": the shipped tuned designs (study/tuned.json)
+
+    [fixed]                      # settings every run shares (any axis name, one value)
+    duration = 4.0
+
+    [axes]                       # grid: a list of values per axis; monte-carlo: a distribution
+    controller = ["amfc", "computed-torque"]      # or "all": every registered controller
+    payload = [0.0, 5.0, 10.0]
+
+    [figure]                     # optional: kind = "marginals" (default) or "stability" with x, y axes
+    kind = "stability"
+    x = "ts"
+    y = "design.f_prime"
+
+The axis names (:data:`AXES`) are :class:`~amfc_pin.study.spec.RunSpec` fields with their units:
+``controller``, ``command``, ``payload`` [kg], ``ts`` [s], ``duration`` [s], ``belief``, ``omega``
+[rad/s], ``zeta``, ``drive``, ``torque_limit`` (``"none"``, ``"rated"`` or three numbers [N·m]),
+``noise_q`` [rad], ``noise_qd`` [rad/s], ``encoder_counts`` [counts/rev], ``delay`` [samples],
+``model_error`` [-], and ``design.FIELD`` for a field of the controllers' design (every swept
+controller must have it). A monte-carlo axis is a list (a uniform choice), or one of
+``{uniform = [lo, hi]}``, ``{loguniform = [lo, hi]}``, ``{normal = [mean, sd]}``,
+``{integers = [lo, hi]}`` (inclusive).
+
+Run ids are 0 … total-1: for a grid, the product in axis order (the first axis slowest); for
+monte-carlo, one draw each from ``numpy.random.default_rng`` on (seed, run id). A run's own seed
+(noise, model error) is drawn from (seed, run id) too, so any run can be run alone, anywhere, in any
+order, and give the same row. Everything is checked when the spec is read, before any run: a bad key,
+type, value or an empty axis is refused in one line naming it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+import sys
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..control import registry
+from ..errors import AmfcPinError
+from ..plant.drive import RATED_TORQUE_NM
+from .engine import ENGINES, run_outcome
+from .spec import RunSpec, build_controller
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+MODES = ("grid", "monte-carlo")
+DESIGN_SETS = ("default", "tuned")
+FIGURES = ("marginals", "stability")
+DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers")
+TOP_KEYS = ("name", "mode", "seed", "samples", "designs", "engine", "fixed", "axes", "figure")
+FIGURE_KEYS = ("kind", "x", "y")
+MAX_RUNS = 1_000_000
+DRAW_STREAM = 0xA5  # SeedSequence spawn key of a monte-carlo run's draws
+SEED_STREAM = 0x5E  # ... and of its own seed
+
+# axis name -> (TOML type check, what it is, RunSpec field)
+_NUMBER = "a number"
+_TEXT = "a text"
+_WHOLE = "a whole number"
+AXES: dict[str, str] = {
+    "controller": _TEXT,
+    "command": _TEXT,
+    "payload": _NUMBER,
+    "ts": _NUMBER,
+    "duration": _NUMBER,
+    "belief": _TEXT,
+    "omega": _NUMBER,
+    "zeta": _NUMBER,
+    "drive": _TEXT,
+    "torque_limit": "none, rated or three numbers [N·m]",
+    "noise_q": _NUMBER,
+    "noise_qd": _NUMBER,
+    "encoder_counts": _WHOLE,
+    "delay": _WHOLE,
+    "model_error": _NUMBER,
+}
+METRIC_COLUMNS = (
+    "joint",
+    "status",
+    "max_error_deg",
+    "rms_error_deg",
+    "max_abs_torque_nm",
+    "saturated_fraction",
+    "diverged_time_s",
+    "diverged_joint",
+    "engine",
+    "plant_check",
+)
+SUMMARY_COLUMNS = (
+    "controller",
+    "axis",
+    "value",
+    "runs",
+    "diverged",
+    "median_max_error_deg",
+    "p95_max_error_deg",
+    "worst_max_error_deg",
+    "peak_torque_nm",
+)
+
+
+def _fail(key: str, message: str) -> AmfcPinError:
+    return AmfcPinError(f"sweep spec: {key}: {message}")
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A parsed, checked sweep spec.
+
+    Attributes:
+        name: Label of the sweep.
+        mode: ``grid`` or ``monte-carlo``.
+        seed: The sweep's seed.
+        samples: Monte-carlo draws (None for a grid).
+        designs: ``default`` or ``tuned``.
+        engine: ``auto`` (compiled where possible), ``compiled`` or ``pinocchio``.
+        fixed: Settings shared by every run, axis name → value.
+        axes: Axis name → list of values (grid) or distribution (monte-carlo), in the spec's order.
+        figure: ``kind``, and for a stability map ``x`` and ``y`` axis names.
+        text: The spec's TOML text (what was read).
+        limit: Run only this many of the run ids, spread evenly (a small-size run); None for all.
+    """
+
+    name: str
+    mode: str
+    seed: int
+    samples: int | None
+    designs: str
+    engine: str
+    fixed: dict[str, Any]
+    axes: dict[str, Any]
+    figure: dict[str, str]
+    text: str
+    limit: int | None = None
+
+    @property
+    def total(self) -> int:
+        """Run ids of the whole sweep."""
+        if self.mode == "monte-carlo":
+            return int(self.samples or 0)
+        return math.prod(len(v) for v in self.axes.values())
+
+    def run_ids(self) -> list[int]:
+        """The run ids to run: all, or ``limit`` of them spread evenly over 0 … total-1."""
+        total = self.total
+        if self.limit is None or self.limit >= total:
+            return list(range(total))
+        return sorted({i * total // self.limit for i in range(self.limit)})
+
+    def digest(self) -> str:
+        """A fingerprint of what the sweep computes (its text and its size), for ``--resume``."""
+        return hashlib.sha256(f"{self.text}\0{self.limit}\0{self.samples}".encode()).hexdigest()
+
+    def columns(self) -> tuple[str, ...]:
+        """Runs.csv's columns: run id, seed, every axis, then the metrics."""
+        return ("run_id", "seed", *(column_name(a) for a in self.axes), *METRIC_COLUMNS)
+
+    def controllers(self) -> list[str]:
+        """The controllers the sweep runs."""
+        return list(self.axes.get("controller", [self.fixed.get("controller", "amfc")]))
+
+    def axis_values(self, run_id: int) -> dict[str, Any]:
+        """Axis name → value of run ``run_id``."""
+        if not 0 <= run_id < self.total:
+            raise AmfcPinError(f"run id {run_id} is outside 0 … {self.total - 1}")
+        if self.mode == "grid":
+            out = {}
+            rest = run_id
+            sizes = [len(v) for v in self.axes.values()]
+            for (name, values), later in zip(self.axes.items(), _suffix_products(sizes), strict=True):
+                out[name] = values[rest // later]
+                rest %= later
+            return out
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(DRAW_STREAM, run_id)))
+        return {name: _draw(rng, dist) for name, dist in self.axes.items()}
+
+    def run_seed(self, run_id: int) -> int:
+        """The seed of run ``run_id`` (its noise and model error), from the sweep's seed and the id."""
+        return int(np.random.SeedSequence(self.seed, spawn_key=(SEED_STREAM, run_id)).generate_state(1)[0])
+
+    def run_spec(self, run_id: int) -> RunSpec:
+        """The :class:`RunSpec` of run ``run_id``."""
+        return _run_spec({**self.fixed, **self.axis_values(run_id)}, self.run_seed(run_id), self.designs)
+
+
+def _suffix_products(sizes: Sequence[int]) -> list[int]:
+    out, acc = [], 1
+    for size in reversed(sizes):
+        out.append(acc)
+        acc *= size
+    return out[::-1]
+
+
+def _draw(rng: np.random.Generator, dist: Any) -> Any:
+    if isinstance(dist, list):
+        return dist[int(rng.integers(len(dist)))]
+    (kind, (a, b)), = dist.items()  # fmt: skip
+    if kind == "uniform":
+        return float(rng.uniform(a, b))
+    if kind == "loguniform":
+        return float(math.exp(rng.uniform(math.log(a), math.log(b))))
+    if kind == "normal":
+        return float(rng.normal(a, b))
+    return int(rng.integers(a, b + 1))
+
+
+def column_name(axis: str) -> str:
+    """The runs.csv column of an axis (``design.f_prime`` → ``design_f_prime``)."""
+    return axis.replace(".", "_")
+
+
+def _torque_limit(value: Any) -> tuple[float, ...] | None:
+    if value == "none":
+        return None
+    if value == "rated":
+        return RATED_TORQUE_NM
+    return tuple(float(v) for v in value)
+
+
+_designs_cache: dict[str, dict[str, Any]] = {}
+
+
+def _design_set(which: str) -> dict[str, Any]:
+    if which not in _designs_cache:
+        if which == "tuned":
+            from .evaluate import tuned_designs
+
+            _designs_cache[which] = tuned_designs()[0]
+        else:
+            _designs_cache[which] = {}
+    return _designs_cache[which]
+
+
+def _run_spec(values: dict[str, Any], seed: int, designs: str) -> RunSpec:
+    controller = values.get("controller", "amfc")
+    entry = registry.get(controller)
+    base = _design_set(designs).get(controller) or entry.default_design()
+    design_changes = {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("design.")}
+    design = dataclasses.replace(base, **design_changes) if design_changes else _design_set(designs).get(controller)
+    fields = {k: v for k, v in values.items() if not k.startswith("design.") and k != "controller"}
+    if "torque_limit" in fields:
+        fields["torque_limit"] = _torque_limit(fields["torque_limit"])
+    return RunSpec(controller, design=design, seed=seed, **fields)
+
+
+# --------------------------------------------------------------------------------------------------
+# Reading and checking a spec
+# --------------------------------------------------------------------------------------------------
+
+
+def _check_value(key: str, axis: str, value: Any) -> Any:
+    """One axis value's TOML type; returns it normalized (ints as floats for number axes)."""
+    if axis.startswith("design."):  # the design dataclass checks the value itself
+        if _is_number(value):
+            return float(value)
+        if isinstance(value, (str, bool)) or (isinstance(value, list) and all(_is_number(v) for v in value)):
+            return value
+        raise _fail(key, f"takes a number, a text, true/false or a list of numbers, got {value!r}")
+    kind = AXES[axis]
+    if axis == "torque_limit":
+        if value in ("none", "rated"):
+            return value
+        if isinstance(value, list) and len(value) == 3 and all(_is_number(v) for v in value):
+            return [float(v) for v in value]
+        raise _fail(key, f"takes {kind}, got {value!r}")
+    if kind == _TEXT:
+        if not isinstance(value, str):
+            raise _fail(key, f"takes {kind}, got {value!r}")
+        return value
+    if kind == _WHOLE:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise _fail(key, f"takes {kind}, got {value!r}")
+        return value
+    if not _is_number(value):
+        raise _fail(key, f"takes {kind}, got {value!r}")
+    return float(value)
+
+
+def _is_number(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float))
+
+
+def _axis_name(key: str, name: str, design_fields: dict[str, set[str]]) -> None:
+    if name.startswith("design."):
+        field = name.split(".", 1)[1]
+        lacking = [c for c, fields in design_fields.items() if field not in fields]
+        if lacking:
+            raise _fail(key, f"the design of {', '.join(lacking)} has no field {field!r}")
+        return
+    if name not in AXES:
+        raise _fail(key, f"unknown axis {name!r}; accepted: {', '.join(AXES)}, design.FIELD")
+
+
+def parse(text: str, limit: int | None = None, samples: int | None = None) -> SweepSpec:
+    """Read and check a sweep spec's TOML ``text``; ``limit`` and ``samples`` shrink it (``--limit``, ``--samples``).
+
+    Every run's :class:`RunSpec` is built (and each distinct controller once), so nothing bad is
+    found after the sweep started.
+
+    Raises:
+        AmfcPinError: one line naming the key, for any bad key, type, value or empty axis.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise AmfcPinError(f"sweep spec is not valid TOML: {exc}") from None
+    for key in data:
+        if key not in TOP_KEYS:
+            raise _fail(key, f"unknown key; accepted: {', '.join(TOP_KEYS)}")
+    name = data.get("name", "sweep")
+    if not isinstance(name, str) or not name:
+        raise _fail("name", f"takes a text, got {name!r}")
+    mode = data.get("mode", "grid")
+    if mode not in MODES:
+        raise _fail("mode", f"takes one of {', '.join(MODES)}, got {mode!r}")
+    seed = data.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise _fail("seed", f"takes a whole number ≥ 0, got {seed!r}")
+    designs = data.get("designs", "default")
+    if designs not in DESIGN_SETS:
+        raise _fail("designs", f"takes one of {', '.join(DESIGN_SETS)}, got {designs!r}")
+    engine = data.get("engine", "auto")
+    if engine not in ENGINES:
+        raise _fail("engine", f"takes one of {', '.join(ENGINES)}, got {engine!r}")
+    if mode == "monte-carlo":
+        drawn = data.get("samples") if samples is None else samples
+        if isinstance(drawn, bool) or not isinstance(drawn, int) or not 1 <= drawn <= MAX_RUNS:
+            raise _fail("samples", f"monte-carlo takes a whole number of samples 1 … {MAX_RUNS:,}, got {drawn!r}")
+    elif "samples" in data or samples is not None:
+        raise _fail("samples", "only a monte-carlo sweep takes samples (this one is a grid)")
+    else:
+        drawn = None
+    for table in ("fixed", "axes", "figure"):
+        if table in data and not isinstance(data[table], dict):
+            raise _fail(table, f"must be a table ([{table}]), got {data[table]!r}")
+    axes_raw = data.get("axes", {})
+    if not axes_raw:
+        raise _fail("axes", "a sweep needs at least one axis")
+    fixed_raw = data.get("fixed", {})
+    controllers = _controllers(axes_raw, fixed_raw, mode)
+    design_fields = {c: {f.name for f in dataclasses.fields(registry.get(c).design_type)} for c in controllers}
+    fixed = {}
+    for axis, value in fixed_raw.items():
+        key = f"fixed.{axis}"
+        _axis_name(key, axis, design_fields)
+        if axis in axes_raw:
+            raise _fail(key, "is an axis too; give it in [axes] or [fixed], not both")
+        fixed[axis] = _check_value(key, axis, value)
+    axes: dict[str, Any] = {}
+    for axis, values in axes_raw.items():
+        key = f"axes.{axis}"
+        _axis_name(key, axis, design_fields)
+        if axis == "controller":  # a list (a grid's values, a monte-carlo choice)
+            axes[axis] = controllers
+            continue
+        axes[axis] = _axis(key, axis, values, mode)
+    figure = _figure(data.get("figure", {}), axes)
+    spec = SweepSpec(name, mode, seed, drawn, designs, engine, fixed, axes, figure, text, limit)
+    if spec.total > MAX_RUNS:
+        raise _fail("axes", f"the grid has {spec.total:,} runs; at most {MAX_RUNS:,} are accepted")
+    if limit is not None and limit < 1:
+        raise AmfcPinError(f"--limit takes a whole number ≥ 1, got {limit}")
+    _check_runs(spec)
+    return spec
+
+
+def _controllers(axes: dict[str, Any], fixed: dict[str, Any], mode: str) -> list[str]:
+    value = axes.get("controller", fixed.get("controller", "amfc"))
+    key = "axes.controller" if "controller" in axes else "fixed.controller"
+    if value == "all":
+        return list(registry.names())
+    values = [value] if isinstance(value, str) else value
+    if not isinstance(values, list) or not values or not all(isinstance(v, str) for v in values):
+        raise _fail(key, f'takes a controller name, a list of them or "all", got {value!r}')
+    if len(set(values)) != len(values):
+        raise _fail(key, f"lists a controller twice: {values!r}")
+    for v in values:
+        if v not in registry.names():
+            raise _fail(key, f"unknown controller {v!r}; accepted: {', '.join(registry.names())}")
+    return values
+
+
+def _axis(key: str, axis: str, values: Any, mode: str) -> Any:
+    if mode == "grid" or isinstance(values, list):
+        if not isinstance(values, list):
+            raise _fail(key, f"takes a list of values, got {values!r}")
+        if not values:
+            raise _fail(key, "is empty; give at least one value")
+        checked = [_check_value(key, axis, v) for v in values]
+        if len({repr(v) for v in checked}) != len(checked):
+            raise _fail(key, f"lists a value twice: {values!r}")
+        return checked
+    if not isinstance(values, dict) or len(values) != 1:
+        raise _fail(key, f"takes a list (a choice) or one distribution of {', '.join(DISTRIBUTIONS)}, got {values!r}")
+    (kind, bounds), = values.items()  # fmt: skip
+    if kind not in DISTRIBUTIONS:
+        raise _fail(key, f"unknown distribution {kind!r}; accepted: {', '.join(DISTRIBUTIONS)}")
+    if not isinstance(bounds, list) or len(bounds) != 2 or not all(_is_number(b) for b in bounds):
+        raise _fail(f"{key}.{kind}", f"takes two numbers, got {bounds!r}")
+    a, b = bounds
+    if AXES.get(axis) in (_TEXT,) or axis == "torque_limit":
+        raise _fail(key, f"takes a list of choices, not a {kind} distribution")
+    if kind == "integers" and not all(isinstance(v, int) for v in bounds):
+        raise _fail(f"{key}.{kind}", f"takes two whole numbers, got {bounds!r}")
+    if AXES.get(axis) == _WHOLE and kind != "integers":
+        raise _fail(key, f"is a whole number: use {{integers = [lo, hi]}}, not {kind}")
+    if kind == "normal" and not b > 0:
+        raise _fail(f"{key}.{kind}", f"takes [mean, sd] with sd > 0, got {bounds!r}")
+    if kind != "normal" and not a <= b:
+        raise _fail(f"{key}.{kind}", f"takes [lo, hi] with lo ≤ hi, got {bounds!r}")
+    if kind == "loguniform" and not a > 0:
+        raise _fail(f"{key}.{kind}", f"takes [lo, hi] with lo > 0, got {bounds!r}")
+    return {kind: [a, b]}
+
+
+def _figure(figure: dict[str, Any], axes: dict[str, Any]) -> dict[str, str]:
+    for key in figure:
+        if key not in FIGURE_KEYS:
+            raise _fail(f"figure.{key}", f"unknown key; accepted: {', '.join(FIGURE_KEYS)}")
+    kind = figure.get("kind", "marginals")
+    if kind not in FIGURES:
+        raise _fail("figure.kind", f"takes one of {', '.join(FIGURES)}, got {kind!r}")
+    out = {"kind": kind}
+    if kind == "stability":
+        for key in ("x", "y"):
+            name = figure.get(key)
+            if name not in axes:
+                raise _fail(f"figure.{key}", f"a stability map needs an axis name of [axes], got {name!r}")
+            out[key] = name
+    return out
+
+
+def _check_runs(spec: SweepSpec) -> None:
+    """Build every run's RunSpec (and each distinct controller once), naming the first bad one."""
+    built: set[tuple] = set()
+    for run_id in spec.run_ids():
+        values = spec.axis_values(run_id)
+        try:
+            run = spec.run_spec(run_id)
+            key = (run.controller, run.command, run.ts, run.omega, run.zeta, run.belief, repr(run.design))
+            if key not in built:
+                build_controller(run)
+                built.add(key)
+        except AmfcPinError as exc:
+            shown = ", ".join(f"{k} = {v!r}" for k, v in values.items())
+            raise AmfcPinError(f"sweep spec: run {run_id} ({shown}): {exc}") from None
+
+
+# --------------------------------------------------------------------------------------------------
+# Runs and their rows
+# --------------------------------------------------------------------------------------------------
+
+
+def run_rows(spec: SweepSpec, run_id: int) -> list[tuple[object, ...]]:
+    """The runs.csv rows of run ``run_id`` (one per joint): a pure function of (spec, run id)."""
+    values = spec.axis_values(run_id)
+    seed = spec.run_seed(run_id)
+    outcome = run_outcome(spec.run_spec(run_id), spec.engine)
+    shown = [_shown(values[a]) for a in spec.axes]
+    metrics = outcome.metrics or [None] * 3
+    rows = []
+    for joint, m in enumerate(metrics, start=1):
+        rows.append((
+            run_id, seed, *shown, joint, outcome.status,
+            None if m is None else m.max_error_deg, None if m is None else m.rms_error_deg,
+            None if m is None else m.max_abs_torque_nm, outcome.saturated_fraction,
+            outcome.diverged_time_s, outcome.diverged_joint, outcome.engine, outcome.plant_check,
+        ))  # fmt: skip
+    return rows
+
+
+def run_chunk(spec: SweepSpec, run_ids: Sequence[int]) -> list[tuple[object, ...]]:
+    """The rows of several runs (a unit of work on a worker)."""
+    return [row for run_id in run_ids for row in run_rows(spec, run_id)]
+
+
+def _shown(value: Any) -> object:
+    if isinstance(value, list):
+        return " ".join(f"{v:g}" for v in value)
+    return value
+
+
+@dataclass(frozen=True)
+class SummaryRow:
+    """A row of summary.csv: one controller under one condition (an axis at one value, or ``all``).
+
+    Attributes:
+        controller: Controller name.
+        axis: The axis held at ``value`` (its runs.csv column), or ``all``.
+        value: The axis value (as in runs.csv), or empty for ``all``.
+        runs: Runs of the controller under the condition.
+        diverged: How many of them diverged.
+        median_max_error_deg: Median over the runs that finished of the max error (worst joint) [deg].
+        p95_max_error_deg: Its 95th percentile [deg].
+        worst_max_error_deg: Its maximum [deg].
+        peak_torque_nm: Largest commanded |u| over those runs and joints [N·m].
+    """
+
+    controller: str
+    axis: str
+    value: str
+    runs: int
+    diverged: int
+    median_max_error_deg: float | None
+    p95_max_error_deg: float | None
+    worst_max_error_deg: float | None
+    peak_torque_nm: float | None
+
+    def fields(self) -> tuple[object, ...]:
+        """The CSV fields in :data:`SUMMARY_COLUMNS` order."""
+        return tuple(getattr(self, name) for name in SUMMARY_COLUMNS)
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """One run, read back from runs.csv rows: its axis values (as text) and per-run figures.
+
+    Attributes:
+        run_id: The run id.
+        values: runs.csv column → text, for every axis.
+        diverged: Whether it diverged.
+        max_error_deg: Max over joints of the max error [deg]; None if diverged.
+        peak_torque_nm: Max over joints of max |u| [N·m]; None if diverged.
+    """
+
+    run_id: int
+    values: dict[str, str]
+    diverged: bool
+    max_error_deg: float | None
+    peak_torque_nm: float | None
+
+
+def records(spec: SweepSpec, rows: Iterable[dict[str, str]]) -> list[RunRecord]:
+    """Runs.csv rows (as read by ``csv.DictReader``) grouped into one record per run."""
+    by_run: dict[int, list[dict[str, str]]] = {}
+    for row in rows:
+        by_run.setdefault(int(row["run_id"]), []).append(row)
+    out = []
+    for run_id in sorted(by_run):
+        joints = by_run[run_id]
+        diverged = joints[0]["status"] != "ok"
+        values = {column_name(a): joints[0][column_name(a)] for a in spec.axes}
+        error = None if diverged else max(float(j["max_error_deg"]) for j in joints)
+        torque = None if diverged else max(float(j["max_abs_torque_nm"]) for j in joints)
+        out.append(RunRecord(run_id, values, diverged, error, torque))
+    return out
+
+
+def _controller_of(spec: SweepSpec, record: RunRecord) -> str:
+    return record.values.get("controller") or spec.controllers()[0]
+
+
+def discrete_axes(spec: SweepSpec) -> list[str]:
+    """The axes (other than the controller) whose values are a list: the conditions of summary.csv."""
+    return [a for a, v in spec.axes.items() if a != "controller" and isinstance(v, list)]
+
+
+def summarize(spec: SweepSpec, recs: Sequence[RunRecord]) -> list[SummaryRow]:
+    """Summary.csv: per controller, all runs, then each discrete axis at each of its values."""
+    out = []
+    for controller in spec.controllers():
+        mine = [r for r in recs if _controller_of(spec, r) == controller]
+        out.append(_summary_row(controller, "all", "", mine))
+        for axis in discrete_axes(spec):
+            column = column_name(axis)
+            for value in dict.fromkeys(_text(v) for v in spec.axes[axis]):
+                group = [r for r in mine if r.values[column] == value]
+                out.append(_summary_row(controller, column, value, group))
+    return out
+
+
+def _text(value: object) -> str:
+    """A value as runs.csv writes it (report.files.fmt: floats as %.6g)."""
+    shown = _shown(value)
+    return format(shown, ".6g") if isinstance(shown, float) else str(shown)
+
+
+def _summary_row(controller: str, axis: str, value: str, group: Sequence[RunRecord]) -> SummaryRow:
+    errors = np.array([r.max_error_deg for r in group if r.max_error_deg is not None])
+    torques = [r.peak_torque_nm for r in group if r.peak_torque_nm is not None]
+    diverged = sum(r.diverged for r in group)
+    if errors.size == 0:
+        return SummaryRow(controller, axis, value, len(group), diverged, None, None, None, None)
+    return SummaryRow(controller, axis, value, len(group), diverged, float(np.median(errors)),
+                      float(np.percentile(errors, 95)), float(errors.max()), float(max(torques)))  # fmt: skip
+
+
+__all__ = ["AXES", "SUMMARY_COLUMNS", "SummaryRow", "SweepSpec", "parse", "records", "run_chunk", "summarize"]
