@@ -124,8 +124,9 @@ def test_command_writes_the_csv_and_prints_the_table(monkeypatch, tmp_path, caps
         "rounds",
         "ratio_to_amfc",
     ]
-    assert table[1] == ["step", "puma600", "3", "amfc", "0.5", "0.05", "500", "1", "200", "", "42", "33"]
-    assert table[4] == ["step", "puma600", "3", "newton-euler", "1.2", "0.12", "500", "2.4", "200", "", "", ""]
+    none = ["", "", ""]  # workers, runs_per_s, real_time_per_core: sweep rows only
+    assert table[1] == ["step", "puma600", "3", "amfc", "0.5", "0.05", "500", "1", "200", "", "42", "33", *none]
+    assert table[4] == ["step", "puma600", "3", "newton-euler", "1.2", "0.12", "500", "2.4", "200", "", "", "", *none]
     assert table[-1] == [
         "simulator",
         "puma600",
@@ -139,6 +140,7 @@ def test_command_writes_the_csv_and_prints_the_table(monkeypatch, tmp_path, caps
         "80",
         "",
         "",
+        *none,
     ]
     assert len(table) == 1 + len(EXPECTED)
     printed = capsys.readouterr()
@@ -148,6 +150,17 @@ def test_command_writes_the_csv_and_prints_the_table(monkeypatch, tmp_path, caps
     assert any(line.split()[:4] == ["step", "puma600", "3", "newton-euler"] and "2.40" in line for line in lines)
     assert any(line.startswith("simulator") and line.endswith(" 80.0×") for line in lines)
     assert lines[-1] == f"wrote {out}"
+
+
+def test_sweep_rows_report_runs_per_second_and_real_time_per_core() -> None:
+    entry = {"name": "test_sweep[2]", "stats": {"median": 0.5, "iqr": 0.01, "rounds": 3},
+             "extra_info": {"benchmark": "sweep", "robot": "puma600", "n": 3, "controller": "amfc", "workers": 2,
+                            "runs": 100, "simulated_s": 400.0}}  # fmt: skip
+    (row,) = rows_from_json({"benchmarks": [entry]})
+    assert row.runs_per_s == pytest.approx(200.0)
+    assert row.real_time_factor == pytest.approx(800.0)
+    assert row.real_time_per_core == pytest.approx(400.0)
+    assert row.fields()[COLUMNS.index("workers")] == 2
 
 
 def test_command_without_out_only_prints(monkeypatch, tmp_path, capsys) -> None:

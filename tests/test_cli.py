@@ -124,3 +124,17 @@ def test_compare_writes_tracking_columns(tmp_path: Path) -> None:
     assert list(rows[0].keys()) == list(TRACKING_COLUMNS)
     assert len(rows) == 2 * 2 * 3
     assert {r["status"] for r in rows} == {"ok"}
+
+
+def test_the_light_parser_prints_the_full_parsers_help_without_the_heavy_imports() -> None:
+    import subprocess
+    import sys
+
+    from amfc_pin.cli.commands import light_parser
+    from amfc_pin.cli.main import build_parser
+
+    assert light_parser().format_help() == build_parser().format_help()
+    code = "import sys\nfrom amfc_pin.cli.dispatch import run_cli\ntry:\n    run_cli(['--help'])\nexcept SystemExit:\n    pass\n"
+    code += "heavy = [m for m in ('numpy', 'pinocchio', 'numba', 'matplotlib') if m in sys.modules]; print(heavy)"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.stdout.strip().splitlines()[-1] == "[]", proc.stdout + proc.stderr

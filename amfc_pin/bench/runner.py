@@ -21,7 +21,13 @@ from ..errors import AmfcPinError, ExitCode
 from ..report.files import prepare_folder, write_csv
 from ..report.progress import Progress
 
-BENCHMARK_KINDS = ("step", "controller-step", "simulator")  # the ``benchmark`` column, in table order
+BENCHMARK_KINDS = (
+    "step",
+    "controller-step",
+    "simulator",
+    "compiled-loop",
+    "sweep",
+)  # the ``benchmark`` column, in table order
 COLUMNS = (
     "benchmark",
     "robot",
@@ -35,6 +41,9 @@ COLUMNS = (
     "real_time_factor",
     "multiplications",
     "additions",
+    "workers",
+    "runs_per_s",
+    "real_time_per_core",
 )
 
 
@@ -44,7 +53,9 @@ class BenchRow:
 
     Attributes:
         benchmark: ``step`` (the counted per-step computation), ``controller-step`` (a whole
-            :meth:`Controller.step`) or ``simulator`` (a closed-loop run).
+            :meth:`Controller.step`), ``simulator`` (a closed-loop run on Pinocchio),
+            ``compiled-loop`` (the same run on :mod:`amfc_pin.plant.compiled`) or ``sweep`` (a batch
+            of four-second runs, in-process or on a LocalCluster).
         robot: Robot name.
         n: Number of joints.
         controller: Controller name.
@@ -58,6 +69,9 @@ class BenchRow:
         multiplications: The step's counted multiplications (:mod:`amfc_pin.opcount`; ``step``
             rows only), None otherwise.
         additions: The step's counted additions and subtractions, likewise.
+        workers: Worker processes (``sweep`` rows), None otherwise.
+        runs_per_s: Runs completed per second of wall time (``sweep`` rows).
+        real_time_per_core: real_time_factor / workers (``sweep`` and ``compiled-loop`` rows).
     """
 
     benchmark: str
@@ -72,6 +86,9 @@ class BenchRow:
     real_time_factor: float | None = None
     multiplications: int | None = None
     additions: int | None = None
+    workers: int | None = None
+    runs_per_s: float | None = None
+    real_time_per_core: float | None = None
 
     def fields(self) -> tuple[object, ...]:
         """The CSV fields in :data:`COLUMNS` order."""
@@ -102,6 +119,9 @@ def rows_from_json(report: dict) -> list[BenchRow]:
         stats = entry["stats"]
         median = float(stats["median"])
         simulated = info.get("simulated_s")
+        rtf = None if simulated is None else float(simulated) / median
+        workers = info.get("workers")
+        runs = info.get("runs")
         rows.append(
             BenchRow(
                 benchmark=str(info["benchmark"]),
@@ -112,9 +132,12 @@ def rows_from_json(report: dict) -> list[BenchRow]:
                 iqr_us=float(stats["iqr"]) * 1e6,
                 rounds=int(stats["rounds"]),
                 iterations=int(stats.get("iterations", 1)),
-                real_time_factor=None if simulated is None else float(simulated) / median,
+                real_time_factor=rtf,
                 multiplications=info.get("multiplications"),
                 additions=info.get("additions"),
+                workers=None if workers is None else int(workers),
+                runs_per_s=None if runs is None else float(runs) / median,
+                real_time_per_core=None if rtf is None or workers is None else rtf / int(workers),
             )
         )
     return with_ratios(rows)
@@ -124,15 +147,15 @@ def _order(row: BenchRow) -> tuple:
     kind = BENCHMARK_KINDS.index(row.benchmark) if row.benchmark in BENCHMARK_KINDS else len(BENCHMARK_KINDS)
     steps = registry.step_names()
     ctrl = steps.index(row.controller) if row.controller in steps else len(steps)
-    return (kind, row.benchmark, row.n, row.robot, ctrl, row.controller)
+    return (kind, row.benchmark, row.n, row.robot, ctrl, row.controller, row.workers or 0)
 
 
 def with_ratios(rows: Sequence[BenchRow]) -> list[BenchRow]:
     """``rows`` sorted (benchmark, n, robot, controller), each with its ratio to the AMFC's median."""
-    amfc = {(row.benchmark, row.robot): row.median_us for row in rows if row.controller == "amfc"}
+    amfc = {(row.benchmark, row.robot, row.workers): row.median_us for row in rows if row.controller == "amfc"}
     out = []
     for row in sorted(rows, key=_order):
-        base = amfc.get((row.benchmark, row.robot))
+        base = amfc.get((row.benchmark, row.robot, row.workers))
         ratio = row.median_us / base if base else None
         out.append(dataclasses.replace(row, ratio_to_amfc=ratio))
     return out
@@ -141,7 +164,7 @@ def with_ratios(rows: Sequence[BenchRow]) -> list[BenchRow]:
 def format_table(rows: Sequence[BenchRow]) -> str:
     """A fixed-width text table of ``rows``: one line per benchmark, a blank line between kinds."""
     header = f"{'benchmark':<16} {'robot':<8} {'n':>2}  {'controller':<21} {'median [µs]':>12} {'IQR [µs]':>10}"
-    header += f" {'× amfc':>8} {'real time':>10}"
+    header += f" {'× amfc':>8} {'real time':>10} {'runs/s':>8} {'per core':>9}"
     lines = [header, "-" * len(header)]
     previous = None
     for row in rows:
@@ -150,9 +173,11 @@ def format_table(rows: Sequence[BenchRow]) -> str:
         previous = row.benchmark
         ratio = "" if row.ratio_to_amfc is None else f"{row.ratio_to_amfc:.2f}"
         rtf = "" if row.real_time_factor is None else f"{row.real_time_factor:.1f}×"
+        rate = "" if row.runs_per_s is None else f"{row.runs_per_s:.1f}"
+        core = "" if row.real_time_per_core is None else f"{row.real_time_per_core:.0f}×"
         lines.append(
             f"{row.benchmark:<16} {row.robot:<8} {row.n:>2}  {row.controller:<21} {row.median_us:>12.3f}"
-            f" {row.iqr_us:>10.3f} {ratio:>8} {rtf:>10}"
+            f" {row.iqr_us:>10.3f} {ratio:>8} {rtf:>10} {rate:>8} {core:>9}".rstrip()
         )
     return "\n".join(lines)
 

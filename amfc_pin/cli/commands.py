@@ -1,18 +1,17 @@
 """The command table and the light parser: ``amfc-pin --help`` and ``--version`` without numpy, Pinocchio or numba.
 
-:func:`run_cli` builds :mod:`amfc_pin.cli.main`'s full parser (which imports the registry and so the
-controllers) only when a subcommand is named; the top-level help, ``--version`` and usage errors come
-from :func:`light_parser`, which has the same top-level options and subcommands with the same help
-lines (``tests/test_cli.py`` checks that both print the same help).
+:func:`amfc_pin.cli.dispatch.run_cli` builds :mod:`amfc_pin.cli.main`'s full parser (which imports the
+registry and so the controllers) only when a subcommand is named; the top-level help, ``--version``
+and usage errors come from :func:`light_parser`, which has the same top-level options and
+subcommands with the same help lines (``tests/test_cli.py`` checks that both print the same help).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.metadata
-import sys
 
-from ..errors import AmfcPinError, ExitCode
+from ..errors import AmfcPinError
 
 DESCRIPTION = "The ``amfc-pin`` command line: a thin layer over the study, the reports and the figures."
 COMMANDS = {
@@ -66,22 +65,3 @@ def light_parser() -> argparse.ArgumentParser:
     for name, text in COMMANDS.items():
         sub.add_parser(name, help=text)
     return parser
-
-
-def _names_a_command(argv: list[str]) -> bool:
-    return any(arg in COMMANDS for arg in argv if not arg.startswith("-"))
-
-
-def run_cli(argv: list[str] | None = None) -> int:
-    """Parse ``argv`` and run the command; returns the exit code (:func:`amfc_pin.cli.main.run_cli`)."""
-    argv = sys.argv[1:] if argv is None else list(argv)
-    if _names_a_command(argv):
-        from .main import run_cli as full
-
-        return full(argv)
-    try:
-        light_parser().parse_args(argv)
-    except AmfcPinError as exc:
-        print(f"amfc-pin: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return ExitCode.BAD_INPUT
-    return ExitCode.OK  # unreachable: without a command argparse prints help, a version or an error

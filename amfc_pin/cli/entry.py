@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None, console: bool = False) -> int:
     """
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        from .commands import run_cli
+        from .dispatch import run_cli
 
         code = run_cli(argv)
     except AmfcPinError as exc:  # raised while importing (e.g. a broken controller plug-in)

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -44,6 +45,7 @@ from ..control.amfc import DecoupledAmfc
 from ..control.base import Controller
 from ..control.computed_torque import ComputedTorqueController
 from ..control.kernels import amfc_law, mass_times_plus, reference_update, tracking_acceleration
+from ..control.motion import Command
 from ..control.newton_euler import NewtonEulerController
 from ..errors import AmfcPinError
 from .conditions import Sensor, measure
@@ -824,6 +826,17 @@ def run_compiled(problem: LoopProblem, record: bool = True) -> CompiledResult:
                           metrics[2].copy(), saturated / (p.steps + 1), p.checks, **extra)  # fmt: skip
 
 
+def _commands(command: Callable[[float], np.ndarray], ts: float, steps: int) -> np.ndarray:
+    """r_k = command(k·Ts), k = 0 … N [rad]: vectorized for the paper's commands (the same arithmetic)."""
+    if isinstance(command, Command):
+        t = np.arange(steps + 1) * ts
+        if command.kind == "step":
+            return np.ascontiguousarray(np.broadcast_to(command.goal, (steps + 1, command.goal.shape[0])), dtype=float)
+        fraction = np.minimum(t / command.ramp_time, 1.0)[:, None]
+        return np.ascontiguousarray(command.start + (command.goal - command.start) * fraction, dtype=np.float64)
+    return np.ascontiguousarray([command(k * ts) for k in range(steps + 1)], dtype=np.float64)
+
+
 def compiled_kind(controller: Controller) -> int | None:
     """The loop's code of ``controller``, or None if it has no compiled step."""
     if isinstance(controller, DecoupledAmfc):
@@ -868,8 +881,7 @@ def loop_problem(
     checks = (plant_check,)
     trajectory = controller.trajectory  # type: ignore[attr-defined]
     steps = round(duration / ts)
-    commands = np.ascontiguousarray([trajectory.command(k * trajectory.model.ts) for k in range(steps + 1)],
-                                    dtype=np.float64)  # fmt: skip
+    commands = _commands(trajectory.command, trajectory.model.ts, steps)
     if kind == CONTROLLER_AMFC:
         believed = plant
         constants = controller.kernel_constants  # type: ignore[attr-defined]

@@ -44,9 +44,30 @@ class Outcome:
     plant_check: str = ""
 
 
+_CONTROLLERS: dict[str, object] = {}
+_CONTROLLER_CACHE = 256
+
+
+def _controller(spec: RunSpec) -> object:
+    """``build_controller(spec)``, built once per process for the fields a controller depends on.
+
+    The compiled loop only reads a controller's constants, never runs it, so runs that differ only
+    in plant conditions (payload, drive, limit, noise, delay) share one. The believed model depends
+    on the payload only with ``belief = "true"``, and on the seed only with a model error.
+    """
+    key = repr((spec.controller, spec.command, spec.ts, spec.belief, spec.omega, spec.zeta, spec.design, spec.urdf,
+                spec.start, spec.goal, spec.model_error, spec.seed if spec.model_error else None,
+                spec.payload if spec.belief == "true" else None))  # fmt: skip
+    if key not in _CONTROLLERS:
+        if len(_CONTROLLERS) >= _CONTROLLER_CACHE:
+            _CONTROLLERS.clear()
+        _CONTROLLERS[key] = build_controller(spec)
+    return _CONTROLLERS[key]
+
+
 def compiled_problem(spec: RunSpec) -> LoopProblem | None:
     """The compiled loop's arrays for ``spec``, or None if its controller has no compiled step."""
-    controller = build_controller(spec)
+    controller = _controller(spec)
     plant, drive = spec.plant()
     limit = None if spec.torque_limit is None else np.array(spec.torque_limit, dtype=float)
     return loop_problem(plant, controller, spec.duration, spec.motion().start, spec.ts,

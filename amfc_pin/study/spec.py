@@ -169,7 +169,7 @@ class RunSpec:
     def plant(self) -> tuple[pinocchio.Model, Drive]:
         """The true plant: the arm with its payload and the drive's rotor inertia, and the drive."""
         drive = make_drive(self.drive)
-        return drive.apply(load_puma600(self.payload, self.urdf)), drive
+        return drive.apply(puma600(self.payload, self.urdf)), drive
 
     def resolved_substeps(self, plant: pinocchio.Model, drive: Drive) -> int:
         """:attr:`substeps`, or the number that keeps RK4 well inside its stability region with friction."""
@@ -201,6 +201,19 @@ class RunSpec:
 
 
 @functools.lru_cache(maxsize=64)
+def _loaded_puma600(payload: float, urdf: str | None) -> pinocchio.Model:
+    return load_puma600(payload, urdf)
+
+
+def puma600(payload: float, urdf: str | None) -> pinocchio.Model:
+    """A fresh copy of ``load_puma600(payload, urdf)``; the URDF is parsed once per process and (payload, URDF).
+
+    A URDF file edited while the process runs is not read again.
+    """
+    return pinocchio.Model(_loaded_puma600(float(payload), urdf))
+
+
+@functools.lru_cache(maxsize=64)
 def _reference_model(zeta: float, omega: float, ts: float, n: int) -> ReferenceModel:
     """The discretized reference model, built once per process and settings (its matrix exponential costs ms)."""
     return ReferenceModel(zeta, omega, ts, n)
@@ -214,7 +227,7 @@ def build_controller(spec: RunSpec) -> Controller:
     """
     trajectory = ReferenceTrajectory(_reference_model(float(spec.zeta), spec.resolved_omega, float(spec.ts), 3),
                                      spec.motion())  # fmt: skip
-    believed = load_puma600(spec.payload if spec.belief == "true" else 0.0, spec.urdf)
+    believed = puma600(spec.payload if spec.belief == "true" else 0.0, spec.urdf)
     believed = perturbed_model(believed, float(spec.model_error), int(spec.seed))
     setup = registry.Setup(trajectory, believed, np.radians(TYPICAL_POSE_DEG))
     return registry.get(spec.controller).build(setup, spec.resolved_design)

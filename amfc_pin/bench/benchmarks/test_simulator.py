@@ -26,10 +26,11 @@ def test_simulator(benchmark, controller: str) -> None:
     spec = RunSpec(controller, "step", PAYLOAD_KG, ts=TS, duration=SIMULATED_S)
     plant = load_puma600(spec.payload, spec.urdf)
     q0 = spec.motion().start
+    substeps = spec.resolved_substeps(*spec.plant())  # RunSpec.substeps is None ("choose"); simulate takes a count
     reference = run(spec)
 
     def setup() -> tuple[tuple, dict]:
-        return (plant, build_controller(spec), spec.duration, q0), {"ts": spec.ts, "substeps": spec.substeps}
+        return (plant, build_controller(spec), spec.duration, q0), {"ts": spec.ts, "substeps": substeps}
 
     benchmark.group = "simulator-puma600"
     benchmark.extra_info.update(

@@ -1,0 +1,32 @@
+"""The CLI's front door: the light parser for the top level, the full one (:mod:`amfc_pin.cli.main`) for a command."""
+
+from __future__ import annotations
+
+import sys
+
+from ..errors import AmfcPinError, ExitCode
+from .commands import COMMANDS, light_parser
+
+
+def names_a_command(argv: list[str]) -> bool:
+    """Whether ``argv`` names a subcommand (then the full parser, and the package, are needed)."""
+    return any(arg in COMMANDS for arg in argv if not arg.startswith("-"))
+
+
+def run_cli(argv: list[str] | None = None) -> int:
+    """Parse ``argv`` and run the command; returns the exit code (:func:`amfc_pin.cli.main.run_cli`).
+
+    ``amfc-pin``, ``--help``, ``--version`` and a mistyped command are answered by the light parser,
+    without importing numpy, Pinocchio or numba.
+    """
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if names_a_command(argv):
+        from .main import run_cli as full
+
+        return full(argv)
+    try:
+        light_parser().parse_args(argv)
+    except AmfcPinError as exc:
+        print(f"amfc-pin: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return ExitCode.BAD_INPUT
+    return ExitCode.OK  # not reached: without a command argparse prints help, a version or an error
