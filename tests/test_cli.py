@@ -134,7 +134,8 @@ def test_the_light_parser_prints_the_full_parsers_help_without_the_heavy_imports
     from amfc_pin.cli.main import build_parser
 
     assert light_parser().format_help() == build_parser().format_help()
-    code = "import sys\nfrom amfc_pin.cli.dispatch import run_cli\ntry:\n    run_cli(['--help'])\nexcept SystemExit:\n    pass\n"
+    code = "import sys\nfrom amfc_pin.cli.dispatch import run_cli\n"
+    code += "try:\n    run_cli(['--help'])\nexcept SystemExit:\n    pass\n"
     code += "heavy = [m for m in ('numpy', 'pinocchio', 'numba', 'matplotlib') if m in sys.modules]; print(heavy)"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.stdout.strip().splitlines()[-1] == "[]", proc.stdout + proc.stderr
