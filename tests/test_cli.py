@@ -159,3 +159,18 @@ def test_payload_estimate_command(tmp_path: Path) -> None:
     assert 0.5 < float(last["delta_mass_kg"]) / 5.0 < 1.0  # seen 0.75 after 1 s (the estimate settles by 0.5 s)
     table = [line.split() for line in proc.stdout.splitlines() if line.split()[:1] == ["5"]]
     assert table and table[0][2] == "5"
+
+
+def test_the_light_parser_prints_the_full_parsers_help_without_the_heavy_imports() -> None:
+    import subprocess
+    import sys
+
+    from amfc_pin.cli.commands import light_parser
+    from amfc_pin.cli.main import build_parser
+
+    assert light_parser().format_help() == build_parser().format_help()
+    code = "import sys\nfrom amfc_pin.cli.dispatch import run_cli\n"
+    code += "try:\n    run_cli(['--help'])\nexcept SystemExit:\n    pass\n"
+    code += "heavy = [m for m in ('numpy', 'pinocchio', 'numba', 'matplotlib') if m in sys.modules]; print(heavy)"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.stdout.strip().splitlines()[-1] == "[]", proc.stdout + proc.stderr

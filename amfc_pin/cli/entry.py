@@ -142,7 +142,7 @@ def _run(argv: list[str] | None) -> int:
     """The command; its exceptions as exit codes (a recorded signal is decided by :func:`main`)."""
     try:
         signals.check()  # a signal during the console script's set-up
-        from .main import run_cli
+        from .dispatch import run_cli
 
         signals.check()  # a signal swallowed during the imports ends the run here
         code = run_cli(argv)

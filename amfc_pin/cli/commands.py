@@ -1,0 +1,69 @@
+"""The command table and the light parser: ``amfc-pin --help`` and ``--version`` without numpy, Pinocchio or numba.
+
+:func:`amfc_pin.cli.dispatch.run_cli` builds :mod:`amfc_pin.cli.main`'s full parser (which imports the
+registry and so the controllers) only when a subcommand is named; the top-level help, ``--version``
+and usage errors come from :func:`light_parser`, which has the same top-level options and
+subcommands with the same help lines (``tests/test_cli.py`` checks that both print the same help).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata
+
+from ..errors import AmfcPinError
+
+DESCRIPTION = "The ``amfc-pin`` command line: a thin layer over the study, the reports and the figures."
+COMMANDS = {
+    "reproduce": "the paper's study: tracking.csv, Tables II-IV, Figs 2-3",
+    "simulate": "one closed-loop run with a printed summary",
+    "compare": "controllers × payloads on one command, as one table",
+    "opcount": "Table IV: operations per control step, counted by execution",
+    "payload-estimate": "Slotine-Li's inferred payload (link 3's Δm̂, Δĥ) at 0, 2.5, 5 kg",
+    "bench": "pytest-benchmark step timings, as a CSV report",
+    "tune": "one tuning procedure for every controller, on the paper's six cells",
+    "evaluate": "held-out scenarios under rated limits, every controller tuned",
+    "sweep": "many runs from a TOML spec (grid or monte-carlo) on Dask: runs.csv, summary.csv, figures",
+}
+EPILOG = """examples:
+  amfc-pin reproduce                      # Tables II-IV and Figs 2-3 into results/
+  amfc-pin simulate --controller amfc --command ramp --payload 5 --plot run.png
+  amfc-pin compare --command step --payloads 0,2.5,5 --out compare.csv
+  amfc-pin opcount --out opcount.csv --plot opcount.png
+  amfc-pin bench --out bench.csv
+  amfc-pin payload-estimate --out payload.png   # Slotine-Li's inferred payload, three loads
+  amfc-pin sweep robustness --out robustness   # a shipped spec (sweeps/robustness.toml)
+"""
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse whose usage errors are one line and exit 2, like every other bad input."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        """Raise the usage error as :class:`AmfcPinError` (one line, exit 2)."""
+        raise AmfcPinError(f"{message} (see '{self.prog} --help')")
+
+
+def version() -> str:
+    """The installed version of amfc-pin."""
+    try:
+        return importlib.metadata.version("amfc-pin")
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown (not installed)"
+
+
+def top_parser() -> tuple[argparse.ArgumentParser, argparse._SubParsersAction]:
+    """The top-level parser and its subcommand action (no subcommand added yet)."""
+    parser = Parser(prog="amfc-pin", description=DESCRIPTION.splitlines()[0], epilog=EPILOG,
+                    formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser.add_argument("--version", action="version", version=f"amfc-pin {version()}")
+    sub = parser.add_subparsers(dest="command_name", metavar="COMMAND", required=True, parser_class=Parser)
+    return parser, sub
+
+
+def light_parser() -> argparse.ArgumentParser:
+    """The top level only: every subcommand with its help line, none of their options."""
+    parser, sub = top_parser()
+    for name, text in COMMANDS.items():
+        sub.add_parser(name, help=text)
+    return parser
