@@ -32,18 +32,21 @@ MAT = numba.float64[:, ::1]  # a C-contiguous float64 matrix
 CANNOT_CACHE = "cannot cache function"  # numba's RuntimeError when no cache folder can be written
 
 
-def njit(function: Callable[..., Any]) -> Any:
-    """``numba.njit(cache=True)(function)``, or compiled in memory if numba can write no cache.
+def njit(function: Callable[..., Any] | None = None, **options: Any) -> Any:
+    """``numba.njit(cache=True, **options)(function)``, or compiled in memory if numba can write no cache.
 
-    The result has ``py_func``, the uncompiled source (the operation counts run it), in every case,
-    including ``NUMBA_DISABLE_JIT=1``, where the result is ``function`` itself.
+    Use as ``@njit`` or ``@njit(inline="always")``. The result has ``py_func``, the uncompiled source
+    (the operation counts run it), in every case, including ``NUMBA_DISABLE_JIT=1``, where the result
+    is ``function`` itself.
     """
+    if function is None:
+        return lambda f: njit(f, **options)
     try:
-        kernel = numba.njit(cache=True)(function)
+        kernel = numba.njit(cache=True, **options)(function)
     except RuntimeError as exc:
         if CANNOT_CACHE not in str(exc):
             raise
-        kernel = numba.njit(cache=False)(function)
+        kernel = numba.njit(cache=False, **options)(function)
     if not isinstance(kernel, Dispatcher):  # NUMBA_DISABLE_JIT=1: the plain function
         kernel.py_func = function
     return kernel

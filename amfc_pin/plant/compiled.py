@@ -39,7 +39,6 @@ from typing import Any
 
 import numpy as np
 import pinocchio
-from numba import njit
 
 from ..control.amfc import DecoupledAmfc
 from ..control.base import Controller
@@ -48,6 +47,7 @@ from ..control.kernels import amfc_law, mass_times_plus, reference_update, track
 from ..control.motion import Command
 from ..control.newton_euler import NewtonEulerController
 from ..errors import AmfcPinError
+from ..jit import njit
 from .conditions import Sensor, measure
 from .drive import Drive
 
@@ -227,7 +227,7 @@ def pack(arrays: ChainArrays) -> np.ndarray:
     return out
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _rotations(p: np.ndarray, w: np.ndarray, q: np.ndarray) -> None:
     """W's R_k = R_J,k Rz(q_k): joint frame k in its parent's."""
     for k in range(q.shape[0]):
@@ -241,7 +241,7 @@ def _rotations(p: np.ndarray, w: np.ndarray, q: np.ndarray) -> None:
             w[k, W_R + 3 * i + 2] = p[k, P_R + 3 * i + 2]
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _rnea(p: np.ndarray, w: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, gravity_on: bool,
           tau: np.ndarray) -> None:  # fmt: skip
     """τ = M(q) q̈ + C(q, q̇) q̇ + g(q) [N·m] (g only if ``gravity_on``), armature included; W's R must be set.
@@ -338,7 +338,7 @@ def _rnea(p: np.ndarray, w: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.n
                 w[k - 1, W_N + 1] += r10 * mx + r11 * my + r12 * mz + (pz * gx - px * gz)
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _crba(p: np.ndarray, w: np.ndarray, mm: np.ndarray) -> None:
     """Joint-space inertia M(q) [kg·m²] into ``mm`` (both triangles), armature included; W's R must be set.
 
@@ -406,7 +406,7 @@ def _crba(p: np.ndarray, w: np.ndarray, mm: np.ndarray) -> None:
             mm[j - 1, i] = nz
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _cholesky_solve(mm: np.ndarray, v: np.ndarray, row: int, x: np.ndarray) -> None:
     """X = M⁻¹ v[row] for symmetric positive definite M; overwrites M's lower triangle with its Cholesky factor."""
     n = x.shape[0]
@@ -452,7 +452,7 @@ def pack_drive(drive: Drive | None, n: int, torque_limit: np.ndarray | None) -> 
     return out
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _joint_torque(d: np.ndarray, qd: np.ndarray, u: np.ndarray, v: np.ndarray, row: int) -> None:
     """v[row] = u + τ_f(q̇) [N·m], τ_f as the simulator's ``_friction`` (the same expressions)."""
     for i in range(u.shape[0]):
@@ -462,7 +462,7 @@ def _joint_torque(d: np.ndarray, qd: np.ndarray, u: np.ndarray, v: np.ndarray, r
         v[row, i] = u[i] + f
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _fd(p: np.ndarray, d: np.ndarray, w: np.ndarray, mm: np.ndarray, v: np.ndarray, q: np.ndarray, qd: np.ndarray,
         u: np.ndarray, qdd: np.ndarray) -> None:  # fmt: skip
     """q̈ = M(q)⁻¹ (u + τ_f(q̇) - b(q, q̇)) [rad/s²]: RNEA bias + CRBA + Cholesky, inlined where used."""
@@ -475,28 +475,28 @@ def _fd(p: np.ndarray, d: np.ndarray, w: np.ndarray, mm: np.ndarray, v: np.ndarr
     _cholesky_solve(mm, v, V_TAU, qdd)
 
 
-@njit(cache=True)
+@njit
 def fd_kernel(p: np.ndarray, d: np.ndarray, w: np.ndarray, mm: np.ndarray, v: np.ndarray, q: np.ndarray,
               qd: np.ndarray, u: np.ndarray, qdd: np.ndarray) -> None:  # fmt: skip
     """Forward dynamics of the chain ``p`` (:func:`pack`) with drive ``d`` (:func:`pack_drive`; u already saturated)."""
     _fd(p, d, w, mm, v, q, qd, u, qdd)
 
 
-@njit(cache=True)
+@njit
 def rnea_kernel(p: np.ndarray, w: np.ndarray, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, out: np.ndarray) -> None:
     """τ = M(q) q̈ + C(q, q̇) q̇ + g(q) [N·m] of the chain ``p`` (``pinocchio.rnea``)."""
     _rotations(p, w, q)
     _rnea(p, w, q, qd, qdd, True, out)
 
 
-@njit(cache=True)
+@njit
 def crba_kernel(p: np.ndarray, w: np.ndarray, q: np.ndarray, out: np.ndarray) -> None:
     """M(q) [kg·m²] of the chain ``p``, both triangles, armature included (``pinocchio.crba``)."""
     _rotations(p, w, q)
     _crba(p, w, out)
 
 
-@njit(cache=True, inline="always")
+@njit(inline="always")
 def _rk4_step(p: np.ndarray, d: np.ndarray, w: np.ndarray, mm: np.ndarray, v: np.ndarray, q: np.ndarray,
               qd: np.ndarray, u: np.ndarray, h: float, qs: np.ndarray, vel: np.ndarray, acc: np.ndarray,
               q_bound: float) -> int:  # fmt: skip
@@ -526,7 +526,7 @@ def _rk4_step(p: np.ndarray, d: np.ndarray, w: np.ndarray, mm: np.ndarray, v: np
     return bad
 
 
-@njit(cache=True)
+@njit
 def _controller(kind: int, q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, const: np.ndarray,
                 state: np.ndarray, believed: np.ndarray, bw: np.ndarray, bmm: np.ndarray, bv: np.ndarray,
                 a: np.ndarray, u: np.ndarray) -> None:  # fmt: skip
@@ -545,7 +545,7 @@ def _controller(kind: int, q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.n
         _rnea(believed, bw, q, qd, a, True, u)
 
 
-@njit(cache=True)
+@njit
 def _closed_loop(
     plant: np.ndarray, drive: np.ndarray, believed: np.ndarray, kind: int, const: np.ndarray, state: np.ndarray,
     ref_coef: np.ndarray, r_all: np.ndarray, q0: np.ndarray, qd0: np.ndarray, ts: float, substeps: int,

@@ -31,7 +31,7 @@ import numpy as np
 import pinocchio
 
 from ..errors import AmfcPinError
-from ..jit import VEC, entry_point
+from ..jit import VEC, entry_point, njit
 
 NOISE_STREAM = 1  # SeedSequence spawn key of the sensor noise
 MODEL_STREAM = 2  # SeedSequence spawn key of the believed-model error
@@ -81,7 +81,7 @@ def sensor(n: int, steps: int, sigma_q: float = 0.0, sigma_qd: float = 0.0, coun
     return Sensor(noise, 2.0 * math.pi / counts if counts else 0.0, int(delay))
 
 
-@numba.njit(cache=True)
+@njit
 def measure(q: np.ndarray, qd: np.ndarray, noise_q: np.ndarray, noise_qd: np.ndarray, quantum: float,
             y_q: np.ndarray, y_qd: np.ndarray) -> None:  # fmt: skip
     """Y_q = quantize(q + n_q) [rad], y_q̇ = q̇ + n_q̇ [rad/s]; no quantization when ``quantum`` is 0."""
