@@ -159,6 +159,42 @@ def goal() -> str:
     return "\n".join(lines)
 
 
+def _wall_medians() -> list[float]:
+    """The median wall seconds of each farm-bench call in docs/results/farm-bench.txt, in order."""
+    text = (DOCS / "results" / "farm-bench.txt").read_text(encoding="utf-8")
+    return [float(line.split()[4]) for line in text.splitlines() if line.startswith("A wall s")]
+
+
+def speed() -> str:
+    """Issue 13's speed targets beside one bench run (docs/results/bench.csv) and farm-bench's medians."""
+    rows = read(DOCS / "results" / "bench.csv")
+    sim = {r["controller"]: float(r["real_time_factor"]) for r in rows if r["benchmark"] == "simulator"}
+    loop = [float(r["real_time_factor"]) for r in rows if r["benchmark"] == "compiled-loop"]
+    sweep = {int(r["workers"]): r for r in rows if r["benchmark"] == "sweep"}
+    help_s, simulate_s = _wall_medians()
+    one, two = sweep.get(1), sweep.get(2)
+
+    def met(ok: bool) -> str:
+        return "met" if ok else "**not met**"
+
+    lines = ["| target | measured | |", "|---|---|---|"]
+    if loop and one and two:
+        per_core = max(float(one["real_time_per_core"]), float(two["real_time_per_core"]))
+        single, double = float(one["real_time_per_core"]), float(two["real_time_per_core"])
+        lines.append(f"| sweeps ≥ 700× real time per core (PUMA, AMFC) | compiled loop alone {loop[0]:.0f}×;"
+                     f" whole sweep {single:.0f}× on 1 worker, {double:.0f}× per core on 2 |"
+                     f" {met(per_core >= 700)} |")  # fmt: skip
+        ratio = float(two["runs_per_s"]) / float(one["runs_per_s"])
+        lines.append(f"| ≥ 400 four-second runs/s on 2 workers, 2 workers ≥ 1.7× one | {float(two['runs_per_s']):.0f}"
+                     f" runs/s on 2, {float(one['runs_per_s']):.0f} on 1 ({ratio:.2f}×) |"
+                     f" {met(float(two['runs_per_s']) >= 400 and ratio >= 1.7)} |")  # fmt: skip
+    lines.append(f"| `simulate` with Pinocchio ≥ 150× real time | {sim['amfc']:.0f}× (AMFC; {min(sim.values()):.0f}-"
+                 f"{max(sim.values()):.0f}× over the controllers) | {met(sim['amfc'] >= 150)} |")  # fmt: skip
+    lines.append(f"| `amfc-pin --help` ≤ 0.15 s | {help_s:.3f} s | {met(help_s <= 0.15)} |")
+    lines.append(f"| a 4-s `simulate` end to end ≤ 0.4 s | {simulate_s:.2f} s | {met(simulate_s <= 0.4)} |")
+    return "\n".join(lines)
+
+
 TABLES = {
     "controllers": controllers,
     "paper-tables": paper_tables,
@@ -166,6 +202,7 @@ TABLES = {
     "tuned": tuned,
     "held-out": held_out,
     "goal": goal,
+    "speed": speed,
 }
 
 

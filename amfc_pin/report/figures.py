@@ -324,7 +324,7 @@ def sweep_figure(spec: SweepSpec, recs: Sequence[RunRecord]) -> Figure:
             ax.plot(positions, p95, "--", color=colors[controller], alpha=0.6)
             if xs is None:
                 ax.set_xticks(positions, values, rotation=20, fontsize=8)
-        ax.set(xlabel=column, ylabel="max |x - q| over joints [deg]", yscale="log")
+        ax.set(xlabel=axis_label(column), ylabel="max |x - q| over joints [deg]", yscale="log")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
     for ax in axes[len(panels) :]:
@@ -332,6 +332,32 @@ def sweep_figure(spec: SweepSpec, recs: Sequence[RunRecord]) -> Figure:
     fig.suptitle(f"{spec.name}: {len(recs)} runs ({spec.mode}); median solid, 95th percentile dashed")
     fig.tight_layout()
     return fig
+
+
+AXIS_LABELS = {  # a sweep axis' column → its label with units
+    "payload": "payload [kg]",
+    "ts": "sampling period Ts [s]",
+    "duration": "duration [s]",
+    "omega": "reference ω [rad/s]",
+    "noise_q": "position noise σ_q [rad]",
+    "noise_qd": "velocity noise σ_q̇ [rad/s]",
+    "encoder_counts": "encoder [counts/rev]",
+    "delay": "control delay [samples]",
+    "model_error": "believed-model parameter error [-] (relative)",
+    "torque_limit": "torque limit [N·m]",
+}
+
+
+def axis_label(column: str) -> str:
+    """A sweep column's axis label with its unit (a design field, e.g. ``design_f_prime``, as F' [-])."""
+    if column in AXIS_LABELS:
+        return AXIS_LABELS[column]
+    if column.startswith("design"):
+        field = column.split(".", 1)[-1].split("_", 1)[-1] if "." in column else column.removeprefix("design_")
+        return {"f_prime": "AMFC F' (eq. 10)", "m_prime": "AMFC M' (eq. 11)", "f": "AMFC F (eq. 10)", "m": "AMFC M (eq. 11)"}.get(
+            field, f"design {field}"
+        )
+    return column
 
 
 def stability_figure(spec: SweepSpec, recs: Sequence[RunRecord]) -> Figure:
@@ -366,7 +392,7 @@ def stability_figure(spec: SweepSpec, recs: Sequence[RunRecord]) -> Figure:
             boundary.append((x, math.sqrt(below[-1] * first_bad) if below[-1] > 0 else 0.5 * first_bad))
     if boundary:
         ax.plot(*zip(*boundary, strict=True), "k-", lw=1.5, label="stability boundary")
-    ax.set(xlabel=cx, ylabel=cy, xscale="log", yscale="log",
+    ax.set(xlabel=axis_label(cx), ylabel=axis_label(cy), xscale="log", yscale="log",
            title=f"{spec.name}: {len(recs)} runs, stable or diverged")  # fmt: skip
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
