@@ -62,8 +62,11 @@ class SafeStream:
         lines: Complete lines written.
     """
 
-    def __init__(self, stream: TextIO) -> None:
+    def __init__(self, stream: TextIO, quiet_after_signal: bool = False) -> None:
         self.stream = stream
+        self.quiet_after_signal = quiet_after_signal
+        """stderr: once a signal is recorded, only :func:`_say`'s line gets through (a traceback that a
+        library prints for the signal's exception, bypassing every hook, would be a second line)."""
         self.broken = False
         self.error: OSError | None = None
         self.lines = 0
@@ -88,6 +91,8 @@ class SafeStream:
 
     def write(self, text: str) -> int:
         """Write ``text``; returns its length whatever happened."""
+        if self.quiet_after_signal and signals.received() is not None and not _SAYING:
+            return len(text)
         self._guard(self.stream.write, text)
         self.lines += text.count("\n")
         return len(text)
@@ -130,12 +135,20 @@ def _unraisable(info: Any) -> None:
     sys.__unraisablehook__(info)
 
 
+_SAYING = False  # _say is writing: its line passes a quiet stderr
+
+
 def _say(line: str) -> None:
     """Write ``line`` to stderr unless a line is there already (at most one line per run)."""
+    global _SAYING
     stream = sys.stderr
     if isinstance(stream, SafeStream) and stream.lines:
         return
-    print(line, file=stream)
+    _SAYING = True
+    try:
+        print(line, file=stream)
+    finally:
+        _SAYING = False
 
 
 def _run(argv: list[str] | None) -> int:
@@ -204,7 +217,7 @@ def console_main() -> int:
         _open_standard_descriptors()
         stdout = SafeStream(sys.stdout)
         sys.stdout = stdout
-        sys.stderr = SafeStream(sys.stderr)
+        sys.stderr = SafeStream(sys.stderr, quiet_after_signal=True)
         sys.unraisablehook = _unraisable
         os.environ["MPLBACKEND"] = "Agg"  # figures go to files; a bad MPLBACKEND must not matter
         import logging  # (after the signal handling: ~3 ms)

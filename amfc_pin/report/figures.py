@@ -354,9 +354,9 @@ def axis_label(column: str) -> str:
         return AXIS_LABELS[column]
     if column.startswith("design"):
         field = column.split(".", 1)[-1].split("_", 1)[-1] if "." in column else column.removeprefix("design_")
-        return {"f_prime": "AMFC F' (eq. 10)", "m_prime": "AMFC M' (eq. 11)", "f": "AMFC F (eq. 10)", "m": "AMFC M (eq. 11)"}.get(
-            field, f"design {field}"
-        )
+        names = {"f_prime": "AMFC F' (eq. 10)", "m_prime": "AMFC M' (eq. 11)", "f": "AMFC F (eq. 10)",
+                 "m": "AMFC M (eq. 11)"}  # fmt: skip
+        return names.get(field, f"design {field}")
     return column
 
 
