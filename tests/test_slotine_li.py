@@ -513,7 +513,7 @@ def test_wrong_sizes_are_refused():
 
 CELLS = [(c, p) for c in ("step", "ramp") for p in (0.0, 2.5, 5.0)]
 # Max |x - q| over the joints [deg] and peak |u| over the joints [N·m] with the defaults, the unloaded
-# belief, Ts = 1 ms, 4 s (measured; docs/issue11-readme.md). Bounds: 1.5× the error, 1.2× the torque.
+# belief, Ts = 1 ms, 4 s (measured; docs/methods.md). Bounds: 1.5× the error, 1.2× the torque.
 MEASURED = {
     "slotine-li": {("step", 0.0): (0.0014, 161), ("step", 2.5): (0.288, 189), ("step", 5.0): (0.580, 231),
                    ("ramp", 0.0): (0.0003, 112), ("ramp", 2.5): (0.226, 139), ("ramp", 5.0): (0.461, 169)},

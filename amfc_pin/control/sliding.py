@@ -25,7 +25,7 @@ from .reference import ReferenceModel, ReferenceTrajectory
 
 Gain = float | tuple[float, ...]  # one value for every joint, or one per joint
 
-# Defaults, tuned on the PUMA 600's paper motion at Ts = 1 ms (docs/issue11-readme.md, "Defaults").
+# Defaults, tuned on the PUMA 600's paper motion at Ts = 1 ms (docs/methods.md, "Defaults and why").
 DEFAULT_LAMBDA = 20.0  # [1/s] sliding surface: e → 0 as e^{-Λt} on s = 0; Λ Ts = 0.02, Λ ≫ ω = 3-5 rad/s
 DEFAULT_K_D = 200.0  # [N·m·s/rad] s-loop rate K_D/M: 33-280 1/s on the PUMA; K_D Ts / M_min = 0.28 < 1
 

@@ -41,7 +41,7 @@ from .sliding import (
 )
 
 # (γ_m, γ_h, γ_I) = γ_m (1, L², L⁴) with L = 0.32 m, the PUMA's link-length scale, rounded: masses,
-# first moments and inertias then adapt at comparable relative rates (docs/issue11-readme.md).
+# first moments and inertias then adapt at comparable relative rates (docs/methods.md, issue 11).
 DEFAULT_GAMMA = (20.0, 2.0, 0.2)  # [kg²/(N·m·rad)], [(kg·m)²/(N·m·rad)], [(kg·m²)²/(N·m·rad)]
 GAMMA_SCALE_RANGE = (0.05, 20.0)  # [-] tune's box: Γ from 1/20 to 20 times the default (2.5× overshoots m₃)
 # Γ's inertia block for three values: γ_I times the inverse of the Frobenius metric of (I_xx, I_xy,
