@@ -279,7 +279,7 @@ def command(out: Path | None = None, quiet: bool = False) -> int:
     """Run all the benchmarks once and write ``bench.csv``: the ``amfc-pin bench`` command.
 
     The benchmarks run in one pytest-benchmark subprocess on the ``benchmarks/`` folder of the
-    wheel or the source checkout (they take about 6 s here). The CSV has one row per benchmark, columns
+    wheel (they take about 30 s here, with the sweep rows). The CSV has one row per benchmark, columns
     :data:`COLUMNS`: ``benchmark, robot, n, controller, median_us, iqr_us, rounds, ratio_to_amfc``,
     then ``iterations``, ``real_time_factor`` (simulator rows), ``multiplications`` and ``additions``
     (the operation counts of the ``step`` rows). A table of the same always goes

@@ -285,6 +285,7 @@ def simulate(
             bad = _rk4_finish_call(q, qd, v2, v3, v4, a1, a2, a3, a4, h, q_bound)
             if bad >= 0:
                 raise _divergence(t + ts, bad, q, qd, q_bound)
-        work_out[k + 1] = work
+        if friction is not None:  # without friction the work stays zero: nothing per sample
+            work_out[k + 1] = work
     return SimulationResult(t=t_out, q=q_out, qd=qd_out, u=u_out, logs=controller.logs(), applied=applied_out,
                             saturated=saturated, friction_work=work_out)  # fmt: skip

@@ -11,7 +11,6 @@ from __future__ import annotations
 import numpy as np
 import pinocchio
 
-from ..control.reference import ReferenceModel, ReferenceTrajectory
 from .spec import RunSpec
 
 FEASIBLE_SHARE = 0.8  # issue 10: a scenario is feasible when its need is ≤ 80 % of the limit on every joint
@@ -25,8 +24,8 @@ def nominal_torque(spec: RunSpec) -> np.ndarray:
     """
     plant, drive = spec.plant()
     data = plant.createData()
-    model = ReferenceModel(spec.zeta, spec.resolved_omega, spec.ts, plant.nv)
-    trajectory = ReferenceTrajectory(model, spec.motion())
+    trajectory = spec.reference_trajectory()
+    model = trajectory.model
     n = plant.nv
     trajectory.reset(spec.motion().start, np.zeros(n))
     steps = round(spec.duration / spec.ts)

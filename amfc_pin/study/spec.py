@@ -154,6 +154,11 @@ class RunSpec:
         goal = paper.goal if self.goal is None else np.array(self.goal, dtype=float)
         return Command(self.command, start, goal)
 
+    def reference_trajectory(self) -> ReferenceTrajectory:
+        """The run's desired motion: its reference model (built once per process and settings) and command."""
+        return ReferenceTrajectory(_reference_model(float(self.zeta), self.resolved_omega, float(self.ts), 3),
+                                   self.motion())  # fmt: skip
+
     def plant(self) -> tuple[pinocchio.Model, Drive]:
         """The true plant: the arm with its payload and the drive's rotor inertia, and the drive."""
         drive = make_drive(self.drive)
@@ -219,8 +224,7 @@ def build_controller(spec: RunSpec) -> Controller:
     the typical pose and its design; never the plant or its payload.
     """
     _require_spec(spec)
-    trajectory = ReferenceTrajectory(_reference_model(float(spec.zeta), spec.resolved_omega, float(spec.ts), 3),
-                                     spec.motion())  # fmt: skip
+    trajectory = spec.reference_trajectory()
     believed = puma600(spec.payload if spec.belief == "true" else 0.0, spec.urdf)
     believed = perturbed_model(believed, float(spec.model_error), int(spec.seed))
     setup = registry.Setup(trajectory, believed, np.radians(TYPICAL_POSE_DEG))
