@@ -34,6 +34,13 @@ TRIALS = 200
 SEED = 9  # issue 9
 PARALLEL = 3  # trials at once: on 2 cores more would slow every start-up, and the handler's installation with it
 KINDS = (("SIGINT", (signal.SIGINT,)), ("SIGTERM", (signal.SIGTERM,)), ("both", (signal.SIGINT, signal.SIGTERM)))
+# CPython checks whether the script's path (the console script, argv[0]) is a zip archive before it
+# runs any line of it; a KeyboardInterrupt raised there is printed under this line and then dropped
+# by the interpreter (Modules/main.c, pymain_get_importer), and the run goes on as if no signal came.
+# amfc-pin does not exist yet at that moment, so nothing can record it; measured on this machine: 1
+# SIGINT in 400 sent 20-60 ms after the start (2026-12-14). Such a trial is counted, not judged.
+CPYTHON_SWALLOWED = "Failed checking if argv[0] is an import path entry"
+MAX_SWALLOWED = 1  # of TRIALS: a run sends ~6 SIGINTs that early, so ~0.015 such trials are expected
 EXPECTED = {signal.SIGINT: (130, "amfc-pin: interrupted"), signal.SIGTERM: (143, "amfc-pin: terminated")}
 
 
@@ -98,9 +105,13 @@ def test_no_signal_in_the_first_second_is_lost(reports: Path, tmp_path: Path) ->
     wall = time.monotonic() - started
 
     problems = []
+    swallowed = [t for t in trials if not t.handled and t.kind == "SIGINT" and CPYTHON_SWALLOWED in t.stderr
+                 and "KeyboardInterrupt" in t.stderr]  # fmt: skip
     for t in trials:
         state = "in place" if t.handled else "not yet"
         where = f"trial {t.index} ({t.kind} at {t.delay * 1e3:.0f} ms, handler {state})"
+        if t in swallowed:
+            continue
         if t.returncode == 0:
             problems.append(f"{where}: exit 0")
         if not t.files_kept or t.extra_files:
@@ -115,10 +126,11 @@ def test_no_signal_in_the_first_second_is_lost(reports: Path, tmp_path: Path) ->
         f"{TRIALS} trials in {wall:.0f} s; {len(early)} before amfc-pin's handler"
         f" (at most {max((t.delay for t in early), default=0) * 1e3:.0f} ms; exits"
         f" {sorted({t.returncode for t in early})}); exits after it"
-        f" {sorted({t.returncode for t in trials if t.handled})}"
+        f" {sorted({t.returncode for t in trials if t.handled})}; {len(swallowed)} swallowed by CPython's start-up"
     )
     print(summary)
     assert not problems, summary + "\n" + "\n".join(problems)
+    assert len(swallowed) <= MAX_SWALLOWED, summary
     # Most trials test amfc-pin itself; the interpreter's start-up, slower with trials in parallel, takes
     # 15-25 % of them here.
     assert sum(t.handled for t in trials) >= TRIALS * 6 // 10, summary

@@ -21,7 +21,14 @@ def run_cli(argv: list[str] | None = None) -> int:
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     if names_a_command(argv):
-        from .main import run_cli as full
+        from .. import signals
+
+        # numpy, Pinocchio, numba and scipy load native code here; a signal's exception raised in the
+        # middle of an extension's initialization can leave it half set up, and the interpreter's
+        # clean-up then crashes (a SIGSEGV seen once in ~750 SIGTERMs). So a signal during these imports
+        # (~0.5 s) is recorded, and raised when they are done.
+        with signals.deferred():
+            from .main import run_cli as full
 
         return full(argv)
     try:

@@ -209,6 +209,22 @@ def main(argv: list[str] | None = None, console: bool = False) -> int:
     return int(code)
 
 
+def _exit_now(code: int) -> None:
+    """End a run that a signal stopped: flush, then leave without the interpreter's clean-up.
+
+    The reports are already decided (temporary files removed, nothing renamed after the signal). What
+    is skipped is the teardown of modules and native libraries that the signal's exception may have
+    interrupted half-way (an extension's initialization, an LLVM callback), where a crash would turn
+    143 into a death by SIGSEGV.
+    """
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except BaseException:  # a closed or full stream: the exit code already says so
+            pass
+    os._exit(int(code))
+
+
 def console_main() -> int:
     """The console script ``amfc-pin`` (and ``python -m amfc_pin``)."""
     stdout = None
@@ -234,8 +250,10 @@ def console_main() -> int:
         if signum is None:
             raise
         _say(f"amfc-pin: {signals.MESSAGES[signum]}")
-        return signals.EXIT_CODES[signum]
+        _exit_now(signals.EXIT_CODES[signum])
     stdout.flush()
+    if signals.received() is not None:
+        _exit_now(code)
     if stdout.broken:
         _quiet_stdout()
         if code == ExitCode.OK:
