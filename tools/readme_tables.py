@@ -168,7 +168,8 @@ def _wall_medians() -> list[float]:
 def speed() -> str:
     """Issue 13's speed targets beside one bench run (docs/results/bench.csv) and farm-bench's medians."""
     rows = read(DOCS / "results" / "bench.csv")
-    sim = {r["controller"]: float(r["real_time_factor"]) for r in rows if r["benchmark"] == "simulator"}
+    sim = {r["controller"]: float(r["real_time_factor"]) for r in rows
+           if r["benchmark"] == "simulator" and r["robot"] == "puma600"}  # fmt: skip
     loop = [float(r["real_time_factor"]) for r in rows if r["benchmark"] == "compiled-loop"]
     sweep = {int(r["workers"]): r for r in rows if r["benchmark"] == "sweep"}
     help_s, simulate_s = _wall_medians()
@@ -195,7 +196,52 @@ def speed() -> str:
     return "\n".join(lines)
 
 
+def robots() -> str:
+    """Issue 12: the held-out table on each arm (docs/evaluate/robots/robots.csv), ideal drive, rated limits."""
+    rows = read(DOCS / "evaluate" / "robots" / "robots.csv")
+    head = ("| robot | held-out payloads [kg] | controller | feasible: n | worst [deg] | median [deg] | peak |u| [N·m]"
+            " | infeasible: n | worst [deg] | median [deg] | peak |u| [N·m] |")  # fmt: skip
+    lines = [head, "|---|---|---|---|---|---|---|---|---|---|---|"]
+    groups: dict[tuple[str, str], dict[str, dict[str, str]]] = {}
+    for r in rows:
+        if r["drive"] == "ideal":
+            groups.setdefault((r["robot"], r["controller"]), {})[r["feasible"]] = r | {"payloads": r["payloads_kg"]}
+
+    def part(r: dict[str, str] | None) -> str:
+        if r is None or r["scenarios"] == "0":
+            return "0 | — | — | —"
+        diverged = f" ({r['diverged']} diverged)" if r["diverged"] != "0" else ""
+        peak = float(r["peak_torque_nm"])
+        shown = num(peak, 0) if peak < 1e5 else f"{peak:.1e}"  # a run whose commanded torque ran away
+        return (f"{r['scenarios']}{diverged} | {num(r['worst_max_error_deg'])} | {num(r['median_max_error_deg'])}"
+                f" | {shown}")  # fmt: skip
+
+    for (robot, controller), by in groups.items():
+        payloads = next(iter(by.values()))["payloads"].replace(" ", ", ")
+        lines.append(f"| {robot} | {payloads} | `{controller}` | {part(by.get('True'))} | {part(by.get('False'))} |")
+    return "\n".join(lines)
+
+
+SIMULATOR_STEPS = 1000  # sampling periods of every simulator benchmark call (bench/benchmarks/test_simulator.py)
+
+
+def scaling() -> str:
+    """Issue 12: the closed loop's cost per sampling period against n, from one bench run (docs/results/bench.csv)."""
+    rows = [r for r in read(DOCS / "results" / "bench.csv") if r["benchmark"] == "simulator"]
+    robots = list(dict.fromkeys((r["robot"], int(r["n"])) for r in rows))
+    controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    cost = {(r["robot"], r["controller"]): float(r["median_us"]) / SIMULATOR_STEPS for r in rows}
+    head = "| robot | n | " + " | ".join(f"`{c}`" for c in controllers) + " |"
+    lines = [head, "|---|---|" + "---|" * len(controllers)]
+    for robot, n in sorted(robots, key=lambda item: item[1]):
+        cells = " | ".join(f"{cost[(robot, c)]:.0f}" if (robot, c) in cost else "—" for c in controllers)
+        lines.append(f"| {robot} | {n} | {cells} |")
+    return "\n".join(lines)
+
+
 TABLES = {
+    "robots": robots,
+    "scaling": scaling,
     "controllers": controllers,
     "paper-tables": paper_tables,
     "baselines": baselines,

@@ -105,6 +105,11 @@ def _robot_list(text: str) -> list[str]:
 
 
 @_argument
+def _arm_list(text: str) -> list[str]:
+    return _items(text, "--robots", "puma600,ur5,panda")
+
+
+@_argument
 def _controller_list(text: str) -> list[str]:
     return [choice(name, "controller", registry.names()) for name in _items(text, "--controllers", "amfc,newton-euler")]
 
@@ -191,26 +196,68 @@ def _add_plant_options(p: argparse.ArgumentParser, reproduce: bool = False) -> N
     """--torque-limit and --drive: the plant's conditions, unknown to every controller."""
     if reproduce:  # the paper's conditions: the bare arm, no limit
         return
-    p.add_argument("--torque-limit", type=_torque_limit, default=None, metavar="none|rated|N1,N2,N3",
-                   help="saturate the applied torque per joint [N·m]: none, rated (97.6,186.4,89.4: Armstrong,"
-                        " Khatib & Burdick 1986, Table 7) or three numbers (none)")  # fmt: skip
+    p.add_argument("--torque-limit", type=_torque_limit, default=None, metavar="none|rated|N1,…,Nn",
+                   help="saturate the applied torque per joint [N·m]: none, rated (the PUMA's 97.6,186.4,89.4:"
+                        " Armstrong, Khatib & Burdick 1986, Table 7; another arm's URDF effort limits) or one"
+                        " number per joint (none)")  # fmt: skip
     p.add_argument("--drive", default="ideal", help="drive train: ideal|puma560 (ideal; puma560: Corke &"
                                                     " Armstrong-Hélouvry 1994 rotor inertia and friction)")  # fmt: skip
 
 
 @_argument
-def _torque_limit(text: str) -> tuple[float, ...] | None:
-    from ..plant.drive import RATED_TORQUE_NM
-
+def _torque_limit(text: str) -> tuple[float, ...] | str | None:
     if text == "none":
         return None
     if text == "rated":
-        return RATED_TORQUE_NM
+        return "rated"  # the robot's: resolved by _resolve_torque_limit
     one = _number("torque limit [N·m]", 0.0, True)
-    values = tuple(one(part.strip()) for part in text.split(","))
-    if len(values) != 3:
-        raise AmfcPinError(f"--torque-limit takes none, rated or three numbers N1,N2,N3 [N·m], got {text!r}")
-    return values
+    return tuple(one(part.strip()) for part in text.split(","))
+
+
+def _resolve_torque_limit(limit: tuple[float, ...] | str | None, robot: str) -> tuple[float, ...] | None:
+    """--torque-limit for ``robot``: ``rated`` is its effort limits; N1,…,Nn one per joint."""
+    from ..plant.arms import cached_robot
+
+    arm = cached_robot(robot)
+    if limit == "rated":
+        if arm.rated_torque is None:
+            raise AmfcPinError(f"robot {robot!r} gives no effort limits, so --torque-limit rated has no meaning;"
+                               f" give none or {arm.n} numbers N1,…,N{arm.n} [N·m]")  # fmt: skip
+        return arm.rated_torque
+    assert not isinstance(limit, str)
+    if limit is not None and len(limit) != arm.n:
+        raise AmfcPinError(f"--torque-limit takes none, rated or {arm.n} numbers [N·m] for {robot}"
+                           f" (one per joint), got {len(limit)}")  # fmt: skip
+    return limit
+
+
+@_argument
+def _pose(text: str) -> tuple[float, ...]:
+    import math
+
+    one = _number("pose entry [deg]")
+    return tuple(math.radians(one(part.strip())) for part in text.split(","))
+
+
+def _add_robot_options(p: argparse.ArgumentParser) -> None:
+    """--robot, --payload-frame, --start, --goal: the arm and its motion (issue 12)."""
+    p.add_argument("--robot", default="puma600", metavar="NAME|PATH",
+                   help="the arm: puma600, an example-robot-data arm (ur5, panda, xarm7, …), chain-N (2 … 30)"
+                        " or a URDF of revolute joints (puma600)")  # fmt: skip
+    p.add_argument(
+        "--payload-frame",
+        default=None,
+        metavar="FRAME",
+        help="frame the payload hangs at (the last joint's child link; the PUMA's wrist centre)",
+    )
+    p.add_argument(
+        "--start",
+        type=_pose,
+        default=None,
+        metavar="DEG,…",
+        help="start pose [deg], one per joint (the paper's on the PUMA; a seeded one elsewhere)",
+    )
+    p.add_argument("--goal", type=_pose, default=None, metavar="DEG,…", help="goal pose [deg], one per joint")
 
 
 def _base_spec(args: argparse.Namespace) -> RunSpec:
@@ -224,9 +271,25 @@ def _base_spec(args: argparse.Namespace) -> RunSpec:
 
     drive = getattr(args, "drive", "ideal")
     choice(drive, "drive (--drive)", DRIVES)
+    robot = getattr(args, "robot", "puma600")
+    _check_robot(robot)
+    if robot != "puma600" and args.urdf is not None:
+        raise AmfcPinError("--urdf gives another PUMA 600 URDF; give another arm's URDF as --robot PATH")
+    limit = _resolve_torque_limit(getattr(args, "torque_limit", None), robot)
     return RunSpec(registry.names()[0], ts=args.ts, duration=args.duration, belief=args.belief, omega=args.omega,
-                   zeta=args.zeta, urdf=args.urdf, torque_limit=getattr(args, "torque_limit", None),
-                   drive=drive)  # fmt: skip
+                   zeta=args.zeta, urdf=args.urdf, torque_limit=limit, drive=drive, robot=robot,
+                   payload_frame=getattr(args, "payload_frame", None), start=getattr(args, "start", None),
+                   goal=getattr(args, "goal", None))  # fmt: skip
+
+
+def _check_robot(robot: str) -> None:
+    """Load ``--robot`` once (a bad name or URDF is one line, before anything runs)."""
+    from ..plant.arms import cached_robot
+
+    try:
+        cached_robot(robot)
+    except AmfcPinError as exc:
+        raise AmfcPinError(f"--robot: {exc}") from None
 
 
 def _specs(args: argparse.Namespace, grid: list[tuple[str, str, float]]) -> list[RunSpec]:
@@ -268,15 +331,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", default=None, help="write the time series to this CSV")
     p.add_argument("--plot", default=None, help="write a PNG of the run")
     _add_run_options(p)
+    _add_robot_options(p)
 
     p = sub.add_parser("compare", help=commands.COMMANDS["compare"])
     p.add_argument("--controllers", type=_controller_list, default=list(registry.names()),
                    help=f"comma-separated ({','.join(registry.names())})")  # fmt: skip
     p.add_argument("--command", default="step", help="step|ramp (step)")
-    p.add_argument("--payloads", type=_number_list("payload [kg]"), default=[0.0, 2.5, 5.0],
-                   help="comma-separated [kg] (0,2.5,5)")  # fmt: skip
+    p.add_argument("--payloads", type=_number_list("payload [kg]"), default=None,
+                   help="comma-separated [kg] (0,2.5,5 on the PUMA; 0, half and all of another arm's rated"
+                        " payload, or 0)")  # fmt: skip
     p.add_argument("--out", default=None, help="write the table (tracking.csv columns) to this CSV")
     _add_run_options(p)
+    _add_robot_options(p)
 
     p = sub.add_parser("opcount", help=commands.COMMANDS["opcount"])
     p.add_argument("--robots", type=_robot_list, default=None,
@@ -300,8 +366,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="controllers to tune (every registered one)")  # fmt: skip
     p.add_argument("--out", type=Path, default=DEFAULT_TUNE_OUT, help="output folder: tune.csv, pareto.png,"
                    " tuned.json (tune/)")  # fmt: skip
-    p.add_argument("--torque-limit", type=_torque_limit, default="rated", metavar="none|rated|N1,N2,N3",
-                   help="applied-torque saturation during tuning (rated: 97.6,186.4,89.4 N·m)")  # fmt: skip
+    p.add_argument("--torque-limit", type=_torque_limit, default="rated", metavar="none|rated|N1,…,Nn",
+                   help="applied-torque saturation during tuning (rated: the PUMA's 97.6,186.4,89.4 N·m, another"
+                        " arm's URDF effort limits)")  # fmt: skip
+    p.add_argument("--robot", default="puma600", metavar="NAME|PATH",
+                   help="the arm to tune on (puma600; see simulate --help)")  # fmt: skip
     p.add_argument("--drive", default="ideal", help="drive train: ideal|puma560 (ideal)")
     p.add_argument("--budget", type=_count("--budget"), default=None,
                    help="designs per controller, each on the 6 training runs (120)")  # fmt: skip
@@ -314,7 +383,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output folder: evaluation.csv, evaluation.png, summary (evaluate/)")  # fmt: skip
     p.add_argument("--controllers", type=_controller_list, default=None,
                    help="comma-separated (every registered one)")  # fmt: skip
-    p.add_argument("--drives", type=_drive_list, default=None, help="comma-separated (ideal,puma560)")
+    p.add_argument("--drives", type=_drive_list, default=None,
+                   help="comma-separated (ideal,puma560; ideal with --robots)")  # fmt: skip
+    p.add_argument("--robots", type=_arm_list, default=None, metavar="NAME|PATH[,…]",
+                   help="evaluate on each of these arms, one folder each in --out, and robots.csv (the PUMA alone,"
+                        " its files in --out)")  # fmt: skip
     p.add_argument("--workers", type=_count("--workers"), default=None, help="processes (one per core)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -440,7 +513,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     metrics = joint_metrics(result)
     print(f"{spec.controller}, {spec.command} command, payload {spec.payload:g} kg (unknown to the controller"
           f"{'' if spec.controller == 'amfc' or spec.belief == 'unloaded' else '; baseline told the true model'}),"
-          f" Ts = {spec.ts * 1e3:g} ms, {spec.duration:g} s")  # fmt: skip
+          f" Ts = {spec.ts * 1e3:g} ms, {spec.duration:g} s" + _arm_text(spec))  # fmt: skip
     print(f"{'joint':>5} {'max |x-q| [deg]':>16} {'rms [deg]':>10} {'max |u| [N·m]':>14}")
     for j, m in enumerate(metrics, start=1):
         print(f"{j:>5} {m.max_error_deg:>16.4f} {m.rms_error_deg:>10.4f} {m.max_abs_torque_nm:>14.1f}")
@@ -456,13 +529,41 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         from ..report.figures import run_figure
 
         title = f"{spec.controller}, {spec.command}, payload {spec.payload:g} kg"
+        if spec.robot != "puma600":
+            title += f", {spec.robot}"
         print(f"wrote {run_figure(result, title, args.plot)}")
     return 0
 
 
+def _default_payloads(robot: str) -> list[float]:
+    """The payloads [kg] ``compare`` runs by default: the paper's on the PUMA; 0, ½ and 1 × another's rated (or 0)."""
+    from ..plant.arms import cached_robot
+
+    if robot == "puma600":
+        return [0.0, 2.5, 5.0]
+    rated = cached_robot(robot).rated_payload
+    return [0.0] if rated is None else [0.0, rated / 2, rated]
+
+
+def _arm_text(spec: RunSpec) -> str:
+    """On another arm than the PUMA: its name and the motion [deg] (the PUMA's line stays the paper's)."""
+    if spec.robot == "puma600":
+        return ""
+    import numpy as np
+
+    motion = spec.motion()
+
+    def deg(pose: np.ndarray) -> str:
+        return ",".join(f"{v:.1f}" for v in np.degrees(pose))
+
+    return f", on {spec.robot} ({spec.arm.n} joints), from {deg(motion.start)} to {deg(motion.goal)} deg"
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     choice(args.command, "command", COMMANDS)
-    specs = _specs(args, [(c, args.command, p) for c in args.controllers for p in args.payloads])
+    _check_robot(args.robot)
+    payloads = _default_payloads(args.robot) if args.payloads is None else args.payloads
+    specs = _specs(args, [(c, args.command, p) for c in args.controllers for p in payloads])
     prepare_outputs([("--out", args.out)], _inputs(args))
     progress = Progress("compare", quiet=args.quiet)
     cells = run_grid(specs, progress.update)
@@ -484,7 +585,10 @@ def _grid_exit_code(cells: list, where: str) -> int:
 
 def _inputs(args: argparse.Namespace) -> list[tuple[str, str | None]]:
     """The files a command reads, which no output may name."""
-    return [("--urdf", getattr(args, "urdf", None))]
+    robot = getattr(args, "robot", None)
+    from ..plant.arms import is_path
+
+    return [("--urdf", getattr(args, "urdf", None)), ("--robot", robot if robot and is_path(robot) else None)]
 
 
 def _cmd_opcount(args: argparse.Namespace) -> int:
@@ -587,7 +691,9 @@ def _cmd_tune(args: argparse.Namespace) -> int:
             raise AmfcPinError(f"controller {name!r} declares no tunable gains; tune takes {_tunable_names()}")
     budget = args.budget or DEFAULT_BUDGET
     seed = DEFAULT_SEED if args.seed is None else args.seed
-    base = RunSpec(controllers[0], torque_limit=args.torque_limit, drive=args.drive)
+    _check_robot(args.robot)
+    limit = _resolve_torque_limit(args.torque_limit, args.robot)
+    base = RunSpec(controllers[0], torque_limit=limit, drive=args.drive, robot=args.robot)
     names = ("tune.csv", "pareto.png", "tuned.json")
     paths = [args.out / name for name in names]
     prepare_outputs([(f"--out {name}", path) for name, path in zip(names, paths, strict=True)])
@@ -603,15 +709,15 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     limit = "none" if base.torque_limit is None else ",".join(f"{v:g}" for v in base.torque_limit)
     fronts = {n: [(t.peak_torque_nm, t.worst_max_error_deg) for t in pareto_front(ts)] for n, ts in results.items()}
     clouds = {n: [(t.peak_torque_nm, t.worst_max_error_deg) for t in ts if t.feasible] for n, ts in results.items()}
-    title = f"tune: torque limit {limit} N·m, drive {base.drive}, {budget} designs × 6 runs each, seed {seed}"
+    on = "" if base.robot == "puma600" else f"{base.robot}, "
+    title = f"tune: {on}torque limit {limit} N·m, drive {base.drive}, {budget} designs × 6 runs each, seed {seed}"
     saturating = {n: [(t.peak_torque_nm, t.worst_max_error_deg) for t in ts if t.status == "saturated"]
                   for n, ts in results.items()}  # fmt: skip
     save_figure(pareto_figure(fronts, clouds, title, saturating), paths[1])
-    from ..plant.drive import RATED_TORQUE_NM
-
-    limit_flag = "rated" if base.torque_limit == RATED_TORQUE_NM else limit
-    command = (f"amfc-pin tune --controller {','.join(controllers)} --torque-limit {limit_flag} --drive {base.drive}"
-               f" --budget {budget} --seed {seed}")  # fmt: skip
+    limit_flag = "rated" if args.torque_limit == "rated" else limit
+    robot_flag = "" if base.robot == "puma600" else f" --robot {base.robot}"
+    command = (f"amfc-pin tune{robot_flag} --controller {','.join(controllers)} --torque-limit {limit_flag}"
+               f" --drive {base.drive} --budget {budget} --seed {seed}")  # fmt: skip
     chosen = {name: best(trials) for name, trials in results.items()}
     payload = {
         "command": command,
@@ -638,20 +744,67 @@ def _tunable_names() -> str:
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from ..plant.drive import DRIVES
+    from ..study.evaluate import SUMMARY_COLUMNS
+
+    controllers = args.controllers or list(registry.names())
+    if args.robots is None:  # the PUMA alone: the files in --out itself (issue 10)
+        drives = args.drives or list(DRIVES)
+        names = ("evaluation.csv", "evaluation.png", "summary.csv")
+        paths = [args.out / name for name in names]
+        prepare_outputs([(f"--out {name}", path) for name, path in zip(names, paths, strict=True)])
+        summary, code = _evaluate_robot(args, "puma600", controllers, drives, paths)
+        print(f"wrote {paths[0]}, {paths[1].name}, {paths[2].name}")
+        return code
+    robots = list(dict.fromkeys(args.robots))
+    drives = args.drives or ["ideal"]
+    from ..plant.arms import is_path
+
+    for robot in robots:
+        _check_robot(robot)
+        if robot != "puma600" and drives != ["ideal"]:
+            raise AmfcPinError(f"--drives: robot {robot!r} runs with the ideal drive only (puma560 is the PUMA's)")
+        from ..study.evaluate import rated_torque
+
+        rated_torque(robot)  # refuses an arm without effort limits, before anything runs
+    folders = {robot: Path(robot).stem if is_path(robot) else robot for robot in robots}
+    outputs = [(f"--out {folder}/{name}", args.out / folder / name) for folder in folders.values()
+               for name in ("evaluation.csv", "evaluation.png", "summary.csv")]  # fmt: skip
+    outputs.append(("--out robots.csv", args.out / "robots.csv"))
+    prepare_outputs(outputs, _inputs(args))
+    combined, code = [], ExitCode.OK
+    for robot in robots:
+        folder = args.out / folders[robot]
+        folder.mkdir(parents=True, exist_ok=True)
+        paths = [folder / name for name in ("evaluation.csv", "evaluation.png", "summary.csv")]
+        summary, robot_code = _evaluate_robot(args, robot, controllers, drives, paths)
+        code = code or robot_code
+        payloads = _payload_range(robot)
+        combined.extend((robot, payloads, *dataclasses.astuple(s)) for s in summary)
+    write_csv(args.out / "robots.csv", ("robot", "payloads_kg", *SUMMARY_COLUMNS), combined)
+    print(f"wrote {', '.join(str(args.out / f) for f in folders.values())} (evaluation.csv, evaluation.png,"
+          f" summary.csv each) and {args.out / 'robots.csv'}")  # fmt: skip
+    return code
+
+
+def _payload_range(robot: str) -> str:
+    """The held-out payloads of ``robot`` as text, e.g. ``1 4 7.5``."""
+    from ..study.evaluate import held_out_payloads
+
+    return " ".join(f"{p:g}" for p in held_out_payloads(robot))
+
+
+def _evaluate_robot(args: argparse.Namespace, robot: str, controllers: list[str], drives: list[str],
+                    paths: list[Path]) -> tuple[list[Any], int]:  # fmt: skip
+    """Run and write the held-out evaluation of one robot: evaluation.csv, evaluation.png, summary.csv."""
     from ..report.figures import evaluation_figure
     from ..report.files import save_figure
     from ..study.evaluate import EVALUATION_COLUMNS, SUMMARY_COLUMNS, evaluate, format_summary, summarize, tuned_designs
     from ..study.paper_study import worker_pool
 
-    controllers = args.controllers or list(registry.names())
-    drives = args.drives or list(DRIVES)
-    designs, command = tuned_designs()
-    names = ("evaluation.csv", "evaluation.png", "summary.csv")
-    paths = [args.out / name for name in names]
-    prepare_outputs([(f"--out {name}", path) for name, path in zip(names, paths, strict=True)])
-    progress = Progress("evaluate", quiet=args.quiet)
+    designs, command = tuned_designs(robot)
+    progress = Progress("evaluate" if robot == "puma600" else f"evaluate {robot}", quiet=args.quiet)
     with worker_pool(_workers(args)) as pool:
-        rows, cells, cases = evaluate(designs, controllers, drives, pool, progress.update)
+        rows, cells, cases = evaluate(designs, controllers, drives, pool, progress.update, robot=robot)
     progress.done()
     write_csv(paths[0], EVALUATION_COLUMNS, [row.fields() for row in rows])
     summary = summarize(cells, cases, controllers)
@@ -665,12 +818,24 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
                     max(m.max_error_deg for m in cell.metrics)
                 )
     title = "held-out scenarios, rated torque limits, every controller believing the unloaded model"
+    if robot != "puma600":
+        title = f"{robot}: held-out scenarios (payloads {_payload_range(robot)} kg), rated limits, unloaded belief"
     save_figure(evaluation_figure(errors, controllers, drives, title), paths[1])
     untuned = [name for name in controllers if name not in designs]
-    print(f"designs: {command}" + (f"; default (untuned) designs for {', '.join(untuned)}" if untuned else ""))
+    if robot != "puma600":
+        print(f"{robot}: payloads {_payload_range(robot)} kg at {cached_tool_frame(robot)}, drive ideal")
+    shown = f"designs: {command}" if command else "designs: none tuned for this arm"
+    print(shown + (f"; default (untuned) designs for {', '.join(untuned)}" if untuned and command else
+                   " (the default designs, scaled by the inertia rule)" if not command else ""))  # fmt: skip
     print(format_summary(summary))
-    print(f"wrote {paths[0]}, {paths[1].name}, {paths[2].name}")
-    return _grid_exit_code(cells, str(paths[0]))
+    return summary, _grid_exit_code(cells, str(paths[0]))
+
+
+def cached_tool_frame(robot: str) -> str:
+    """The frame the payload hangs at on ``robot``."""
+    from ..plant.arms import cached_robot
+
+    return cached_robot(robot).tool_frame
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:

@@ -49,7 +49,7 @@ def _flag(flag: str, help_text: str, kind: str = "number", **more: object) -> di
 
 def _prime_flag(flag: str, symbol: str) -> dict[str, object]:
     text = f"AMFC design {symbol}, every joint (10; {FULL_FORM_F_PRIME:g} with --form full)"
-    return _flag(flag, text, label=f"AMFC {symbol}", tune=_PROPORTIONAL_RANGE)
+    return _flag(flag, text, label=f"AMFC {symbol}", tune=_PROPORTIONAL_RANGE, scale="inertia")
 
 
 # Search boxes of ``tune``: from far below the paper-cell design's values (F = M = 5000 and F' = M' = 10,
@@ -97,10 +97,10 @@ class AmfcDesign:
 
     form: str = field(default="decoupled", metadata=_FORM_FLAG)
     f: Matrix = field(default=5000.0, metadata=_flag("--f", "AMFC design F, every joint (5000)", label="AMFC F",
-                                                     tune=_INTEGRAL_RANGE))  # fmt: skip
+                                                     tune=_INTEGRAL_RANGE, scale="inertia"))  # fmt: skip
     f_prime: Matrix | None = field(default=None, metadata=_prime_flag("--f-prime", "F'"))
     m: Matrix = field(default=5000.0, metadata=_flag("--m", "AMFC design M, every joint (5000)", label="AMFC M",
-                                                     tune=_INTEGRAL_RANGE))  # fmt: skip
+                                                     tune=_INTEGRAL_RANGE, scale="inertia"))  # fmt: skip
     m_prime: Matrix | None = field(default=None, metadata=_prime_flag("--m-prime", "M'"))
     g_position: Matrix = 1.0
     g_velocity: Matrix = 1.0

@@ -18,7 +18,17 @@ import pinocchio
 from . import registry
 from .kernels import pd_gravity, pd_gravity_call
 from .reference import ReferenceModel, ReferenceTrajectory
-from .sliding import DEFAULT_K_D, DEFAULT_LAMBDA, K_D_RANGE, Gain, LawTracker, check_gain, flag, per_joint
+from .sliding import (
+    DEFAULT_K_D,
+    DEFAULT_LAMBDA,
+    INERTIA_SCALED,
+    K_D_RANGE,
+    Gain,
+    LawTracker,
+    check_gain,
+    flag,
+    per_joint,
+)
 
 # K_p = Λ K_D and K_d = K_D: the position and velocity feedback that -K_D s holds, so pd-gravity differs
 # from passivity only by the model-based feed-forward M̂ q̈_r + Ĉ q̇_r.
@@ -36,8 +46,10 @@ class PdGravityGains:
         k_d: K_d [N·m·s/rad], every joint or per joint.
     """
 
-    k_p: Gain = field(default=DEFAULT_K_P, metadata=flag("--pd-kp", "PD+gravity K_p [N·m/rad]", "4000", K_P_RANGE))
-    k_d: Gain = field(default=DEFAULT_K_V, metadata=flag("--pd-kd", "PD+gravity K_d [N·m·s/rad]", "200", K_D_RANGE))
+    k_p: Gain = field(default=DEFAULT_K_P, metadata={
+        **flag("--pd-kp", "PD+gravity K_p [N·m/rad]", "4000", K_P_RANGE), **INERTIA_SCALED})  # fmt: skip
+    k_d: Gain = field(default=DEFAULT_K_V, metadata={
+        **flag("--pd-kd", "PD+gravity K_d [N·m·s/rad]", "200", K_D_RANGE), **INERTIA_SCALED})  # fmt: skip
 
     def __post_init__(self) -> None:
         check_gain(self.k_p, "K_p [N·m/rad]")

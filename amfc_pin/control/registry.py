@@ -204,6 +204,42 @@ class ControllerType:
         return {f.metadata["flag"]: f for f in dataclasses.fields(self.design_type) if "flag" in f.metadata}
 
 
+def scaled_design(design: Any, ratios: np.ndarray) -> Any:
+    """``design`` for another arm: each field whose metadata says ``scale = "inertia"`` times D_ii/D_ref.
+
+    The default scaling rule of issue 12: a gain in an inertia unit (N·m/rad, N·m·s/rad, the AMFC's F,
+    F', M, M', Slotine-Li's Γ) is set for the PUMA, and on joint i of another arm it is multiplied by
+    ``ratios[i]`` = D_ii/D_ref (:func:`amfc_pin.study.spec.inertia_ratios`). A scalar becomes one value
+    per joint; a per-joint list is scaled entry by entry; an n×n matrix A becomes R^½ A R^½ (R =
+    diag(ratios)); a field that takes one number only (``per_joint = False``) is multiplied by the
+    geometric mean of the ratios. Gains in 1/s or 1/s² (Λ, the computed-torque K_p, K_v) stay as they are.
+
+    Args:
+        design: A controller's design dataclass.
+        ratios: D_ii/D_ref per joint [-], shape (n,), each > 0.
+    """
+    ratios = np.asarray(ratios, dtype=float)
+    changes = {}
+    for f in dataclasses.fields(design):
+        if f.metadata.get("scale") != "inertia":
+            continue
+        value = getattr(design, f.name)
+        if value is None and callable(getattr(design, "resolved", None)):
+            value = design.resolved(f.name)  # e.g. the AMFC's F' = None: the form's default
+        if value is None:
+            continue
+        if not f.metadata.get("per_joint", True):
+            changes[f.name] = float(value) * float(np.exp(np.mean(np.log(ratios))))
+            continue
+        array = np.asarray(value, dtype=float)
+        if array.ndim == 2:
+            root = np.sqrt(ratios)
+            changes[f.name] = root[:, None] * array * root[None, :]
+        else:
+            changes[f.name] = tuple(float(v) for v in np.broadcast_to(array, ratios.shape) * ratios)
+    return dataclasses.replace(design, **changes) if changes else design
+
+
 _REGISTRY: dict[str, ControllerType] = {}
 PLUGIN_GROUP = "amfc_pin.controllers"
 """Entry-point group of controller modules: ``NAME = "package.module"``; importing the module registers it."""

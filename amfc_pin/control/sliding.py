@@ -35,6 +35,11 @@ LAMBDA_RANGE = (2.0, 100.0)  # [1/s]
 K_D_RANGE = (10.0, 2000.0)  # [N·m·s/rad]
 
 
+INERTIA_SCALED = {"scale": "inertia"}
+"""Field metadata of a gain in an inertia unit: on an arm other than the PUMA it is scaled per joint
+by D_ii/D_ref (:func:`amfc_pin.control.registry.scaled_design`)."""
+
+
 def flag(flag: str, label: str, default: str, tune: tuple[float, float] | None = None) -> dict[str, object]:
     """Field metadata of a number option: ``flag``, its label with unit, and optionally its ``tune`` box."""
     meta: dict[str, object] = {
@@ -49,7 +54,7 @@ def flag(flag: str, label: str, default: str, tune: tuple[float, float] | None =
 
 
 LAMBDA_FLAG = flag("--lambda", "sliding-surface Λ [1/s]", f"{DEFAULT_LAMBDA:g}", LAMBDA_RANGE)
-K_D_FLAG = flag("--kd", "damping on s, K_D [N·m·s/rad]", f"{DEFAULT_K_D:g}", K_D_RANGE)
+K_D_FLAG = {**flag("--kd", "damping on s, K_D [N·m·s/rad]", f"{DEFAULT_K_D:g}", K_D_RANGE), **INERTIA_SCALED}
 """Shared by ``slotine-li`` and ``passivity``: the same Λ and K_D in the same law, so one flag sets both."""
 
 

@@ -69,8 +69,8 @@ class SlotineLiGains:
     lambda_: Gain = field(default=DEFAULT_LAMBDA, metadata=LAMBDA_FLAG)
     k_d: Gain = field(default=DEFAULT_K_D, metadata=K_D_FLAG)
     gamma_scale: float = field(
-        default=1.0, metadata=flag("--gamma", "Slotine-Li Γ scale [-] of (γ_m, γ_h, γ_I) = (20, 2, 0.2)", "1",
-                                   GAMMA_SCALE_RANGE)
+        default=1.0, metadata={**flag("--gamma", "Slotine-Li Γ scale [-] of (γ_m, γ_h, γ_I) = (20, 2, 0.2)", "1",
+                                      GAMMA_SCALE_RANGE), "scale": "inertia", "per_joint": False}
     )  # fmt: skip
     gamma: tuple[float, ...] = DEFAULT_GAMMA
 

@@ -23,20 +23,34 @@ Typical pose (where the AMFC's nominal inertia is taken): for ``puma600`` the pa
 position" as this project reads it, :data:`amfc_pin.paper.TYPICAL_POSE_DEG`; otherwise the middle of
 each joint's limits where both are finite, else the neutral configuration (0 for a revolute joint). For
 ``ur5`` and the chains that is the zero pose. Every model gets gravity 9.81 m/s² along -z.
+
+Any serial arm (issue 12): :func:`load_robot` also takes any other example-robot-data name or the
+path of a URDF. Its arm is the chain of joints from the base up to the first joint that carries more
+than one joint (a gripper's fingers); every joint beyond is locked at its neutral position with
+``pinocchio.buildReducedModel`` (``panda``: the two finger joints). Each joint left must be a revolute
+joint with finite limits (a prismatic, floating, planar or continuous one is refused, by name). The
+payload sits at the tool frame: the body frame of the last joint's child link, or a frame the user
+names. The rated torque is the URDF's effort limit (``model.effortLimit``; the PUMA's is Armstrong,
+Khatib & Burdick's, :data:`amfc_pin.plant.drive.RATED_TORQUE_NM`); generated chains have none.
 """
 
 from __future__ import annotations
 
+import functools
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio
 
 from ..errors import AmfcPinError
 from ..paper import TYPICAL_POSE_DEG
-from .puma600 import GRAVITY, load_puma600
+from .drive import RATED_TORQUE_NM
+from .puma600 import GRAVITY, REVOLUTE_JOINT_TYPES, WRIST_CENTRE_FRAME, load_puma600, load_urdf
 
-__all__ = ["CHAIN_SIZES", "NAMED_ROBOTS", "ROBOTS", "Robot", "build_chain", "load_robot"]
+__all__ = ["CHAIN_SIZES", "NAMED_ROBOTS", "RATED_PAYLOAD_KG", "ROBOTS", "Robot", "build_chain", "load_robot",
+           "with_payload"]  # fmt: skip
 
 NAMED_ROBOTS = ("puma600", "ur5", "xarm7")
 CHAIN_SIZES = tuple(range(2, 31))  # issue 4: chains of 2 … 30 joints
@@ -49,26 +63,60 @@ CHAIN_RADIUS = 0.03  # [m] cylinder radius, issue 4's choice
 CHAIN_TWIST = (-np.pi / 2, np.pi / 2)  # [rad] twist range between consecutive joints, issue 4's choice
 CHAIN_LIMIT = np.pi  # [rad] joint limits ±π, issue 4's choice
 
+# Point-to-point motions on any arm (issue 12's choices): start and goal drawn uniformly in a box of
+# ±MOTION_HALF_SPAN_DEG about the typical pose, kept MOTION_MARGIN_DEG inside each joint's limits,
+# and at least MOTION_MIN_DISTANCE_DEG apart on some joint (the PUMA's held-out rule, issue 10).
+MOTION_SEED = 1986  # the held-out motions' seed (issue 10's; any fixed seed would do)
+DEFAULT_MOTION_SEED = 1983  # the default run's (and the tuner's) motion: another seed, so never a held-out one
+MOTION_HALF_SPAN_DEG = 45.0  # [deg]
+MOTION_MARGIN_DEG = 10.0  # [deg]
+MOTION_MIN_DISTANCE_DEG = 20.0  # [deg]
+
+# [kg] rated payloads, from the makers' datasheets: the PUMA 560's 2.5 kg (Unimation, "PUMA Mark II
+# Robot 500 Series Equipment Manual", 1985; the paper's 2.5 kg load), UR5 5 kg (Universal Robots, "UR5
+# Technical specifications"), Franka Emika Panda 3 kg ("Panda datasheet", 2019), UFactory xArm 7 3.5 kg
+# ("xArm User Manual", 2020). Other arms: none known (a payload range must then be given).
+RATED_PAYLOAD_KG = {"puma600": 2.5, "ur5": 5.0, "ur5_limited": 5.0, "ur5_gripper": 5.0, "panda": 3.0,
+                    "panda_collision": 3.0, "xarm7": 3.5}  # fmt: skip
+
 
 @dataclass(frozen=True, eq=False)
 class Robot:
-    """A robot model to count operations on.
+    """A robot model: to count operations on, and to run in closed loop.
 
     Attributes:
-        name: One of :data:`ROBOTS`.
-        model: The Pinocchio model, gravity -9.81 m/s² along z.
+        name: ``puma600``, an example-robot-data name, ``chain-N``, or the URDF's path.
+        model: The unloaded Pinocchio model of the arm's joints, gravity -9.81 m/s² along z.
         typical_pose: Joint positions [rad] at which the AMFC's nominal inertia is taken, shape (n,).
         n: Number of joints.
+        tool_frame: The frame the payload hangs at by default.
+        rated_torque: Rated torque per joint [N·m], or None when the model gives none.
+        rated_payload: Rated payload [kg] (:data:`RATED_PAYLOAD_KG`), or None when unknown.
+        locked: Names of the joints locked out of the arm (a gripper's).
     """
 
     name: str
     model: pinocchio.Model
     typical_pose: np.ndarray
     n: int
+    tool_frame: str = ""
+    rated_torque: tuple[float, ...] | None = None
+    rated_payload: float | None = None
+    locked: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.model.nv != self.n or self.typical_pose.shape != (self.n,):
             raise AmfcPinError(f"robot {self.name!r}: n = {self.n}, but the model has {self.model.nv} joints")
+
+    @property
+    def limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper joint limits [rad], shape (n,) each."""
+        return np.asarray(self.model.lowerPositionLimit, float), np.asarray(self.model.upperPositionLimit, float)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """The arm's joints, base to tool."""
+        return tuple(self.model.names[1:])
 
 
 def _chain_link(k: int) -> tuple[pinocchio.JointModel, float, float, float, np.ndarray]:
@@ -121,28 +169,183 @@ def _middle_of_limits(model: pinocchio.Model) -> np.ndarray:
     return pose
 
 
+def motion_box(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """The box [rad] the point-to-point motions of ``robot`` are drawn in (this module's docstring)."""
+    low, high = robot.limits
+    margin, span = np.radians(MOTION_MARGIN_DEG), np.radians(MOTION_HALF_SPAN_DEG)
+    lo = np.maximum(low + margin, robot.typical_pose - span)
+    hi = np.minimum(high - margin, robot.typical_pose + span)
+    return lo, np.maximum(hi, lo)
+
+
+def point_to_point(robot: Robot, count: int, seed: int = MOTION_SEED) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``count`` seeded (start, goal) pairs [rad] inside :func:`motion_box`, at least the stated distance apart."""
+    rng = np.random.default_rng(seed)
+    low, high = motion_box(robot)
+    out: list[tuple[np.ndarray, np.ndarray]] = []
+    for _ in range(1000 * count):
+        if len(out) == count:
+            break
+        start, goal = rng.uniform(low, high), rng.uniform(low, high)
+        if np.degrees(np.max(np.abs(goal - start))) >= MOTION_MIN_DISTANCE_DEG:
+            out.append((start, goal))
+    if len(out) < count:
+        raise AmfcPinError(f"robot {robot.name!r}: its joint limits leave no room for motions of"
+                           f" {MOTION_MIN_DISTANCE_DEG:g}° at {MOTION_MARGIN_DEG:g}° from the limits")  # fmt: skip
+    return out
+
+
 def _accepted() -> str:
-    return f"{', '.join(NAMED_ROBOTS)}, chain-{CHAIN_SIZES[0]} … chain-{CHAIN_SIZES[-1]}"
+    return (f"{', '.join(NAMED_ROBOTS)}, chain-{CHAIN_SIZES[0]} … chain-{CHAIN_SIZES[-1]}, any other"
+            " example-robot-data arm (e.g. panda, ur10, z1), or the path of a URDF of revolute joints")  # fmt: skip
+
+
+def _example_robot_names() -> tuple[str, ...]:
+    from example_robot_data.robots_loader import ROBOTS as LOADERS
+
+    return tuple(sorted(LOADERS))
+
+
+def is_path(name: str) -> bool:
+    """Whether ``--robot NAME`` names a file (it has a folder separator or ends in ``.urdf``)."""
+    return os.sep in name or "/" in name or name.lower().endswith(".urdf")
 
 
 def load_robot(name: str) -> Robot:
-    """Load one of :data:`ROBOTS` (a new model on every call).
+    """Load a robot (a new model on every call): a :data:`ROBOTS` name, an example-robot-data arm, or a URDF.
 
     Raises:
-        AmfcPinError: for a name not in :data:`ROBOTS`, listing the accepted ones.
+        AmfcPinError: for an unknown name (listing the accepted ones), a model that is not a serial
+            arm of revolute joints with finite limits (naming the joint), or a bad URDF.
     """
-    if name not in ROBOTS:
+    if not isinstance(name, str) or not name:
         raise AmfcPinError(f"unknown robot {name!r}; accepted: {_accepted()}")
     if name == "puma600":
         model = load_puma600(0.0)
-        pose = np.radians(TYPICAL_POSE_DEG)
-    elif name in ("ur5", "xarm7"):
-        import example_robot_data
-
-        model = example_robot_data.load(name).model
-        model.gravity.linear = GRAVITY
-        pose = _middle_of_limits(model)
-    else:
+        return Robot(name, model, np.radians(TYPICAL_POSE_DEG).astype(float), model.nv, WRIST_CENTRE_FRAME,
+                     tuple(RATED_TORQUE_NM), RATED_PAYLOAD_KG["puma600"])  # fmt: skip
+    if name.startswith("chain-") and name in ROBOTS:
         model = build_chain(int(name.removeprefix("chain-")))
-        pose = _middle_of_limits(model)
-    return Robot(name, model, np.asarray(pose, dtype=float), model.nv)
+        return _arm(name, model, rated=False)
+    if is_path(name):
+        path = Path(name)
+        if not path.is_file():
+            raise AmfcPinError(f"robot {name!r} is not a file; accepted: {_accepted()}")
+        return _arm(name, load_urdf(path, joints=None), rated=True)
+    if name not in _example_robot_names():
+        raise AmfcPinError(f"unknown robot {name!r}; accepted: {_accepted()}")
+    import example_robot_data
+
+    loaded = example_robot_data.load(name)
+    return _arm(name, loaded.model, rated=True)
+
+
+@functools.lru_cache(maxsize=16)
+def _cached(name: str) -> Robot:
+    return load_robot(name)
+
+
+def cached_robot(name: str) -> Robot:
+    """:func:`load_robot`, once per process and name (the model must not be changed: copy it first)."""
+    return _cached(name)
+
+
+def _serial_chain(model: pinocchio.Model) -> list[int]:
+    """Joint ids from the base to the last joint before a branch (a gripper's fingers are beyond it)."""
+    children: dict[int, list[int]] = {j: [] for j in range(model.njoints)}
+    for j in range(1, model.njoints):
+        children[model.parents[j]].append(j)
+    chain, joint = [], 0
+    while len(children[joint]) == 1:
+        joint = children[joint][0]
+        chain.append(joint)
+    return chain
+
+
+_JOINT_KINDS = {"JointModelFreeFlyer": "floating", "JointModelPlanar": "planar", "JointModelSpherical": "spherical"}
+
+
+def _arm(name: str, model: pinocchio.Model, rated: bool) -> Robot:
+    """The arm of ``model``: the serial chain kept, the rest locked; checked, with gravity along -z."""
+    chain = _serial_chain(model)
+    if not chain:
+        raise AmfcPinError(f"robot {name!r} branches at its base ({model.njoints - 1} joints); --robot takes a serial"
+                           " arm: one chain of revolute joints from a fixed base")  # fmt: skip
+    for j in chain:
+        kind = model.joints[j].shortname()
+        if kind not in REVOLUTE_JOINT_TYPES:
+            what = _JOINT_KINDS.get(kind) or (
+                "prismatic" if "Prismatic" in kind or kind.startswith("JointModelP")
+                else "continuous (no limits)" if "RUB" in kind or "RevoluteUnbounded" in kind else kind
+            )  # fmt: skip
+            raise AmfcPinError(f"robot {name!r}: joint {model.names[j]!r} is {what}; --robot takes arms of revolute"
+                               " joints with limits (type=\"revolute\")")  # fmt: skip
+    locked_ids = [j for j in range(1, model.njoints) if j not in chain]
+    locked = tuple(model.names[j] for j in locked_ids)
+    if locked_ids:
+        model = pinocchio.buildReducedModel(model, locked_ids, pinocchio.neutral(model))
+    model.gravity.linear = GRAVITY
+    _check_masses(name, model)
+    low, high = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
+    bad = [model.names[i + 1] for i in range(model.nv) if not (np.isfinite(low[i]) and np.isfinite(high[i])
+                                                               and low[i] < high[i])]  # fmt: skip
+    if bad:
+        raise AmfcPinError(f"robot {name!r}: joint {bad[0]!r} has no finite limits (lower < upper); --robot needs them")
+    effort = np.asarray(model.effortLimit, dtype=float)
+    given = rated and bool(np.all(np.isfinite(effort) & (effort > 0.0) & (effort < 1e30)))
+    tool = _tool_frame(model)
+    return Robot(name, model, _middle_of_limits(model), model.nv, tool,
+                 tuple(map(float, effort)) if given else None, RATED_PAYLOAD_KG.get(name), locked)  # fmt: skip
+
+
+def _check_masses(name: str, model: pinocchio.Model) -> None:
+    """Refuse a negative or non-finite mass, and a mass matrix that is not positive definite at mid-limits."""
+    for j in range(1, model.njoints):
+        mass = model.inertias[j].mass
+        if not np.isfinite(mass) or mass < 0.0:
+            raise AmfcPinError(f"robot {name!r}: the link of joint {model.names[j]!r} has mass {mass:g} kg")
+    m = pinocchio.crba(model, model.createData(), _middle_of_limits(model))
+    if not np.all(np.isfinite(m)) or np.linalg.eigvalsh(0.5 * (m + m.T))[0] <= 1e-12 * max(1.0, float(np.abs(m).max())):
+        raise AmfcPinError(f"robot {name!r}: the mass matrix at mid-limits is not positive definite (a joint"
+                           " moves nothing, or a link has no inertia)")  # fmt: skip
+
+
+def _tool_frame(model: pinocchio.Model) -> str:
+    """The body frame of the last joint's child link (the first body frame it carries)."""
+    last = model.njoints - 1
+    for frame in model.frames:
+        if frame.parentJoint == last and frame.type == pinocchio.FrameType.BODY:
+            return frame.name
+    return model.names[last]  # the joint's own frame (a generated chain's link has no named body)
+
+
+def with_payload(robot: Robot, payload: float, frame: str | None = None) -> pinocchio.Model:
+    """A copy of ``robot.model`` with a point mass of ``payload`` [kg] at ``frame`` (default the tool frame).
+
+    Raises:
+        AmfcPinError: for a frame the model does not have (listing some it has).
+    """
+    model = pinocchio.Model(robot.model)
+    name = frame or robot.tool_frame
+    check_frame(robot, name)
+    if payload > 0.0:
+        if model.existFrame(name):
+            f = model.frames[model.getFrameId(name)]
+            joint, lever = f.parentJoint, f.placement.translation.copy()
+        else:  # the last joint's own frame
+            joint, lever = model.getJointId(name), np.zeros(3)
+        model.inertias[joint] = model.inertias[joint] + pinocchio.Inertia(float(payload), lever, np.zeros((3, 3)))
+    return model
+
+
+def check_frame(robot: Robot, frame: str) -> None:
+    """Refuse a payload frame ``robot`` does not have, naming the body frames it has."""
+    model = robot.model
+    if (model.existFrame(frame) and model.frames[model.getFrameId(frame)].parentJoint > 0) or (
+        frame == robot.tool_frame
+    ):
+        return
+    names = [f.name for f in model.frames if f.type == pinocchio.FrameType.BODY and f.parentJoint > 0]
+    shown = ", ".join(names[-6:])
+    raise AmfcPinError(f"robot {robot.name!r} has no frame {frame!r} on its joints; accepted: {shown}"
+                       f"{' …' if len(names) > 6 else ''} (the default is {robot.tool_frame})")  # fmt: skip

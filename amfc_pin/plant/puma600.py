@@ -80,12 +80,13 @@ def check_inertias(model: pinocchio.Model) -> None:
             raise AmfcPinError(f"{name} breaks the triangle inequality: {a:.4g} + {b:.4g} < {c:.4g} kg·m²")
 
 
-def load_urdf(path: str | Path, joints: tuple[str, ...] = PUMA600_JOINTS) -> pinocchio.Model:
+def load_urdf(path: str | Path, joints: tuple[str, ...] | None = PUMA600_JOINTS) -> pinocchio.Model:
     """Load and validate a URDF arm model.
 
     Args:
         path: URDF file.
-        joints: Names of the revolute joints the model must have, in order.
+        joints: Names of the revolute joints the model must have, in order; None to take any joints
+            as parsed (:func:`amfc_pin.plant.arms.load_robot` then checks and reduces them).
 
     Raises:
         AmfcPinError: if the file is missing or does not parse, lacks the joints, or has a
@@ -110,6 +111,8 @@ def load_urdf(path: str | Path, joints: tuple[str, ...] = PUMA600_JOINTS) -> pin
         detail = detail.replace("Error:", "").strip()
         raise AmfcPinError(f"URDF {str(path)!r} does not parse as URDF XML{': ' + detail if detail else ''}") from None
     names = tuple(model.names[1:])
+    if joints is None:
+        return model
     if names != joints:
         raise AmfcPinError(f"URDF {str(path)!r} has joints {list(names)}; expected exactly {list(joints)}")
     for joint_id, name in enumerate(names, start=1):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -22,6 +23,9 @@ if TYPE_CHECKING:
     from ..study.sweep import RunRecord, SweepSpec
 
 LOAD_STYLES = dict(zip(LOADS_KG, (("-", "tab:blue"), ("--", "tab:orange"), ("-.", "tab:red")), strict=True))
+
+
+TITLE_WIDTH = 95  # [characters] a one-axes title longer than this is wrapped (it would run off the figure)
 
 
 def _figure(figsize: tuple[float, float]) -> Figure:
@@ -234,7 +238,8 @@ def pareto_figure(
         else:
             ax.plot([], [], color=color, label=label)
     ax.set(xscale="log", yscale="log", xlabel="peak commanded torque, max over joints and runs [N·m]",
-           ylabel="worst max tracking error over the training runs [deg]", title=title)  # fmt: skip
+           ylabel="worst max tracking error over the training runs [deg]",
+           title=textwrap.fill(title, TITLE_WIDTH, break_on_hyphens=False))  # fmt: skip
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()

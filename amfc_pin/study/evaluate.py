@@ -10,6 +10,12 @@
   ideal-drive model.
 * **Feasibility** is labelled, not hidden (:mod:`amfc_pin.study.feasibility`): the true model's
   inverse dynamics along the reference needs ≤ 80 % of the rated torque on every joint.
+
+Another arm (``evaluate --robots``, issue 12): :data:`ARM_MOTION_COUNT` seeded point-to-point motions
+inside its joint limits (:func:`amfc_pin.plant.arms.point_to_point`, seed 1986), payloads
+:data:`ARM_PAYLOAD_FRACTIONS` × its rated payload at its tool frame (the tuner saw 0, ½, 1), the
+ideal drive, its URDF's effort limits, and its shipped tuned designs (``tuned-ROBOT.json``) or, for
+an arm nobody tuned, the default designs scaled by the inertia rule.
 """
 
 from __future__ import annotations
@@ -26,12 +32,15 @@ import numpy as np
 
 from ..control import registry
 from ..errors import AmfcPinError
+from ..plant.arms import cached_robot, point_to_point
 from ..plant.drive import DRIVES, RATED_TORQUE_NM
 from .feasibility import feasible, nominal_peak_torque
 from .paper_study import TRACKING_COLUMNS, Cell, TrackingRow, run_grid, tracking_rows
-from .spec import RunSpec
+from .spec import PUMA, RunSpec
 
 PAYLOADS_KG = (1.0, 4.0, 7.5)  # [kg] issue 10's held-out payloads
+ARM_PAYLOAD_FRACTIONS = (0.25, 0.75, 1.5)  # [-] of the rated payload, other arms: none is a training one
+ARM_MOTION_COUNT = 12  # motions per other arm (issue 12's choice: half the PUMA's, to bound the run time)
 MOTION_SEED = 1986  # issue 10's choice: the seed of the held-out motions (any fixed seed would do)
 MOTION_COUNT = 24  # motions (issue 10: at least 20, with at least 20 feasible)
 MOTION_BOX_DEG = ((-150.0, -30.0), (-200.0, -110.0), (60.0, 160.0))  # [deg] joints 1-3, our choice
@@ -76,6 +85,7 @@ class Scenario:
     drive: str
     nominal_peak_torque_nm: tuple[float, ...]
     feasible: bool
+    robot: str = PUMA
 
     @property
     def name(self) -> str:
@@ -84,17 +94,56 @@ class Scenario:
 
     def spec(self, controller: str, design: Any = None) -> RunSpec:
         """The run of ``controller`` on this scenario."""
-        return scenario_spec(self.motion, self.payload, self.drive, controller, design)
+        return scenario_spec(self.motion, self.payload, self.drive, controller, design, self.robot)
 
 
-def scenario_spec(motion: Motion, payload: float, drive: str, controller: str = "amfc", design: Any = None) -> RunSpec:
+def rated_torque(robot: str) -> tuple[float, ...]:
+    """The rated torque [N·m] held-out runs saturate at: the PUMA's Table 7, another arm's effort limits.
+
+    Raises:
+        AmfcPinError: for an arm whose model gives no effort limits.
+    """
+    if robot == PUMA:
+        return RATED_TORQUE_NM
+    limit = cached_robot(robot).rated_torque
+    if limit is None:
+        raise AmfcPinError(f"robot {robot!r} gives no effort limits; the held-out scenarios run at rated torque")
+    return limit
+
+
+def held_out_payloads(robot: str) -> tuple[float, ...]:
+    """The held-out payloads [kg] of ``robot``: :data:`PAYLOADS_KG` on the PUMA, fractions of another's rated."""
+    if robot == PUMA:
+        return PAYLOADS_KG
+    rated = cached_robot(robot).rated_payload
+    return tuple(f * (1.0 if rated is None else rated) for f in ARM_PAYLOAD_FRACTIONS)
+
+
+def scenario_spec(motion: Motion, payload: float, drive: str, controller: str = "amfc", design: Any = None,
+                  robot: str = PUMA) -> RunSpec:  # fmt: skip
     """A held-out run: a step from ``motion.start`` to ``motion.goal``, rated limits, unloaded belief."""
     return RunSpec(controller, "step", payload, duration=DURATION, omega=motion.omega, design=design,
-                   start=motion.start, goal=motion.goal, torque_limit=RATED_TORQUE_NM, drive=drive)  # fmt: skip
+                   start=motion.start, goal=motion.goal, torque_limit=rated_torque(robot), drive=drive,
+                   robot=robot)  # fmt: skip
 
 
-def motions() -> list[Motion]:
-    """The :data:`MOTION_COUNT` seeded held-out motions (see the module docstring)."""
+def _with_omega(name: str, start: np.ndarray, goal: np.ndarray, robot: str, drive: str) -> Motion:
+    """The motion, with the largest ω of :data:`OMEGA_CANDIDATES` feasible at the heaviest payload (else the least)."""
+    chosen = OMEGA_CANDIDATES[-1]
+    for omega in OMEGA_CANDIDATES:
+        trial = Motion(name, tuple(map(float, start)), tuple(map(float, goal)), omega)
+        need = nominal_peak_torque(scenario_spec(trial, max(held_out_payloads(robot)), drive, robot=robot))
+        if feasible(need, rated_torque(robot)):
+            chosen = omega
+            break
+    return Motion(name, tuple(map(float, start)), tuple(map(float, goal)), chosen)
+
+
+def motions(robot: str = PUMA) -> list[Motion]:
+    """The seeded held-out motions of ``robot`` (see the module docstring)."""
+    if robot != PUMA:
+        pairs = point_to_point(cached_robot(robot), ARM_MOTION_COUNT, MOTION_SEED)
+        return [_with_omega(f"m{i + 1:02d}", start, goal, robot, "ideal") for i, (start, goal) in enumerate(pairs)]
     rng = np.random.default_rng(MOTION_SEED)
     low, high = np.radians(np.array(MOTION_BOX_DEG)).T
     out: list[Motion] = []
@@ -102,35 +151,33 @@ def motions() -> list[Motion]:
         start, goal = rng.uniform(low, high), rng.uniform(low, high)
         if np.degrees(np.max(np.abs(goal - start))) < MIN_DISTANCE_DEG:
             continue
-        name = f"m{len(out) + 1:02d}"
-        chosen = OMEGA_CANDIDATES[-1]
-        for omega in OMEGA_CANDIDATES:
-            trial = Motion(name, tuple(map(float, start)), tuple(map(float, goal)), omega)
-            need = nominal_peak_torque(scenario_spec(trial, max(PAYLOADS_KG), "puma560"))
-            if feasible(need, RATED_TORQUE_NM):
-                chosen = omega
-                break
-        out.append(Motion(name, tuple(map(float, start)), tuple(map(float, goal)), chosen))
+        out.append(_with_omega(f"m{len(out) + 1:02d}", start, goal, PUMA, "puma560"))
     return out
 
 
-def scenarios(drives: Sequence[str] = DRIVES) -> list[Scenario]:
-    """Every held-out scenario: motions × :data:`PAYLOADS_KG` × ``drives``, with its feasibility label."""
+def scenarios(drives: Sequence[str] = DRIVES, robot: str = PUMA) -> list[Scenario]:
+    """Every held-out scenario: motions × payloads × ``drives``, with its feasibility label."""
     out = []
+    limit = rated_torque(robot)
     for drive in drives:
-        for motion in motions():
-            for payload in PAYLOADS_KG:
-                need = nominal_peak_torque(scenario_spec(motion, payload, drive))
-                out.append(Scenario(motion, payload, drive, tuple(map(float, need)), feasible(need, RATED_TORQUE_NM)))
+        for motion in motions(robot):
+            for payload in held_out_payloads(robot):
+                need = nominal_peak_torque(scenario_spec(motion, payload, drive, robot=robot))
+                out.append(Scenario(motion, payload, drive, tuple(map(float, need)), feasible(need, limit), robot))
     return out
 
 
-def tuned_designs() -> tuple[dict[str, Any], str]:
+def tuned_designs(robot: str = PUMA) -> tuple[dict[str, Any], str]:
     """The shipped tuned designs by controller (registered controllers only) and the command that made them.
 
-    A registered controller without a tuned design runs with its default design.
+    ``tuned.json`` for the PUMA, ``tuned-ROBOT.json`` for another arm. A registered controller without a
+    tuned design (or an arm without a file) runs with its default design (scaled, on another arm).
     """
-    text = importlib.resources.files(__package__).joinpath(TUNED_DESIGNS).read_text(encoding="utf-8")
+    name = TUNED_DESIGNS if robot == PUMA else f"tuned-{robot}.json"
+    resource = importlib.resources.files(__package__).joinpath(name)
+    if robot != PUMA and not resource.is_file():
+        return {}, ""
+    text = resource.read_text(encoding="utf-8")
     data = json.loads(text)
     designs = {}
     for name, values in data.get("designs", {}).items():
@@ -166,6 +213,7 @@ def evaluate(
     drives: Sequence[str] = DRIVES,
     workers: int | concurrent.futures.Executor = 1,
     progress: Callable[[int, int, RunSpec], None] | None = None,
+    robot: str = PUMA,
 ) -> tuple[list[EvaluationRow], list[Cell], list[Scenario]]:
     """Run every controller on every held-out scenario; the rows, the cells and the scenarios.
 
@@ -177,7 +225,7 @@ def evaluate(
     for drive in drives:
         if drive not in DRIVES:
             raise AmfcPinError(f"unknown drive {drive!r}; accepted: {', '.join(DRIVES)}")
-    cases = scenarios(drives)
+    cases = scenarios(drives, robot)
     specs = [case.spec(name, designs.get(name)) for name in controllers for case in cases]
     owners = [case for _ in controllers for case in cases]
     cells = run_grid(specs, progress, workers=workers)

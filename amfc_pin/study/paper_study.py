@@ -41,7 +41,8 @@ class TrackingRow:
         amfc_form: AMFC rows: ``decoupled`` or ``full``; None for the others.
         amfc_design: AMFC rows: the design matrices used.
         q_weights: AMFC rows: Q's position and velocity weights.
-        urdf: ``shipped``, or the plant's URDF path.
+        urdf: ``shipped``, or the plant's URDF path; on an arm other than the PUMA, ``--robot``'s value
+            (an example-robot-data name, ``chain-N`` or a URDF path).
         torque_limit_nm: This joint's torque limit [N·m]; None (empty) for none.
         saturated_fraction: Share of the run's samples in which any joint's command exceeded its
             limit [-]; 0 without a limit, None if the run diverged.
@@ -192,8 +193,9 @@ def tracking_rows(cells: Iterable[Cell]) -> list[TrackingRow]:
     for cell in cells:
         spec = cell.spec
         design_fields = spec.resolved_design.report_fields() if hasattr(spec.resolved_design, "report_fields") else {}
-        for joint, m in enumerate(cell.metrics or [None] * 3, start=1):
-            paper = paper_max_error(spec.command, spec.payload, joint) if spec.controller == AMFC else None
+        paper_motion = spec.controller == AMFC and spec.robot == "puma600" and spec.start is None and spec.goal is None
+        for joint, m in enumerate(cell.metrics or [None] * spec.arm.n, start=1):
+            paper = paper_max_error(spec.command, spec.payload, joint) if paper_motion else None
             rows.append(
                 TrackingRow(
                     controller=spec.controller,
@@ -210,7 +212,7 @@ def tracking_rows(cells: Iterable[Cell]) -> list[TrackingRow]:
                     omega_rad_s=spec.resolved_omega,
                     zeta=float(spec.zeta),
                     duration_s=float(spec.duration),
-                    urdf=spec.urdf or "shipped",
+                    urdf=spec.urdf or ("shipped" if spec.robot == "puma600" else spec.robot),
                     torque_limit_nm=None if spec.torque_limit is None else float(spec.torque_limit[joint - 1]),
                     saturated_fraction=cell.saturated_fraction,
                     drive=spec.drive,

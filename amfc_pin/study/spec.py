@@ -21,6 +21,7 @@ from ..control.motion import Command, paper_command
 from ..control.reference import ReferenceModel, ReferenceTrajectory
 from ..errors import AmfcPinError
 from ..paper import COMMANDS, OMEGA, TYPICAL_POSE_DEG, ZETA
+from ..plant.arms import DEFAULT_MOTION_SEED, Robot, cached_robot, check_frame, point_to_point, with_payload
 from ..plant.conditions import MAX_MODEL_ERROR, Sensor, perturbed_model
 from ..plant.conditions import sensor as make_sensor
 from ..plant.drive import DRIVES, Drive
@@ -31,7 +32,7 @@ from ..validate import choice, finite_number, integer, whole_periods
 
 DEFAULT_DURATION = 4.0  # [s] run length per command (issue 3; the paper leaves it open)
 BELIEFS = ("unloaded", "true")
-ROBOTS = ("puma600",)  # closed-loop runs: the paper's arm (issue 12 adds others)
+PUMA = "puma600"  # the paper's arm, the default robot
 FRICTION_STEP_BOUND = 0.5  # h·slope/inertia: RK4's real stability bound is 2.785; 0.5 keeps it accurate too
 
 
@@ -52,10 +53,17 @@ class RunSpec:
             None for the shipped default.
         substeps: RK4 steps per sampling period; None to choose (1 without friction; with friction,
             enough that h·(friction slope)/(joint inertia) ≤ :data:`FRICTION_STEP_BOUND`).
-        robot: The arm: ``puma600``.
+        robot: The arm: ``puma600`` (default), an example-robot-data arm, ``chain-N``, or a URDF's
+            path (:func:`amfc_pin.plant.arms.load_robot`). On any arm but the PUMA, the gains of the
+            design that carry an inertia unit are read for the PUMA and scaled per joint
+            (:func:`inertia_ratios`).
         urdf: Another PUMA 600 URDF for the plant and the believed models; None for the shipped one.
-        start: Start pose [rad], one per joint; None for the paper's (Section III).
-        goal: Goal pose [rad]; None for the paper's.
+        start: Start pose [rad], one per joint, inside the joint limits; None for the paper's
+            (Section III) on the PUMA; on another arm the first point-to-point motion of seed
+            :data:`~amfc_pin.plant.arms.DEFAULT_MOTION_SEED` (never a held-out one).
+        goal: Goal pose [rad]; None as ``start``.
+        payload_frame: The frame the payload hangs at; None for the arm's tool frame (the PUMA's
+            wrist centre).
         torque_limit: Symmetric saturation of the applied torque per joint [N·m]; None for none
             (the paper's conditions). Unknown to the controller.
         drive: The drive train: ``ideal`` (the paper's bare arm) or ``puma560`` (rotor inertia and
@@ -93,12 +101,24 @@ class RunSpec:
     encoder_counts: int = 0
     delay: int = 0
     model_error: float = 0.0
+    payload_frame: str | None = None
 
     def __post_init__(self) -> None:
         entry = registry.get(self.controller)
         choice(self.command, "command", COMMANDS)
         choice(self.belief, "believed model", BELIEFS)
-        choice(self.robot, "robot", ROBOTS)
+        arm = self.arm
+        if self.robot != PUMA:
+            if self.urdf is not None:
+                raise AmfcPinError("urdf is another PUMA 600 URDF; give another arm's URDF as the robot instead")
+            if self.drive != "ideal":
+                raise AmfcPinError(f"drive {self.drive!r} is the PUMA's; robot {self.robot!r} takes drive 'ideal'")
+        if self.payload_frame is not None:
+            if not isinstance(self.payload_frame, str):
+                raise AmfcPinError(f"payload_frame must be a frame's name (str) or None, got {self.payload_frame!r}")
+            if self.robot == PUMA and self.payload_frame != arm.tool_frame:
+                raise AmfcPinError(f"the PUMA's payload sits at {arm.tool_frame!r}; a payload frame is for other arms")
+            check_frame(arm, self.payload_frame)
         finite_number(self.payload, "payload [kg]", minimum=0.0)
         finite_number(self.ts, "Ts [s]", minimum=0.0, strict=True)
         finite_number(self.duration, "duration [s]", minimum=0.0, strict=True)
@@ -117,11 +137,13 @@ class RunSpec:
             value = getattr(self, name)
             if value is None:
                 continue
-            if not isinstance(value, tuple) or len(value) != 3:
-                raise AmfcPinError(f"{name} takes one value per joint (3 for the PUMA), got {value!r}")
+            if not isinstance(value, tuple) or len(value) != arm.n:
+                raise AmfcPinError(f"{name} takes one value per joint ({arm.n} for {self.robot}), got {value!r}")
             for v in value:
                 finite_number(v, f"{name} entry", minimum=0.0 if name == "torque_limit" else None,
                               strict=name == "torque_limit")  # fmt: skip
+            if name != "torque_limit":
+                _check_inside_limits(np.array(value, dtype=float), arm, name)
         if self.urdf is not None and not isinstance(self.urdf, str):
             raise AmfcPinError(f"urdf must be a path (str) or None, got {self.urdf!r}")
         for name in ("seed", "encoder_counts", "delay"):
@@ -138,6 +160,11 @@ class RunSpec:
         whole_periods(self.duration, self.ts, MAX_SAMPLES)
 
     @property
+    def arm(self) -> Robot:
+        """The robot (loaded once per process and name)."""
+        return cached_robot(self.robot)
+
+    @property
     def resolved_design(self) -> Any:
         """The design that runs: :attr:`design`, or the registry's default."""
         return registry.get(self.controller).default_design() if self.design is None else self.design
@@ -149,20 +176,36 @@ class RunSpec:
 
     def motion(self) -> Command:
         """The command r(t) of this run: ``command`` from ``start`` to ``goal`` (the paper's poses by default)."""
-        paper = paper_command(self.command)
-        start = paper.start if self.start is None else np.array(self.start, dtype=float)
-        goal = paper.goal if self.goal is None else np.array(self.goal, dtype=float)
+        if self.robot == PUMA:
+            paper = paper_command(self.command)
+            default_start, default_goal = paper.start, paper.goal
+        else:
+            default_start, default_goal = point_to_point(self.arm, 1, DEFAULT_MOTION_SEED)[0]
+        start = default_start if self.start is None else np.array(self.start, dtype=float)
+        goal = default_goal if self.goal is None else np.array(self.goal, dtype=float)
         return Command(self.command, start, goal)
 
     def reference_trajectory(self) -> ReferenceTrajectory:
         """The run's desired motion: its reference model (built once per process and settings) and command."""
-        return ReferenceTrajectory(_reference_model(float(self.zeta), self.resolved_omega, float(self.ts), 3),
+        return ReferenceTrajectory(_reference_model(float(self.zeta), self.resolved_omega, float(self.ts), self.arm.n),
                                    self.motion())  # fmt: skip
 
     def plant(self) -> tuple[pinocchio.Model, Drive]:
         """The true plant: the arm with its payload and the drive's rotor inertia, and the drive."""
+        if self.robot != PUMA:
+            drive = make_drive(self.drive, self.arm.n)
+            return drive.apply(with_payload(self.arm, float(self.payload), self.payload_frame)), drive
         drive = make_drive(self.drive)
         return drive.apply(puma600(self.payload, self.urdf)), drive
+
+    def believed(self) -> pinocchio.Model:
+        """The model the controller is given: the unloaded arm (``belief = "true"``: the payload too), perturbed."""
+        payload = float(self.payload) if self.belief == "true" else 0.0
+        if self.robot == PUMA:
+            model = puma600(payload, self.urdf)
+        else:
+            model = with_payload(self.arm, payload, self.payload_frame)
+        return perturbed_model(model, float(self.model_error), int(self.seed))
 
     def resolved_substeps(self, plant: pinocchio.Model, drive: Drive) -> int:
         """:attr:`substeps`, or the number that keeps RK4 well inside its stability region with friction."""
@@ -191,6 +234,14 @@ class RunSpec:
     def replace(self, **changes: Any) -> RunSpec:
         """A copy with ``changes``, checked again."""
         return dataclasses.replace(self, **changes)
+
+
+def _check_inside_limits(pose: np.ndarray, arm: Robot, name: str) -> None:
+    low, high = arm.limits
+    for i, (v, lo, hi) in enumerate(zip(pose, low, high, strict=True)):
+        if not lo <= v <= hi:
+            raise AmfcPinError(f"{name} joint {i + 1} = {math.degrees(v):.4g}° is outside {arm.name}'s limits"
+                               f" [{math.degrees(lo):.4g}, {math.degrees(hi):.4g}]°")  # fmt: skip
 
 
 def _require_spec(spec: object) -> None:
@@ -225,14 +276,41 @@ def build_controller(spec: RunSpec) -> Controller:
     """
     _require_spec(spec)
     trajectory = spec.reference_trajectory()
-    believed = puma600(spec.payload if spec.belief == "true" else 0.0, spec.urdf)
-    believed = perturbed_model(believed, float(spec.model_error), int(spec.seed))
-    setup = registry.Setup(trajectory, believed, np.radians(TYPICAL_POSE_DEG))
-    return registry.get(spec.controller).build(setup, spec.resolved_design)
+    believed = spec.believed()
+    if spec.robot == PUMA:
+        setup = registry.Setup(trajectory, believed, np.radians(TYPICAL_POSE_DEG))
+        return registry.get(spec.controller).build(setup, spec.resolved_design)
+    pose = spec.arm.typical_pose
+    design = registry.scaled_design(spec.resolved_design, inertia_ratios(believed, pose))
+    return registry.get(spec.controller).build(registry.Setup(trajectory, believed, pose), design)
+
+
+@functools.lru_cache(maxsize=1)
+def puma_reference_inertia() -> float:
+    """D_ref [kg·m²]: the geometric mean of the unloaded PUMA's D_ii at its typical pose (the gains' calibration)."""
+    model = load_puma600(0.0)
+    return float(np.exp(np.mean(np.log(effective_inertia(model, np.radians(TYPICAL_POSE_DEG))))))
+
+
+def effective_inertia(model: pinocchio.Model, pose: np.ndarray) -> np.ndarray:
+    """1/(M⁻¹)_ii [kg·m²] at ``pose``: the inertia joint i feels with every other joint free (≤ D_ii)."""
+    m = pinocchio.crba(model, model.createData(), np.asarray(pose, dtype=float))
+    m = np.triu(m) + np.triu(m, 1).T
+    return 1.0 / np.diag(np.linalg.inv(m))
+
+
+def inertia_ratios(believed: pinocchio.Model, pose: np.ndarray) -> np.ndarray:
+    """D_ii(q_typ) / D_ref per joint [-]: how a gain in an inertia unit, set for the PUMA, scales to an arm.
+
+    A gain in N·m/rad (or N·m·s/rad, or the AMFC's F, F', M, M') acts on joint i through its inertia
+    D_ii; multiplying it by D_ii/D_ref keeps the PUMA's closed-loop rates (1/s) on every joint. D is
+    the believed model's, at the typical pose: what the controller knows.
+    """
+    return effective_inertia(believed, pose) / puma_reference_inertia()
 
 
 def run(spec: RunSpec) -> SimulationResult:
-    """Simulate ``spec`` on the PUMA 600 carrying ``spec.payload``, from the motion's start at rest."""
+    """Simulate ``spec`` on its arm carrying ``spec.payload``, from the motion's start at rest."""
     _require_spec(spec)
     controller = build_controller(spec)
     plant, drive = spec.plant()

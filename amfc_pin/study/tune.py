@@ -2,7 +2,8 @@
 
 * **Training set** (:data:`TRAINING_SET`): the paper's six cells, step and saturated ramp at 0, 2.5 and
   5 kg, from the paper's start pose. The held-out scenarios of :mod:`amfc_pin.study.evaluate` are
-  never run here.
+  never run here. On another arm (:func:`training_set`): step and ramp of its default motion (seed
+  1983; the held-out motions are seed 1986) at 0, ½ and 1 × its rated payload.
 * **Objective**: the worst max tracking error [deg] over the six cells and the three joints.
 * **Feasibility**: a design is infeasible if a run diverges, or if in some cell it needs the limit
   in more than :data:`EXTRA_SATURATION` (2 %) of the samples beyond the share that the reference
@@ -31,12 +32,14 @@ import scipy.optimize
 from ..control import registry
 from ..errors import AmfcPinError
 from ..paper import COMMANDS, LOADS_KG
+from ..plant.arms import cached_robot
 from .feasibility import nominal_saturated_fraction
 from .paper_study import Cell, run_grid
-from .spec import RunSpec
+from .spec import PUMA, RunSpec
 
 TRAINING_SET = tuple((command, payload) for command in COMMANDS for payload in LOADS_KG)
-"""(command, payload [kg]) of the paper's six cells: the only runs the tuner sees."""
+"""(command, payload [kg]) of the paper's six cells: the only runs the tuner sees (on the PUMA)."""
+TRAINING_PAYLOAD_FRACTIONS = (0.0, 0.5, 1.0)  # [-] of the rated payload, on arms other than the PUMA (issue 12)
 EXTRA_SATURATION = 0.02  # [-] issue 10's "stated share": 2 % of the samples (80 ms of a 4-s run)
 INFEASIBLE = 1.0e3  # [deg] objective offset of an infeasible design
 DIVERGED = 1.0e6  # [deg] objective of a design whose run diverged
@@ -103,10 +106,23 @@ class _BudgetSpent(Exception):
     """Raised inside the objective once the budget is spent, to stop the optimizer."""
 
 
+def training_set(robot: str) -> tuple[tuple[str, float], ...]:
+    """(command, payload [kg]) of the training runs on ``robot``.
+
+    The PUMA: the paper's six cells (:data:`TRAINING_SET`). Another arm: the step and the saturated
+    ramp of its default motion at 0, ½ and 1 × its rated payload (1 kg when it has none).
+    """
+    if robot == PUMA:
+        return TRAINING_SET
+    rated = cached_robot(robot).rated_payload
+    scale = 1.0 if rated is None else rated
+    return tuple((command, fraction * scale) for command in COMMANDS for fraction in TRAINING_PAYLOAD_FRACTIONS)
+
+
 def training_specs(base: RunSpec, controller: str, design: Any) -> list[RunSpec]:
-    """The six training runs of ``design`` under ``base``'s plant conditions."""
+    """The six training runs of ``design`` under ``base``'s plant conditions (and on its robot)."""
     return [base.replace(controller=controller, command=c, payload=p, design=design, start=None, goal=None)
-            for c, p in TRAINING_SET]  # fmt: skip
+            for c, p in training_set(base.robot)]  # fmt: skip
 
 
 def score(cells: list[Cell], allowance: list[float]) -> tuple[float | None, float | None, float | None, str, float]:

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from amfc_pin.control import registry
+from amfc_pin.errors import SimulationDiverged
 from amfc_pin.plant.simulator import simulate
 from amfc_pin.study.spec import RunSpec, build_controller, run
 
@@ -47,3 +48,38 @@ def test_simulator(benchmark, controller: str) -> None:
     assert result.t[-1] == pytest.approx(SIMULATED_S, abs=TS)
     if not benchmark.disabled:
         benchmark.extra_info["real_time_factor"] = SIMULATED_S / benchmark.stats.stats.median
+
+
+# How the closed-loop cost grows with n (issue 12): the same 1000 sampling periods on a 6-, a 7- and a
+# 12-joint arm, each controller with its default (scaled) design, the arm's rated payload (1 kg on the
+# chain, which has none). The generated chain-12 runs at Ts = 0.1 ms, where the AMFC's fixed gains
+# (from D_ii at the typical pose) are stable on it; at 1 ms they are not (docs/methods.md).
+ARMS = {"ur5": (1e-3, 5.0), "panda": (1e-3, 3.0), "chain-12": (1e-4, 1.0)}  # robot: (Ts [s], payload [kg])
+STEPS = 1000
+ARM_ROUNDS = 5
+
+
+@pytest.mark.parametrize("controller", registry.names())
+@pytest.mark.parametrize("robot", list(ARMS))
+def test_simulator_on_arms(benchmark, robot: str, controller: str) -> None:
+    ts, payload = ARMS[robot]
+    spec = RunSpec(controller, "step", payload, ts=ts, duration=STEPS * ts, robot=robot)
+    plant, drive = spec.plant()
+    q0 = spec.motion().start
+    try:
+        reference = run(spec)
+    except SimulationDiverged as exc:  # e.g. a plug-in whose gains carry no inertia scaling
+        pytest.skip(f"{controller} diverges on {robot} with its default design: {exc}")
+    options = {"ts": spec.ts, "substeps": spec.resolved_substeps(plant, drive), "drive": drive}
+
+    def setup() -> tuple[tuple, dict]:
+        return (plant, build_controller(spec), spec.duration, q0), options
+
+    benchmark.group = f"simulator-{robot}"
+    benchmark.extra_info.update(benchmark="simulator", robot=robot, n=plant.nv, controller=controller,
+                                simulated_s=spec.duration, ts_s=ts, payload_kg=payload)  # fmt: skip
+    result = benchmark.pedantic(simulate, setup=setup, rounds=ARM_ROUNDS, warmup_rounds=WARMUP_ROUNDS)
+    np.testing.assert_array_equal(result.q, reference.q)
+    assert len(result.t) == STEPS + 1
+    if not benchmark.disabled:
+        benchmark.extra_info["real_time_factor"] = spec.duration / benchmark.stats.stats.median

@@ -1,0 +1,245 @@
+"""Every controller in closed loop on any serial arm (issue 12): loading, the gain rule, stability, bad input."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pinocchio
+import pytest
+
+from amfc_pin.control import registry
+from amfc_pin.errors import AmfcPinError
+from amfc_pin.plant.arms import (
+    MOTION_HALF_SPAN_DEG,
+    MOTION_MARGIN_DEG,
+    MOTION_MIN_DISTANCE_DEG,
+    cached_robot,
+    load_robot,
+    motion_box,
+    point_to_point,
+    with_payload,
+)
+from amfc_pin.study.evaluate import held_out_payloads, motions
+from amfc_pin.study.spec import RunSpec, build_controller, inertia_ratios, joint_metrics, run
+from amfc_pin.study.tune import training_set, training_specs
+
+from cli_helpers import assert_stderr_lines, cli
+
+# Max error [deg] over joints measured on this machine (2026-12-14) for the default (untuned, scaled)
+# designs on each arm's default motion, at 0 and the rated payload; the bounds sit 25 % above (the
+# runs are deterministic: the margin is for other BLAS/Pinocchio builds, not for noise).
+MEASURED_DEG = {
+    ("ur5", "amfc"): (9.512, 11.43),
+    ("ur5", "computed-torque"): (0.06197, 69.72),
+    ("ur5", "newton-euler"): (0.06197, 69.72),
+    ("ur5", "passivity"): (0.002096, 2.678),
+    ("ur5", "pd-gravity"): (0.7142, 2.829),
+    ("ur5", "slotine-li"): (0.0015, 0.8118),
+    ("panda", "amfc"): (2.512, 4.061),
+    ("panda", "computed-torque"): (0.1072, 121.3),
+    ("panda", "newton-euler"): (0.1072, 121.3),
+    ("panda", "passivity"): (0.003135, 2.059),
+    ("panda", "pd-gravity"): (2.06, 5.525),
+    ("panda", "slotine-li"): (0.002835, 1.281),
+}
+MARGIN = 1.25
+
+PRISMATIC_URDF = """<robot name="slider">
+  <link name="base"/>
+  <link name="l1"><inertial><mass value="1"/><origin xyz="0 0 0.1"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="l2"><inertial><mass value="1"/><origin xyz="0 0 0.1"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+    <limit lower="-2" upper="2" effort="{effort}" velocity="2"/></joint>
+  <joint name="j2" type="{kind}"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.2"/><axis xyz="0 1 0"/>
+    <limit lower="-1" upper="1" effort="{effort}" velocity="2"/></joint>
+</robot>
+"""
+
+
+def urdf(tmp_path: Path, kind: str = "revolute", effort: str = "20") -> Path:
+    path = tmp_path / f"arm-{kind}-{effort}.urdf"
+    path.write_text(PRISMATIC_URDF.format(kind=kind, effort=effort))
+    return path
+
+
+def test_example_robot_data_arms_load_with_their_joints_locks_and_effort_limits() -> None:
+    import example_robot_data
+
+    ur5 = load_robot("ur5")
+    assert (ur5.n, ur5.locked, ur5.tool_frame, ur5.rated_payload) == (6, (), "wrist_3_link", 5.0)
+    np.testing.assert_array_equal(ur5.rated_torque, example_robot_data.load("ur5").model.effortLimit)
+    panda = load_robot("panda")
+    full = example_robot_data.load("panda").model
+    assert full.nv == 9 and panda.n == 7
+    assert panda.locked == ("panda_finger_joint1", "panda_finger_joint2")
+    assert panda.joint_names == tuple(f"panda_joint{i}" for i in range(1, 8))
+    assert panda.rated_torque == (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
+    # The fingers' mass is not lost when they are locked: it rides on joint 7's body.
+    assert sum(i.mass for i in panda.model.inertias) == pytest.approx(sum(i.mass for i in full.inertias), rel=1e-12)
+    assert load_robot("xarm7").n == 7
+    assert load_robot("chain-12").rated_torque is None
+    assert panda.model.gravity.linear[2] == -9.81
+
+
+def test_an_arm_nobody_tried_runs_without_code_changes() -> None:
+    """z1 (Unitree) is in example-robot-data and was never run while writing this code."""
+    spec = RunSpec("slotine-li", robot="z1", duration=1.0, payload=0.5)
+    metrics = joint_metrics(run(spec))
+    assert len(metrics) == cached_robot("z1").n == 7
+    assert max(m.max_error_deg for m in metrics) < 5.0
+
+
+def test_a_users_urdf_of_revolute_joints_runs(tmp_path: Path) -> None:
+    path = str(urdf(tmp_path))
+    arm = load_robot(path)
+    assert arm.n == 2 and arm.rated_torque == (20.0, 20.0)
+    metrics = joint_metrics(run(RunSpec("pd-gravity", robot=path, payload=0.2, duration=1.0)))
+    assert len(metrics) == 2 and all(math.isfinite(m.max_error_deg) for m in metrics)
+
+
+def test_payload_is_a_point_mass_at_the_tool_frame() -> None:
+    arm = cached_robot("ur5")
+    loaded = with_payload(arm, 2.0)
+    frame = arm.model.frames[arm.model.getFrameId(arm.tool_frame)]
+    added = loaded.inertias[frame.parentJoint] - arm.model.inertias[frame.parentJoint]  # Pinocchio's Inertia algebra
+    assert added.mass == pytest.approx(2.0)
+    np.testing.assert_allclose(added.lever, frame.placement.translation, atol=1e-12)
+    tool0 = with_payload(arm, 2.0, "tool0")
+    q = arm.typical_pose + np.array([0.3, -0.4, 0.5, -0.6, 0.7, 0.2])  # a pose where the wrist is turned
+    g_tool0 = pinocchio.computeGeneralizedGravity(tool0, tool0.createData(), q)
+    g_wrist = pinocchio.computeGeneralizedGravity(loaded, loaded.createData(), q)
+    assert not np.allclose(g_tool0, g_wrist)  # the frame matters: tool0 sits 82 mm further out
+    assert arm.model.inertias[frame.parentJoint].mass == pytest.approx(loaded.inertias[frame.parentJoint].mass - 2.0)
+
+
+def test_motions_lie_inside_the_limits_with_the_stated_margin_and_distance() -> None:
+    for name in ("ur5", "panda"):
+        arm = cached_robot(name)
+        low, high = arm.limits
+        margin = math.radians(MOTION_MARGIN_DEG)
+        lo, hi = motion_box(arm)
+        assert np.all(hi - lo <= 2 * math.radians(MOTION_HALF_SPAN_DEG) + 1e-12)
+        for start, goal in point_to_point(arm, 12):
+            for pose in (start, goal):
+                assert np.all(pose >= low + margin - 1e-12) and np.all(pose <= high - margin + 1e-12)
+            assert np.degrees(np.max(np.abs(goal - start))) >= MOTION_MIN_DISTANCE_DEG
+        # The tuner's motion (the default one) is none of the held-out motions.
+        default = RunSpec("amfc", robot=name).motion()
+        assert all(not np.allclose(default.start, m.start) for m in motions(name))
+
+
+def test_tuner_and_held_out_payloads_are_apart() -> None:
+    assert training_set("ur5") == (("step", 0.0), ("step", 2.5), ("step", 5.0), ("ramp", 0.0), ("ramp", 2.5),
+                                   ("ramp", 5.0))  # fmt: skip
+    assert held_out_payloads("ur5") == (1.25, 3.75, 7.5)
+    assert not set(held_out_payloads("panda")) & {p for _, p in training_set("panda")}
+    specs = training_specs(RunSpec("amfc", robot="panda"), "amfc", None)
+    assert {s.robot for s in specs} == {"panda"}
+
+
+def test_gain_rule_scales_inertia_gains_per_joint_and_leaves_the_puma_alone() -> None:
+    spec = RunSpec("pd-gravity", robot="ur5")
+    arm = cached_robot("ur5")
+    ratios = inertia_ratios(spec.believed(), arm.typical_pose)
+    law = build_controller(spec).law
+    np.testing.assert_allclose(law.constants, [4000.0 * ratios, 200.0 * ratios], rtol=1e-12)
+    scaled = registry.scaled_design(registry.get("amfc").default_design(), ratios)
+    np.testing.assert_allclose(scaled.f, 5000.0 * ratios, rtol=1e-12)
+    np.testing.assert_allclose(scaled.f_prime, 10.0 * ratios, rtol=1e-12)  # F' = None resolved first
+    sl = registry.scaled_design(registry.get("slotine-li").default_design(), ratios)
+    assert sl.gamma_scale == pytest.approx(float(np.exp(np.mean(np.log(ratios)))))
+    assert sl.lambda_ == registry.get("slotine-li").default_design().lambda_  # 1/s: not scaled
+    puma = build_controller(RunSpec("pd-gravity")).law
+    np.testing.assert_array_equal(puma.constants, [np.full(3, 4000.0), np.full(3, 200.0)])  # as given
+
+
+def test_no_controller_on_another_arm_is_told_the_payload() -> None:
+    """The same controller is built whatever the payload: nothing of it reaches the law."""
+    for name in registry.names():
+        a = build_controller(RunSpec(name, robot="panda", payload=0.0))
+        b = build_controller(RunSpec(name, robot="panda", payload=3.0))
+        state = np.linspace(-0.3, 0.3, 7)
+        a.reset(state, 0 * state)
+        b.reset(state, 0 * state)
+        np.testing.assert_array_equal(a.step(0.0, state, 0 * state), b.step(0.0, state, 0 * state))
+
+
+@pytest.mark.parametrize(("robot", "controller"), list(MEASURED_DEG))
+def test_every_controller_is_stable_on_ur5_and_panda_at_zero_and_rated_payload(robot: str, controller: str) -> None:
+    rated = cached_robot(robot).rated_payload
+    for payload, measured in zip((0.0, rated), MEASURED_DEG[(robot, controller)], strict=True):
+        result = run(RunSpec(controller, robot=robot, payload=payload))
+        metrics = joint_metrics(result)
+        assert len(metrics) == cached_robot(robot).n
+        assert np.all(np.isfinite(result.q)) and result.t[-1] == pytest.approx(4.0)
+        worst = max(m.max_error_deg for m in metrics)
+        assert worst <= MARGIN * measured, (robot, controller, payload, worst)
+        assert worst >= measured / MARGIN, (robot, controller, payload, worst)  # a bound near what is measured
+
+
+def test_simulate_chain_12_runs_every_controller(tmp_path: Path) -> None:
+    for name in registry.names():
+        proc = cli("simulate", "--robot", "chain-12", "--controller", name, "--ts", "1e-4", "--duration", "0.2",
+                   cwd=tmp_path)  # fmt: skip
+        assert proc.returncode == 0, proc.stderr
+        assert len([line for line in proc.stdout.splitlines() if line.split()[:1] == ["12"]]) == 1
+    # At Ts = 1 ms the AMFC's paper rule (fixed gains from D_ii) is unstable on this generated chain:
+    # ts·λ_max(M⁻¹ 2ζω D) ≈ 8 there (docs/methods.md); reported as a divergence, exit 3, one line.
+    proc = cli("simulate", "--robot", "chain-12", "--controller", "amfc", "--duration", "0.2", cwd=tmp_path)
+    assert proc.returncode == 3 and "diverged" in assert_stderr_lines(proc)[0]
+
+
+def test_evaluate_robots_writes_a_folder_per_arm_and_robots_csv(tmp_path: Path) -> None:
+    proc = cli("evaluate", "--robots", "ur5", "--controllers", "pd-gravity", "--out", "ev", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    for name in ("evaluation.csv", "evaluation.png", "summary.csv"):
+        assert (tmp_path / "ev" / "ur5" / name).stat().st_size > 0
+    lines = (tmp_path / "ev" / "robots.csv").read_text().splitlines()
+    assert lines[0].startswith("robot,payloads_kg,controller,drive,feasible,scenarios,diverged,worst_max_error_deg")
+    assert lines[1].startswith("ur5,1.25 3.75 7.5,pd-gravity,ideal,")
+    assert "ur5: payloads 1.25 3.75 7.5 kg at wrist_3_link" in proc.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["--robot", "ur6"], "accepted: puma600, ur5, xarm7, chain-2"),
+        (["--robot", "solo12"], "'root_joint' is floating"),
+        (["--robot", "URDF:prismatic"], "'j2' is prismatic"),
+        (["--robot", "URDF:floating"], "'j2' is floating"),
+        (["--robot", "ur5", "--payload-frame", "hand"], "no frame 'hand'"),
+        (["--robot", "panda", "--start", "0,0,0,0,0,0,0"], "start joint 4 = 0° is outside panda's limits"),
+        (["--robot", "ur5", "--goal", "0,0,200,0,0,0"], "goal joint 3 = 200° is outside ur5's limits [-180, 180]°"),
+        (["--robot", "ur5", "--start", "0,0"], "start takes one value per joint (6 for ur5)"),
+        (["--robot", "URDF:revolute:0", "--torque-limit", "rated"], "gives no effort limits"),
+        (["--robot", "chain-12", "--torque-limit", "rated"], "gives no effort limits"),
+        (["--robot", "ur5", "--drive", "puma560"], "takes drive 'ideal'"),
+        (["--robot", "ur5", "--torque-limit", "1,2,3"], "6 numbers [N·m] for ur5"),
+    ],
+)
+def test_bad_robot_input_is_one_line_and_exit_2(tmp_path: Path, args: list[str], expected: str) -> None:
+    resolved = []
+    for arg in args:
+        if arg.startswith("URDF:"):
+            _, kind, *effort = arg.split(":")
+            arg = str(urdf(tmp_path, "floating" if kind == "floating" else kind, effort[0] if effort else "20"))
+        resolved.append(arg)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    proc = cli("simulate", *resolved, "--csv", "out.csv", cwd=tmp_path)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    (line,) = assert_stderr_lines(proc)
+    assert line.startswith("amfc-pin: error: ") and expected in line, line
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
+
+
+def test_runspec_refuses_another_arms_pose_of_the_wrong_size_or_the_pumas_drive_elsewhere() -> None:
+    with pytest.raises(AmfcPinError, match="one value per joint"):
+        RunSpec("amfc", robot="ur5", start=(0.0, 0.0, 0.0))
+    with pytest.raises(AmfcPinError, match="PUMA 600 URDF"):
+        RunSpec("amfc", robot="ur5", urdf="x.urdf")
+    assert dataclasses.replace(RunSpec("amfc"), robot="ur5").arm.n == 6
