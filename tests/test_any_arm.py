@@ -32,17 +32,17 @@ from cli_helpers import assert_stderr_lines, cli
 # designs on each arm's default motion, at 0 and the rated payload; the bounds sit 25 % above (the
 # runs are deterministic: the margin is for other BLAS/Pinocchio builds, not for noise).
 MEASURED_DEG = {
-    ("ur5", "amfc"): (9.512, 11.43),
-    ("ur5", "computed-torque"): (0.06197, 69.72),
-    ("ur5", "newton-euler"): (0.06197, 69.72),
-    ("ur5", "passivity"): (0.002096, 2.678),
-    ("ur5", "pd-gravity"): (0.7142, 2.829),
-    ("ur5", "slotine-li"): (0.0015, 0.8118),
-    ("panda", "amfc"): (2.512, 4.061),
-    ("panda", "computed-torque"): (0.1072, 121.3),
-    ("panda", "newton-euler"): (0.1072, 121.3),
-    ("panda", "passivity"): (0.003135, 2.059),
-    ("panda", "pd-gravity"): (2.06, 5.525),
+    ("ur5", "amfc"): (9.512, 11.36),
+    ("ur5", "computed-torque"): (0.06197, 85.92),
+    ("ur5", "newton-euler"): (0.06197, 85.92),
+    ("ur5", "passivity"): (0.002096, 2.591),
+    ("ur5", "pd-gravity"): (0.7142, 2.824),
+    ("ur5", "slotine-li"): (0.0015, 0.8139),
+    ("panda", "amfc"): (2.512, 3.369),
+    ("panda", "computed-torque"): (0.1072, 47.04),
+    ("panda", "newton-euler"): (0.1072, 47.04),
+    ("panda", "passivity"): (0.003135, 2.328),
+    ("panda", "pd-gravity"): (2.06, 4.338),
     ("panda", "slotine-li"): (0.002835, 1.281),
 }
 MARGIN = 1.25
@@ -63,35 +63,61 @@ PRISMATIC_URDF = """<robot name="slider">
 
 def urdf(tmp_path: Path, kind: str = "revolute", effort: str = "20") -> Path:
     path = tmp_path / f"arm-{kind}-{effort}.urdf"
-    path.write_text(PRISMATIC_URDF.format(kind=kind, effort=effort))
+    if kind in ("deep", "badinertia"):
+        path.write_text(tree_urdf(kind))
+    else:
+        path.write_text(PRISMATIC_URDF.format(kind=kind, effort=effort))
     return path
+
+
+def tree_urdf(kind: str) -> str:
+    """``deep``: j1, then two chains of 4 joints (a tree, not an arm); ``badinertia``: 2 joints, izz > ixx + iyy."""
+    edges = ([("base", "l1")] + [(f"a{i}" if i else "l1", f"a{i + 1}") for i in range(4)]
+             + [(f"b{i}" if i else "l1", f"b{i + 1}") for i in range(4)]) if kind == "deep" else [
+                 ("base", "l1"), ("l1", "l2")]  # fmt: skip
+    izz = "0.5" if kind == "badinertia" else "0.01"
+    links = {child for _, child in edges}
+    text = ['<robot name="tree"><link name="base"/>']
+    for link in sorted(links):
+        text.append(f'<link name="{link}"><inertial><mass value="1"/><origin xyz="0 0 0.1"/><inertia ixx="0.01"'
+                    f' iyy="0.01" izz="{izz}" ixy="0" ixz="0" iyz="0"/></inertial></link>')  # fmt: skip
+    for k, (parent, child) in enumerate(edges):
+        text.append(f'<joint name="j{k + 1}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
+                    '<origin xyz="0 0 0.2"/><axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="20"'
+                    ' velocity="2"/></joint>')  # fmt: skip
+    return "".join(text) + "</robot>"
 
 
 def test_example_robot_data_arms_load_with_their_joints_locks_and_effort_limits() -> None:
     import example_robot_data
 
     ur5 = load_robot("ur5")
-    assert (ur5.n, ur5.locked, ur5.tool_frame, ur5.rated_payload) == (6, (), "wrist_3_link", 5.0)
+    assert (ur5.n, ur5.locked, ur5.tool_frame, ur5.rated_payload) == (6, (), "tool0", 5.0)
     np.testing.assert_array_equal(ur5.rated_torque, example_robot_data.load("ur5").model.effortLimit)
     panda = load_robot("panda")
     full = example_robot_data.load("panda").model
     assert full.nv == 9 and panda.n == 7
     assert panda.locked == ("panda_finger_joint1", "panda_finger_joint2")
     assert panda.joint_names == tuple(f"panda_joint{i}" for i in range(1, 8))
+    assert panda.tool_frame == "panda_hand_tcp"  # the frame on joint 7 farthest from its origin (0.21 m)
     assert panda.rated_torque == (87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0)
     # The fingers' mass is not lost when they are locked: it rides on joint 7's body.
     assert sum(i.mass for i in panda.model.inertias) == pytest.approx(sum(i.mass for i in full.inertias), rel=1e-12)
     assert load_robot("xarm7").n == 7
-    assert load_robot("chain-12").rated_torque is None
+    z1 = load_robot("z1")  # its gripper joint is locked by name (it does not branch)
+    assert (z1.n, z1.locked) == (6, ("jointGripper",))
+    chain = load_robot("chain-12")
+    assert chain.rated_torque is None and chain.tool_frame == "tool"
     assert panda.model.gravity.linear[2] == -9.81
 
 
 def test_an_arm_nobody_tried_runs_without_code_changes() -> None:
-    """z1 (Unitree) is in example-robot-data and was never run while writing this code."""
-    spec = RunSpec("slotine-li", robot="z1", duration=1.0, payload=0.5)
-    metrics = joint_metrics(run(spec))
-    assert len(metrics) == cached_robot("z1").n == 7
-    assert max(m.max_error_deg for m in metrics) < 5.0
+    """ur3 and ur10 are in example-robot-data and were never run while writing this code."""
+    for name in ("ur3", "ur10"):
+        spec = RunSpec("slotine-li", robot=name, duration=1.0, payload=0.5)
+        metrics = joint_metrics(run(spec))
+        assert len(metrics) == cached_robot(name).n >= 6
+        assert max(m.max_error_deg for m in metrics) < 5.0, name
 
 
 def test_a_users_urdf_of_revolute_joints_runs(tmp_path: Path) -> None:
@@ -109,11 +135,15 @@ def test_payload_is_a_point_mass_at_the_tool_frame() -> None:
     added = loaded.inertias[frame.parentJoint] - arm.model.inertias[frame.parentJoint]  # Pinocchio's Inertia algebra
     assert added.mass == pytest.approx(2.0)
     np.testing.assert_allclose(added.lever, frame.placement.translation, atol=1e-12)
-    tool0 = with_payload(arm, 2.0, "tool0")
+    assert np.linalg.norm(frame.placement.translation) == pytest.approx(0.0823)  # tool0: 82.3 mm past the wrist
+    wrist = with_payload(arm, 2.0, "wrist_3_link")
     q = arm.typical_pose + np.array([0.3, -0.4, 0.5, -0.6, 0.7, 0.2])  # a pose where the wrist is turned
-    g_tool0 = pinocchio.computeGeneralizedGravity(tool0, tool0.createData(), q)
-    g_wrist = pinocchio.computeGeneralizedGravity(loaded, loaded.createData(), q)
-    assert not np.allclose(g_tool0, g_wrist)  # the frame matters: tool0 sits 82 mm further out
+    g_tool0 = pinocchio.computeGeneralizedGravity(loaded, loaded.createData(), q)
+    g_wrist = pinocchio.computeGeneralizedGravity(wrist, wrist.createData(), q)
+    assert not np.allclose(g_tool0, g_wrist)  # the frame matters
+    # tool0 lies on joint 6's axis (the flange), so a point mass there loads the wrist through joint 5, not 6.
+    bare = pinocchio.computeGeneralizedGravity(arm.model, arm.model.createData(), q)
+    assert abs(g_tool0[4] - bare[4]) > 0.05 and abs(g_tool0[5] - bare[5]) < 1e-9
     assert arm.model.inertias[frame.parentJoint].mass == pytest.approx(loaded.inertias[frame.parentJoint].mass - 2.0)
 
 
@@ -202,7 +232,7 @@ def test_evaluate_robots_writes_a_folder_per_arm_and_robots_csv(tmp_path: Path) 
     lines = (tmp_path / "ev" / "robots.csv").read_text().splitlines()
     assert lines[0].startswith("robot,payloads_kg,controller,drive,feasible,scenarios,diverged,worst_max_error_deg")
     assert lines[1].startswith("ur5,1.25 3.75 7.5,pd-gravity,ideal,")
-    assert "ur5: payloads 1.25 3.75 7.5 kg at wrist_3_link" in proc.stdout
+    assert "ur5: payloads 1.25 3.75 7.5 kg at tool0" in proc.stdout
 
 
 @pytest.mark.parametrize(
@@ -215,7 +245,10 @@ def test_evaluate_robots_writes_a_folder_per_arm_and_robots_csv(tmp_path: Path) 
         (["--robot", "ur5", "--payload-frame", "hand"], "no frame 'hand'"),
         (["--robot", "panda", "--start", "0,0,0,0,0,0,0"], "start joint 4 = 0° is outside panda's limits"),
         (["--robot", "ur5", "--goal", "0,0,200,0,0,0"], "goal joint 3 = 200° is outside ur5's limits [-180, 180]°"),
-        (["--robot", "ur5", "--start", "0,0"], "start takes one value per joint (6 for ur5)"),
+        (["--robot", "ur5", "--start", "0,0"], "--start takes one angle per joint [deg], 6 for ur5; got 2"),
+        (["--robot", "URDF:deep"], "branches at j1 into chains of up to"),
+        (["--robot", "URDF:badinertia"], "not a physical body"),
+        (["--robot", "."], "is a folder"),
         (["--robot", "URDF:revolute:0", "--torque-limit", "rated"], "gives no effort limits"),
         (["--robot", "chain-12", "--torque-limit", "rated"], "gives no effort limits"),
         (["--robot", "ur5", "--drive", "puma560"], "takes drive 'ideal'"),
@@ -227,7 +260,7 @@ def test_bad_robot_input_is_one_line_and_exit_2(tmp_path: Path, args: list[str],
     for arg in args:
         if arg.startswith("URDF:"):
             _, kind, *effort = arg.split(":")
-            arg = str(urdf(tmp_path, "floating" if kind == "floating" else kind, effort[0] if effort else "20"))
+            arg = str(urdf(tmp_path, kind, effort[0] if effort else "20"))
         resolved.append(arg)
     before = sorted(p.name for p in tmp_path.iterdir())
     proc = cli("simulate", *resolved, "--csv", "out.csv", cwd=tmp_path)
@@ -243,3 +276,17 @@ def test_runspec_refuses_another_arms_pose_of_the_wrong_size_or_the_pumas_drive_
     with pytest.raises(AmfcPinError, match="PUMA 600 URDF"):
         RunSpec("amfc", robot="ur5", urdf="x.urdf")
     assert dataclasses.replace(RunSpec("amfc"), robot="ur5").arm.n == 6
+
+
+def test_limits_too_narrow_for_a_motion_are_refused_before_any_folder_is_made(tmp_path: Path) -> None:
+    narrow = tmp_path / "narrow.urdf"
+    text = PRISMATIC_URDF.format(kind="revolute", effort="20")
+    for wide in ('lower="-2" upper="2"', 'lower="-1" upper="1"'):
+        text = text.replace(wide, 'lower="-0.2" upper="0.2"')
+    narrow.write_text(text)
+    for args in (["evaluate", "--robots", f"{narrow},ur5", "--out", "ev"], ["tune", "--robot", str(narrow),
+                 "--out", "tu"]):  # fmt: skip
+        proc = cli(*args, cwd=tmp_path)
+        assert proc.returncode == 2, proc.stderr
+        assert "leave no room for motions" in assert_stderr_lines(proc)[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["narrow.urdf"]

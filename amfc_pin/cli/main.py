@@ -263,6 +263,9 @@ def _add_robot_options(p: argparse.ArgumentParser) -> None:
 def _base_spec(args: argparse.Namespace) -> RunSpec:
     """The settings every run of the command shares, checked (controller and motion are placeholders)."""
     choice(args.belief, "believed model (--belief)", BELIEFS)
+    robot = getattr(args, "robot", "puma600")
+    if robot != "puma600" and args.urdf is not None:
+        raise AmfcPinError("--urdf gives another PUMA 600 URDF; give another arm's URDF as --robot PATH")
     if args.urdf is not None:
         from ..plant.puma600 import load_puma600
 
@@ -271,15 +274,23 @@ def _base_spec(args: argparse.Namespace) -> RunSpec:
 
     drive = getattr(args, "drive", "ideal")
     choice(drive, "drive (--drive)", DRIVES)
-    robot = getattr(args, "robot", "puma600")
     _check_robot(robot)
-    if robot != "puma600" and args.urdf is not None:
-        raise AmfcPinError("--urdf gives another PUMA 600 URDF; give another arm's URDF as --robot PATH")
+    n = _arm_joints(robot)
+    for flag in ("start", "goal"):
+        pose = getattr(args, flag, None)
+        if pose is not None and len(pose) != n:
+            raise AmfcPinError(f"--{flag} takes one angle per joint [deg], {n} for {robot}; got {len(pose)}")
     limit = _resolve_torque_limit(getattr(args, "torque_limit", None), robot)
     return RunSpec(registry.names()[0], ts=args.ts, duration=args.duration, belief=args.belief, omega=args.omega,
                    zeta=args.zeta, urdf=args.urdf, torque_limit=limit, drive=drive, robot=robot,
                    payload_frame=getattr(args, "payload_frame", None), start=getattr(args, "start", None),
                    goal=getattr(args, "goal", None))  # fmt: skip
+
+
+def _arm_joints(robot: str) -> int:
+    from ..plant.arms import cached_robot
+
+    return cached_robot(robot).n
 
 
 def _check_robot(robot: str) -> None:
@@ -512,7 +523,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         return ExitCode.DIVERGED
     metrics = joint_metrics(result)
     print(f"{spec.controller}, {spec.command} command, payload {spec.payload:g} kg (unknown to the controller"
-          f"{'' if spec.controller == 'amfc' or spec.belief == 'unloaded' else '; baseline told the true model'}),"
+          f"{'' if spec.belief == 'unloaded' else '; controller told the true model'}),"
           f" Ts = {spec.ts * 1e3:g} ms, {spec.duration:g} s" + _arm_text(spec))  # fmt: skip
     print(f"{'joint':>5} {'max |x-q| [deg]':>16} {'rms [deg]':>10} {'max |u| [N·m]':>14}")
     for j, m in enumerate(metrics, start=1):
@@ -585,10 +596,11 @@ def _grid_exit_code(cells: list, where: str) -> int:
 
 def _inputs(args: argparse.Namespace) -> list[tuple[str, str | None]]:
     """The files a command reads, which no output may name."""
-    robot = getattr(args, "robot", None)
     from ..plant.arms import is_path
 
-    return [("--urdf", getattr(args, "urdf", None)), ("--robot", robot if robot and is_path(robot) else None)]
+    robots = [getattr(args, "robot", None), *(getattr(args, "robots", None) or [])]
+    return [("--urdf", getattr(args, "urdf", None)),
+            *(("--robot", robot) for robot in robots if robot and is_path(robot))]  # fmt: skip
 
 
 def _cmd_opcount(args: argparse.Namespace) -> int:
@@ -694,6 +706,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     _check_robot(args.robot)
     limit = _resolve_torque_limit(args.torque_limit, args.robot)
     base = RunSpec(controllers[0], torque_limit=limit, drive=args.drive, robot=args.robot)
+    base.motion()  # the training motion: refuses limits too narrow for it before anything is made
     names = ("tune.csv", "pareto.png", "tuned.json")
     paths = [args.out / name for name in names]
     prepare_outputs([(f"--out {name}", path) for name, path in zip(names, paths, strict=True)])
@@ -763,10 +776,14 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         _check_robot(robot)
         if robot != "puma600" and drives != ["ideal"]:
             raise AmfcPinError(f"--drives: robot {robot!r} runs with the ideal drive only (puma560 is the PUMA's)")
-        from ..study.evaluate import rated_torque
+        from ..study.evaluate import motions, rated_torque
 
         rated_torque(robot)  # refuses an arm without effort limits, before anything runs
+        motions(robot)  # refuses limits too narrow for the motions (cached for the run)
     folders = {robot: Path(robot).stem if is_path(robot) else robot for robot in robots}
+    if len(set(folders.values())) != len(folders):
+        raise AmfcPinError(f"--robots {','.join(robots)}: two of them would share the folder of one name in --out"
+                           " (a URDF's folder is its file name); rename one of the URDFs")  # fmt: skip
     outputs = [(f"--out {folder}/{name}", args.out / folder / name) for folder in folders.values()
                for name in ("evaluation.csv", "evaluation.png", "summary.csv")]  # fmt: skip
     outputs.append(("--out robots.csv", args.out / "robots.csv"))

@@ -205,18 +205,19 @@ class ControllerType:
 
 
 def scaled_design(design: Any, ratios: np.ndarray) -> Any:
-    """``design`` for another arm: each field whose metadata says ``scale = "inertia"`` times D_ii/D_ref.
+    """``design`` for another arm: each field whose metadata says ``scale = "inertia"`` times m_i/m_ref.
 
     The default scaling rule of issue 12: a gain in an inertia unit (N·m/rad, N·m·s/rad, the AMFC's F,
     F', M, M', Slotine-Li's Γ) is set for the PUMA, and on joint i of another arm it is multiplied by
-    ``ratios[i]`` = D_ii/D_ref (:func:`amfc_pin.study.spec.inertia_ratios`). A scalar becomes one value
+    ``ratios[i]`` = m_i/m_ref, m_i = 1/(M⁻¹)_ii at the typical pose
+    (:func:`amfc_pin.study.spec.inertia_ratios`). A scalar becomes one value
     per joint; a per-joint list is scaled entry by entry; an n×n matrix A becomes R^½ A R^½ (R =
     diag(ratios)); a field that takes one number only (``per_joint = False``) is multiplied by the
     geometric mean of the ratios. Gains in 1/s or 1/s² (Λ, the computed-torque K_p, K_v) stay as they are.
 
     Args:
         design: A controller's design dataclass.
-        ratios: D_ii/D_ref per joint [-], shape (n,), each > 0.
+        ratios: m_i/m_ref per joint [-], shape (n,), each > 0.
     """
     ratios = np.asarray(ratios, dtype=float)
     changes = {}
@@ -232,6 +233,14 @@ def scaled_design(design: Any, ratios: np.ndarray) -> Any:
             changes[f.name] = float(value) * float(np.exp(np.mean(np.log(ratios))))
             continue
         array = np.asarray(value, dtype=float)
+        if (
+            array.ndim > 2
+            or (array.ndim and array.shape[0] != ratios.size)
+            or (array.ndim == 2 and array.shape[1] != ratios.size)
+        ):
+            k = ratios.size
+            raise AmfcPinError(f"design field {f.name} has shape {array.shape}; on a {k}-joint arm it takes one"
+                               f" number, {k} values or a {k}×{k} matrix")  # fmt: skip
         if array.ndim == 2:
             root = np.sqrt(ratios)
             changes[f.name] = root[:, None] * array * root[None, :]

@@ -37,7 +37,7 @@ K_D_RANGE = (10.0, 2000.0)  # [N·m·s/rad]
 
 INERTIA_SCALED = {"scale": "inertia"}
 """Field metadata of a gain in an inertia unit: on an arm other than the PUMA it is scaled per joint
-by D_ii/D_ref (:func:`amfc_pin.control.registry.scaled_design`)."""
+by m_i/m_ref, m_i = 1/(M⁻¹)_ii (:func:`amfc_pin.control.registry.scaled_design`)."""
 
 
 def flag(flag: str, label: str, default: str, tune: tuple[float, float] | None = None) -> dict[str, object]:

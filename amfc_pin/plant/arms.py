@@ -157,6 +157,10 @@ def build_chain(n: int) -> pinocchio.Model:
         body = pinocchio.Inertia(mass, np.array([length / 2, 0.0, 0.0]), central)
         model.appendBodyToJoint(parent, body, pinocchio.SE3.Identity())
         previous_length = length
+    # The tool frame: the far end of the last link, where a payload is carried (issue 12).
+    tip = pinocchio.Frame("tool", parent, 0, pinocchio.SE3(np.eye(3), np.array([previous_length, 0.0, 0.0])),
+                          pinocchio.FrameType.BODY)  # fmt: skip
+    model.addFrame(tip)
     model.gravity.linear = GRAVITY
     return model
 
@@ -207,8 +211,8 @@ def _example_robot_names() -> tuple[str, ...]:
 
 
 def is_path(name: str) -> bool:
-    """Whether ``--robot NAME`` names a file (it has a folder separator or ends in ``.urdf``)."""
-    return os.sep in name or "/" in name or name.lower().endswith(".urdf")
+    """Whether ``--robot NAME`` names a file: a folder separator, the ending ``.urdf``, or a path that exists."""
+    return os.sep in name or "/" in name or name.lower().endswith(".urdf") or os.path.exists(name)
 
 
 def load_robot(name: str) -> Robot:
@@ -230,7 +234,8 @@ def load_robot(name: str) -> Robot:
     if is_path(name):
         path = Path(name)
         if not path.is_file():
-            raise AmfcPinError(f"robot {name!r} is not a file; accepted: {_accepted()}")
+            what = "a folder" if path.is_dir() else "not a file"
+            raise AmfcPinError(f"robot {name!r} is {what}; accepted: {_accepted()}")
         return _arm(name, load_urdf(path, joints=None), rated=True)
     if name not in _example_robot_names():
         raise AmfcPinError(f"unknown robot {name!r}; accepted: {_accepted()}")
@@ -250,15 +255,37 @@ def cached_robot(name: str) -> Robot:
     return _cached(name)
 
 
-def _serial_chain(model: pinocchio.Model) -> list[int]:
-    """Joint ids from the base to the last joint before a branch (a gripper's fingers are beyond it)."""
+GRIPPER_WORDS = ("finger", "gripper")  # a joint whose name holds one of these is the end effector's, not the arm's
+MAX_GRIPPER_DEPTH = 3  # joints: a branch deeper than this beyond the arm is another limb, not a gripper
+
+
+def _serial_chain(name: str, model: pinocchio.Model) -> list[int]:
+    """Joint ids from the base to the last joint before a branch or a gripper joint.
+
+    Raises:
+        AmfcPinError: if what would be locked holds a chain deeper than :data:`MAX_GRIPPER_DEPTH`
+            joints (a tree, a second arm), naming where it branches.
+    """
     children: dict[int, list[int]] = {j: [] for j in range(model.njoints)}
     for j in range(1, model.njoints):
         children[model.parents[j]].append(j)
+
+    def gripper(j: int) -> bool:
+        return any(word in model.names[j].lower() for word in GRIPPER_WORDS)
+
+    def depth(j: int) -> int:
+        return 1 + max((depth(c) for c in children[j]), default=0)
+
     chain, joint = [], 0
-    while len(children[joint]) == 1:
+    while len(children[joint]) == 1 and not gripper(children[joint][0]):
         joint = children[joint][0]
         chain.append(joint)
+    beyond = max((depth(c) for c in children[joint]), default=0)
+    if beyond > MAX_GRIPPER_DEPTH:
+        where = model.names[joint] if joint else "the base"
+        raise AmfcPinError(f"robot {name!r} branches at {where} into chains of up to {beyond} joints; --robot takes a"
+                           f" serial arm (what follows its last joint, e.g. a gripper, may branch, ≤"
+                           f" {MAX_GRIPPER_DEPTH} joints deep)")  # fmt: skip
     return chain
 
 
@@ -267,10 +294,10 @@ _JOINT_KINDS = {"JointModelFreeFlyer": "floating", "JointModelPlanar": "planar",
 
 def _arm(name: str, model: pinocchio.Model, rated: bool) -> Robot:
     """The arm of ``model``: the serial chain kept, the rest locked; checked, with gravity along -z."""
-    chain = _serial_chain(model)
+    chain = _serial_chain(name, model)
     if not chain:
-        raise AmfcPinError(f"robot {name!r} branches at its base ({model.njoints - 1} joints); --robot takes a serial"
-                           " arm: one chain of revolute joints from a fixed base")  # fmt: skip
+        raise AmfcPinError(f"robot {name!r} has no arm joint before a branch or a gripper joint; --robot takes a"
+                           " serial arm: one chain of revolute joints from a fixed base")  # fmt: skip
     for j in chain:
         kind = model.joints[j].shortname()
         if kind not in REVOLUTE_JOINT_TYPES:
@@ -301,22 +328,36 @@ def _arm(name: str, model: pinocchio.Model, rated: bool) -> Robot:
 def _check_masses(name: str, model: pinocchio.Model) -> None:
     """Refuse a negative or non-finite mass, and a mass matrix that is not positive definite at mid-limits."""
     for j in range(1, model.njoints):
-        mass = model.inertias[j].mass
+        inertia = model.inertias[j]
+        mass = inertia.mass
         if not np.isfinite(mass) or mass < 0.0:
             raise AmfcPinError(f"robot {name!r}: the link of joint {model.names[j]!r} has mass {mass:g} kg")
+        moments = np.linalg.eigvalsh(inertia.inertia)
+        a, b, c = moments
+        if mass > 0.0 and (not np.all(np.isfinite(moments)) or a < -1e-12 * abs(c) or a + b < c - 1e-9 * abs(c)):
+            raise AmfcPinError(f"robot {name!r}: the link of joint {model.names[j]!r} has principal moments {a:.4g},"
+                               f" {b:.4g}, {c:.4g} kg·m², not a physical body (each ≥ 0, a + b ≥ c)")  # fmt: skip
     m = pinocchio.crba(model, model.createData(), _middle_of_limits(model))
-    if not np.all(np.isfinite(m)) or np.linalg.eigvalsh(0.5 * (m + m.T))[0] <= 1e-12 * max(1.0, float(np.abs(m).max())):
+    m = np.triu(m) + np.triu(m, 1).T  # the upper triangle is CRBA's
+    if not np.all(np.isfinite(m)) or np.linalg.eigvalsh(m)[0] <= 1e-12 * max(1.0, float(np.abs(m).max())):
         raise AmfcPinError(f"robot {name!r}: the mass matrix at mid-limits is not positive definite (a joint"
                            " moves nothing, or a link has no inertia)")  # fmt: skip
 
 
 def _tool_frame(model: pinocchio.Model) -> str:
-    """The body frame of the last joint's child link (the first body frame it carries)."""
+    """The body frame the last joint carries farthest from its axis' origin (ur5 ``tool0``, panda ``panda_hand_tcp``).
+
+    Ties go to the later frame (the URDF's tool flange usually comes last); without a body frame, the
+    joint's own name (its origin).
+    """
     last = model.njoints - 1
+    best, reach = model.names[last], -1.0
     for frame in model.frames:
         if frame.parentJoint == last and frame.type == pinocchio.FrameType.BODY:
-            return frame.name
-    return model.names[last]  # the joint's own frame (a generated chain's link has no named body)
+            distance = float(np.linalg.norm(frame.placement.translation))
+            if distance >= reach - 1e-12:
+                best, reach = frame.name, max(reach, distance)
+    return best
 
 
 def with_payload(robot: Robot, payload: float, frame: str | None = None) -> pinocchio.Model:
@@ -346,6 +387,6 @@ def check_frame(robot: Robot, frame: str) -> None:
     ):
         return
     names = [f.name for f in model.frames if f.type == pinocchio.FrameType.BODY and f.parentJoint > 0]
-    shown = ", ".join(names[-6:])
-    raise AmfcPinError(f"robot {robot.name!r} has no frame {frame!r} on its joints; accepted: {shown}"
-                       f"{' …' if len(names) > 6 else ''} (the default is {robot.tool_frame})")  # fmt: skip
+    shown = ", ".join(names[-6:]) or robot.tool_frame
+    raise AmfcPinError(f"--payload-frame: robot {robot.name!r} has no frame {frame!r} on its joints; accepted:"
+                       f" {'… ' if len(names) > 6 else ''}{shown} (the default is {robot.tool_frame})")  # fmt: skip

@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 LOAD_STYLES = dict(zip(LOADS_KG, (("-", "tab:blue"), ("--", "tab:orange"), ("-.", "tab:red")), strict=True))
 
 
-TITLE_WIDTH = 95  # [characters] a one-axes title longer than this is wrapped (it would run off the figure)
+TITLE_WIDTH = 90  # [characters] a one-axes title longer than this is wrapped (96 ran off an 11-inch figure)
 
 
 def _figure(figsize: tuple[float, float]) -> Figure:

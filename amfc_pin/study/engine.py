@@ -57,7 +57,8 @@ def _controller(spec: RunSpec) -> object:
     """
     key = repr((spec.controller, spec.command, spec.ts, spec.belief, spec.omega, spec.zeta, spec.design, spec.urdf,
                 spec.start, spec.goal, spec.model_error, spec.seed if spec.model_error else None,
-                spec.payload if spec.belief == "true" else None))  # fmt: skip
+                spec.payload if spec.belief == "true" else None, spec.robot,
+                spec.payload_frame if spec.belief == "true" else None))  # fmt: skip
     if key not in _CONTROLLERS:
         if len(_CONTROLLERS) >= _CONTROLLER_CACHE:
             _CONTROLLERS.clear()

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import functools
 import importlib.resources
 import json
 from collections.abc import Callable, Sequence
@@ -139,8 +140,17 @@ def _with_omega(name: str, start: np.ndarray, goal: np.ndarray, robot: str, driv
     return Motion(name, tuple(map(float, start)), tuple(map(float, goal)), chosen)
 
 
+@functools.lru_cache(maxsize=8)
+def _motions(robot: str) -> tuple[Motion, ...]:
+    return tuple(_draw_motions(robot))
+
+
 def motions(robot: str = PUMA) -> list[Motion]:
-    """The seeded held-out motions of ``robot`` (see the module docstring)."""
+    """The seeded held-out motions of ``robot`` (see the module docstring), drawn once per process."""
+    return list(_motions(robot))
+
+
+def _draw_motions(robot: str) -> list[Motion]:
     if robot != PUMA:
         pairs = point_to_point(cached_robot(robot), ARM_MOTION_COUNT, MOTION_SEED)
         return [_with_omega(f"m{i + 1:02d}", start, goal, robot, "ideal") for i, (start, goal) in enumerate(pairs)]

@@ -126,6 +126,9 @@ def payload_runs(base: RunSpec | None = None, loads: Iterable[float] = LOADS_KG)
     base = base or RunSpec(CONTROLLER)
     if base.controller != CONTROLLER:
         raise AmfcPinError(f"the payload estimate is Slotine-Li's; the run is {base.controller!r}")
+    if base.robot != "puma600":
+        raise AmfcPinError(f"the payload estimate compares link 3 with the PUMA's wrist centre; robot {base.robot!r}"
+                           " is not the PUMA")  # fmt: skip
     out = {}
     for load in loads:
         spec = base.replace(payload=float(load))

@@ -117,7 +117,8 @@ class RunSpec:
             if not isinstance(self.payload_frame, str):
                 raise AmfcPinError(f"payload_frame must be a frame's name (str) or None, got {self.payload_frame!r}")
             if self.robot == PUMA and self.payload_frame != arm.tool_frame:
-                raise AmfcPinError(f"the PUMA's payload sits at {arm.tool_frame!r}; a payload frame is for other arms")
+                raise AmfcPinError(f"--payload-frame: the PUMA's payload sits at {arm.tool_frame!r}; a payload frame"
+                                   " is for other arms")  # fmt: skip
             check_frame(arm, self.payload_frame)
         finite_number(self.payload, "payload [kg]", minimum=0.0)
         finite_number(self.ts, "Ts [s]", minimum=0.0, strict=True)
@@ -287,7 +288,7 @@ def build_controller(spec: RunSpec) -> Controller:
 
 @functools.lru_cache(maxsize=1)
 def puma_reference_inertia() -> float:
-    """D_ref [kg·m²]: the geometric mean of the unloaded PUMA's D_ii at its typical pose (the gains' calibration)."""
+    """m_ref [kg·m²]: the geometric mean of the unloaded PUMA's m_i at its typical pose (the gains' calibration)."""
     model = load_puma600(0.0)
     return float(np.exp(np.mean(np.log(effective_inertia(model, np.radians(TYPICAL_POSE_DEG))))))
 
@@ -300,11 +301,12 @@ def effective_inertia(model: pinocchio.Model, pose: np.ndarray) -> np.ndarray:
 
 
 def inertia_ratios(believed: pinocchio.Model, pose: np.ndarray) -> np.ndarray:
-    """D_ii(q_typ) / D_ref per joint [-]: how a gain in an inertia unit, set for the PUMA, scales to an arm.
+    """m_i / m_ref per joint [-]: how a gain in an inertia unit, set for the PUMA, scales to an arm.
 
-    A gain in N·m/rad (or N·m·s/rad, or the AMFC's F, F', M, M') acts on joint i through its inertia
-    D_ii; multiplying it by D_ii/D_ref keeps the PUMA's closed-loop rates (1/s) on every joint. D is
-    the believed model's, at the typical pose: what the controller knows.
+    A gain in N·m/rad (or N·m·s/rad, or the AMFC's F, F', M, M') acts on joint i through the inertia
+    m_i = 1/(M⁻¹)_ii it moves (:func:`effective_inertia`); multiplied by m_i/m_ref it gives joint i
+    the rates (1/s) that a PUMA joint of the reference inertia m_ref had. M is the believed model's,
+    at the typical pose: what the controller knows.
     """
     return effective_inertia(believed, pose) / puma_reference_inertia()
 
