@@ -13,6 +13,8 @@ process by its default action, silently; SIGINT is Python's own KeyboardInterrup
 with its own traceback. amfc-pin cannot act before its first line runs, so for those trials only the
 files are judged (and the exit: never 0); they are counted, and must stay a minority (here, with
 three trials at once on two cores, 15-25 % of the trials land before the handler, in the first ~100-500 ms).
+The exception: a SIGINT the interpreter itself reports and drops before the handler exists (see
+INTERPRETER_SWALLOWED) lets the run go on to exit 0; at most one such trial per run is counted, not judged.
 """
 
 from __future__ import annotations
@@ -34,13 +36,17 @@ TRIALS = 200
 SEED = 9  # issue 9
 PARALLEL = 3  # trials at once: on 2 cores more would slow every start-up, and the handler's installation with it
 KINDS = (("SIGINT", (signal.SIGINT,)), ("SIGTERM", (signal.SIGTERM,)), ("both", (signal.SIGINT, signal.SIGTERM)))
-# CPython checks whether the script's path (the console script, argv[0]) is a zip archive before it
-# runs any line of it; a KeyboardInterrupt raised there is printed under this line and then dropped
-# by the interpreter (Modules/main.c, pymain_get_importer), and the run goes on as if no signal came.
-# amfc-pin does not exist yet at that moment, so nothing can record it; measured on this machine: 1
-# SIGINT in 400 sent 20-60 ms after the start (2026-12-14). Such a trial is counted, not judged.
-CPYTHON_SWALLOWED = "Failed checking if argv[0] is an import path entry"
-MAX_SWALLOWED = 1  # of TRIALS: a run sends ~6 SIGINTs that early, so ~0.015 such trials are expected
+# Before amfc-pin's handler exists, Python's own SIGINT handler raises KeyboardInterrupt wherever the
+# interpreter is, and in two places the interpreter reports it and drops it, so the run goes on as if
+# no signal came: while CPython checks whether the script's path (argv[0]) is a zip archive, before
+# any line of it runs (Modules/main.c, pymain_get_importer: "Failed checking if argv[0] is an import
+# path entry"), and inside importlib's weakref callbacks during the start-up imports ("Exception
+# ignored in: <function _get_module_lock.<locals>.cb ...>"). Nothing of amfc-pin can record either.
+# Measured on this machine (2026-12-14): 1 in 400 and 2 in 300 SIGINTs sent 20-60 ms after the start.
+# Such a trial (SIGINT before the handler, and Python's own report of the dropped KeyboardInterrupt on
+# stderr) is counted, not judged.
+INTERPRETER_SWALLOWED = ("Failed checking if argv[0] is an import path entry", "Exception ignored in")
+MAX_SWALLOWED = 1  # of TRIALS: a run sends ~6 SIGINTs that early, so ~0.04 such trials are expected
 EXPECTED = {signal.SIGINT: (130, "amfc-pin: interrupted"), signal.SIGTERM: (143, "amfc-pin: terminated")}
 
 
@@ -105,8 +111,8 @@ def test_no_signal_in_the_first_second_is_lost(reports: Path, tmp_path: Path) ->
     wall = time.monotonic() - started
 
     problems = []
-    swallowed = [t for t in trials if not t.handled and t.kind == "SIGINT" and CPYTHON_SWALLOWED in t.stderr
-                 and "KeyboardInterrupt" in t.stderr]  # fmt: skip
+    swallowed = [t for t in trials if not t.handled and t.kind == "SIGINT" and "KeyboardInterrupt" in t.stderr
+                 and any(report in t.stderr for report in INTERPRETER_SWALLOWED)]  # fmt: skip
     for t in trials:
         state = "in place" if t.handled else "not yet"
         where = f"trial {t.index} ({t.kind} at {t.delay * 1e3:.0f} ms, handler {state})"
@@ -126,7 +132,7 @@ def test_no_signal_in_the_first_second_is_lost(reports: Path, tmp_path: Path) ->
         f"{TRIALS} trials in {wall:.0f} s; {len(early)} before amfc-pin's handler"
         f" (at most {max((t.delay for t in early), default=0) * 1e3:.0f} ms; exits"
         f" {sorted({t.returncode for t in early})}); exits after it"
-        f" {sorted({t.returncode for t in trials if t.handled})}; {len(swallowed)} swallowed by CPython's start-up"
+        f" {sorted({t.returncode for t in trials if t.handled})}; {len(swallowed)} dropped by the interpreter"
     )
     print(summary)
     assert not problems, summary + "\n" + "\n".join(problems)
