@@ -248,7 +248,8 @@ def _add_robot_options(p: argparse.ArgumentParser) -> None:
         "--payload-frame",
         default=None,
         metavar="FRAME",
-        help="frame the payload hangs at (the last joint's child link; the PUMA's wrist centre)",
+        help="frame the payload hangs at (the body frame on the last joint farthest out, e.g. ur5's tool0;"
+        " the PUMA's wrist centre)",
     )
     p.add_argument(
         "--start",
