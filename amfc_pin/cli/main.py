@@ -16,7 +16,7 @@ from typing import Any, TypeVar
 from .. import signals
 from ..control import registry
 from ..errors import AmfcPinError, ExitCode, SimulationDiverged
-from ..paper import COMMANDS
+from ..paper import COMMANDS, LOADS_KG
 from ..plant.simulator import DEFAULT_TS
 from ..report.files import SERIES_FLOAT_FORMAT, prepare_outputs, write_csv
 from ..report.progress import Progress
@@ -552,7 +552,7 @@ def _default_payloads(robot: str) -> list[float]:
     from ..plant.arms import cached_robot
 
     if robot == "puma600":
-        return [0.0, 2.5, 5.0]
+        return list(LOADS_KG)
     rated = cached_robot(robot).rated_payload
     return [0.0] if rated is None else [0.0, rated / 2, rated]
 
@@ -644,7 +644,6 @@ def opcount_command(
 
 
 def _cmd_payload_estimate(args: argparse.Namespace) -> int:
-    from ..paper import LOADS_KG
     from ..study.payload import CONTROLLER, format_estimates, payload_runs
 
     choice(args.command, "command", COMMANDS)
@@ -841,19 +840,14 @@ def _evaluate_robot(args: argparse.Namespace, robot: str, controllers: list[str]
     save_figure(evaluation_figure(errors, controllers, drives, title), paths[1])
     untuned = [name for name in controllers if name not in designs]
     if robot != "puma600":
-        print(f"{robot}: payloads {_payload_range(robot)} kg at {cached_tool_frame(robot)}, drive ideal")
+        from ..plant.arms import cached_robot
+
+        print(f"{robot}: payloads {_payload_range(robot)} kg at {cached_robot(robot).tool_frame}, drive ideal")
     shown = f"designs: {command}" if command else "designs: none tuned for this arm"
     print(shown + (f"; default (untuned) designs for {', '.join(untuned)}" if untuned and command else
                    " (the default designs, scaled by the inertia rule)" if not command else ""))  # fmt: skip
     print(format_summary(summary))
     return summary, _grid_exit_code(cells, str(paths[0]))
-
-
-def cached_tool_frame(robot: str) -> str:
-    """The frame the payload hangs at on ``robot``."""
-    from ..plant.arms import cached_robot
-
-    return cached_robot(robot).tool_frame
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:

@@ -45,7 +45,7 @@ import numpy as np
 import pinocchio
 
 from ..errors import AmfcPinError
-from ..paper import TYPICAL_POSE_DEG
+from ..paper import LOADS_KG, TYPICAL_POSE_DEG
 from .drive import RATED_TORQUE_NM
 from .puma600 import GRAVITY, REVOLUTE_JOINT_TYPES, WRIST_CENTRE_FRAME, load_puma600, load_urdf
 
@@ -76,7 +76,7 @@ MOTION_MIN_DISTANCE_DEG = 20.0  # [deg]
 # Robot 500 Series Equipment Manual", 1985; the paper's 2.5 kg load), UR5 5 kg (Universal Robots, "UR5
 # Technical specifications"), Franka Emika Panda 3 kg ("Panda datasheet", 2019), UFactory xArm 7 3.5 kg
 # ("xArm User Manual", 2020). Other arms: none known (a payload range must then be given).
-RATED_PAYLOAD_KG = {"puma600": 2.5, "ur5": 5.0, "ur5_limited": 5.0, "ur5_gripper": 5.0, "panda": 3.0,
+RATED_PAYLOAD_KG = {"puma600": LOADS_KG[1], "ur5": 5.0, "ur5_limited": 5.0, "ur5_gripper": 5.0, "panda": 3.0,
                     "panda_collision": 3.0, "xarm7": 3.5}  # fmt: skip
 
 

@@ -34,7 +34,7 @@ import numpy as np
 from ..control import registry
 from ..errors import AmfcPinError
 from ..plant.arms import cached_robot, point_to_point
-from ..plant.drive import DRIVES, RATED_TORQUE_NM
+from ..plant.drive import DRIVES
 from .feasibility import feasible, nominal_peak_torque
 from .paper_study import TRACKING_COLUMNS, Cell, TrackingRow, run_grid, tracking_rows
 from .spec import PUMA, RunSpec
@@ -104,9 +104,7 @@ def rated_torque(robot: str) -> tuple[float, ...]:
     Raises:
         AmfcPinError: for an arm whose model gives no effort limits.
     """
-    if robot == PUMA:
-        return RATED_TORQUE_NM
-    limit = cached_robot(robot).rated_torque
+    limit = cached_robot(robot).rated_torque  # the PUMA's is RATED_TORQUE_NM (plant.arms.load_robot)
     if limit is None:
         raise AmfcPinError(f"robot {robot!r} gives no effort limits; the held-out scenarios run at rated torque")
     return limit
