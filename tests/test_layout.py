@@ -16,14 +16,15 @@ LAYERS = {
     "paper": 0,
     "jit": 0,
     "signals": 0,
-    "control": 1,
-    "plant": 2,
-    "opcount": 3,
-    "study": 4,
-    "report": 5,
-    "bench": 6,
-    "cli": 7,
-    "__main__": 8,
+    "dynamics": 1,
+    "control": 2,
+    "plant": 3,
+    "opcount": 4,
+    "study": 5,
+    "report": 6,
+    "bench": 7,
+    "cli": 8,
+    "__main__": 9,
 }
 
 
@@ -111,7 +112,7 @@ def test_the_checker_sees_an_upward_import(tmp_path: Path, monkeypatch: pytest.M
     (fake / "cli" / "main.py").write_text("")
     (fake / "plant" / "sim.py").write_text("from ..cli.main import x\n")
     monkeypatch.setattr(__import__(__name__), "PACKAGE", fake)
-    with pytest.raises(AssertionError, match=r"amfc_pin.plant.sim \(room 2\) imports amfc_pin.cli.main"):
+    with pytest.raises(AssertionError, match=r"amfc_pin.plant.sim \(room 3\) imports amfc_pin.cli.main"):
         test_no_module_imports_from_a_room_above_its_own()
 
 

@@ -1,0 +1,1 @@
+"""Rigid-body dynamics of serial chains as compiled kernels, checked against Pinocchio."""
