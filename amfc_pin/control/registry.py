@@ -161,6 +161,40 @@ class ExtraStep:
 
 
 @dataclass(frozen=True)
+class CompiledStep:
+    """A controller's step in the compiled closed loop: one numba kernel and the arrays it runs on.
+
+    The loop calls ``kernel(q, qd, x, r, constants, state, chain, work, u)`` once per sample, knowing
+    nothing else of the controller:
+
+    * ``q``, ``qd``: the measured positions [rad] and velocities [rad/s], shape (n,);
+    * ``x``: the reference model's state [rad, rad/s], shape (2n,): positions, then velocities;
+    * ``r``: the command [rad], shape (n,);
+    * ``constants``: this object's ``constants``, read only;
+    * ``state``: a copy of ``state`` made for the run, updated in place (adaptive gains, θ̂);
+    * ``chain``: the believed model packed by :func:`amfc_pin.dynamics.chain.pack`, or an empty
+      (0, P_WIDTH) array for a law that uses no model;
+    * ``work``: ``work_size`` float64 values of scratch, allocated once per run;
+    * ``u``: the output, the commanded torque [N·m], shape (n,).
+
+    The kernel must not allocate. The plant, the payload, the drive and the torque limit never reach it.
+
+    Attributes:
+        kernel: The numba function (:func:`amfc_pin.jit.njit`) of the signature above.
+        constants: Its constants, C-contiguous float64, 2-D.
+        state: Its initial state, C-contiguous float64, 2-D (copied for each run).
+        chain: The packed believed chain, (n, P_WIDTH) or (0, P_WIDTH).
+        work_size: Scratch values it needs [-].
+    """
+
+    kernel: Any
+    constants: np.ndarray
+    state: np.ndarray
+    chain: np.ndarray
+    work_size: int = 0
+
+
+@dataclass(frozen=True)
 class ControllerType:
     """One registered controller.
 
@@ -179,6 +213,8 @@ class ControllerType:
             (the AMFC's reference model, which the paper counts apart).
         needs: What it needs to know, for the README's table: (model structure, inertial parameters,
             gravity, joint acceleration).
+        compiled: ``compiled(controller)``: its :class:`CompiledStep` for the compiled closed loop, or None
+            (the run then takes the Pinocchio path, and its ``engine`` column says so).
     """
 
     name: str
@@ -190,6 +226,7 @@ class ControllerType:
     timed: Callable[[Controller, StepInputs, pinocchio.Model], TimedStep]
     extra_steps: tuple[ExtraStep, ...] = ()
     needs: tuple[str, str, str, str] = ("?", "?", "?", "?")
+    compiled: Callable[[Controller], CompiledStep] | None = None
 
     def default_design(self) -> Any:
         """The shipped design."""
