@@ -59,3 +59,45 @@ def nominal_saturated_fraction(spec: RunSpec) -> float:
 def feasible(peak: np.ndarray, limit: tuple[float, ...] | None) -> bool:
     """Whether a need of ``peak`` [N·m] is within :data:`FEASIBLE_SHARE` of ``limit`` on every joint."""
     return limit is None or bool(np.all(peak <= FEASIBLE_SHARE * np.asarray(limit)))
+
+
+MARGINAL_SHARE = 1.0  # a need above 80 % and up to 100 % of the limit on some joint: marginal; above: infeasible
+SCENARIO_CLASSES = ("feasible", "marginal", "infeasible")
+FAILURE_ERROR_DEG = 90.0  # [deg] a max error past a quarter turn is no tracking at all (our choice)
+FAILURE_TORQUE_FACTOR = 10.0  # [-] a commanded peak past 10× the limit is no usable command (our choice)
+
+
+def scenario_class(peak: np.ndarray, limit: tuple[float, ...] | None) -> str:
+    """``feasible``, ``marginal`` or ``infeasible``: the need ``peak`` [N·m] against ``limit`` [N·m].
+
+    Feasible: ≤ :data:`FEASIBLE_SHARE` of the limit on every joint; marginal: ≤ :data:`MARGINAL_SHARE`
+    on every joint but not feasible; infeasible: above the limit on some joint. Without a limit, feasible.
+    """
+    if limit is None:
+        return "feasible"
+    share = np.max(np.asarray(peak, dtype=float) / np.asarray(limit, dtype=float))
+    if share <= FEASIBLE_SHARE:
+        return "feasible"
+    return "marginal" if share <= MARGINAL_SHARE else "infeasible"
+
+
+def run_failed(
+    diverged: bool, max_error_deg: float | None, peak_command_nm: np.ndarray | None, limit: tuple[float, ...] | None
+) -> bool:
+    """Whether a run failed: it diverged, or its max error or its commanded torque passed a bound.
+
+    Args:
+        diverged: The simulator stopped the run (state not finite, or |q| past its bound).
+        max_error_deg: Max tracking error over joints and samples [deg] (None when diverged).
+        peak_command_nm: Per-joint peak commanded |u| [N·m] (None when diverged).
+        limit: Per-joint torque limit [N·m], or None (then only the error bound applies).
+
+    A failed run is counted in every table and never averaged in silently.
+    """
+    if diverged or max_error_deg is None or not np.isfinite(max_error_deg):
+        return True
+    if max_error_deg > FAILURE_ERROR_DEG:
+        return True
+    if limit is None or peak_command_nm is None:
+        return False
+    return bool(np.any(np.asarray(peak_command_nm, dtype=float) > FAILURE_TORQUE_FACTOR * np.asarray(limit)))
