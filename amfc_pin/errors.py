@@ -28,9 +28,15 @@ class SimulationDiverged(AmfcPinError):
     Attributes:
         time: Simulated time at which the divergence was detected [s].
         joint: 1-based index of the first offending joint.
+        partial: The samples recorded before the divergence (a
+            :class:`~amfc_pin.plant.simulator.SimulationResult`), or None where none were kept.
     """
 
-    def __init__(self, message: str, time: float, joint: int) -> None:
+    def __init__(self, message: str, time: float, joint: int, partial: object | None = None) -> None:
         super().__init__(message)
         self.time = time
         self.joint = joint
+        self.partial = partial
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return type(self), (str(self), self.time, self.joint, self.partial)

@@ -119,6 +119,15 @@ def _divergence(t: float, joint: int, q: np.ndarray, qd: np.ndarray, q_bound: fl
     )
 
 
+def _partial(rows: int, t: np.ndarray, q: np.ndarray, qd: np.ndarray, u: np.ndarray, applied: np.ndarray,
+             saturated: np.ndarray, work: np.ndarray, controller: Controller) -> SimulationResult:  # fmt: skip
+    """The first ``rows`` samples of a run that diverged (copies), with the controller's logs cut to them."""
+    logs = {name: np.array(v[:rows]) for name, v in controller.logs().items()}
+    return SimulationResult(t=t[:rows].copy(), q=q[:rows].copy(), qd=qd[:rows].copy(), u=u[:rows].copy(), logs=logs,
+                            applied=applied[:rows].copy(), saturated=saturated[:rows].copy(),
+                            friction_work=work[:rows].copy())  # fmt: skip
+
+
 def _joint_vector(value: object, n: int, name: str) -> np.ndarray:
     """``value`` as a new float vector of ``n`` finite entries."""
     try:
@@ -170,7 +179,8 @@ def simulate(
 
     Raises:
         SimulationDiverged: at the first sample where the state is non-finite or past ``q_bound``,
-            or the controller's torque is non-finite; the message names the time and joint.
+            or the controller's torque is non-finite; the message names the time and joint, and its
+            ``partial`` holds the samples recorded until then.
         AmfcPinError: for a bad argument (naming it and what is accepted), or a controller that
             returns a torque of the wrong shape or type (naming the controller).
     """
@@ -247,17 +257,18 @@ def simulate(
                 f" the {n}-joint model needs shape ({n},) [N·m]"
             )
         u_out[k] = tau
-        if not np.isfinite(tau).all():
-            j = int(np.argmax(~np.isfinite(tau)))
-            raise SimulationDiverged(
-                f"simulation diverged at t = {t:.4f} s: joint {j + 1} torque from {controller.name} is not finite",
-                t,
-                j + 1,
-            )
         if limit is not None:
             saturated[k] = bool(np.any(np.abs(tau) > limit))
             tau = np.clip(tau, -limit, limit)
             applied_out[k] = tau
+        if not np.isfinite(u_out[k]).all():  # the command, before saturation; the partial run ends with this sample
+            j = int(np.argmax(~np.isfinite(u_out[k])))
+            raise SimulationDiverged(
+                f"simulation diverged at t = {t:.4f} s: joint {j + 1} torque from {controller.name} is not finite",
+                t,
+                j + 1,
+                _partial(k + 1, t_out, q_out, qd_out, u_out, applied_out, saturated, work_out, controller),
+            )
         if k == steps:
             break
         for _ in range(substeps):
@@ -284,7 +295,10 @@ def simulate(
                 work += (h / 6.0) * (p1 + 2.0 * p2 + 2.0 * p3 + p4)
             bad = _rk4_finish_call(q, qd, v2, v3, v4, a1, a2, a3, a4, h, q_bound)
             if bad >= 0:
-                raise _divergence(t + ts, bad, q, qd, q_bound)
+                exc = _divergence(t + ts, bad, q, qd, q_bound)
+                exc.partial = _partial(k + 1, t_out, q_out, qd_out, u_out, applied_out, saturated, work_out,
+                                       controller)  # fmt: skip
+                raise exc
         if friction is not None:  # without friction the work stays zero: nothing per sample
             work_out[k + 1] = work
     return SimulationResult(t=t_out, q=q_out, qd=qd_out, u=u_out, logs=controller.logs(), applied=applied_out,

@@ -1,0 +1,313 @@
+"""One run's result, from either engine: its spec, its arrays named by what they hold, its metrics.
+
+:func:`run` runs a :class:`~amfc_pin.study.spec.RunSpec` on the compiled loop where its controller has
+a compiled step (else on Pinocchio) and returns a :class:`RunResult`; a diverged run returns its
+samples up to the divergence instead of raising.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import AmfcPinError, SimulationDiverged
+from ..plant.compiled import STATUS_OK, STATUS_TORQUE, CompiledResult, LoopProblem, run_compiled
+from ..plant.simulator import SimulationResult
+from .engine import ENGINES, compiled_problem
+from .paper_study import Cell, TrackingRow, tracking_rows
+from .spec import JointMetrics, RunSpec, joint_metrics
+from .spec import run as run_pinocchio
+
+if TYPE_CHECKING:
+    import pandas
+    from matplotlib.figure import Figure
+
+STATUSES = ("ok", "diverged")
+
+
+@dataclass(frozen=True, eq=False)
+class RunResult:
+    """One closed-loop run: what was run, on which engine, and its time series, sampled at t_k = k·Ts.
+
+    With N + 1 samples recorded (fewer when the run diverged: the samples up to the divergence) and
+    n joints:
+
+    Attributes:
+        spec: What was run, its ``design`` resolved (the registry's default where none was given).
+        engine: ``compiled`` or ``pinocchio``.
+        status: ``ok`` or ``diverged``.
+        t: Sample times, shape (N+1,) [s].
+        q: Joint positions, shape (N+1, n) [rad].
+        qd: Joint velocities, shape (N+1, n) [rad/s].
+        x: The reference model's positions, shape (N+1, n) [rad].
+        xd: The reference model's velocities, shape (N+1, n) [rad/s].
+        u: The commanded torque, shape (N+1, n) [N·m].
+        u_applied: The torque applied to the plant (``u`` saturated at the spec's torque limit),
+            shape (N+1, n) [N·m].
+        saturated: Whether any joint's command exceeded its limit, per sample, shape (N+1,).
+        joint_names: The arm's joints, base to tool.
+        logs: What the controller recorded, each of first dimension N+1: on Pinocchio the
+            controller's own logs (the AMFC's adaptive gains among them); on the compiled loop
+            ``x`` (reference state [rad, rad/s], (N+1, 2n)) and ``r`` (command [rad], (N+1, n)).
+        diverged_time: When the run diverged [s]; None if it did not.
+        diverged_joint: The 1-based joint that diverged; None if none.
+        message: What diverged, as :class:`~amfc_pin.errors.SimulationDiverged` says it; empty if ok.
+        plant_check: The compiled chains' checks against ``pinocchio.aba``; empty on Pinocchio.
+        engine_metrics: Per-joint metrics as the engine computed them (the compiled loop's own, as a
+            sweep's); None to compute them from the arrays (:meth:`per_joint_metrics`).
+    """
+
+    spec: RunSpec
+    engine: str
+    status: str
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    x: np.ndarray
+    xd: np.ndarray
+    u: np.ndarray
+    u_applied: np.ndarray
+    saturated: np.ndarray
+    joint_names: tuple[str, ...]
+    logs: dict[str, np.ndarray] = field(default_factory=dict)
+    diverged_time: float | None = None
+    diverged_joint: int | None = None
+    message: str = ""
+    plant_check: str = ""
+    engine_metrics: tuple[JointMetrics, ...] | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.status not in STATUSES:
+            raise AmfcPinError(f"status must be one of {', '.join(STATUSES)}, got {self.status!r}")
+
+    # ---------------------------------------------------------------------------------------------
+    # Constructors
+    # ---------------------------------------------------------------------------------------------
+
+    @classmethod
+    def from_simulation(cls, spec: RunSpec, result: SimulationResult) -> RunResult:
+        """A finished Pinocchio run (:func:`amfc_pin.study.spec.run`'s result)."""
+        return cls._from_pinocchio(spec, result, "ok")
+
+    @classmethod
+    def from_diverged(cls, spec: RunSpec, exc: SimulationDiverged) -> RunResult:
+        """A Pinocchio run that diverged: the samples of ``exc.partial`` (none if it holds none)."""
+        partial = exc.partial
+        if not isinstance(partial, SimulationResult):
+            n = spec.arm.n
+            empty = np.empty((0, n))
+            partial = SimulationResult(np.empty(0), empty, empty, empty, {"x": np.empty((0, 2 * n))}, empty,
+                                       np.zeros(0, dtype=bool))  # fmt: skip
+        return cls._from_pinocchio(spec, partial, "diverged", float(exc.time), int(exc.joint), str(exc))
+
+    @classmethod
+    def _from_pinocchio(cls, spec: RunSpec, result: SimulationResult, status: str, time: float | None = None,
+                        joint: int | None = None, message: str = "") -> RunResult:  # fmt: skip
+        n = result.q.shape[1]
+        reference = result.logs["x"]
+        return cls(
+            spec=_resolved(spec),
+            engine="pinocchio",
+            status=status,
+            t=result.t,
+            q=result.q,
+            qd=result.qd,
+            x=reference[:, :n],
+            xd=reference[:, n:],
+            u=result.u,
+            u_applied=result.u if result.applied is None else result.applied,
+            saturated=np.zeros(result.t.shape[0], dtype=bool) if result.saturated is None else result.saturated,
+            joint_names=spec.arm.joint_names,
+            logs=dict(result.logs),
+            diverged_time=time,
+            diverged_joint=joint,
+            message=message,
+        )
+
+    @classmethod
+    def from_compiled(cls, spec: RunSpec, result: CompiledResult, problem: LoopProblem) -> RunResult:
+        """A compiled run, recorded (``run_compiled(problem, record=True)``), cut at its divergence if any.
+
+        The compiled loop records the samples up to the one it stopped at: all N+1 when finished, the
+        sample whose torque was not finite included, the state that left the bound excluded (as on
+        Pinocchio); later rows are zero and are dropped here.
+        """
+        if result.t is None or result.q is None or result.qd is None or result.u is None or result.x is None:
+            raise AmfcPinError("a RunResult needs a recorded compiled run: run_compiled(problem, record=True)")
+        n = result.q.shape[1]
+        ok = result.status == STATUS_OK
+        rows = result.t.shape[0] if ok else result.step + (1 if result.status == STATUS_TORQUE else 0)
+        u = result.u[:rows]
+        limit = problem.drive[4]  # [N·m] per joint, inf for none
+        reference = result.x[:rows]
+        time = joint = None
+        message = ""
+        metrics = None
+        if ok:
+            metrics = tuple(JointMetrics(float(np.degrees(e)), float(np.degrees(r)), float(m)) for e, r, m in
+                            zip(result.max_error, result.rms_error, result.max_torque, strict=True))  # fmt: skip
+        else:
+            time, joint = result.step * problem.ts, result.joint + 1
+            if result.status == STATUS_TORQUE:
+                what = f"torque from {spec.controller} is not finite"
+            else:
+                what = f"state is not finite or past the bound ±{problem.q_bound:.3g} rad"
+            message = f"simulation diverged at t = {time:.4f} s: joint {joint} {what}"
+        return cls(
+            spec=_resolved(spec),
+            engine="compiled",
+            status="ok" if ok else "diverged",
+            t=result.t[:rows],
+            q=result.q[:rows],
+            qd=result.qd[:rows],
+            x=reference[:, :n],
+            xd=reference[:, n:],
+            u=u,
+            u_applied=np.minimum(np.maximum(u, -limit), limit),  # the loop's saturation
+            saturated=np.any((u > limit) | (u < -limit), axis=1),
+            joint_names=spec.arm.joint_names,
+            logs={"x": reference, "r": problem.commands[:rows]},
+            diverged_time=time,
+            diverged_joint=joint,
+            message=message,
+            plant_check="; ".join(check.summary() for check in result.checks),
+            engine_metrics=metrics,
+        )
+
+    # ---------------------------------------------------------------------------------------------
+    # Views
+    # ---------------------------------------------------------------------------------------------
+
+    @property
+    def design(self) -> Any:
+        """The controller's design that ran (``spec.design``)."""
+        return self.spec.design
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.q.shape[1]
+
+    @property
+    def diverged(self) -> bool:
+        """Whether the run diverged."""
+        return self.status == "diverged"
+
+    @property
+    def saturated_fraction(self) -> float | None:
+        """Share of the samples in which any joint's command exceeded its limit [-]; None if diverged."""
+        if self.diverged:
+            return None
+        return float(np.mean(self.saturated)) if self.saturated.size else 0.0
+
+    def raise_if_diverged(self) -> RunResult:
+        """Return this result if the run finished.
+
+        Raises:
+            SimulationDiverged: if it diverged, with its time [s], 1-based joint and the partial run.
+        """
+        if self.diverged:
+            raise SimulationDiverged(self.message, float(self.diverged_time or 0.0), int(self.diverged_joint or 0),
+                                     self)  # fmt: skip
+        return self
+
+    def per_joint_metrics(self) -> list[JointMetrics] | None:
+        """Max and RMS error x - q [deg] and max |u| [N·m] per joint; None if the run diverged.
+
+        On Pinocchio, :func:`amfc_pin.study.spec.joint_metrics` of the run (as tracking.csv); on the
+        compiled loop, the loop's own (as a sweep's runs.csv); the two agree to rounding.
+        """
+        if self.diverged:
+            return None
+        if self.engine_metrics is not None:
+            return list(self.engine_metrics)
+        logs = {"x": np.hstack([self.x, self.xd])}
+        return joint_metrics(SimulationResult(self.t, self.q, self.qd, self.u, logs))
+
+    def metrics(self) -> list[TrackingRow]:
+        """This run's rows of tracking.csv, one per joint (:class:`~amfc_pin.study.paper_study.TrackingRow`).
+
+        The very rows ``reproduce`` and ``compare`` write for the same spec: the same fields, the
+        metrics empty (None) and ``status`` ``diverged: <message>`` when the run diverged.
+        """
+        status = f"diverged: {self.message}" if self.diverged else "ok"
+        return tracking_rows([Cell(self.spec, self.per_joint_metrics(), status, None, self.saturated_fraction)])
+
+    def to_pandas(self) -> pandas.DataFrame:
+        """The time series as a DataFrame, one row per sample, columns named with their units.
+
+        Columns (joints numbered from 1, as the CSVs): ``t_s``, ``q{i}_rad``, ``qd{i}_rad_s``,
+        ``x{i}_rad``, ``xd{i}_rad_s``, ``u{i}_nm`` (commanded), ``u_applied{i}_nm``, ``saturated``.
+        ``DataFrame.attrs`` holds ``controller``, ``robot``, ``engine``, ``status``, ``joint_names``
+        and, when diverged, ``diverged_time_s`` and ``diverged_joint``.
+
+        Raises:
+            AmfcPinError: if pandas is not installed (``pip install pandas``).
+        """
+        try:
+            import pandas
+        except ImportError:
+            raise AmfcPinError("RunResult.to_pandas() needs pandas: pip install pandas") from None
+        columns: dict[str, np.ndarray] = {"t_s": self.t}
+        for name, values, unit in (("q", self.q, "rad"), ("qd", self.qd, "rad_s"), ("x", self.x, "rad"),
+                                   ("xd", self.xd, "rad_s"), ("u", self.u, "nm"),
+                                   ("u_applied", self.u_applied, "nm")):  # fmt: skip
+            for i in range(self.n):
+                columns[f"{name}{i + 1}_{unit}"] = values[:, i]
+        columns["saturated"] = self.saturated
+        frame = pandas.DataFrame(columns)
+        frame.attrs.update(controller=self.spec.controller, robot=self.spec.robot, engine=self.engine,
+                           status=self.status, joint_names=list(self.joint_names))  # fmt: skip
+        if self.diverged:
+            frame.attrs.update(diverged_time_s=self.diverged_time, diverged_joint=self.diverged_joint)
+        return frame
+
+    def plot(self, joints: list[int] | None = None) -> Figure:
+        """A figure of the run (:func:`amfc_pin.study.run_plot.plot_run`): angles, error, torques.
+
+        Args:
+            joints: 1-based joints to draw; None for all.
+        """
+        from .run_plot import plot_run
+
+        return plot_run(self, joints)
+
+
+def _resolved(spec: RunSpec) -> RunSpec:
+    """``spec`` with its design resolved (the registry's default where it gives none)."""
+    return spec if spec.design is not None else spec.replace(design=spec.resolved_design)
+
+
+def run(spec: RunSpec, engine: str = "auto") -> RunResult:
+    """Run ``spec`` and return its :class:`RunResult`; a divergence is a result (``status`` ``diverged``).
+
+    Args:
+        spec: The run.
+        engine: ``auto`` (the compiled loop where the controller has a compiled step, else
+            Pinocchio), ``compiled`` (refuse a controller without one) or ``pinocchio``. Both
+            engines give the same trajectory to rounding.
+
+    Raises:
+        AmfcPinError: for a spec that is not a RunSpec, an unknown engine, ``compiled`` for a controller
+            without a compiled step, or a compiled plant that fails its check against ``pinocchio.aba``.
+    """
+    if not isinstance(spec, RunSpec):
+        raise AmfcPinError(f"a run is described by a RunSpec, got {type(spec).__name__}")
+    if engine not in ENGINES:
+        raise AmfcPinError(f"unknown engine {engine!r}; accepted: {', '.join(ENGINES)}")
+    if engine != "pinocchio":
+        problem = compiled_problem(spec)
+        if problem is not None:
+            return RunResult.from_compiled(spec, run_compiled(problem, record=True), problem)
+        if engine == "compiled":
+            raise AmfcPinError(f"controller {spec.controller!r} (this design) has no compiled step; use engine auto")
+    try:
+        result = run_pinocchio(spec)
+    except SimulationDiverged as exc:
+        return RunResult.from_diverged(spec, exc)
+    return RunResult.from_simulation(spec, result)
+
+
+__all__ = ["STATUSES", "RunResult", "run"]
