@@ -1,7 +1,10 @@
 """amfc-pin: Kim & Shin's adaptive model following control (1983) of the PUMA 600, on Pinocchio.
 
-The names below are imported on first use, so that ``import amfc_pin`` (and the ``amfc-pin`` console
-script's start-up) stays light. The package's rooms, from the bottom up: ``errors``, ``validate``,
+The Python API (docs/api.md): :func:`run` a :class:`RunSpec` to get a :class:`RunResult`;
+:func:`controllers`, :func:`robots` and :func:`load_tuned` say what there is; :func:`compare`,
+:func:`evaluate` and :func:`sweep` run batches. The names below are imported on first use, so that
+``import amfc_pin`` (and the ``amfc-pin`` console script's start-up) stays light; ``dir(amfc_pin)``
+lists them. The package's rooms, from the bottom up: ``errors``, ``validate``,
 ``paper`` and ``jit`` (shared by all), :mod:`~amfc_pin.control`, :mod:`~amfc_pin.plant`,
 :mod:`~amfc_pin.opcount`, :mod:`~amfc_pin.study`, :mod:`~amfc_pin.report`, :mod:`~amfc_pin.bench`,
 :mod:`~amfc_pin.cli`; each imports only from the rooms below it.
@@ -16,20 +19,31 @@ __all__ = [
     "AmfcPinError",
     "ComputedTorqueController",
     "Controller",
+    "ControllerInfo",
     "DecoupledAmfc",
+    "Evaluation",
     "FullAmfc",
     "NewtonEulerController",
     "PassivityController",
     "PdGravityController",
+    "RunResult",
     "RunSpec",
     "SimulationDiverged",
     "SimulationResult",
     "SlotineLiController",
+    "SweepResult",
     "TrackingGains",
+    "compare",
+    "controllers",
+    "evaluate",
     "load_puma600",
+    "load_tuned",
     "puma600_urdf_path",
+    "robots",
     "run",
     "simulate",
+    "sweep",
+    "tuned_robots",
 ]
 
 _WHERE = {
@@ -50,7 +64,18 @@ _WHERE = {
     "load_puma600": "plant.puma600",
     "puma600_urdf_path": "plant.puma600",
     "RunSpec": "study.spec",
-    "run": "study.spec",
+    "RunResult": "study.result",
+    "run": "study.result",
+    "ControllerInfo": "study.api",
+    "Evaluation": "study.api",
+    "SweepResult": "study.api",
+    "compare": "study.api",
+    "controllers": "study.api",
+    "evaluate": "study.api",
+    "load_tuned": "study.api",
+    "robots": "study.api",
+    "sweep": "study.api",
+    "tuned_robots": "study.api",
 }
 
 if TYPE_CHECKING:
@@ -65,7 +90,25 @@ if TYPE_CHECKING:
     from .errors import AmfcPinError, SimulationDiverged
     from .plant.puma600 import load_puma600, puma600_urdf_path
     from .plant.simulator import SimulationResult, simulate
-    from .study.spec import RunSpec, run
+    from .study.api import (
+        ControllerInfo,
+        Evaluation,
+        SweepResult,
+        compare,
+        controllers,
+        evaluate,
+        load_tuned,
+        robots,
+        sweep,
+        tuned_robots,
+    )
+    from .study.result import RunResult, run
+    from .study.spec import RunSpec
+
+
+def __dir__() -> list[str]:
+    """The public names (:data:`__all__`) and ``__version__``: what ``dir()`` and tab completion offer."""
+    return sorted({*__all__, "__version__"})
 
 
 def __getattr__(name: str) -> object:
