@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import csv
+import os
 import pickle
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -250,3 +252,23 @@ def test_import_and_dir_stay_light() -> None:
     code += "print([m for m in ('numpy', 'pinocchio', 'numba', 'matplotlib', 'pandas') if m in sys.modules])"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.stdout.strip().splitlines()[-1] == "[]", proc.stdout + proc.stderr
+
+
+def test_the_readmes_python_example_runs_as_written(tmp_path: Path) -> None:
+    readme = ROOT / "README.md"
+    if not readme.exists():
+        pytest.skip("needs the source tree")
+    pytest.importorskip("pandas")
+    section = readme.read_text(encoding="utf-8").split("\n## Python API\n", 1)[1].split("\n## ", 1)[0]
+    blocks = re.findall(r"```python\n(.+?)\n```", section, flags=re.DOTALL)
+    assert len(blocks) == 1
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    proc = subprocess.run([sys.executable, "-W", "error", "-c", blocks[0]], cwd=tmp_path, env=env, capture_output=True,
+                          text=True, timeout=300)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    assert lines[0].startswith("ok compiled AmfcDesign(")
+    assert [line.split()[0] for line in lines[1:4]] == ["1", "2", "3"]
+    assert any(line.startswith("computed-torque ok ") for line in lines)
+    assert lines[-1] == "diverged 0.028 1 7"
+    assert (tmp_path / "amfc.png").read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
