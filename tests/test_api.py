@@ -120,6 +120,22 @@ def test_a_nonfinite_torque_ends_the_partial_run_with_its_sample(monkeypatch: py
     assert result.q.shape == (11, 3) and np.isinf(result.u[-1, 1]) and result.u_applied[-1, 1] == 1e3
 
 
+def test_a_divergence_without_samples_is_an_empty_result() -> None:
+    result = RunResult.from_diverged(LIMITED, SimulationDiverged("simulation diverged at t = 0 s", 0.0, 2))
+    assert (result.status, result.diverged_time, result.diverged_joint) == ("diverged", 0.0, 2)
+    assert result.t.shape == (0,) and result.q.shape == result.xd.shape == (0, 3) and result.saturated.shape == (0,)
+
+
+def test_a_result_survives_pickling_and_runs_on_another_arm() -> None:
+    compiled = amfc_pin.run(RunSpec("amfc", robot="chain-4", duration=0.2), engine="compiled")
+    pinocchio = amfc_pin.run(RunSpec("amfc", robot="chain-4", duration=0.2), engine="pinocchio")
+    assert compiled.q.shape == (201, 4) and len(compiled.joint_names) == len(compiled.metrics()) == 4
+    np.testing.assert_allclose(compiled.q, pinocchio.q, rtol=0, atol=ENGINE_ATOL)
+    copy = pickle.loads(pickle.dumps(compiled))  # as it comes back from a worker process
+    assert copy.spec == compiled.spec and copy.engine == "compiled"
+    np.testing.assert_array_equal(copy.u_applied, compiled.u_applied)
+
+
 def committed_rows(controller: str, command: str, payload: str) -> list[list[str]]:
     with open(ROOT / "docs" / "results" / "tracking.csv", newline="", encoding="utf-8") as handle:
         rows = list(csv.reader(handle))

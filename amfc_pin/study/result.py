@@ -182,7 +182,11 @@ class RunResult:
 
     @property
     def design(self) -> Any:
-        """The controller's design that ran (``spec.design``)."""
+        """The controller's design (``spec.design``).
+
+        On an arm other than the PUMA, as given: the run scales it per joint by inertia
+        (:func:`amfc_pin.control.registry.scaled_design`).
+        """
         return self.spec.design
 
     @property
