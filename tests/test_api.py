@@ -136,6 +136,27 @@ def test_a_result_survives_pickling_and_runs_on_another_arm() -> None:
     np.testing.assert_array_equal(copy.u_applied, compiled.u_applied)
 
 
+class Silent:
+    """A controller that holds zero torque and logs nothing."""
+
+    name = "silent"
+
+    def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
+        pass
+
+    def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        return np.zeros(3)
+
+    def logs(self) -> dict[str, np.ndarray]:
+        return {}
+
+
+def test_a_controller_that_logs_no_reference_is_named(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(spec_module, "build_controller", lambda s: Silent())
+    with pytest.raises(AmfcPinError, match=r"controller 'pd-gravity' logs no reference state x of shape \(11, 6\)"):
+        amfc_pin.run(RunSpec("pd-gravity", duration=0.01), engine="pinocchio")
+
+
 def committed_rows(controller: str, command: str, payload: str) -> list[list[str]]:
     with open(ROOT / "docs" / "results" / "tracking.csv", newline="", encoding="utf-8") as handle:
         rows = list(csv.reader(handle))
@@ -169,12 +190,15 @@ def test_to_pandas_names_every_column_with_its_unit(both: tuple[RunResult, RunRe
     result = both[1]
     frame = result.to_pandas()
     expected = ["t_s"]
-    for name, unit in (("q", "rad"), ("qd", "rad_s"), ("x", "rad"), ("xd", "rad_s"), ("u", "nm"), ("u_applied", "nm")):
+    for name, unit in (("q", "rad"), ("qd", "rad_s"), ("x", "rad"), ("xd", "rad_s"), ("r", "rad"), ("u", "nm"),
+                       ("u_applied", "nm")):  # fmt: skip
         expected += [f"{name}{i}_{unit}" for i in (1, 2, 3)]
     assert list(frame.columns) == [*expected, "saturated"]
     assert len(frame) == 601
     np.testing.assert_array_equal(frame["qd2_rad_s"].to_numpy(), result.qd[:, 1])
     np.testing.assert_array_equal(frame["u_applied3_nm"].to_numpy(), result.u_applied[:, 2])
+    np.testing.assert_array_equal(frame["r1_rad"].to_numpy(), result.logs["r"][:, 0])
+    assert list(both[0].to_pandas().columns) == list(frame.columns)  # the compiled loop logs r too
     assert frame.attrs["engine"] == "pinocchio" and frame.attrs["joint_names"] == ["joint1", "joint2", "joint3"]
 
 

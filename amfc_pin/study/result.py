@@ -106,7 +106,10 @@ class RunResult:
     def _from_pinocchio(cls, spec: RunSpec, result: SimulationResult, status: str, time: float | None = None,
                         joint: int | None = None, message: str = "") -> RunResult:  # fmt: skip
         n = result.q.shape[1]
-        reference = result.logs["x"]
+        reference = result.logs.get("x")
+        if not isinstance(reference, np.ndarray) or reference.shape != (result.t.shape[0], 2 * n):
+            raise AmfcPinError(f"controller {spec.controller!r} logs no reference state x of shape"
+                               f" ({result.t.shape[0]}, {2 * n}) [rad, rad/s]; a RunResult needs it")  # fmt: skip
         return cls(
             spec=_resolved(spec),
             engine="pinocchio",
@@ -243,7 +246,8 @@ class RunResult:
         """The time series as a DataFrame, one row per sample, columns named with their units.
 
         Columns (joints numbered from 1, as the CSVs): ``t_s``, ``q{i}_rad``, ``qd{i}_rad_s``,
-        ``x{i}_rad``, ``xd{i}_rad_s``, ``u{i}_nm`` (commanded), ``u_applied{i}_nm``, ``saturated``.
+        ``x{i}_rad``, ``xd{i}_rad_s``, ``r{i}_rad`` (the command, where the controller logs it),
+        ``u{i}_nm`` (commanded), ``u_applied{i}_nm``, ``saturated``.
         ``DataFrame.attrs`` holds ``controller``, ``robot``, ``engine``, ``status``, ``joint_names``
         and, when diverged, ``diverged_time_s`` and ``diverged_joint``.
 
@@ -255,9 +259,12 @@ class RunResult:
         except ImportError:
             raise AmfcPinError("RunResult.to_pandas() needs pandas: pip install pandas") from None
         columns: dict[str, np.ndarray] = {"t_s": self.t}
-        for name, values, unit in (("q", self.q, "rad"), ("qd", self.qd, "rad_s"), ("x", self.x, "rad"),
-                                   ("xd", self.xd, "rad_s"), ("u", self.u, "nm"),
-                                   ("u_applied", self.u_applied, "nm")):  # fmt: skip
+        series = [("q", self.q, "rad"), ("qd", self.qd, "rad_s"), ("x", self.x, "rad"), ("xd", self.xd, "rad_s")]
+        command = self.logs.get("r")
+        if isinstance(command, np.ndarray) and command.shape == self.q.shape:
+            series.append(("r", command, "rad"))
+        series += [("u", self.u, "nm"), ("u_applied", self.u_applied, "nm")]
+        for name, values, unit in series:
             for i in range(self.n):
                 columns[f"{name}{i + 1}_{unit}"] = values[:, i]
         columns["saturated"] = self.saturated
