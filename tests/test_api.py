@@ -277,6 +277,26 @@ def test_evaluate_refuses_a_bad_design_set_before_running() -> None:
         amfc_pin.evaluate(designs="best")
 
 
+def test_evaluate_runs_the_held_out_scenarios_with_the_tuned_designs(monkeypatch: pytest.MonkeyPatch) -> None:
+    from amfc_pin.study import evaluate as evaluate_module
+
+    motion = RunSpec("amfc").motion()  # two scenarios on the paper's motion, for time; one labelled infeasible
+    held = evaluate_module.Motion("m01", tuple(motion.start), tuple(motion.goal), 3.0)
+    cases = [evaluate_module.Scenario(held, payload, "ideal", (1.0, 2.0, 3.0), payload < 4.0) for payload in (1.0, 4.0)]
+    monkeypatch.setattr(evaluate_module, "scenarios", lambda drives, robot: cases)
+    result = amfc_pin.evaluate(["amfc", "pd-gravity"])
+    assert [(row.tracking.controller, row.scenario, row.tracking.joint) for row in result.rows][:4] == [
+        ("amfc", "m01-1kg-ideal", 1), ("amfc", "m01-1kg-ideal", 2), ("amfc", "m01-1kg-ideal", 3),
+        ("amfc", "m01-4kg-ideal", 1)]  # fmt: skip
+    assert len(result.rows) == 2 * 2 * 3 and result.scenarios == cases
+    assert [row.nominal_peak_torque_nm for row in result.rows[:3]] == [1.0, 2.0, 3.0]
+    assert result.rows[0].tracking.torque_limit_nm == evaluate_module.rated_torque("puma600")[0]
+    tuned = amfc_pin.load_tuned()["amfc"].report_fields()
+    assert result.rows[0].tracking.amfc_design == tuned["amfc_design"]
+    groups = {(s.controller, s.drive, s.feasible): s.scenarios for s in result.summary}
+    assert groups == {(c, "ideal", f): 1 for c in ("amfc", "pd-gravity") for f in (True, False)}
+
+
 def test_dir_lists_the_public_names_and_each_resolves() -> None:
     names = dir(amfc_pin)
     for name in ("run", "RunSpec", "RunResult", "controllers", "robots", "load_tuned", "compare", "evaluate",

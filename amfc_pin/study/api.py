@@ -118,7 +118,8 @@ def compare(
 
     Args:
         spec: The run every controller gets (its motion, payload, robot, limit, drive, sensor...).
-        controllers: Registered names; None for every registered controller.
+        controllers: Registered names (a list, or one comma-separated text); None for every
+            registered controller.
         designs: ``default`` (each controller's shipped default; the spec's own design stays with
             the spec's controller), ``tuned`` (:func:`load_tuned` for the spec's robot), or a dict
             controller → design (the others default).
