@@ -1,0 +1,130 @@
+"""The compiled O(n) passivity and Slotine-Li dynamics, and their compiled steps, against Pinocchio.
+
+Seeded states throughout. Tolerances are relative, 1e-10 of max(1, ‖reference‖∞) for torques and of ‖Δθ̂‖∞
+for θ̂'s update: a few hundred roundings of 1.1e-16 in another order than Pinocchio's leave ≤ 5e-15 (measured);
+a wrong sign, frame or missing term shows at ≥ 1e-4.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from amfc_pin.control.regressor import dynamic_parameters, slotine_li_regressor, without_gravity
+from amfc_pin.dynamics import adaptive
+from amfc_pin.dynamics.chain import P_H, P_IO, extract, pack
+from amfc_pin.plant.arms import build_chain, load_robot
+from amfc_pin.plant.puma600 import load_puma600
+
+TOLERANCE = 1e-10
+ROBOTS = ("puma600", "ur5", "panda", "chain-5")  # chain-5's 4th joint is RevoluteUnaligned: its turn is no permutation
+
+
+def model_of(name: str) -> pin.Model:
+    return load_puma600() if name == "puma600" else load_robot(name).model
+
+
+def assert_close(ours, theirs, scale: float | None = None, tolerance: float = TOLERANCE) -> None:
+    ours, theirs = np.asarray(ours, dtype=float), np.asarray(theirs, dtype=float)
+    scale = max(1.0, float(np.abs(theirs).max())) if scale is None else scale
+    error = float(np.abs(ours - theirs).max())
+    assert error <= tolerance * scale, f"off by {error:.3g} on a scale of {scale:.3g}"
+
+
+def states(n: int, seed: int, count: int):
+    """Seeded (q, q̇, q̇_r, q̈_r): q in a turn [rad], velocities up to 2 rad/s, accelerations up to 5 rad/s²."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        yield rng.uniform(-np.pi, np.pi, n), rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), rng.uniform(-5, 5, n)
+
+
+def pinocchio_passivity(model, data, q, qd, qd_r, qdd_r):
+    m = pin.crba(model, data, q)
+    c = pin.computeCoriolisMatrix(model, data, q, qd)
+    return m @ qdd_r + c @ qd_r + pin.computeGeneralizedGravity(model, data, q)
+
+
+# --- M q̈_r + C q̇_r + g in one pass -------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_passivity_torque_is_crba_coriolis_and_gravity(name):
+    model = model_of(name)
+    n, data = model.nv, model.createData()
+    p, work, tau = pack(extract(model)), np.zeros((model.nv, adaptive.A_WIDTH)), np.zeros(model.nv)
+    for q, qd, qd_r, qdd_r in states(n, seed=100 + n, count=1000):
+        adaptive.passivity_torque(p, work, q, qd, qd_r, qdd_r, tau)
+        assert_close(tau, pinocchio_passivity(model, data, q, qd, qd_r, qdd_r))
+
+
+def test_passivity_torque_with_armature():
+    model = build_chain(5)
+    model.armature[:] = np.linspace(0.1, 0.5, 5)  # [kg·m²]
+    p, work, tau, data = pack(extract(model)), np.zeros((5, adaptive.A_WIDTH)), np.zeros(5), model.createData()
+    for q, qd, qd_r, qdd_r in states(5, seed=11, count=100):
+        adaptive.passivity_torque(p, work, q, qd, qd_r, qdd_r, tau)
+        assert_close(tau, pinocchio_passivity(model, data, q, qd, qd_r, qdd_r))
+
+
+def test_passivity_torque_on_q_dot_is_rnea():
+    """With q̇_r = q̇ the pass is RNEA itself (the polarization of a quadratic form on its diagonal)."""
+    model = model_of("panda")
+    p, work, tau = pack(extract(model)), np.zeros((7, adaptive.A_WIDTH)), np.zeros(7)
+    for q, qd, _, qdd in states(7, seed=3, count=20):
+        adaptive.passivity_torque(p, work, q, qd, qd, qdd, tau)
+        assert_close(tau, pin.rnea(model, model.createData(), q, qd, qdd))
+
+
+# --- Slotine-Li: Y_SL θ̂ and its update without Y ------------------------------------------------------
+
+
+def test_parameter_turns_give_the_packed_parameters():
+    """T θ is the packed chain's (m, h, Ī about the origin): the turn the kernels apply to θ̂ is pack's."""
+    for name in ROBOTS:
+        model = model_of(name)
+        arrays = extract(model)
+        p, turn, theta = pack(arrays), adaptive.parameter_turns(arrays), dynamic_parameters(model).reshape(-1, 10)
+        for k in range(model.nv):
+            q_t = turn[k, adaptive.T_H : adaptive.T_H + 9].reshape(3, 3)
+            t_i = turn[k, adaptive.T_I : adaptive.T_I + 36].reshape(6, 6)
+            io = p[k, P_IO : P_IO + 6]  # xx yy zz xy xz yz
+            assert_close(q_t @ theta[k, 1:4], p[k, P_H : P_H + 3])
+            assert_close(t_i @ theta[k, 4:], io[[0, 3, 1, 4, 5, 2]])
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_slotine_li_torque_and_update_are_pinocchio_regressor(name):
+    """Y_SL θ̂ and θ̂ - Ts Γ Y_SLᵀ s from ``computeJointTorqueRegressor``, for a θ̂ away from the model's
+    parameters and a random positive Ts Γ (not frame-invariant: on chain-5 its turned form would be dense)."""
+    model = model_of(name)
+    n, data = model.nv, model.createData()
+    model0 = without_gravity(model)
+    data0 = model0.createData()
+    arrays = extract(model)
+    p, turn, work, tau = pack(arrays), adaptive.parameter_turns(arrays), np.zeros((n, adaptive.A_WIDTH)), np.zeros(n)
+    rng = np.random.default_rng(200 + n)
+    for q, qd, qd_r, qdd_r in states(n, seed=300 + n, count=200):
+        s = qd - qd_r
+        theta = dynamic_parameters(model) * rng.uniform(0.5, 1.5, 10 * n)
+        gain = rng.uniform(0.01, 10.0, 10 * n)
+        y = slotine_li_regressor(model, data, model0, data0, q, qd, qd_r, qdd_r)
+        estimate = theta.reshape(n, 10).copy()
+        adaptive.slotine_li_torque(p, work, q, qd, qd_r, qdd_r, s, estimate, gain.reshape(n, 10), turn, tau)
+        assert_close(tau, y @ theta)
+        step = -gain * (y.T @ s)
+        assert_close(estimate.ravel() - theta, step, scale=float(np.abs(step).max()))
+        assert_close(estimate.ravel(), theta + step)
+
+
+def test_slotine_li_torque_at_the_model_parameters_is_passivity_without_armature():
+    model = model_of("ur5")
+    arrays = extract(model)
+    p, turn, work = pack(arrays), adaptive.parameter_turns(arrays), np.zeros((6, adaptive.A_WIDTH))
+    tau_sl, tau_p = np.zeros(6), np.zeros(6)
+    for q, qd, qd_r, qdd_r in states(6, seed=5, count=50):
+        theta = dynamic_parameters(model).reshape(6, 10).copy()
+        adaptive.slotine_li_torque(p, work, q, qd, qd_r, qdd_r, qd - qd_r, theta, np.zeros((6, 10)), turn, tau_sl)
+        adaptive.passivity_torque(p, work, q, qd, qd_r, qdd_r, tau_p)
+        assert_close(tau_sl, tau_p)
+        np.testing.assert_array_equal(theta.ravel(), dynamic_parameters(model))  # Γ = 0: θ̂ stays
