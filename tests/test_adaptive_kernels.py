@@ -11,11 +11,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from amfc_pin.control import registry
 from amfc_pin.control.regressor import dynamic_parameters, slotine_li_regressor, without_gravity
 from amfc_pin.dynamics import adaptive
 from amfc_pin.dynamics.chain import P_H, P_IO, extract, pack
-from amfc_pin.plant.arms import build_chain, load_robot
+from amfc_pin.opcount.count import trajectory
+from amfc_pin.plant.arms import build_chain, load_robot, with_payload
 from amfc_pin.plant.puma600 import load_puma600
+from amfc_pin.study.spec import inertia_ratios
 
 TOLERANCE = 1e-10
 ROBOTS = ("puma600", "ur5", "panda", "chain-5")  # chain-5's 4th joint is RevoluteUnaligned: its turn is no permutation
@@ -128,3 +131,62 @@ def test_slotine_li_torque_at_the_model_parameters_is_passivity_without_armature
         adaptive.passivity_torque(p, work, q, qd, qd_r, qdd_r, tau_p)
         assert_close(tau_sl, tau_p)
         np.testing.assert_array_equal(theta.ravel(), dynamic_parameters(model))  # Γ = 0: θ̂ stays
+
+
+# --- The compiled steps against the Pinocchio-path controllers, in a closed loop ---------------------------
+
+PAYLOAD_KG = 2.0  # on the true plant only: the controllers believe the unloaded arm, so Slotine-Li adapts
+STEPS = 200  # samples of Ts = 1 ms
+
+
+def recorded_run(name: str, controller: str, design=None):
+    """The Pinocchio-path controller in closed loop on the loaded arm (semi-implicit Euler on ``aba`` at Ts).
+
+    Returns the controller (reset, built again: its initial state) and per sample q, q̇, x, r, u and, for
+    Slotine-Li, θ̂ after the step.
+    """
+    robot = load_robot(name)
+    entry = registry.get(controller)
+    design = entry.default_design() if design is None else design
+    design = registry.scaled_design(design, inertia_ratios(robot.model, robot.typical_pose))  # as the studies do
+
+    def build():
+        ctrl = entry.build(registry.Setup(trajectory(robot), robot.model, robot.typical_pose), design)
+        ctrl.reset(robot.typical_pose, np.zeros(robot.n))
+        return ctrl
+
+    ctrl, plant = build(), with_payload(robot, PAYLOAD_KG)
+    data, ts = plant.createData(), ctrl.trajectory.model.ts
+    q, qd = robot.typical_pose.copy(), np.zeros(robot.n)
+    run = {key: [] for key in ("q", "qd", "u", "theta")}
+    for k in range(STEPS):
+        run["q"].append(q.copy())
+        run["qd"].append(qd.copy())
+        run["u"].append(ctrl.step(k * ts, q, qd))
+        if controller == "slotine-li":
+            run["theta"].append(ctrl.law.theta.copy())
+        qd = qd + ts * pin.aba(plant, data, q, qd, run["u"][-1])
+        q = q + ts * qd
+    logs = ctrl.logs()
+    return build(), {**{key: np.array(v) for key, v in run.items()}, "x": logs["x"], "r": logs["r"]}
+
+
+def compiled_run(ctrl, run) -> tuple[np.ndarray, np.ndarray]:
+    """The controller's CompiledStep fed the recorded measured states: torques and the state after each step."""
+    step = registry.get(ctrl.name).compiled(ctrl)
+    state, work = step.state.copy(), np.zeros(step.work_size)
+    u, torques, states_after = np.zeros(run["q"].shape[1]), [], []
+    for k in range(STEPS):
+        step.kernel(run["q"][k], run["qd"][k], run["x"][k], run["r"][k], step.constants, state, step.chain, work, u)
+        torques.append(u.copy())
+        states_after.append(state.ravel().copy())
+    return np.array(torques), np.array(states_after)
+
+
+@pytest.mark.parametrize("name", ("puma600", "ur5", "panda"))
+def test_compiled_passivity_step_equals_the_pinocchio_path(name):
+    ctrl, run = recorded_run(name, "passivity")
+    torques, _ = compiled_run(ctrl, run)
+    assert np.abs(run["u"][-1] - run["u"][0]).max() > 1.0  # the loop moved [N·m]
+    for ours, theirs in zip(torques, run["u"], strict=True):
+        assert_close(ours, theirs)

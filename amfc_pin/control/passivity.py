@@ -7,7 +7,8 @@ The step that runs (and is timed): :func:`~amfc_pin.control.kernels.sliding_refe
 ``pinocchio.rnea`` calls, RNEA(q, v₊, q̈_r) - RNEA₀(q, v₋, 0) (:mod:`amfc_pin.control.regressor`'s
 identity, RNEA₀ without gravity), and :func:`~amfc_pin.control.kernels.damped_difference`. The step
 that is counted is the one-pass form (:func:`amfc_pin.opcount.adaptive.passivity_torque`, about 1.5
-RNEAs); both give the same torque to rounding (tested).
+RNEAs); both give the same torque to rounding (tested). The compiled closed loop runs :func:`passivity_step`,
+the one-pass form compiled (:func:`amfc_pin.dynamics.adaptive.passivity_torque`).
 """
 
 from __future__ import annotations
@@ -17,20 +18,28 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio
 
+from ..dynamics.adaptive import A_WIDTH, passivity_torque
+from ..dynamics.chain import extract, pack
+from ..jit import njit
 from . import registry
 from .kernels import damped, damped_difference_call, sliding_reference, sliding_reference_halves_call
 from .reference import ReferenceModel, ReferenceTrajectory
 from .regressor import without_gravity
 from .sliding import (
+    C_K_D,
     DEFAULT_K_D,
     DEFAULT_LAMBDA,
     K_D_FLAG,
     LAMBDA_FLAG,
+    SIGNALS,
     Gain,
     LawTracker,
     check_gain,
     per_joint,
     sliding_constants,
+    step_constants,
+    step_signals,
+    step_work_size,
 )
 
 
@@ -145,6 +154,43 @@ def _timed(ctrl: PassivityController, inputs: registry.StepInputs, model: pinocc
     return registry.TimedStep(passivity_step)
 
 
+@njit
+def passivity_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, constants: np.ndarray,
+                   state: np.ndarray, chain: np.ndarray, work: np.ndarray, u: np.ndarray) -> None:  # fmt: skip
+    """The compiled step (:class:`~amfc_pin.control.registry.CompiledStep`'s signature): u = M̂ q̈_r + Ĉ q̇_r + ĝ - K_D s.
+
+    Args:
+        q: Measured positions [rad], (n,).
+        qd: Measured velocities [rad/s], (n,).
+        x: Reference-model state [rad, rad/s], (2n,).
+        r: Command [rad], (n,).
+        constants: (n, C_OWN) of :func:`~amfc_pin.control.sliding.step_constants`.
+        state: Unused (no state).
+        chain: The packed believed chain.
+        work: :func:`~amfc_pin.control.sliding.step_work_size` values of scratch.
+        u: Output torque [N·m], (n,).
+    """
+    n = q.shape[0]
+    w = work[: n * A_WIDTH].reshape((n, A_WIDTH))
+    v = work[n * A_WIDTH : n * (A_WIDTH + SIGNALS)].reshape((SIGNALS, n))
+    step_signals(q, qd, x, r, constants, v)
+    passivity_torque(chain, w, q, qd, v[0], v[1], v[3])
+    for i in range(n):
+        u[i] = v[3, i] - constants[i, C_K_D] * v[2, i]
+
+
+def compiled_step(ctrl: PassivityController) -> registry.CompiledStep:
+    """Its :class:`~amfc_pin.control.registry.CompiledStep`: :func:`passivity_step` on the believed chain."""
+    law = ctrl.law
+    return registry.CompiledStep(
+        kernel=passivity_step,
+        constants=step_constants(law.constants, law.k_d),
+        state=np.zeros((0, 0)),
+        chain=pack(extract(law.model)),
+        work_size=step_work_size(law.model.nv),
+    )
+
+
 ENTRY = registry.register(
     registry.ControllerType(
         name="passivity",
@@ -155,5 +201,6 @@ ENTRY = registry.register(
         build=_build,
         count=_count,
         timed=_timed,
+        compiled=compiled_step,
     )
 )

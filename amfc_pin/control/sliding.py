@@ -19,7 +19,9 @@ from typing import Protocol
 import numpy as np
 import pinocchio
 
+from ..dynamics.adaptive import A_WIDTH
 from ..errors import AmfcPinError
+from ..jit import njit
 from .base import measured_state
 from .reference import ReferenceModel, ReferenceTrajectory
 
@@ -90,6 +92,41 @@ def sliding_constants(reference: ReferenceModel, lambda_: Gain) -> np.ndarray:
     n = reference.n
     rows = [reference.omega**2, 2 * reference.zeta * reference.omega, per_joint(lambda_, n, "Λ [1/s]")]
     return np.ascontiguousarray(np.vstack(rows))
+
+
+# --- The compiled steps' shared part (passivity, Slotine-Li) -----------------------------------------
+# Columns of their (n, ·) constants, one row per joint: ω² [1/s²], 2ζω [1/s] of the reference model, Λ [1/s],
+# K_D [N·m·s/rad]; Slotine-Li's own columns follow from C_OWN.
+C_OMEGA2, C_DAMPING, C_LAMBDA, C_K_D, C_OWN = 0, 1, 2, 3, 4
+SIGNALS = 4  # rows of the steps' vector scratch: q̇_r [rad/s], q̈_r [rad/s²], s [rad/s], τ [N·m]
+
+
+def step_constants(constants: np.ndarray, k_d: np.ndarray) -> np.ndarray:
+    """The compiled steps' (n, C_OWN) constants from a law's (3, n) :func:`sliding_constants` and K_D (n,)."""
+    return np.ascontiguousarray(np.column_stack([np.asarray(constants).T, k_d]), dtype=np.float64)
+
+
+def step_work_size(n: int) -> int:
+    """Scratch values [-] of a compiled step on n joints: the (n, A_WIDTH) link work, then SIGNALS rows of n."""
+    return n * (A_WIDTH + SIGNALS)
+
+
+@njit(inline="always")
+def step_signals(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray, v: np.ndarray) -> None:
+    """Rows 0-2 of ``v``: q̇_r = ẋ + Λ e, q̈_r = ẍ + Λ ė, s = q̇ - q̇_r, ẍ = ω²(r - x) - 2ζω ẋ (eq. 3).
+
+    The same expressions as :func:`~amfc_pin.control.kernels.sliding_reference_halves` for q̈_r and s, so the
+    compiled and Pinocchio-path steps start from the same numbers. ``c`` is (n, ≥ C_OWN) of :func:`step_constants`.
+    """
+    n = q.shape[0]
+    for i in range(n):
+        xp = x[i]
+        xv = x[n + i]
+        lam = c[i, C_LAMBDA]
+        qd_r = xv + lam * (xp - q[i])
+        v[0, i] = qd_r
+        v[1, i] = c[i, C_OMEGA2] * (r[i] - xp) - c[i, C_DAMPING] * xv + lam * (xv - qd[i])
+        v[2, i] = qd[i] - qd_r
 
 
 class Law(Protocol):
