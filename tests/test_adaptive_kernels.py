@@ -13,6 +13,7 @@ import pytest
 
 from amfc_pin.control import registry
 from amfc_pin.control.regressor import dynamic_parameters, slotine_li_regressor, without_gravity
+from amfc_pin.control.slotine_li import SlotineLiGains
 from amfc_pin.dynamics import adaptive
 from amfc_pin.dynamics.chain import P_H, P_IO, extract, pack
 from amfc_pin.opcount.count import trajectory
@@ -189,4 +190,29 @@ def test_compiled_passivity_step_equals_the_pinocchio_path(name):
     torques, _ = compiled_run(ctrl, run)
     assert np.abs(run["u"][-1] - run["u"][0]).max() > 1.0  # the loop moved [N·m]
     for ours, theirs in zip(torques, run["u"], strict=True):
+        assert_close(ours, theirs)
+
+
+@pytest.mark.parametrize("name", ("puma600", "ur5", "panda"))
+def test_compiled_slotine_li_step_equals_the_pinocchio_path(name):
+    """Torques and θ̂ after every step; θ̂ relative to ‖θ̂ - θ̂(0)‖∞, which the adaptation moved."""
+    ctrl, run = recorded_run(name, "slotine-li")
+    torques, thetas = compiled_run(ctrl, run)
+    moved = float(np.abs(run["theta"][-1] - ctrl.law.theta0).max())
+    assert moved > 1e-4 and np.abs(run["u"][-1] - run["u"][0]).max() > 1.0  # the loop moved and adapted
+    np.testing.assert_array_equal(registry.get("slotine-li").compiled(ctrl).state.ravel(), ctrl.law.theta0)
+    for ours, theirs in zip(torques, run["u"], strict=True):
+        assert_close(ours, theirs)
+    for ours, theirs in zip(thetas, run["theta"], strict=True):
+        assert_close(ours - ctrl.law.theta0, theirs - ctrl.law.theta0, scale=moved)
+
+
+def test_compiled_slotine_li_with_gamma_zero_is_compiled_passivity():
+    """Γ = 0 switches adaptation off: Slotine-Li is then the passivity controller on θ̂(0), compiled too."""
+    ctrl, run = recorded_run("ur5", "passivity")
+    passive, _ = compiled_run(ctrl, run)
+    frozen, _ = recorded_run("ur5", "slotine-li", SlotineLiGains(gamma_scale=0.0))
+    torques, thetas = compiled_run(frozen, run)
+    np.testing.assert_array_equal(thetas, np.tile(frozen.law.theta0, (STEPS, 1)))
+    for ours, theirs in zip(torques, passive, strict=True):
         assert_close(ours, theirs)

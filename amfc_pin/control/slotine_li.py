@@ -10,7 +10,8 @@ The step that runs (and is timed): :func:`~amfc_pin.control.kernels.sliding_refe
 :func:`~amfc_pin.control.kernels.slotine_li_law`, which reads Y's n(n+1)/2 filled blocks: O(n²) in
 the products of Y θ̂ and Yᵀ s. The step that is *counted* (Table IV) is the O(n) recursive form a
 careful implementer would write, Y never formed (:func:`amfc_pin.opcount.adaptive.slotine_li_torque`);
-both give the same torque and θ̂ update to rounding (tested).
+both give the same torque and θ̂ update to rounding (tested). The compiled closed loop runs
+:func:`slotine_li_step`, that O(n) form compiled (:func:`amfc_pin.dynamics.adaptive.slotine_li_torque`).
 """
 
 from __future__ import annotations
@@ -20,17 +21,23 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio
 
+from ..dynamics.adaptive import A_WIDTH, PARAMETERS, T_WIDTH, parameter_turns, slotine_li_torque
+from ..dynamics.chain import extract, pack
 from ..errors import AmfcPinError
+from ..jit import njit
 from ..validate import finite_number
 from . import registry
 from .kernels import damped, sliding_reference, sliding_reference_halves_call, slotine_li_law_call
 from .reference import ReferenceModel, ReferenceTrajectory
 from .regressor import dynamic_parameters, without_gravity
 from .sliding import (
+    C_K_D,
+    C_OWN,
     DEFAULT_K_D,
     DEFAULT_LAMBDA,
     K_D_FLAG,
     LAMBDA_FLAG,
+    SIGNALS,
     Gain,
     LawTracker,
     check_gain,
@@ -38,6 +45,9 @@ from .sliding import (
     per_joint,
     sequence_of_numbers,
     sliding_constants,
+    step_constants,
+    step_signals,
+    step_work_size,
 )
 
 # (γ_m, γ_h, γ_I) = γ_m (1, L², L⁴) with L = 0.32 m, the PUMA's link-length scale, rounded: masses,
@@ -229,6 +239,59 @@ def _timed(ctrl: SlotineLiController, inputs: registry.StepInputs, model: pinocc
     return registry.TimedStep(slotine_li_step, law.reset)
 
 
+C_GAIN = C_OWN  # the compiled step's constants: Ts Γ's diagonal per link (10 columns, Pinocchio's order) …
+C_TURN = C_GAIN + PARAMETERS  # … then the link's parameter turn (T_WIDTH columns)
+
+
+@njit
+def slotine_li_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, constants: np.ndarray,
+                    state: np.ndarray, chain: np.ndarray, work: np.ndarray, u: np.ndarray) -> None:  # fmt: skip
+    """The compiled step (:class:`~amfc_pin.control.registry.CompiledStep`'s signature): u = Y_SL θ̂ - K_D s.
+
+    Then θ̂ ← θ̂ - Ts Γ Y_SLᵀ s (explicit Euler, the torque using the θ̂ from before), all in O(n).
+
+    Args:
+        q: Measured positions [rad], (n,).
+        qd: Measured velocities [rad/s], (n,).
+        x: Reference-model state [rad, rad/s], (2n,).
+        r: Command [rad], (n,).
+        constants: (n, C_TURN + T_WIDTH): :func:`~amfc_pin.control.sliding.step_constants`, Ts Γ, the turns.
+        state: θ̂, (n, 10), row k link k's parameters in Pinocchio's order; updated in place.
+        chain: The packed believed chain (its kinematics and gravity; its parameters are not read).
+        work: :func:`~amfc_pin.control.sliding.step_work_size` values of scratch.
+        u: Output torque [N·m], (n,).
+    """
+    n = q.shape[0]
+    w = work[: n * A_WIDTH].reshape((n, A_WIDTH))
+    v = work[n * A_WIDTH : n * (A_WIDTH + SIGNALS)].reshape((SIGNALS, n))
+    step_signals(q, qd, x, r, constants, v)
+    gain = constants[:, C_GAIN : C_GAIN + PARAMETERS]
+    turn = constants[:, C_TURN : C_TURN + T_WIDTH]
+    slotine_li_torque(chain, w, q, qd, v[0], v[1], v[2], state, gain, turn, v[3])
+    for i in range(n):
+        u[i] = v[3, i] - constants[i, C_K_D] * v[2, i]
+
+
+def compiled_step(ctrl: SlotineLiController) -> registry.CompiledStep:
+    """Its :class:`~amfc_pin.control.registry.CompiledStep`: :func:`slotine_li_step` from θ̂(0).
+
+    The state is θ̂ as (n, 10) in Pinocchio's order: ``state.ravel()`` is the ``theta`` the Pinocchio path
+    logs (before a step: the estimate that step uses), with no conversion.
+    """
+    law = ctrl.law
+    n = law.model.nv
+    arrays = extract(law.model)
+    constants = np.hstack([step_constants(law.constants, law.k_d), law.gain.reshape(n, PARAMETERS),
+                           parameter_turns(arrays)])  # fmt: skip
+    return registry.CompiledStep(
+        kernel=slotine_li_step,
+        constants=np.ascontiguousarray(constants),
+        state=np.ascontiguousarray(law.theta0.reshape(n, PARAMETERS).copy()),
+        chain=pack(arrays),
+        work_size=step_work_size(n),
+    )
+
+
 ENTRY = registry.register(
     registry.ControllerType(
         name="slotine-li",
@@ -240,5 +303,6 @@ ENTRY = registry.register(
         build=_build,
         count=_count,
         timed=_timed,
+        compiled=compiled_step,
     )
 )
