@@ -12,7 +12,9 @@ import pinocchio as pin
 import pytest
 
 from amfc_pin.control import registry
+from amfc_pin.control.kernels import sliding_reference_halves
 from amfc_pin.control.regressor import dynamic_parameters, slotine_li_regressor, without_gravity
+from amfc_pin.control.sliding import SIGNALS, step_constants, step_signals
 from amfc_pin.control.slotine_li import SlotineLiGains
 from amfc_pin.dynamics import adaptive
 from amfc_pin.dynamics.chain import P_H, P_IO, extract, pack
@@ -216,3 +218,31 @@ def test_compiled_slotine_li_with_gamma_zero_is_compiled_passivity():
     np.testing.assert_array_equal(thetas, np.tile(frozen.law.theta0, (STEPS, 1)))
     for ours, theirs in zip(torques, passive, strict=True):
         assert_close(ours, theirs)
+
+
+def test_step_signals_are_the_pinocchio_path_signals_bit_for_bit():
+    """Q̈_r and s as :func:`sliding_reference_halves` computes them, so both steps start from the same numbers."""
+    rng = np.random.default_rng(7)
+    ctrl, _ = recorded_run("ur5", "passivity")
+    c = step_constants(ctrl.law.constants, ctrl.law.k_d)
+    ours, theirs = np.zeros((SIGNALS, 6)), np.zeros((4, 6))
+    for _ in range(50):
+        q, qd, x, r = rng.uniform(-3, 3, 6), rng.uniform(-2, 2, 6), rng.uniform(-3, 3, 12), rng.uniform(-3, 3, 6)
+        step_signals(q, qd, x, r, c, ours)
+        sliding_reference_halves(q, qd, x, r, ctrl.law.constants, theirs)
+        np.testing.assert_array_equal(ours[1:3], theirs[0:2])
+        assert_close(ours[0], qd - theirs[1])  # q̇_r = q̇ - s, to rounding
+
+
+@pytest.mark.parametrize("controller", ("passivity", "slotine-li"))
+def test_compiled_steps_have_the_documented_form(controller):
+    """What the loop relies on: C-contiguous 2-D float64 arrays, the packed believed chain, enough scratch."""
+    for name in ("puma600", "panda"):
+        ctrl, _ = recorded_run(name, controller)
+        step = registry.get(controller).compiled(ctrl)
+        n = ctrl.law.model.nv
+        for array in (step.constants, step.state, step.chain):
+            assert array.dtype == np.float64 and array.ndim == 2 and array.flags.c_contiguous
+        np.testing.assert_array_equal(step.chain, pack(extract(ctrl.law.model)))
+        assert step.constants.shape[0] == n and step.work_size == n * (adaptive.A_WIDTH + SIGNALS)
+        assert step.state.shape == ((n, 10) if controller == "slotine-li" else (0, 0))
