@@ -7,6 +7,7 @@ a wrong sign, frame or missing term shows at ≥ 1e-4.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -246,3 +247,23 @@ def test_compiled_steps_have_the_documented_form(controller):
         np.testing.assert_array_equal(step.chain, pack(extract(ctrl.law.model)))
         assert step.constants.shape[0] == n and step.work_size == n * (adaptive.A_WIDTH + SIGNALS)
         assert step.state.shape == ((n, 10) if controller == "slotine-li" else (0, 0))
+
+
+@numba.njit
+def _blind_loop(kernel, qs, qds, xs, rs, constants, state, chain, work, us) -> None:
+    """The compiled loop's view of a controller: its kernel, passed in, called once per sample."""
+    for k in range(qs.shape[0]):
+        kernel(qs[k], qds[k], xs[k], rs[k], constants, state, chain, work, us[k])
+
+
+@pytest.mark.parametrize("controller", ("passivity", "slotine-li"))
+def test_compiled_steps_run_inside_a_compiled_loop(controller):
+    """Passed as an argument to a numba loop, as the engine calls it, each kernel gives the same torques and θ̂."""
+    ctrl, run = recorded_run("ur5", controller)
+    step = registry.get(controller).compiled(ctrl)
+    state, us = step.state.copy(), np.zeros_like(run["u"])
+    args = (run["q"], run["qd"], run["x"], run["r"], step.constants, state, step.chain, np.zeros(step.work_size))
+    _blind_loop(step.kernel, *args, us)
+    torques, thetas = compiled_run(ctrl, run)
+    np.testing.assert_array_equal(us, torques)
+    np.testing.assert_array_equal(state.ravel(), thetas[-1])
