@@ -8,8 +8,9 @@ import pytest
 
 from amfc_pin.errors import AmfcPinError
 from amfc_pin.plant.drive import RATED_TORQUE_NM, drive, ideal, puma560
+from amfc_pin.plant.kernels import friction
 from amfc_pin.plant.puma600 import load_puma600
-from amfc_pin.plant.simulator import _friction, simulate
+from amfc_pin.plant.simulator import simulate
 from amfc_pin.study.spec import RunSpec, build_controller, joint_metrics, run
 
 # DRIVE.md "Referred to the joint", printed to 4-5 significant digits: 5e-5 relative covers the rounding.
@@ -37,7 +38,7 @@ def test_friction_law_limits_and_kernel() -> None:
     for _ in range(20):
         v = rng.normal(0.0, 0.05, 3)  # around v_s, where the regularization acts
         total = np.empty(3)
-        power = _friction.py_func(v, d.friction_parameters(), np.zeros(3), total)
+        power = friction.py_func(v, d.friction_parameters(), np.zeros(3), total)
         np.testing.assert_allclose(total, d.friction_torque(v), rtol=1e-14, atol=1e-14)
         assert power == pytest.approx(float(total @ v), rel=1e-12) and power <= 0.0
 

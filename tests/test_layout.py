@@ -19,12 +19,13 @@ LAYERS = {
     "dynamics": 1,
     "control": 2,
     "plant": 3,
-    "opcount": 4,
-    "study": 5,
-    "report": 6,
-    "bench": 7,
-    "cli": 8,
-    "__main__": 9,
+    "engine": 4,
+    "opcount": 5,
+    "study": 6,
+    "report": 7,
+    "bench": 8,
+    "cli": 9,
+    "__main__": 10,
 }
 
 

@@ -55,7 +55,7 @@ class BenchRow:
     Attributes:
         benchmark: ``step`` (the counted per-step computation), ``controller-step`` (a whole
             :meth:`Controller.step`), ``simulator`` (a closed-loop run on Pinocchio),
-            ``compiled-loop`` (the same run on :mod:`amfc_pin.plant.compiled`) or ``sweep`` (a batch
+            ``compiled-loop`` (the same run on :mod:`amfc_pin.engine.loop`) or ``sweep`` (a batch
             of four-second runs, in-process or on a LocalCluster).
         robot: Robot name.
         n: Number of joints.

@@ -28,12 +28,21 @@ import numpy as np
 import pinocchio
 import scipy.linalg
 
+from ..dynamics.chain import P_WIDTH
 from ..errors import AmfcPinError
 from ..paper import Q_POSITION_WEIGHT, Q_VELOCITY_WEIGHT
 from ..validate import choice, finite_number, short
 from . import registry
 from .base import measured_state
-from .kernels import amfc_law, amfc_law_call, reference_update, reference_update_call
+from .kernels import (
+    amfc_law,
+    amfc_law_call,
+    amfc_step,
+    full_amfc_step,
+    full_amfc_work_size,
+    reference_update,
+    reference_update_call,
+)
 from .reference import ReferenceTrajectory
 
 FORMS = ("decoupled", "full")
@@ -332,6 +341,10 @@ class AmfcBase:
     def _reset_gains(self) -> None:
         raise NotImplementedError
 
+    def compiled_step(self) -> registry.CompiledStep:
+        """This form's step for the compiled closed loop (:class:`~amfc_pin.control.registry.CompiledStep`)."""
+        raise NotImplementedError
+
     def _law(self, q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
@@ -413,6 +426,10 @@ class DecoupledAmfc(AmfcBase):
         """
         return np.vstack([self.fixed_gain_rows()] * 2)
 
+    def compiled_step(self) -> registry.CompiledStep:
+        """:func:`~amfc_pin.control.kernels.amfc_law` on :attr:`kernel_constants`, from :meth:`initial_kernel_state`."""
+        return registry.CompiledStep(amfc_step, self.kernel_constants, self.initial_kernel_state(), _NO_CHAIN)
+
     def _reset_gains(self) -> None:
         self.kernel_state = self.initial_kernel_state()
         """The kernel's (6, n) state: fixed gains plus the integral terms of eqs. (10)-(11), then the
@@ -443,6 +460,18 @@ class FullAmfc(AmfcBase):
         self._mask_y = np.ones((n, 2 * n)) if coupled else np.hstack([np.eye(n), np.eye(n)])
         self._mask_r = np.ones((n, n)) if coupled else np.eye(n)
         self.reset(trajectory.x[:n], trajectory.x[n:])
+
+    def compiled_step(self) -> registry.CompiledStep:
+        """:func:`~amfc_pin.control.kernels.full_amfc_step`: these matrices packed, the integral state zero."""
+        n = self.trajectory.model.n
+        zero = np.zeros((n, n))
+        constants = np.vstack([
+            self.h, self._g, np.hstack([self._f, self._n]), np.hstack([self._fp, self._m]),
+            np.hstack([self._mp, self.k_r]), -self.k_y, self._mask_y, np.hstack([self._mask_r, zero]),
+            np.r_[self.trajectory.model.ts, np.zeros(2 * n - 1)][None, :],
+        ])  # fmt: skip
+        return registry.CompiledStep(full_amfc_step, np.ascontiguousarray(constants), np.zeros((2 * n, 2 * n)),
+                                     _NO_CHAIN, full_amfc_work_size(n))  # fmt: skip
 
     def _reset_gains(self) -> None:
         n = self.trajectory.model.n
@@ -531,6 +560,14 @@ def _timed(controller: AmfcBase, inputs: registry.StepInputs, model: pinocchio.M
     return registry.TimedStep(amfc_step, reset)
 
 
+def _compiled(controller: AmfcBase) -> registry.CompiledStep:
+    """The step of the controller's form for the compiled closed loop."""
+    return controller.compiled_step()
+
+
+_NO_CHAIN = np.zeros((0, P_WIDTH))  # the AMFC uses no model in its step
+
+
 def _count_reference(controller: AmfcBase, inputs: registry.StepInputs, dyn: registry.CountedDynamics) -> np.ndarray:
     """The reference model's update, :func:`~amfc_pin.control.kernels.reference_update`'s source."""
     w = dyn.wrap
@@ -576,5 +613,6 @@ ENTRY = registry.register(
         count=_count,
         timed=_timed,
         extra_steps=(REFERENCE_MODEL_STEP,),
+        compiled=_compiled,
     )
 )

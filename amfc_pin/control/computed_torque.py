@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio
 
 from . import registry
-from .kernels import mass_times_plus, mass_times_plus_call, tracking_acceleration_call
+from .kernels import computed_torque_step, mass_times_plus, mass_times_plus_call, tracking_acceleration_call
 from .model_based import ModelBasedTracker, TrackingGains, build, counted_acceleration
 
 
@@ -14,6 +14,7 @@ class ComputedTorqueController(ModelBasedTracker):
     """Computed-torque baseline on the believed model (see :class:`ModelBasedTracker`)."""
 
     name = "computed-torque"
+    step_kernel = staticmethod(computed_torque_step)
 
     def torque(self, q: np.ndarray, qd: np.ndarray, a: np.ndarray) -> np.ndarray:
         """M(q) a + b(q, q̇) [N·m] (Pinocchio 4's CRBA fills the whole symmetric M)."""
@@ -61,5 +62,6 @@ ENTRY = registry.register(
         build=build(ComputedTorqueController),
         count=_count,
         timed=_timed,
+        compiled=ComputedTorqueController.compiled_step,
     )
 )

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..dynamics.chain import V_BIAS, V_ZERO, _crba, _rnea, _rotations, work_views
 from ..jit import MAT, VEC, entry_point, njit
 
 
@@ -108,7 +109,7 @@ def mass_times_plus(m: np.ndarray, a: np.ndarray, b: np.ndarray, u: np.ndarray) 
         u[i] = acc
 
 
-# --- Slotine-Li, passivity, PD + gravity (issue 11) ----------------------------------------------
+# --- Slotine-Li, passivity, PD + gravity ---------------------------------------------------------
 # Per joint i: e = x_i - q_i, ė = ẋ_i - q̇_i, ẍ = ω²(r - x) - 2ζω ẋ (the reference model's own
 # acceleration, eq. 3), q̇_r = ẋ + Λ e, q̈_r = ẍ + Λ ė and s = q̇ - q̇_r = -(ė + Λ e).
 
@@ -218,6 +219,139 @@ def pd_gravity(q: np.ndarray, qd: np.ndarray, x: np.ndarray, c: np.ndarray, g: n
     n = q.shape[0]
     for i in range(n):
         u[i] = c[0, i] * (x[i] - q[i]) + c[1, i] * (x[n + i] - qd[i]) + g[i]
+
+
+# --- Compiled steps: kernel(q, qd, x, r, constants, state, chain, work, u) ------------------------
+# The one signature of :class:`amfc_pin.control.registry.CompiledStep`, which the compiled closed loop
+# calls blind. Model-based steps carve the chain's work arrays out of ``work``
+# (:func:`amfc_pin.dynamics.chain.work_views`) and use the scratch after them.
+
+
+@njit
+def amfc_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray, state: np.ndarray,
+              chain: np.ndarray, work: np.ndarray, u: np.ndarray) -> None:  # fmt: skip
+    """The decoupled AMFC: :func:`amfc_law` (no chain, no scratch)."""
+    amfc_law(q, qd, x, r, c, state, u)
+
+
+def full_amfc_work_size(n: int) -> int:
+    """Scratch values of :func:`full_amfc_step` for n joints: y, v, G y, N r, W_y, W_r."""
+    return 6 * n + 3 * n * n
+
+
+@njit
+def full_amfc_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray, state: np.ndarray,
+                   chain: np.ndarray, work: np.ndarray, u: np.ndarray) -> None:  # fmt: skip
+    """The full-matrix AMFC, eqs. (5)-(11): u = (-K_y + ΔK_y) y + (K_r + ΔK_r) r.
+
+    v = H (x - y); W_y = (v (G y)ᵀ) ∘ mask_y, W_r = (v (N r)ᵀ) ∘ mask_r; ΔK_y = Ts Σ F W_y + F' W_y and
+    ΔK_r = Ts Σ M W_r + M' W_r (the sums are the integral state, updated first).
+
+    Args:
+        q: Measured positions [rad], shape (n,).
+        qd: Measured velocities [rad/s], shape (n,).
+        x: Reference-model state [rad; rad/s], shape (2n,).
+        r: Command [rad], shape (n,).
+        c: Constants, shape (9n + 1, 2n), row blocks of n rows: H; G (2n rows); [F | N]; [F' | M];
+            [M' | K_r]; -K_y; mask_y; [mask_r | 0]; then one row [Ts, 0, …].
+        state: Shape (2n, 2n): rows 0 … n-1 the integral part of ΔK_y, rows n … 2n-1 [that of ΔK_r | 0].
+        chain: Not used (the AMFC uses no model in its step).
+        work: :func:`full_amfc_work_size` values of scratch.
+        u: Output torque [N·m], shape (n,).
+    """
+    n = q.shape[0]
+    m = 2 * n
+    y = work[:m]
+    v = work[m : m + n]
+    gy = work[m + n : 2 * m + n]
+    nr = work[2 * m + n : 3 * m]
+    wy = work[3 * m : 3 * m + n * m].reshape((n, m))
+    wr = work[3 * m + n * m : 3 * m + n * m + n * n].reshape((n, n))
+    ts = c[9 * n, 0]
+    for i in range(n):
+        y[i] = q[i]
+        y[n + i] = qd[i]
+    for i in range(n):
+        acc = 0.0
+        for j in range(m):
+            acc += c[i, j] * (x[j] - y[j])
+        v[i] = acc
+    for i in range(m):
+        acc = 0.0
+        for j in range(m):
+            acc += c[n + i, j] * y[j]
+        gy[i] = acc
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += c[3 * n + i, n + j] * r[j]
+        nr[i] = acc
+    for i in range(n):
+        for j in range(m):
+            wy[i, j] = v[i] * gy[j] * c[7 * n + i, j]
+        for j in range(n):
+            wr[i, j] = v[i] * nr[j] * c[8 * n + i, j]
+    for i in range(n):
+        for j in range(m):
+            acc = 0.0
+            for k in range(n):
+                acc += c[3 * n + i, k] * wy[k, j]
+            state[i, j] += ts * acc
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += c[4 * n + i, n + k] * wr[k, j]
+            state[n + i, j] += ts * acc
+    for i in range(n):
+        total = 0.0
+        for j in range(m):
+            acc = 0.0
+            for k in range(n):
+                acc += c[4 * n + i, k] * wy[k, j]
+            total += (c[6 * n + i, j] + state[i, j] + acc) * y[j]
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += c[5 * n + i, k] * wr[k, j]
+            total += (c[5 * n + i, n + j] + state[n + i, j] + acc) * r[j]
+        u[i] = total
+
+
+@njit
+def computed_torque_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray,
+                         state: np.ndarray, chain: np.ndarray, work: np.ndarray, u: np.ndarray) -> None:  # fmt: skip
+    """U = M̂(q) a + b̂(q, q̇), a = :func:`tracking_acceleration`; CRBA and RNEA on the believed ``chain``."""
+    n = q.shape[0]
+    w, mm, v, rest = work_views(work, n)
+    a = rest[:n]
+    tracking_acceleration(q, qd, x, r, c, a)
+    _rotations(chain, w, q)
+    _rnea(chain, w, q, qd, v[V_ZERO], True, v[V_BIAS])
+    _crba(chain, w, mm)
+    mass_times_plus(mm, a, v[V_BIAS], u)
+
+
+@njit
+def newton_euler_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray,
+                      state: np.ndarray, chain: np.ndarray, work: np.ndarray, u: np.ndarray) -> None:  # fmt: skip
+    """U = RNEÂ(q, q̇, a), a = :func:`tracking_acceleration`, on the believed ``chain``."""
+    n = q.shape[0]
+    w, _mm, _v, rest = work_views(work, n)
+    a = rest[:n]
+    tracking_acceleration(q, qd, x, r, c, a)
+    _rotations(chain, w, q)
+    _rnea(chain, w, q, qd, a, True, u)
+
+
+@njit
+def pd_gravity_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray,
+                    state: np.ndarray, chain: np.ndarray, work: np.ndarray, u: np.ndarray) -> None:  # fmt: skip
+    """:func:`pd_gravity` with ĝ(q) = RNEÂ(q, 0, 0) on the believed ``chain``."""
+    n = q.shape[0]
+    w, _mm, v, _rest = work_views(work, n)
+    _rotations(chain, w, q)
+    _rnea(chain, w, q, v[V_ZERO], v[V_ZERO], True, v[V_BIAS])
+    pd_gravity(q, qd, x, c, v[V_BIAS], u)
 
 
 amfc_law_call = entry_point(amfc_law, VEC, VEC, VEC, VEC, MAT, MAT, VEC)

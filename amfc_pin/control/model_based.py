@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pinocchio
 
+from ..dynamics.chain import extract, pack, work_size
 from ..errors import AmfcPinError
 from ..validate import short
 from . import registry
@@ -70,6 +72,8 @@ class ModelBasedTracker:
     """
 
     name = "model-based"
+    step_kernel: Any = None
+    """The compiled step's kernel (``kernel(q, qd, x, r, constants, state, chain, work, u)``); each baseline sets it."""
 
     def __init__(
         self,
@@ -119,6 +123,12 @@ class ModelBasedTracker:
     def torque(self, q: np.ndarray, qd: np.ndarray, a: np.ndarray) -> np.ndarray:
         """The model-based torque for desired acceleration ``a`` [N·m]; each baseline defines it."""
         raise NotImplementedError
+
+    def compiled_step(self) -> registry.CompiledStep:
+        """:attr:`step_kernel` on :attr:`kernel_constants` and the believed model's packed chain."""
+        n = self.trajectory.model.n
+        return registry.CompiledStep(self.step_kernel, self.kernel_constants, np.zeros((1, n)),
+                                     pack(extract(self.model)), work_size(n) + n)  # fmt: skip
 
     def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Torque for the current sample [N·m], then the reference model one period on."""

@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio
 
 from . import registry
-from .kernels import tracking_acceleration_call
+from .kernels import newton_euler_step, tracking_acceleration_call
 from .model_based import ModelBasedTracker, TrackingGains, build, counted_acceleration
 
 
@@ -14,6 +14,7 @@ class NewtonEulerController(ModelBasedTracker):
     """Newton-Euler (inverse dynamics by RNEA) baseline on the believed model."""
 
     name = "newton-euler"
+    step_kernel = staticmethod(newton_euler_step)
 
     def torque(self, q: np.ndarray, qd: np.ndarray, a: np.ndarray) -> np.ndarray:
         """RNEA(q, q̇, a) [N·m]."""
@@ -50,5 +51,6 @@ ENTRY = registry.register(
         build=build(NewtonEulerController),
         count=_count,
         timed=_timed,
+        compiled=NewtonEulerController.compiled_step,
     )
 )

@@ -15,8 +15,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio
 
+from ..dynamics.chain import extract, pack, work_size
 from . import registry
-from .kernels import pd_gravity, pd_gravity_call
+from .kernels import pd_gravity, pd_gravity_call, pd_gravity_step
 from .reference import ReferenceModel, ReferenceTrajectory
 from .sliding import (
     DEFAULT_K_D,
@@ -121,6 +122,13 @@ def _build(setup: registry.Setup, gains: PdGravityGains) -> PdGravityController:
     return PdGravityController(setup.trajectory, setup.believed, gains, record=setup.record)
 
 
+def _compiled(ctrl: PdGravityController) -> registry.CompiledStep:
+    """:func:`~amfc_pin.control.kernels.pd_gravity_step`: K_p, K_d and the believed model's packed chain."""
+    n = ctrl.law.model.nv
+    return registry.CompiledStep(pd_gravity_step, ctrl.law.constants, np.zeros((1, n)), pack(extract(ctrl.law.model)),
+                                 work_size(n))  # fmt: skip
+
+
 def _count(ctrl: PdGravityController, inputs: registry.StepInputs, dyn: registry.CountedDynamics) -> np.ndarray:
     """Counted ĝ(q) (RNEA with structural-zero q̇, q̈) + :func:`~amfc_pin.control.kernels.pd_gravity`."""
     w, n = dyn.wrap, inputs.q.shape[0]
@@ -152,5 +160,6 @@ ENTRY = registry.register(
         build=_build,
         count=_count,
         timed=_timed,
+        compiled=_compiled,
     )
 )

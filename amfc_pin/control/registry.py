@@ -32,6 +32,7 @@ import numpy as np
 import pinocchio
 
 from ..errors import AmfcPinError
+from ..jit import MAT, VEC
 from .base import Controller
 from .reference import ReferenceTrajectory
 
@@ -158,6 +159,10 @@ class ExtraStep:
     count: Callable[[Controller, StepInputs, CountedDynamics], np.ndarray]
     timed: Callable[[Controller, StepInputs, pinocchio.Model], TimedStep]
     reference: Callable[[Controller, StepInputs], np.ndarray]
+
+
+STEP_TYPES = (VEC, VEC, VEC, VEC, MAT, MAT, MAT, VEC, VEC)
+"""numba's types of ``kernel(q, qd, x, r, constants, state, chain, work, u)`` (:class:`CompiledStep`)."""
 
 
 @dataclass(frozen=True)
@@ -312,11 +317,6 @@ def register(entry: ControllerType) -> ControllerType:
         raise AmfcPinError(f"controller {entry.name!r}: its design must be a frozen dataclass")
     _REGISTRY[entry.name] = entry
     return entry
-
-
-def unregister(name: str) -> None:
-    """Remove the controller ``name`` (for tests that register a toy controller)."""
-    _REGISTRY.pop(name, None)
 
 
 def names() -> tuple[str, ...]:

@@ -8,7 +8,7 @@ conventions and are checked against Pinocchio wherever they are used (docs/metho
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import pinocchio
@@ -54,22 +54,6 @@ class ChainArrays:
     def n(self) -> int:
         """Number of joints."""
         return int(self.mass.shape[0])
-
-    def kernel_tuple(self) -> tuple[np.ndarray, ...]:
-        """The arrays in the kernels' order: (rotation, translation, axis, mass, com, inertia, armature, gravity)."""
-        return (self.rotation, self.translation, self.axis, self.mass, self.com, self.inertia, self.armature,
-                self.gravity)  # fmt: skip
-
-    def with_armature(self, armature: np.ndarray) -> ChainArrays:
-        """The same chain with another armature [kg·m²], shape (n,)."""
-        return replace(self, armature=_vector(armature, self.n, "armature [kg·m²]"))
-
-
-def _vector(value: object, n: int, label: str) -> np.ndarray:
-    arr = np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=np.float64), (n,))).copy()
-    if arr.shape != (n,):
-        raise AmfcPinError(f"{label} needs {n} values, got shape {np.shape(value)}")
-    return arr
 
 
 def extract(model: pinocchio.Model) -> ChainArrays:
@@ -139,8 +123,8 @@ def extract(model: pinocchio.Model) -> ChainArrays:
 P_R, P_P, P_M, P_C, P_I, P_H, P_IO, P_ARM, P_G, P_WIDTH = 0, 9, 12, 13, 16, 22, 25, 31, 32, 35
 # columns of the (n, W_WIDTH) work array: R = R_J Rz(q) (row-major), ω, v, ω̇, a, f, n, composite h, m, Ī
 W_R, W_W, W_V, W_DW, W_A, W_F, W_N, W_CH, W_CM, W_CI, W_WIDTH = 0, 9, 12, 15, 18, 21, 24, 27, 30, 31, 37
-# rows of the (4, n) vector work array
-V_ZERO, V_TAU, V_BIAS, V_SCRATCH = 0, 1, 2, 3
+# rows of the (3, n) vector work array: zeros (never written), a torque, the bias b(q, q̇)
+V_ZERO, V_TAU, V_BIAS, V_ROWS = 0, 1, 2, 3
 
 
 def _axis_frame(axis: np.ndarray) -> np.ndarray:
@@ -389,6 +373,35 @@ def _cholesky_solve(mm: np.ndarray, v: np.ndarray, row: int, x: np.ndarray) -> N
         x[i] = s / mm[i, i]
 
 
+@njit(inline="always")
+def _forward_dynamics(p: np.ndarray, w: np.ndarray, mm: np.ndarray, v: np.ndarray, q: np.ndarray, qd: np.ndarray,
+                      qdd: np.ndarray) -> None:  # fmt: skip
+    """Q̈ = M(q)⁻¹ (v[V_TAU] - b(q, q̇)) [rad/s²]: RNEA bias, CRBA, Cholesky; v[V_TAU] is overwritten."""
+    _rotations(p, w, q)
+    _rnea(p, w, q, qd, v[V_ZERO], True, v[V_BIAS])
+    _crba(p, w, mm)
+    for i in range(q.shape[0]):
+        v[V_TAU, i] -= v[V_BIAS, i]
+    _cholesky_solve(mm, v, V_TAU, qdd)
+
+
 def make_work(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The kernels' work arrays for an n-joint chain: (W (n, W_WIDTH), M (n, n), V (4, n)); V row 0 stays zero."""
-    return np.zeros((n, W_WIDTH)), np.zeros((n, n)), np.zeros((4, n))
+    """The kernels' work arrays for an n-joint chain: (W (n, W_WIDTH), M (n, n), V (3, n)); V row 0 stays zero."""
+    return np.zeros((n, W_WIDTH)), np.zeros((n, n)), np.zeros((V_ROWS, n))
+
+
+def work_size(n: int) -> int:
+    """Float64 values :func:`work_views` carves out of one flat scratch array for an n-joint chain."""
+    return n * W_WIDTH + n * n + V_ROWS * n
+
+
+@njit(inline="always")
+def work_views(work: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The (W, M, V) of :func:`make_work` as views of the flat zeroed ``work``, and the scratch left after them.
+
+    ``work`` needs :func:`work_size` values or more; V's row 0 must stay zero.
+    """
+    a = n * W_WIDTH
+    b = a + n * n
+    c = b + V_ROWS * n
+    return work[:a].reshape((n, W_WIDTH)), work[a:b].reshape((n, n)), work[b:c].reshape((V_ROWS, n)), work[c:]

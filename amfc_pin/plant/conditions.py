@@ -1,10 +1,10 @@
 """Plant conditions a sweep varies and no controller is told: the sensor (noise, quantization, delay), model error.
 
 Both closed loops (:func:`amfc_pin.plant.simulator.simulate` on Pinocchio and
-:mod:`amfc_pin.plant.compiled`) measure through the same kernel, :func:`measure`, on the same noise
-arrays, so they agree to rounding of the plant alone.
+:mod:`amfc_pin.engine.loop`) measure through the same kernel (:func:`measure`, in
+:func:`amfc_pin.plant.kernels.sense`) on the same noise arrays, so they agree to rounding of the plant alone.
 
-The sensor (issue 13's choices):
+The sensor (this project's choices):
 
 * **Noise.** Gaussian, σ_q [rad] on each position and σ_q̇ [rad/s] on each velocity, independent per
   joint and sample, drawn once per run from ``numpy.random.default_rng`` on the run's seed
@@ -26,12 +26,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 import pinocchio
 
 from ..errors import AmfcPinError
-from ..jit import VEC, entry_point, njit
+from ..jit import njit
 
 NOISE_STREAM = 1  # SeedSequence spawn key of the sensor noise
 MODEL_STREAM = 2  # SeedSequence spawn key of the believed-model error
@@ -91,9 +90,6 @@ def measure(q: np.ndarray, qd: np.ndarray, noise_q: np.ndarray, noise_qd: np.nda
             p = quantum * math.floor(p / quantum + 0.5)
         y_q[i] = p
         y_qd[i] = qd[i] + noise_qd[i]
-
-
-measure_call = entry_point(measure, VEC, VEC, VEC, VEC, numba.float64, VEC, VEC)
 
 
 def perturbed_model(model: pinocchio.Model, relative: float, seed: int) -> pinocchio.Model:

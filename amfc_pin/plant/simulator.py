@@ -5,16 +5,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 import pinocchio
 
 from ..control.base import Controller
 from ..errors import AmfcPinError, SimulationDiverged
-from ..jit import MAT, VEC, entry_point, njit
 from ..validate import finite_number, integer, short, whole_periods
-from .conditions import Sensor, measure_call
+from .conditions import Sensor
 from .drive import Drive
+from .kernels import friction_call, rk4_finish_call, rk4_stage_call, saturate_call, sense_call
 
 DEFAULT_TS = 1e-3  # [s] sampling period (issue: Ts = 1 ms by default; the paper gives none)
 DEFAULT_Q_BOUND = 4 * math.pi  # [rad] |q| past two turns from zero is called a divergence
@@ -51,59 +50,6 @@ class SimulationResult:
     def saturated_fraction(self) -> float:
         """Share of the samples in which any joint's command exceeded its limit [-]."""
         return 0.0 if self.saturated is None else float(np.mean(self.saturated))
-
-
-@njit
-def _rk4_stage(
-    q: np.ndarray, v: np.ndarray, dq: np.ndarray, dv: np.ndarray, h: float, q_out: np.ndarray, v_out: np.ndarray
-) -> None:
-    """q_out = q + h·dq, v_out = v + h·dv (an intermediate RK4 point)."""
-    for i in range(q.shape[0]):
-        q_out[i] = q[i] + h * dq[i]
-        v_out[i] = v[i] + h * dv[i]
-
-
-@njit
-def _rk4_finish(
-    q: np.ndarray, v: np.ndarray, v2: np.ndarray, v3: np.ndarray, v4: np.ndarray,
-    a1: np.ndarray, a2: np.ndarray, a3: np.ndarray, a4: np.ndarray, h: float, q_bound: float,
-) -> int:  # fmt: skip
-    """Advance (q, v) in place by the RK4 weights; return -1, or the 0-based first bad joint.
-
-    A joint is bad when its position or velocity is non-finite or |q| exceeds ``q_bound`` [rad].
-    """
-    bad = -1
-    w = h / 6.0
-    for i in range(q.shape[0]):
-        q[i] = q[i] + w * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i])
-        v[i] = v[i] + w * (a1[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i])
-        if bad < 0 and not (np.isfinite(q[i]) and np.isfinite(v[i]) and abs(q[i]) <= q_bound):
-            bad = i
-    return bad
-
-
-@njit
-def _friction(v: np.ndarray, c: np.ndarray, tau: np.ndarray, total: np.ndarray) -> float:
-    """Write tau + τ_f(v) into ``total`` and return the friction power τ_f·v [W].
-
-    τ_f = -(B v + Tc⁺ max(σ, 0) + |Tc⁻| min(σ, 0)) with σ = tanh(v / v_s) [N·m].
-
-    ``c`` (4, n): rows B·G² [N·m·s/rad], |G|·Tc⁺ [N·m], |G|·|Tc⁻| [N·m], 1/v_s [s/rad]
-    (:meth:`amfc_pin.plant.drive.Drive.friction_parameters`).
-    """
-    power = 0.0
-    for i in range(v.shape[0]):
-        sigma = np.tanh(v[i] * c[3, i])
-        coulomb = c[1, i] * sigma if sigma > 0.0 else c[2, i] * sigma
-        f = -(c[0, i] * v[i] + coulomb)
-        total[i] = tau[i] + f
-        power += f * v[i]
-    return power
-
-
-_rk4_stage_call = entry_point(_rk4_stage, VEC, VEC, VEC, VEC, numba.float64, VEC, VEC)
-_friction_call = entry_point(_friction, VEC, MAT, VEC, VEC)
-_rk4_finish_call = entry_point(_rk4_finish, *([VEC] * 9), numba.float64, numba.float64)
 
 
 def _divergence(t: float, joint: int, q: np.ndarray, qd: np.ndarray, q_bound: float) -> SimulationDiverged:
@@ -208,8 +154,9 @@ def simulate(
             raise AmfcPinError(
                 f"the sensor's noise has shape {sensor.noise.shape}; this run needs (2, {steps + 1}, {n})"
             )
-        measured_q, measured_qd = np.empty((steps + 1, n)), np.empty((steps + 1, n))
-        noise, quantum, delay = sensor.noise, float(sensor.quantum), int(sensor.delay)
+        noise = np.ascontiguousarray(sensor.noise, dtype=np.float64)
+        quantum, delay = float(sensor.quantum), int(sensor.delay)
+        ring = np.empty((delay + 1, 2, n))
     data = model.createData()
     h = ts / substeps
     aba = pinocchio.aba
@@ -234,9 +181,8 @@ def simulate(
         if sensor is None:
             out = controller.step(t, q_out[k], qd_out[k])
         else:  # the measurement of sample k, then the one d samples old goes to the controller
-            measure_call(q, qd, noise[0, k], noise[1, k], quantum, measured_q[k], measured_qd[k])
-            used = k - delay if k >= delay else 0
-            out = controller.step(t, measured_q[used], measured_qd[used])
+            used = sense_call(k, q, qd, noise, quantum, delay, ring)
+            out = controller.step(t, ring[used, 0].copy(), ring[used, 1].copy())
         try:
             tau = np.asarray(out, dtype=float)
         except (TypeError, ValueError) as exc:
@@ -255,34 +201,33 @@ def simulate(
                 j + 1,
             )
         if limit is not None:
-            saturated[k] = bool(np.any(np.abs(tau) > limit))
-            tau = np.clip(tau, -limit, limit)
-            applied_out[k] = tau
+            saturated[k] = saturate_call(np.ascontiguousarray(tau), limit, applied_out[k])
+            tau = applied_out[k]
         if k == steps:
             break
         for _ in range(substeps):
             if friction is None:
                 a1 = aba(model, data, q, qd, tau)
-                _rk4_stage_call(q, qd, qd, a1, 0.5 * h, q2, v2)
+                rk4_stage_call(q, qd, qd, a1, 0.5 * h, q2, v2)
                 a2 = aba(model, data, q2, v2, tau)
-                _rk4_stage_call(q, qd, v2, a2, 0.5 * h, q3, v3)
+                rk4_stage_call(q, qd, v2, a2, 0.5 * h, q3, v3)
                 a3 = aba(model, data, q3, v3, tau)
-                _rk4_stage_call(q, qd, v3, a3, h, q4, v4)
+                rk4_stage_call(q, qd, v3, a3, h, q4, v4)
                 a4 = aba(model, data, q4, v4, tau)
             else:  # friction is a function of the stage's velocity; its power is integrated alongside
-                p1 = _friction_call(qd, friction, tau, total)
+                p1 = friction_call(qd, friction, tau, total)
                 a1 = aba(model, data, q, qd, total)
-                _rk4_stage_call(q, qd, qd, a1, 0.5 * h, q2, v2)
-                p2 = _friction_call(v2, friction, tau, total)
+                rk4_stage_call(q, qd, qd, a1, 0.5 * h, q2, v2)
+                p2 = friction_call(v2, friction, tau, total)
                 a2 = aba(model, data, q2, v2, total)
-                _rk4_stage_call(q, qd, v2, a2, 0.5 * h, q3, v3)
-                p3 = _friction_call(v3, friction, tau, total)
+                rk4_stage_call(q, qd, v2, a2, 0.5 * h, q3, v3)
+                p3 = friction_call(v3, friction, tau, total)
                 a3 = aba(model, data, q3, v3, total)
-                _rk4_stage_call(q, qd, v3, a3, h, q4, v4)
-                p4 = _friction_call(v4, friction, tau, total)
+                rk4_stage_call(q, qd, v3, a3, h, q4, v4)
+                p4 = friction_call(v4, friction, tau, total)
                 a4 = aba(model, data, q4, v4, total)
                 work += (h / 6.0) * (p1 + 2.0 * p2 + 2.0 * p3 + p4)
-            bad = _rk4_finish_call(q, qd, v2, v3, v4, a1, a2, a3, a4, h, q_bound)
+            bad = rk4_finish_call(q, qd, v2, v3, v4, a1, a2, a3, a4, h, q_bound)
             if bad >= 0:
                 raise _divergence(t + ts, bad, q, qd, q_bound)
         if friction is not None:  # without friction the work stays zero: nothing per sample

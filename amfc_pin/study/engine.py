@@ -1,10 +1,8 @@
-"""One run reduced to its metrics, on the compiled closed loop where the controller has one, else on Pinocchio.
+"""One run reduced to its metrics: on the compiled closed loop when its controller has a compiled step, else Pinocchio.
 
-Sweeps and ``tune`` run thousands of closed loops and keep only metrics: :func:`run_outcome` runs a
-:class:`~amfc_pin.study.spec.RunSpec` on :mod:`amfc_pin.plant.compiled` (plant checked against
-``pinocchio.aba`` first) when its controller has a compiled step, and on
-:func:`~amfc_pin.study.spec.run` (Pinocchio) otherwise. Both are the same run to rounding (the tests
-compare whole trajectories to 1e-9 rad); ``simulate`` and ``reproduce`` always use Pinocchio.
+:func:`run_outcome` runs a :class:`~amfc_pin.study.spec.RunSpec` on :mod:`amfc_pin.engine.loop` when the
+controller's registry entry gives a compiled step, and on :func:`~amfc_pin.study.spec.run` otherwise; its
+``engine`` says which. Both are the same run to rounding (docs/methods.md).
 """
 
 from __future__ import annotations
@@ -13,8 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..control import registry
+from ..engine.loop import STATUS_OK, STATUS_TORQUE, CompiledResult, LoopProblem, loop_problem, run_compiled
 from ..errors import AmfcPinError, SimulationDiverged
-from ..plant.compiled import STATUS_OK, STATUS_TORQUE, CompiledResult, LoopProblem, loop_problem, run_compiled
 from .spec import JointMetrics, RunSpec, build_controller, joint_metrics, run
 
 ENGINES = ("auto", "compiled", "pinocchio")
@@ -44,35 +43,43 @@ class Outcome:
     plant_check: str = ""
 
 
-_CONTROLLERS: dict[str, object] = {}
-_CONTROLLER_CACHE = 256
+_STEPS: dict[tuple[registry.ControllerType, str], registry.CompiledStep] = {}
+_STEP_CACHE = 256
 
 
-def _controller(spec: RunSpec) -> object:
-    """``build_controller(spec)``, built once per process for the fields a controller depends on.
+def compiled_step(spec: RunSpec) -> registry.CompiledStep | None:
+    """The compiled step of ``spec``'s controller (its registry entry's ``compiled``), or None if it has none.
 
-    The compiled loop only reads a controller's constants, never runs it, so runs that differ only
-    in plant conditions (payload, drive, limit, noise, delay) share one. The believed model depends
-    on the payload only with ``belief = "true"``, and on the seed only with a model error.
+    Built once per process for the fields a controller depends on: the loop copies a step's state and
+    never changes its constants, so runs that differ only in plant conditions (payload, drive, limit,
+    noise, delay) share one. The believed model depends on the payload only with ``belief = "true"``,
+    and on the seed only with a model error.
     """
-    key = repr((spec.controller, spec.command, spec.ts, spec.belief, spec.omega, spec.zeta, spec.design, spec.urdf,
-                spec.start, spec.goal, spec.model_error, spec.seed if spec.model_error else None,
-                spec.payload if spec.belief == "true" else None, spec.robot,
-                spec.payload_frame if spec.belief == "true" else None))  # fmt: skip
-    if key not in _CONTROLLERS:
-        if len(_CONTROLLERS) >= _CONTROLLER_CACHE:
-            _CONTROLLERS.clear()
-        _CONTROLLERS[key] = build_controller(spec)
-    return _CONTROLLERS[key]
+    entry = registry.get(spec.controller)
+    if entry.compiled is None:
+        return None
+    key = entry, repr((spec.controller, spec.command, spec.ts, spec.belief, spec.omega, spec.zeta, spec.design,
+                       spec.urdf, spec.start, spec.goal, spec.model_error, spec.seed if spec.model_error else None,
+                       spec.payload if spec.belief == "true" else None, spec.robot,
+                       spec.payload_frame if spec.belief == "true" else None))  # fmt: skip
+    if key not in _STEPS:
+        if len(_STEPS) >= _STEP_CACHE:
+            _STEPS.clear()
+        _STEPS[key] = entry.compiled(build_controller(spec))
+    return _STEPS[key]
 
 
 def compiled_problem(spec: RunSpec) -> LoopProblem | None:
     """The compiled loop's arrays for ``spec``, or None if its controller has no compiled step."""
-    controller = _controller(spec)
+    step = compiled_step(spec)
+    if step is None:
+        return None
     plant, drive = spec.plant()
     limit = None if spec.torque_limit is None else np.array(spec.torque_limit, dtype=float)
-    return loop_problem(plant, controller, spec.duration, spec.motion().start, spec.ts,
-                        spec.resolved_substeps(plant, drive), limit, drive, spec.sensor(plant.nv))  # fmt: skip
+    believed = spec.believed() if np.shape(step.chain)[0] else None
+    return loop_problem(plant, step, spec.reference_trajectory(), spec.duration, spec.motion().start, spec.ts,
+                        spec.resolved_substeps(plant, drive), limit, drive, spec.sensor(plant.nv), believed,
+                        spec.controller)  # fmt: skip
 
 
 def _from_compiled(result: CompiledResult, ts: float) -> Outcome:
@@ -105,7 +112,7 @@ def run_outcome(spec: RunSpec, engine: str = "auto") -> Outcome:
         if problem is not None:
             return _from_compiled(run_compiled(problem, record=False), spec.ts)
         if engine == "compiled":
-            raise AmfcPinError(f"controller {spec.controller!r} (this design) has no compiled step; use engine auto")
+            raise AmfcPinError(f"controller {spec.controller!r} has no compiled step; use engine auto or pinocchio")
     try:
         result = run(spec)
     except SimulationDiverged as exc:
@@ -113,4 +120,4 @@ def run_outcome(spec: RunSpec, engine: str = "auto") -> Outcome:
     return Outcome(joint_metrics(result), "ok", result.saturated_fraction, None, None, "pinocchio")
 
 
-__all__ = ["ENGINES", "STATUS_TORQUE", "Outcome", "compiled_problem", "run_outcome"]
+__all__ = ["ENGINES", "STATUS_TORQUE", "Outcome", "compiled_problem", "compiled_step", "run_outcome"]

@@ -1,6 +1,6 @@
 """Sweep speed (issue 13): one compiled four-second PUMA AMFC run, and batches of them on 1 and 2 workers.
 
-``compiled-loop``: :func:`amfc_pin.plant.compiled.run_compiled` of the 5-kg step (metrics only), whose
+``compiled-loop``: :func:`amfc_pin.engine.loop.run_compiled` of the 5-kg step (metrics only), whose
 result is checked against the Pinocchio path's. ``sweep``: :data:`RUNS` four-second runs with payloads
 spread over 0 … 10 kg (:func:`amfc_pin.study.sweep.run_chunk`, so each run builds its controller and
 plant as a sweep does), in this process (1 worker) and on a ``LocalCluster`` of 2 single-threaded
@@ -15,7 +15,7 @@ import logging
 import numpy as np
 import pytest
 
-from amfc_pin.plant.compiled import run_compiled
+from amfc_pin.engine.loop import run_compiled
 from amfc_pin.study.engine import compiled_problem
 from amfc_pin.study.spec import RunSpec, joint_metrics, run
 from amfc_pin.study.sweep import parse, run_chunk

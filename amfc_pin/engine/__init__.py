@@ -1,0 +1,1 @@
+"""The compiled closed loop: any controller's compiled step on the compiled plant, checked against Pinocchio."""

@@ -1,0 +1,110 @@
+"""The compiled plant against ``pinocchio.aba``: 1000 seeded states to 1e-10 relative before a chain is used."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio
+
+from ..dynamics.chain import V_TAU, _forward_dynamics, extract, make_work, pack
+from ..errors import AmfcPinError
+from ..jit import njit
+
+CHECK_STATES = 1000  # seeded states of the check against pinocchio.aba
+CHECK_RTOL = 1e-10  # accepted relative error: rounding is ~cond(M)·ε ≤ 1e-12 for these arms; any real
+# parameter error (1e-6 in one mass) shows at ~1e-7
+CHECK_SEED = 13  # seed of the check's states
+
+
+@njit
+def fd_kernel(p: np.ndarray, w: np.ndarray, mm: np.ndarray, v: np.ndarray, q: np.ndarray, qd: np.ndarray,
+              tau: np.ndarray, qdd: np.ndarray) -> None:  # fmt: skip
+    """Q̈ = M(q)⁻¹ (τ - b(q, q̇)) [rad/s²] of the chain ``p`` (:func:`~amfc_pin.dynamics.chain.pack`), no friction."""
+    for i in range(q.shape[0]):
+        v[V_TAU, i] = tau[i]
+    _forward_dynamics(p, w, mm, v, q, qd, qdd)
+
+
+@dataclass(frozen=True)
+class PlantCheck:
+    """The compiled forward dynamics of one chain against ``pinocchio.aba``: what was checked and found.
+
+    Attributes:
+        states: Seeded states compared.
+        seed: Seed of ``numpy.random.default_rng`` that drew them.
+        rtol: Accepted relative error [-].
+        worst_rel_error: Worst state's max_i |q̈_c,i - q̈_pin,i| / max_i |q̈_pin,i| [-].
+        pinocchio_vs_exact: The same error of ``pinocchio.aba`` against the exact q̈ (for scale) [-].
+    """
+
+    states: int
+    seed: int
+    rtol: float
+    worst_rel_error: float
+    pinocchio_vs_exact: float
+
+    def summary(self) -> str:
+        """One line for a report's metadata, e.g. ``aba 1000 states seed 13 rtol 1e-10 worst 3.1e-15``."""
+        return f"aba {self.states} states seed {self.seed} rtol {self.rtol:g} worst {self.worst_rel_error:.2g}"
+
+
+def check_against_pinocchio(model: pinocchio.Model, packed: np.ndarray, states: int = CHECK_STATES,
+                            seed: int = CHECK_SEED, rtol: float = CHECK_RTOL, speed: float = 2.0,
+                            acceleration: float = 10.0) -> PlantCheck:  # fmt: skip
+    """Compare the compiled forward dynamics of ``packed`` with ``pinocchio.aba`` on ``model`` (armature, no friction).
+
+    States: q uniform in [-π, π] [rad], q̇ in ±``speed`` [rad/s], and τ = ``pinocchio.rnea``(q, q̇, a)
+    for a uniform in ±``acceleration`` [rad/s²]: the exact answer is q̈ = a, never near zero, so the
+    relative error of every state is meaningful.
+
+    Raises:
+        AmfcPinError: if a state's error exceeds ``rtol`` or is not finite ("the compiled plant disagrees").
+    """
+    n = packed.shape[0]
+    if model.nv != n or states < 1:
+        raise AmfcPinError(f"the model has {model.nv} joints, the compiled chain {n}; {states} states asked")
+    rng = np.random.default_rng(seed)
+    data = model.createData()
+    w, mm, v = make_work(n)
+    out = np.empty(n)
+    qs = rng.uniform(-math.pi, math.pi, (states, n))
+    qds = rng.uniform(-speed, speed, (states, n))
+    accs = rng.uniform(-acceleration, acceleration, (states, n))
+    errors = np.empty(states)
+    exact = np.empty(states)
+    rnea, aba = pinocchio.rnea, pinocchio.aba
+    for s in range(states):
+        q, qd, a = qs[s], qds[s], accs[s]
+        tau = np.array(rnea(model, data, q, qd, a))
+        ref = aba(model, data, q, qd, tau)
+        fd_kernel(packed, w, mm, v, q, qd, tau, out)
+        scale = np.max(np.abs(ref))
+        errors[s] = np.max(np.abs(out - ref)) / scale
+        exact[s] = np.max(np.abs(ref - a)) / scale
+    worst = int(np.argmax(np.where(np.isfinite(errors), errors, np.inf)))
+    if not errors[worst] <= rtol:
+        raise AmfcPinError(
+            f"the compiled plant disagrees with pinocchio.aba: relative error {errors[worst]:.3g} > {rtol:g} at"
+            f" state {worst} of {states} (seed {seed}); it does not describe this model, so it is not used"
+        )
+    return PlantCheck(states, seed, rtol, float(errors[worst]), float(np.max(exact)))
+
+
+_CHECKED: dict[str, PlantCheck] = {}
+
+
+def checked_chain(model: pinocchio.Model, packed: np.ndarray | None = None) -> tuple[np.ndarray, PlantCheck]:
+    """``pack(extract(model))`` (or ``packed``), checked against ``model`` once per process and chain.
+
+    Raises:
+        AmfcPinError: if the chain is not a serial revolute chain, or the check fails.
+    """
+    own = pack(extract(model))
+    packed = own if packed is None else np.ascontiguousarray(packed, dtype=np.float64)
+    key = hashlib.sha1(own.tobytes() + packed.tobytes()).hexdigest()
+    if key not in _CHECKED:
+        _CHECKED[key] = check_against_pinocchio(model, packed)
+    return packed, _CHECKED[key]
