@@ -249,7 +249,7 @@ class ControllerType:
 def scaled_design(design: Any, ratios: np.ndarray) -> Any:
     """``design`` for another arm: each field whose metadata says ``scale = "inertia"`` times m_i/m_ref.
 
-    The default scaling rule of issue 12: a gain in an inertia unit (N·m/rad, N·m·s/rad, the AMFC's F,
+    The default scaling rule: a gain in an inertia unit (N·m/rad, N·m·s/rad, the AMFC's F,
     F', M, M', Slotine-Li's Γ) is set for the PUMA, and on joint i of another arm it is multiplied by
     ``ratios[i]`` = m_i/m_ref, m_i = 1/(M⁻¹)_ii at the typical pose
     (:func:`amfc_pin.study.spec.inertia_ratios`). A scalar becomes one value

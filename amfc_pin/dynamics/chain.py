@@ -16,6 +16,7 @@ import pinocchio
 from ..errors import AmfcPinError
 from ..jit import njit
 
+# Pinocchio's one-degree-of-freedom revolute joints (a URDF "continuous" joint becomes a *Unbounded* one).
 REVOLUTE_JOINT_TYPES = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
 AXIS_TOLERANCE = 1e-12  # |S_linear| and ||S_angular| - 1| above this: not a revolute joint (float rounding)
 

@@ -30,9 +30,9 @@ from ..jit import MAT, VEC, entry_point, njit
 from ..plant.conditions import Sensor
 from ..plant.drive import Drive
 from ..plant.kernels import TENSOR, friction, rk4_finish, rk4_stage, saturate, sense
+from ..plant.simulator import DEFAULT_Q_BOUND
 from .check import PlantCheck, checked_chain
 
-DEFAULT_Q_BOUND = 4 * math.pi  # [rad] as the simulator's: |q| past two turns is a divergence
 STATUS_OK, STATUS_DIVERGED, STATUS_TORQUE = 0, 1, 2
 KERNEL = numba.types.FunctionType(numba.types.void(*STEP_TYPES))
 """numba's type of a compiled step's kernel as the loop receives it: a function pointer of one signature."""

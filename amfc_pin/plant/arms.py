@@ -4,7 +4,7 @@
 ``xarm7`` (7 joints) come from ``example_robot_data.load``; ``chain-N`` (N = 2 … 30) is a generated
 serial chain of N revolute joints, so counts can be plotted against n.
 
-Generated chains (issue 4's choice; nothing here is from the paper). Link k (k = 1 … N):
+Generated chains (our choice; nothing here is from the paper). Link k (k = 1 … N):
 
 * Joint axis, cycling with k: z, y, x (Pinocchio's JointModelRZ, RY, RX), then a seeded random unit
   axis (JointModelRevoluteUnaligned), so every joint type the dynamics accept is exercised.
@@ -24,7 +24,7 @@ position" as this project reads it, :data:`amfc_pin.paper.TYPICAL_POSE_DEG`; oth
 each joint's limits where both are finite, else the neutral configuration (0 for a revolute joint). For
 ``ur5`` and the chains that is the zero pose. Every model gets gravity 9.81 m/s² along -z.
 
-Any serial arm (issue 12): :func:`load_robot` also takes any other example-robot-data name or the
+Any serial arm: :func:`load_robot` also takes any other example-robot-data name or the
 path of a URDF. Its arm is the chain of joints from the base up to the first joint that carries more
 than one joint (a gripper's fingers); every joint beyond is locked at its neutral position with
 ``pinocchio.buildReducedModel`` (``panda``: the two finger joints). Each joint left must be a revolute
@@ -53,20 +53,20 @@ __all__ = ["CHAIN_SIZES", "NAMED_ROBOTS", "RATED_PAYLOAD_KG", "ROBOTS", "Robot",
            "with_payload"]  # fmt: skip
 
 NAMED_ROBOTS = ("puma600", "ur5", "xarm7")
-CHAIN_SIZES = tuple(range(2, 31))  # issue 4: chains of 2 … 30 joints
+CHAIN_SIZES = tuple(range(2, 31))  # chains of 2 … 30 joints
 ROBOTS = NAMED_ROBOTS + tuple(f"chain-{n}" for n in CHAIN_SIZES)
 
-CHAIN_SEED = 1983  # issue 4's choice (the paper's year): any fixed seed would do
-CHAIN_LENGTH = (0.1, 0.4)  # [m] link length range, issue 4's choice (arm-sized links)
-CHAIN_MASS = (0.5, 3.0)  # [kg] link mass range, issue 4's choice
-CHAIN_RADIUS = 0.03  # [m] cylinder radius, issue 4's choice
-CHAIN_TWIST = (-np.pi / 2, np.pi / 2)  # [rad] twist range between consecutive joints, issue 4's choice
-CHAIN_LIMIT = np.pi  # [rad] joint limits ±π, issue 4's choice
+CHAIN_SEED = 1983  # the paper's year: any fixed seed would do
+CHAIN_LENGTH = (0.1, 0.4)  # [m] link length range, our choice (arm-sized links)
+CHAIN_MASS = (0.5, 3.0)  # [kg] link mass range, our choice
+CHAIN_RADIUS = 0.03  # [m] cylinder radius, our choice
+CHAIN_TWIST = (-np.pi / 2, np.pi / 2)  # [rad] twist range between consecutive joints, our choice
+CHAIN_LIMIT = np.pi  # [rad] joint limits ±π, our choice
 
-# Point-to-point motions on any arm (issue 12's choices): start and goal drawn uniformly in a box of
+# Point-to-point motions on any arm (our choices): start and goal drawn uniformly in a box of
 # ±MOTION_HALF_SPAN_DEG about the typical pose, kept MOTION_MARGIN_DEG inside each joint's limits,
-# and at least MOTION_MIN_DISTANCE_DEG apart on some joint (the PUMA's held-out rule, issue 10).
-MOTION_SEED = 1986  # the held-out motions' seed (issue 10's; any fixed seed would do)
+# and at least MOTION_MIN_DISTANCE_DEG apart on some joint (the PUMA's held-out rule).
+MOTION_SEED = 1986  # the held-out motions' seed (any fixed seed would do)
 DEFAULT_MOTION_SEED = 1983  # the default run's (and the tuner's) motion: another seed, so never a held-out one
 MOTION_HALF_SPAN_DEG = 45.0  # [deg]
 MOTION_MARGIN_DEG = 10.0  # [deg]
@@ -157,7 +157,7 @@ def build_chain(n: int) -> pinocchio.Model:
         body = pinocchio.Inertia(mass, np.array([length / 2, 0.0, 0.0]), central)
         model.appendBodyToJoint(parent, body, pinocchio.SE3.Identity())
         previous_length = length
-    # The tool frame: the far end of the last link, where a payload is carried (issue 12).
+    # The tool frame: the far end of the last link, where a payload is carried.
     tip = pinocchio.Frame("tool", parent, 0, pinocchio.SE3(np.eye(3), np.array([previous_length, 0.0, 0.0])),
                           pinocchio.FrameType.BODY)  # fmt: skip
     model.addFrame(tip)

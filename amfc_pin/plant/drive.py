@@ -34,7 +34,7 @@ GEAR_RATIO = (-62.6111, 107.815, -53.7063)  # G [-]
 MOTOR_VISCOUS = (1.48e-3, 0.817e-3, 1.38e-3)  # B [N·m·s/rad]
 MOTOR_COULOMB = ((0.395, -0.435), (0.126, -0.071), (0.132, -0.105))  # Tc [N·m] for (q̇ > 0, q̇ < 0)
 
-# Our choice (issue 10): the Coulomb term's velocity scale. 0.02 rad/s (1.1 °/s) is far below the
+# Our choice: the Coulomb term's velocity scale. 0.02 rad/s (1.1 °/s) is far below the
 # motions' speeds (about 1 rad/s); halving it changes the tracking errors by less than max(0.01°, 3 %)
 # (tests/test_drive.py; 2.3 % measured, on the saturated 5 kg step). The friction's slope |G|·Tc/v_s,
 # up to 1.4e3 N·m·s/rad on joint 1, sets the RK4 step: a run takes enough substeps to keep

@@ -16,12 +16,11 @@ from pathlib import Path
 import numpy as np
 import pinocchio
 
+from ..dynamics.chain import REVOLUTE_JOINT_TYPES
 from ..errors import AmfcPinError
 from ..validate import finite_number
 
 PUMA600_JOINTS = ("joint1", "joint2", "joint3")
-# Pinocchio's one-degree-of-freedom revolute joints (a URDF "continuous" joint becomes a *Unbounded* one).
-REVOLUTE_JOINT_TYPES = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
 WRIST_CENTRE_FRAME = "wrist_centre"  # massless frame D4 = 0.43307 m along z3 (READING.md "Kinematics")
 GRAVITY = np.array([0.0, 0.0, -9.81])  # [m/s²] along -z of the base frame (READING.md "Kinematics")
 

@@ -15,7 +15,7 @@ from .conditions import Sensor
 from .drive import Drive
 from .kernels import friction_call, rk4_finish_call, rk4_stage_call, saturate_call, sense_call
 
-DEFAULT_TS = 1e-3  # [s] sampling period (issue: Ts = 1 ms by default; the paper gives none)
+DEFAULT_TS = 1e-3  # [s] sampling period, our default (the paper gives none)
 DEFAULT_Q_BOUND = 4 * math.pi  # [rad] |q| past two turns from zero is called a divergence
 MAX_SAMPLES = 200_000  # duration / Ts above this is refused: ~1.3 kB of arrays and logs per sample, ~3 s per run
 

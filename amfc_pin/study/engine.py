@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control import registry
-from ..engine.loop import STATUS_OK, STATUS_TORQUE, CompiledResult, LoopProblem, loop_problem, run_compiled
+from ..engine.loop import STATUS_OK, CompiledResult, LoopProblem, loop_problem, run_compiled
 from ..errors import AmfcPinError, SimulationDiverged
 from .spec import JointMetrics, RunSpec, build_controller, joint_metrics, run
 
@@ -120,4 +120,4 @@ def run_outcome(spec: RunSpec, engine: str = "auto") -> Outcome:
     return Outcome(joint_metrics(result), "ok", result.saturated_fraction, None, None, "pinocchio")
 
 
-__all__ = ["ENGINES", "STATUS_TORQUE", "Outcome", "compiled_problem", "compiled_step", "run_outcome"]
+__all__ = ["ENGINES", "Outcome", "compiled_problem", "compiled_step", "run_outcome"]
