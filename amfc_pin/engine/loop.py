@@ -21,7 +21,6 @@ import pinocchio
 from numba.core.dispatcher import Dispatcher
 
 from ..control.kernels import reference_update
-from ..control.motion import Command
 from ..control.reference import ReferenceTrajectory
 from ..control.registry import STEP_TYPES, CompiledStep
 from ..dynamics.chain import P_WIDTH, V_ROWS, V_TAU, W_WIDTH, _forward_dynamics
@@ -251,14 +250,9 @@ def run_compiled(problem: LoopProblem, record: bool = True) -> CompiledResult:
                           metrics[2].copy(), saturated / (p.steps + 1), p.checks, **extra)  # fmt: skip
 
 
-def _commands(command: Callable[[float], np.ndarray], ts: float, steps: int) -> np.ndarray:
-    """r_k = command(k·Ts), k = 0 … N [rad]: vectorized for the paper's commands (the same arithmetic)."""
-    if isinstance(command, Command):
-        t = np.arange(steps + 1) * ts
-        if command.kind == "step":
-            return np.ascontiguousarray(np.broadcast_to(command.goal, (steps + 1, command.goal.shape[0])), dtype=float)
-        fraction = np.minimum(t / command.ramp_time, 1.0)[:, None]
-        return np.ascontiguousarray(command.start + (command.goal - command.start) * fraction, dtype=np.float64)
+def command_samples(trajectory: ReferenceTrajectory, steps: int) -> np.ndarray:
+    """R_k = command(k·Ts), k = 0 … N [rad], shape (N+1, n): the very calls the Pinocchio path's trajectory makes."""
+    command, ts = trajectory.command, trajectory.model.ts
     return np.ascontiguousarray([command(k * ts) for k in range(steps + 1)], dtype=np.float64)
 
 
@@ -296,6 +290,7 @@ def loop_problem(
     sensor: Sensor | None = None,
     believed: pinocchio.Model | None = None,
     name: str = "?",
+    commands: np.ndarray | None = None,
 ) -> LoopProblem:
     """The arrays of ``simulate(model, controller, duration, q0, ts=ts, ...)`` for a controller's compiled step.
 
@@ -315,6 +310,7 @@ def loop_problem(
         sensor: Noise, quantization and delay; None for the true state.
         believed: The controller's believed model, against which a step's chain is checked.
         name: The controller's name, for messages.
+        commands: :func:`command_samples` of ``trajectory`` for this run, if the caller keeps them.
 
     Raises:
         AmfcPinError: if a chain fails its check, for a malformed step, or for arguments ``simulate`` would refuse.
@@ -333,7 +329,9 @@ def loop_problem(
             raise AmfcPinError(f"controller {name!r}: its compiled step carries a chain; its believed model is needed")
         checks += (checked_chain(believed, step.chain)[1],)
     steps = round(duration / ts)
-    commands = _commands(trajectory.command, trajectory.model.ts, steps)
+    commands = command_samples(trajectory, steps) if commands is None else commands
+    if commands.shape != (steps + 1, n):
+        raise AmfcPinError(f"the commands have shape {commands.shape}; this run needs ({steps + 1}, {n})")
     noise = np.zeros((2, steps + 1, n)) if sensor is None else np.ascontiguousarray(sensor.noise, dtype=np.float64)
     if noise.shape != (2, steps + 1, n):
         raise AmfcPinError(f"the sensor's noise has shape {noise.shape}; this run needs (2, {steps + 1}, {n})")

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control import registry
-from ..engine.loop import STATUS_OK, CompiledResult, LoopProblem, loop_problem, run_compiled
+from ..engine.loop import STATUS_OK, CompiledResult, LoopProblem, command_samples, loop_problem, run_compiled
 from ..errors import AmfcPinError, SimulationDiverged
 from .spec import JointMetrics, RunSpec, build_controller, joint_metrics, run
 
@@ -69,17 +69,29 @@ def compiled_step(spec: RunSpec) -> registry.CompiledStep | None:
     return _STEPS[key]
 
 
+_COMMANDS: dict[str, np.ndarray] = {}
+
+
 def compiled_problem(spec: RunSpec) -> LoopProblem | None:
-    """The compiled loop's arrays for ``spec``, or None if its controller has no compiled step."""
+    """The compiled loop's arrays for ``spec``, or None if its controller has no compiled step.
+
+    The command samples are kept per process and motion (command, poses, Ts, N), as the step is.
+    """
     step = compiled_step(spec)
     if step is None:
         return None
     plant, drive = spec.plant()
     limit = None if spec.torque_limit is None else np.array(spec.torque_limit, dtype=float)
     believed = spec.believed() if np.shape(step.chain)[0] else None
-    return loop_problem(plant, step, spec.reference_trajectory(), spec.duration, spec.motion().start, spec.ts,
+    trajectory = spec.reference_trajectory()
+    key = repr((spec.robot, spec.command, spec.start, spec.goal, spec.ts, spec.steps))
+    if key not in _COMMANDS:
+        if len(_COMMANDS) >= _STEP_CACHE:
+            _COMMANDS.clear()
+        _COMMANDS[key] = command_samples(trajectory, spec.steps)
+    return loop_problem(plant, step, trajectory, spec.duration, spec.motion().start, spec.ts,
                         spec.resolved_substeps(plant, drive), limit, drive, spec.sensor(plant.nv), believed,
-                        spec.controller)  # fmt: skip
+                        spec.controller, _COMMANDS[key])  # fmt: skip
 
 
 def _from_compiled(result: CompiledResult, ts: float) -> Outcome:
