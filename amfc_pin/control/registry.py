@@ -179,10 +179,13 @@ class CompiledStep:
     * ``state``: a copy of ``state`` made for the run, updated in place (adaptive gains, θ̂);
     * ``chain``: the believed model packed by :func:`amfc_pin.dynamics.chain.pack`, or an empty
       (0, P_WIDTH) array for a law that uses no model;
-    * ``work``: ``work_size`` float64 values of scratch, allocated once per run;
+    * ``work``: ``work_size`` float64 values of scratch, zeroed once per run (a model-based step carves the
+      chain's work arrays out of it with :func:`amfc_pin.dynamics.chain.work_views`);
     * ``u``: the output, the commanded torque [N·m], shape (n,).
 
-    The kernel must not allocate. The plant, the payload, the drive and the torque limit never reach it.
+    The kernel must not allocate; its numba types are :data:`STEP_TYPES`. The plant, the payload, the
+    drive and the torque limit never reach it. A chain is checked against the believed model (1000
+    states against ``pinocchio.aba``) before the run, as the plant is.
 
     Attributes:
         kernel: The numba function (:func:`amfc_pin.jit.njit`) of the signature above.

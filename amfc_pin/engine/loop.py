@@ -4,7 +4,7 @@ The loop calls the controller's :class:`~amfc_pin.control.registry.CompiledStep`
 function pointer, knowing nothing else of it; the plant is the chain of :mod:`amfc_pin.dynamics.chain`,
 checked against ``pinocchio.aba`` first (:mod:`amfc_pin.engine.check`). Friction, saturation, the RK4
 stages and the delayed measurement are :mod:`amfc_pin.plant.kernels`', as in
-:func:`~amfc_pin.plant.simulator.simulate`; docs/methods.md describes the loop and its checks.
+:func:`~amfc_pin.plant.simulator.simulate`; docs/sweeps.md describes the loop and its checks.
 """
 
 from __future__ import annotations
