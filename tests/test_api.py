@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import os
 import pickle
 import re
@@ -224,7 +225,19 @@ def test_plot_labels_its_axes_and_marks_limits_and_divergence(both, diverged) ->
 
 
 def test_engines_are_chosen_and_refused_by_name() -> None:
-    spec = RunSpec("pd-gravity", duration=0.05)
+    from amfc_pin.control import registry
+
+    saved = dict(registry._REGISTRY)
+    # A controller without a compiled step (a plug-in's case): PD + gravity's entry without its kernel.
+    registry.register(dataclasses.replace(registry.get("pd-gravity"), name="pd-gravity-slow", compiled=None))
+    try:
+        _engines_are_chosen_and_refused_by_name(RunSpec("pd-gravity-slow", duration=0.05))
+    finally:
+        registry._REGISTRY.clear()
+        registry._REGISTRY.update(saved)
+
+
+def _engines_are_chosen_and_refused_by_name(spec: RunSpec) -> None:
     assert amfc_pin.run(spec).engine == "pinocchio"  # auto: no compiled step
     assert amfc_pin.run(spec.replace(controller="amfc")).engine == "compiled"
     with pytest.raises(AmfcPinError, match="no compiled step"):

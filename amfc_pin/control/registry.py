@@ -32,6 +32,7 @@ import numpy as np
 import pinocchio
 
 from ..errors import AmfcPinError
+from ..jit import MAT, VEC
 from .base import Controller
 from .reference import ReferenceTrajectory
 
@@ -160,6 +161,10 @@ class ExtraStep:
     reference: Callable[[Controller, StepInputs], np.ndarray]
 
 
+STEP_TYPES = (VEC, VEC, VEC, VEC, MAT, MAT, MAT, VEC, VEC)
+"""numba's types of ``kernel(q, qd, x, r, constants, state, chain, work, u)`` (:class:`CompiledStep`)."""
+
+
 @dataclass(frozen=True)
 class CompiledStep:
     """A controller's step in the compiled closed loop: one numba kernel and the arrays it runs on.
@@ -174,10 +179,13 @@ class CompiledStep:
     * ``state``: a copy of ``state`` made for the run, updated in place (adaptive gains, θ̂);
     * ``chain``: the believed model packed by :func:`amfc_pin.dynamics.chain.pack`, or an empty
       (0, P_WIDTH) array for a law that uses no model;
-    * ``work``: ``work_size`` float64 values of scratch, allocated once per run;
+    * ``work``: ``work_size`` float64 values of scratch, zeroed once per run (a model-based step carves the
+      chain's work arrays out of it with :func:`amfc_pin.dynamics.chain.work_views`);
     * ``u``: the output, the commanded torque [N·m], shape (n,).
 
-    The kernel must not allocate. The plant, the payload, the drive and the torque limit never reach it.
+    The kernel must not allocate; its numba types are :data:`STEP_TYPES`. The plant, the payload, the
+    drive and the torque limit never reach it. A chain is checked against the believed model (1000
+    states against ``pinocchio.aba``) before the run, as the plant is.
 
     Attributes:
         kernel: The numba function (:func:`amfc_pin.jit.njit`) of the signature above.
@@ -244,7 +252,7 @@ class ControllerType:
 def scaled_design(design: Any, ratios: np.ndarray) -> Any:
     """``design`` for another arm: each field whose metadata says ``scale = "inertia"`` times m_i/m_ref.
 
-    The default scaling rule of issue 12: a gain in an inertia unit (N·m/rad, N·m·s/rad, the AMFC's F,
+    The default scaling rule: a gain in an inertia unit (N·m/rad, N·m·s/rad, the AMFC's F,
     F', M, M', Slotine-Li's Γ) is set for the PUMA, and on joint i of another arm it is multiplied by
     ``ratios[i]`` = m_i/m_ref, m_i = 1/(M⁻¹)_ii at the typical pose
     (:func:`amfc_pin.study.spec.inertia_ratios`). A scalar becomes one value
@@ -312,11 +320,6 @@ def register(entry: ControllerType) -> ControllerType:
         raise AmfcPinError(f"controller {entry.name!r}: its design must be a frozen dataclass")
     _REGISTRY[entry.name] = entry
     return entry
-
-
-def unregister(name: str) -> None:
-    """Remove the controller ``name`` (for tests that register a toy controller)."""
-    _REGISTRY.pop(name, None)
 
 
 def names() -> tuple[str, ...]:

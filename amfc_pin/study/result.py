@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..engine.loop import STATUS_OK, STATUS_TORQUE, CompiledResult, LoopProblem, run_compiled
 from ..errors import AmfcPinError, SimulationDiverged
-from ..plant.compiled import STATUS_OK, STATUS_TORQUE, CompiledResult, LoopProblem, run_compiled
 from ..plant.simulator import SimulationResult
 from .engine import ENGINES, compiled_problem
 from .paper_study import Cell, TrackingRow, tracking_rows
