@@ -199,12 +199,33 @@ def test_unwritable_out_is_refused_before_running(monkeypatch, tmp_path) -> None
         bench.command(tmp_path / "bench.csv", quiet=True)
 
 
-def test_benchmarks_are_package_data(monkeypatch, tmp_path) -> None:
+def test_benchmarks_are_found_in_the_checkout_or_the_package(monkeypatch, tmp_path) -> None:
+    from amfc_pin.plant import puma600
+
     assert (bench.benchmarks_path() / "test_steps.py").is_file()
-    monkeypatch.setattr(bench.importlib.resources, "files", lambda package: tmp_path)
+    monkeypatch.setattr(puma600, "PACKAGE_DATA", tmp_path / "package")
+    monkeypatch.setattr(puma600, "CHECKOUT", tmp_path / "checkout")
     with pytest.raises(AmfcPinError, match="no benchmarks folder"):
         bench.command(tmp_path / "bench.csv", quiet=True)
     assert not (tmp_path / "bench.csv").exists()
+    (tmp_path / "checkout" / "benchmarks").mkdir(parents=True)
+    (tmp_path / "checkout" / "benchmarks" / "conftest.py").write_text("", encoding="utf-8")
+    assert bench.benchmarks_path() == tmp_path / "checkout" / "benchmarks"
+    (tmp_path / "package" / "benchmarks").mkdir(parents=True)
+    (tmp_path / "package" / "benchmarks" / "conftest.py").write_text("", encoding="utf-8")
+    assert bench.benchmarks_path() == tmp_path / "package" / "benchmarks"  # the wheel's copy first
+
+
+def test_the_model_and_the_benchmarks_are_at_the_top_of_a_checkout() -> None:
+    root = Path(__file__).resolve().parents[1]
+    if not (root / "pyproject.toml").is_file():
+        pytest.skip("needs the source tree")
+    from amfc_pin import puma600_urdf_path
+
+    assert puma600_urdf_path().resolve() == (root / "models" / "puma600.urdf").resolve()
+    assert bench.benchmarks_path().resolve() == (root / "benchmarks").resolve()
+    package = root / "amfc_pin"
+    assert not list(package.rglob("*.urdf")) and not (package / "bench" / "benchmarks").exists()
 
 
 # --- The timed steps are the controllers' steps ------------------------------------------------
@@ -284,3 +305,23 @@ def test_computed_torque_and_newton_euler_agree(arm) -> None:
 def test_unknown_step_is_refused(arm) -> None:
     with pytest.raises(AmfcPinError, match="accepted: amfc"):
         step_case(arm, "pid")
+
+
+def test_pytest_benchmarks_times_them_from_a_checkout(tmp_path) -> None:
+    """``pytest benchmarks/`` takes pytest-benchmark's options and times (the tests' --benchmark-disable stays out)."""
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    if not (root / "benchmarks" / "pytest.ini").is_file():
+        pytest.skip("needs the source tree")
+    report = tmp_path / "b.json"
+    proc = subprocess.run(
+        [sys.executable, "-m", "pytest", "benchmarks/test_simulator.py", "-k", "test_simulator and amfc and not arms",
+         "-p", "no:cacheprovider", "-q", f"--benchmark-json={report}"],
+        cwd=root, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    (entry,) = json.loads(report.read_text(encoding="utf-8"))["benchmarks"]
+    assert entry["name"] == "test_simulator[amfc]"
+    assert entry["stats"]["rounds"] > 1  # timed, not the single smoke call of --benchmark-disable

@@ -151,5 +151,5 @@ def test_committed_urdf_is_the_generator_output() -> None:
     if not generator.exists():
         pytest.skip("needs the source tree")
     text = runpy.run_path(str(generator))["puma600_urdf"]()
-    assert (ROOT / "amfc_pin" / "plant" / "puma600.urdf").read_text(encoding="utf-8") == text
+    assert (ROOT / "models" / "puma600.urdf").read_text(encoding="utf-8") == text
     assert puma600_urdf_path().read_text(encoding="utf-8") == text

@@ -21,7 +21,7 @@ transform is the origin of joint ``i+1`` and, composed with the centre of mass, 
 origin.  The ``<inertial>`` frame is parallel to DH frame ``i``, so ``I_c`` is written as computed.
 A massless ``wrist_centre`` link sits ``D4`` along z3 (READING.md: the payload's point).
 
-Run ``python tools/make_puma600_urdf.py`` to rewrite ``amfc_pin/plant/puma600.urdf``; a test checks that
+Run ``python tools/make_puma600_urdf.py`` to rewrite ``models/puma600.urdf``; a test checks that
 the committed file equals this script's output.
 """
 
@@ -127,10 +127,8 @@ def puma600_urdf() -> str:
 
 
 def main(argv: list[str]) -> int:
-    """Write the URDF to argv[1], or into the package."""
-    target = (
-        Path(argv[1]) if len(argv) > 1 else Path(__file__).resolve().parents[1] / "amfc_pin" / "plant" / "puma600.urdf"
-    )
+    """Write the URDF to argv[1], or to the repository's models/puma600.urdf."""
+    target = Path(argv[1]) if len(argv) > 1 else Path(__file__).resolve().parents[1] / "models" / "puma600.urdf"
     target.write_text(puma600_urdf(), encoding="utf-8")
     print(f"wrote {target}")
     return 0

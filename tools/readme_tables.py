@@ -222,7 +222,7 @@ def robots() -> str:
     return "\n".join(lines)
 
 
-SIMULATOR_STEPS = 1000  # sampling periods of every simulator benchmark call (bench/benchmarks/test_simulator.py)
+SIMULATOR_STEPS = 1000  # sampling periods of every simulator benchmark call (benchmarks/test_simulator.py)
 
 
 def scaling() -> str:

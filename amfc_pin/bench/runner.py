@@ -6,7 +6,6 @@ One CSV row per benchmark, with each median's ratio to the AMFC's, and the same 
 from __future__ import annotations
 
 import dataclasses
-import importlib.resources
 import importlib.util
 import json
 import re
@@ -208,14 +207,19 @@ def require_pytest() -> None:
 
 
 def benchmarks_path() -> Path:
-    """The ``benchmarks/`` folder: package data of :mod:`amfc_pin.bench`.
+    """The ``benchmarks/`` folder: the repository's top in a checkout, package data in a wheel.
 
     Raises:
-        AmfcPinError: if it is missing.
+        AmfcPinError: if it is missing from both (:func:`amfc_pin.plant.puma600.shipped_path`).
     """
-    path = Path(str(importlib.resources.files(__package__).joinpath("benchmarks")))
-    if not path.is_dir():
-        raise AmfcPinError(f"no benchmarks folder at {path}; reinstall amfc-pin")
+    from ..plant.puma600 import shipped_path
+
+    try:
+        path = shipped_path("benchmarks")
+    except AmfcPinError as exc:
+        raise AmfcPinError(f"no benchmarks folder: {exc}") from None
+    if not (path / "conftest.py").is_file():
+        raise AmfcPinError(f"no benchmarks folder at {path} (it has no conftest.py); reinstall amfc-pin")
     return path
 
 

@@ -1,12 +1,13 @@
-"""The PUMA 600 plant: the shipped URDF (package data ``puma600.urdf``) in Pinocchio, plus an unknown payload.
+"""The PUMA 600 plant: the shipped URDF (``models/puma600.urdf``) in Pinocchio, plus an unknown payload.
 
-Also the URDF loading and checks that any arm goes through (:func:`load_urdf`, :func:`check_inertias`).
+Also the URDF loading and checks that any arm goes through (:func:`load_urdf`, :func:`check_inertias`), and
+:func:`shipped_path`, which finds the files kept at the repository's top (``models/``, ``benchmarks/``) both
+in a checkout and in an installed wheel.
 """
 
 from __future__ import annotations
 
 import contextlib
-import importlib.resources
 import os
 import sys
 import tempfile
@@ -26,11 +27,36 @@ WRIST_CENTRE_FRAME = "wrist_centre"  # massless frame D4 = 0.43307 m along z3 (R
 GRAVITY = np.array([0.0, 0.0, -9.81])  # [m/s²] along -z of the base frame (READING.md "Kinematics")
 
 
+PACKAGE_DATA = Path(__file__).resolve().parents[1] / "_data"  # where the wheel puts models/ and benchmarks/
+CHECKOUT = Path(__file__).resolve().parents[2]  # the repository's top, in a checkout (an editable install)
+
+
+def shipped_path(relative: str) -> Path:
+    """A file or folder the repository keeps at its top level, e.g. ``models/puma600.urdf`` or ``benchmarks``.
+
+    The wheel carries them as package data (``amfc_pin/_data/``, pyproject's ``force-include``); a
+    checkout (an editable install) has them beside the package. The package data is looked at first.
+
+    Args:
+        relative: The path from the repository's top, with ``/`` separators.
+
+    Raises:
+        AmfcPinError: if neither place has it, naming both.
+    """
+    for root in (PACKAGE_DATA, CHECKOUT):
+        path = root / relative
+        if path.exists():
+            return path
+    raise AmfcPinError(
+        f"{relative} not found in the package ({PACKAGE_DATA}) nor in a checkout ({CHECKOUT}); reinstall amfc-pin"
+    )
+
+
 def puma600_urdf_path() -> Path:
-    """Path of the shipped PUMA 600 URDF (package data of :mod:`amfc_pin.plant`)."""
-    path = Path(str(importlib.resources.files(__package__).joinpath("puma600.urdf")))
+    """Path of the shipped PUMA 600 URDF, ``models/puma600.urdf`` (see :func:`shipped_path`)."""
+    path = shipped_path("models/puma600.urdf")
     if not path.is_file():
-        raise AmfcPinError(f"puma600.urdf not found at {path}; reinstall amfc-pin")
+        raise AmfcPinError(f"puma600.urdf at {path} is not a file; reinstall amfc-pin")
     return path
 
 

@@ -1,9 +1,10 @@
 """Shared helpers of the benchmarks: robots loaded once, their operation counts, pedantic runs that count calls.
 
-Run them with ``amfc-pin bench`` (one run, CSV report) or directly:
-``python -m pytest benchmarks -p no:cacheprovider --benchmark-enable``. Without
-``--benchmark-enable`` (the project's default ``--benchmark-disable``) each benchmark calls its
-target once and still checks the result, a quick smoke test.
+Run them with ``amfc-pin bench`` (one run, CSV report) or, from a checkout, with pytest-benchmark's own options:
+``pytest benchmarks/``, ``pytest benchmarks/ --benchmark-autosave``, ``--benchmark-compare``,
+``--benchmark-json=FILE``. ``benchmarks/pytest.ini`` makes this folder its own pytest root, so the
+project's ``--benchmark-disable`` (for ``tests/``) does not apply here. With ``--benchmark-disable``
+each benchmark calls its target once and still checks the result, a quick smoke test.
 """
 
 from __future__ import annotations
