@@ -24,6 +24,7 @@ COMMANDS = {
     "tune": "one tuning procedure for every controller, on the paper's six cells",
     "evaluate": "held-out scenarios under rated limits, every controller tuned",
     "sweep": "many runs from a TOML spec (grid or monte-carlo) on Dask: runs.csv, summary.csv, figures",
+    "report": "one static HTML page of the tables, figures, designs and commands found in a folder",
 }
 EPILOG = """examples:
   amfc-pin reproduce                      # Tables II-IV and Figs 2-3 into results/
@@ -33,6 +34,7 @@ EPILOG = """examples:
   amfc-pin bench --out bench.csv
   amfc-pin payload-estimate --out payload.png   # Slotine-Li's inferred payload, three loads
   amfc-pin sweep robustness --out robustness   # a shipped spec (sweeps/robustness.toml)
+  amfc-pin report results --out results.html  # one page of what reproduce (or evaluate, tune, sweep) wrote
 """
 
 

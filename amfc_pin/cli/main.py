@@ -420,6 +420,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run only this many of the run ids, spread evenly (a small-size check)")  # fmt: skip
     p.add_argument("--samples", type=_count("--samples"), default=None, help="monte-carlo: this many samples instead")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    p = sub.add_parser("report", help=commands.COMMANDS["report"])
+    p.add_argument("folder", metavar="DIR", help="a folder that reproduce, evaluate, tune or sweep wrote (or a parent)")
+    p.add_argument("--out", default="report.html", metavar="FILE.html",
+                   help="the page to write (report.html); it works opened from disk")  # fmt: skip
     return parser
 
 
@@ -866,6 +871,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return ExitCode.OK
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from ..report.page import collect, write_page
+
+    folders = collect(args.folder)  # a missing folder, or one with nothing to report, is refused before any file
+    prepare_outputs([("--out", args.out)])
+    print(f"wrote {write_page(args.folder, args.out, folders)}")
+    return ExitCode.OK
+
+
 COMMAND_HANDLERS = {
     "reproduce": _cmd_reproduce,
     "simulate": _cmd_simulate,
@@ -876,6 +890,7 @@ COMMAND_HANDLERS = {
     "evaluate": _cmd_evaluate,
     "payload-estimate": _cmd_payload_estimate,
     "sweep": _cmd_sweep,
+    "report": _cmd_report,
 }
 
 

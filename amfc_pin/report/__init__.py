@@ -1,1 +1,1 @@
-"""Reports: atomic CSV and PNG files, figures, printed tables, progress on stderr."""
+"""Reports on disk: atomic CSV and PNG writes, the figures, progress lines, sweeps' files, the results page."""
