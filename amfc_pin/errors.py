@@ -28,9 +28,12 @@ class SimulationDiverged(AmfcPinError):
     Attributes:
         time: Simulated time at which the divergence was detected [s].
         joint: 1-based index of the first offending joint.
+        partial: The run up to the last finite sample before the divergence, where the simulator that
+            raised keeps it (:class:`amfc_pin.plant.simulator.SimulationResult`), else None.
     """
 
     def __init__(self, message: str, time: float, joint: int) -> None:
         super().__init__(message)
         self.time = time
         self.joint = joint
+        self.partial: object | None = None

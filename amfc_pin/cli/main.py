@@ -13,6 +13,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
+import numpy as np
+
 from .. import signals
 from ..control import registry
 from ..errors import AmfcPinError, ExitCode, SimulationDiverged
@@ -517,39 +519,89 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return _grid_exit_code(cells, "tracking.csv")
 
 
+DRIVE_TEXT = {"ideal": "ideal (no friction, no rotor inertia)",
+              "puma560": "puma560 (rotor inertia and friction: Corke & Armstrong-Hélouvry 1994)"}  # fmt: skip
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     choice(args.controller, "controller", registry.names())
     choice(args.command, "command", COMMANDS)
     (spec,) = _specs(args, [(args.controller, args.command, args.payload)])
     prepare_outputs([("--csv", args.csv), ("--plot", args.plot)], _inputs(args))
+    diverged = None
     try:
         result = run(spec)
     except SimulationDiverged as exc:
-        print(f"amfc-pin: {spec.controller} at payload {spec.payload:g} kg: {exc}", file=sys.stderr)
-        return ExitCode.DIVERGED
-    metrics = joint_metrics(result)
+        # The simulator keeps the run up to the last finite sample: it is summarized and written, marked.
+        diverged, result = exc, exc.partial
+        if result is None or len(result.t) == 0:
+            print(f"amfc-pin: {spec.controller} at payload {spec.payload:g} kg: {exc}", file=sys.stderr)
+            return ExitCode.DIVERGED
+    limit_text = _limit_text(spec, getattr(args, "torque_limit", None))
     print(f"{spec.controller}, {spec.command} command, payload {spec.payload:g} kg (unknown to the controller"
           f"{'' if spec.belief == 'unloaded' else '; controller told the true model'}),"
           f" Ts = {spec.ts * 1e3:g} ms, {spec.duration:g} s" + _arm_text(spec))  # fmt: skip
-    print(f"{'joint':>5} {'max |x-q| [deg]':>16} {'rms [deg]':>10} {'max |u| [N·m]':>14}")
-    for j, m in enumerate(metrics, start=1):
-        print(f"{j:>5} {m.max_error_deg:>16.4f} {m.rms_error_deg:>10.4f} {m.max_abs_torque_nm:>14.1f}")
+    _print_saturation(spec, result, limit_text)
+    if diverged is not None:
+        print(f"diverged at t = {diverged.time:.4f} s (joint {diverged.joint}): the summary and the files hold the"
+              f" run up to t = {float(result.t[-1]):.4f} s")  # fmt: skip
     if args.csv is not None:
-        n = result.q.shape[1]
-        series = (("q", "rad", result.q), ("qd", "rad_s", result.qd), ("u", "nm", result.u),
-                  ("x", "rad", result.logs["x"][:, :n]), ("r", "rad", result.logs["r"]),
-                  ("u_applied", "nm", result.applied))  # fmt: skip
-        columns = ["t_s"] + [f"{key}{i + 1}_{unit}" for key, unit, _ in series for i in range(n)]
-        rows = ((float(result.t[k]), *(float(v) for _, _, a in series for v in a[k])) for k in range(len(result.t)))
-        print(f"wrote {write_csv(args.csv, columns, rows, SERIES_FLOAT_FORMAT)}")
+        print(f"wrote {_write_run_csv(args.csv, result, diverged is not None)}")
     if args.plot is not None:
         from ..report.figures import run_figure
 
         title = f"{spec.controller}, {spec.command}, payload {spec.payload:g} kg"
         if spec.robot != "puma600":
             title += f", {spec.robot}"
-        print(f"wrote {run_figure(result, title, args.plot)}")
+        title += f"; drive {spec.drive}, torque limit {limit_text}"
+        limit = None if spec.torque_limit is None else np.asarray(spec.torque_limit, dtype=float)
+        mark = None if diverged is None else (diverged.time, diverged.joint)
+        print(f"wrote {run_figure(result, title, args.plot, torque_limit=limit, diverged=mark)}")
+    if diverged is not None:
+        print(f"amfc-pin: {spec.controller} at payload {spec.payload:g} kg: {diverged}", file=sys.stderr)
+        return ExitCode.DIVERGED
     return 0
+
+
+def _limit_text(spec: RunSpec, given: object) -> str:
+    """The torque limit as the summary and the plot name it, e.g. ``rated (97.6, 186.4, 89.4 N·m)`` or ``none``."""
+    if spec.torque_limit is None:
+        return "none"
+    values = ", ".join(f"{v:g}" for v in spec.torque_limit)
+    return f"rated ({values} N·m)" if given == "rated" else f"{values} N·m"
+
+
+def _print_saturation(spec: RunSpec, result: Any, limit_text: str) -> None:
+    """The per-joint table: errors, commanded and applied peaks [N·m], the limit and its saturated share."""
+    metrics = joint_metrics(result)
+    applied = result.u if result.applied is None else result.applied
+    shared = f"; saturated in {100 * result.saturated_fraction:.1f} % of the samples (any joint)"
+    print(f"drive {DRIVE_TEXT.get(spec.drive, spec.drive)}; torque limit {limit_text}"
+          + (shared if spec.torque_limit is not None else " (applied = commanded)"))  # fmt: skip
+    print(f"{'joint':>5} {'max |x-q| [deg]':>16} {'rms [deg]':>10} {'max |u| [N·m]':>14} {'applied [N·m]':>14}"
+          f" {'limit [N·m]':>12} {'saturated [%]':>14}")  # fmt: skip
+    for j, m in enumerate(metrics, start=1):
+        peak = float(np.max(np.abs(applied[:, j - 1])))
+        if spec.torque_limit is None:
+            limit, share = "none", "—"
+        else:
+            bound = float(spec.torque_limit[j - 1])
+            limit, share = f"{bound:g}", f"{100 * float(np.mean(np.abs(result.u[:, j - 1]) > bound)):.1f}"
+        print(f"{j:>5} {m.max_error_deg:>16.4f} {m.rms_error_deg:>10.4f} {m.max_abs_torque_nm:>14.1f} {peak:>14.1f}"
+              f" {limit:>12} {share:>14}")  # fmt: skip
+
+
+def _write_run_csv(path: str, result: Any, diverged: bool) -> Path:
+    """The run's time series (docs/csv.md), ``status`` ``ok`` on each row, ``diverged`` on a diverged run's last."""
+    n = result.q.shape[1]
+    series = (("q", "rad", result.q), ("qd", "rad_s", result.qd), ("u", "nm", result.u),
+              ("x", "rad", result.logs["x"][:, :n]), ("r", "rad", result.logs["r"]),
+              ("u_applied", "nm", result.u if result.applied is None else result.applied))  # fmt: skip
+    columns = ["t_s"] + [f"{key}{i + 1}_{unit}" for key, unit, _ in series for i in range(n)] + ["status"]
+    last = len(result.t) - 1
+    rows = ((float(result.t[k]), *(float(v) for _, _, a in series for v in a[k]),
+             "diverged" if diverged and k == last else "ok") for k in range(len(result.t)))  # fmt: skip
+    return write_csv(path, columns, rows, SERIES_FLOAT_FORMAT)
 
 
 def _default_payloads(robot: str) -> list[float]:

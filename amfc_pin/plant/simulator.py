@@ -119,6 +119,15 @@ def _divergence(t: float, joint: int, q: np.ndarray, qd: np.ndarray, q_bound: fl
     )
 
 
+def _keep_partial(exc: SimulationDiverged, rows: int, logs: dict[str, np.ndarray], *series: np.ndarray | None
+                  ) -> SimulationDiverged:  # fmt: skip
+    """Attach to ``exc`` the run's first ``rows`` samples (t, q, qd, u, applied, saturated, friction work)."""
+    t, q, qd, u, applied, saturated, work = (None if a is None else a[:rows].copy() for a in series)
+    exc.partial = SimulationResult(t=t, q=q, qd=qd, u=u, logs={k: v[:rows] for k, v in logs.items()},
+                                   applied=applied, saturated=saturated, friction_work=work)  # fmt: skip
+    return exc
+
+
 def _joint_vector(value: object, n: int, name: str) -> np.ndarray:
     """``value`` as a new float vector of ``n`` finite entries."""
     try:
@@ -249,11 +258,11 @@ def simulate(
         u_out[k] = tau
         if not np.isfinite(tau).all():
             j = int(np.argmax(~np.isfinite(tau)))
-            raise SimulationDiverged(
+            raise _keep_partial(SimulationDiverged(
                 f"simulation diverged at t = {t:.4f} s: joint {j + 1} torque from {controller.name} is not finite",
                 t,
                 j + 1,
-            )
+            ), k, controller.logs(), t_out, q_out, qd_out, u_out, applied_out, saturated, work_out)  # fmt: skip
         if limit is not None:
             saturated[k] = bool(np.any(np.abs(tau) > limit))
             tau = np.clip(tau, -limit, limit)
@@ -284,7 +293,8 @@ def simulate(
                 work += (h / 6.0) * (p1 + 2.0 * p2 + 2.0 * p3 + p4)
             bad = _rk4_finish_call(q, qd, v2, v3, v4, a1, a2, a3, a4, h, q_bound)
             if bad >= 0:
-                raise _divergence(t + ts, bad, q, qd, q_bound)
+                raise _keep_partial(_divergence(t + ts, bad, q, qd, q_bound), k + 1, controller.logs(),
+                                    t_out, q_out, qd_out, u_out, applied_out, saturated, work_out)  # fmt: skip
         if friction is not None:  # without friction the work stays zero: nothing per sample
             work_out[k + 1] = work
     return SimulationResult(t=t_out, q=q_out, qd=qd_out, u=u_out, logs=controller.logs(), applied=applied_out,

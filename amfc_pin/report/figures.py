@@ -79,27 +79,86 @@ def paper_figure(results: dict[float, SimulationResult], title: str, path: str |
     return save_figure(build_paper_figure(results, title), path)
 
 
-def run_figure(result: SimulationResult, title: str, path: str | Path) -> Path:
-    """One run, every joint: reference and response [deg], error [deg], torque [N·m]."""
+def build_run_figure(
+    result: SimulationResult,
+    title: str,
+    torque_limit: np.ndarray | None = None,
+    diverged: tuple[float, int] | None = None,
+) -> Figure:
+    """One run, every joint: reference and response [deg], error [deg], commanded and applied torque [N·m].
+
+    The reference model's output is dashed, the response solid, one colour per joint. With a torque
+    limit the applied torque has a panel of its own beside the commanded one, and both show the
+    limits ±τ_max as dash-dotted lines; a diverged run is drawn up to its divergence, marked by a
+    vertical line on every panel.
+
+    Args:
+        result: The run (or its part up to a divergence).
+        title: The figure's title (the run's conditions: controller, payload, drive, limit).
+        torque_limit: Per-joint limit [N·m], shape (n,); None for none.
+        diverged: (time [s], 1-based joint) of the divergence; None for a run that finished.
+    """
+    from matplotlib.lines import Line2D
+
     n = result.q.shape[1]
-    fig = _figure((9, 8))
-    axes = fig.subplots(3, 1, sharex=True)
+    limited = torque_limit is not None
+    fig = _figure((11, 10.5 if limited else 8.5))
+    outside = {"loc": "center left", "bbox_to_anchor": (1.01, 0.5), "fontsize": 8}  # legends beside: nothing covered
+    axes = fig.subplots(4 if limited else 3, 1, sharex=True)
     x = result.logs["x"]
+    applied = result.u if result.applied is None else result.applied
+    joints = [Line2D([], [], color=f"C{i}", lw=2, label=f"joint {i + 1}") for i in range(n)]
     for i in range(n):
         color = f"C{i}"
-        axes[0].plot(result.t, np.degrees(x[:, i]), color=color, lw=2.5, alpha=0.4)
-        axes[0].plot(result.t, np.degrees(result.q[:, i]), color=color, lw=1.0, label=f"joint {i + 1}")
-        axes[1].plot(result.t, np.degrees(x[:, i] - result.q[:, i]), color=color, label=f"joint {i + 1}")
-        axes[2].plot(result.t, result.u[:, i], color=color, label=f"joint {i + 1}")
-    axes[0].set(ylabel="angle [deg]", title="reference model (thick) and response (thin)")
+        axes[0].plot(result.t, np.degrees(x[:, i]), color=color, lw=1.6, ls=(0, (5, 3)))
+        axes[0].plot(result.t, np.degrees(result.q[:, i]), color=color, lw=1.0)
+        axes[1].plot(result.t, np.degrees(x[:, i] - result.q[:, i]), color=color)
+        axes[2].plot(result.t, result.u[:, i], color=color, lw=1.0)
+        if limited:
+            axes[3].plot(result.t, applied[:, i], color=color, lw=1.0)
+            for ax in axes[2:]:
+                for sign in (1.0, -1.0):
+                    ax.axhline(sign * float(torque_limit[i]), color=color, lw=0.9, ls="-.", alpha=0.8)
+    styles = [Line2D([], [], color="black", lw=1.6, ls=(0, (5, 3)), label="reference model x"),
+              Line2D([], [], color="black", lw=1.0, label="response q")]  # fmt: skip
+    axes[0].legend(handles=joints + styles, **outside)
+    axes[0].set(ylabel="angle [deg]", title="reference model x (dashed) and response q (solid)")
     axes[1].set(ylabel="error x - q [deg]")
-    axes[2].set(ylabel="torque u [N·m]", xlabel="time [s]")
+    axes[1].legend(handles=joints, **outside)
+    limit_line = [Line2D([], [], color="black", lw=0.9, ls="-.", label="limit ±τ_max")]
+    if limited:
+        axes[2].set(ylabel="commanded u [N·m]", title="commanded torque (the limits dash-dotted)")
+        axes[3].set(ylabel="applied u [N·m]", xlabel="time [s]", title="applied torque: commanded, saturated")
+        bound = 1.15 * float(np.max(torque_limit))
+        axes[3].set_ylim(-bound, bound)
+        for ax in axes[2:]:
+            ax.legend(handles=joints + limit_line, **outside)
+    else:
+        axes[2].set(ylabel="torque u [N·m]", xlabel="time [s]", title="commanded torque = applied (no limit)")
+        axes[2].legend(handles=joints, **outside)
+    if diverged is not None:
+        when, joint = diverged
+        for ax in axes:
+            ax.axvline(when, color="tab:red", lw=1.2, ls="--")
+        axes[0].text(when, 0.5, f" diverged at t = {when:.3f} s (joint {joint}) ", color="tab:red", ha="right",
+                     va="center", fontsize=9, rotation=90, transform=axes[0].get_xaxis_transform())  # fmt: skip
+        axes[0].set_xlim(right=when + 0.02 * max(when, float(result.t[-1]) or 1.0))
     for ax in axes:
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle(title)
+    fig.suptitle(textwrap.fill(title, TITLE_WIDTH, break_on_hyphens=False))
     fig.tight_layout()
-    return save_figure(fig, path)
+    return fig
+
+
+def run_figure(
+    result: SimulationResult,
+    title: str,
+    path: str | Path,
+    torque_limit: np.ndarray | None = None,
+    diverged: tuple[float, int] | None = None,
+) -> Path:
+    """Write :func:`build_run_figure` as a PNG, atomically; returns its path."""
+    return save_figure(build_run_figure(result, title, torque_limit, diverged), path)
 
 
 def build_payload_figure(estimates: dict[float, PayloadEstimate], title: str) -> Figure:
