@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from amfc_pin.plant.compiled import run_compiled
+from amfc_pin.plant.simulator import DEFAULT_TS
 from amfc_pin.study.engine import compiled_problem
 from amfc_pin.study.spec import RunSpec, joint_metrics, run
 from amfc_pin.study.sweep import parse, run_chunk
@@ -39,7 +40,7 @@ def test_compiled_loop(benchmark) -> None:
     reference = joint_metrics(run(spec))
     benchmark.group = "compiled-loop-puma600"
     benchmark.extra_info.update(benchmark="compiled-loop", robot="puma600", n=3, controller="amfc",
-                                simulated_s=DURATION_S, workers=1)  # fmt: skip
+                                simulated_s=DURATION_S, ts_s=spec.ts, workers=1)  # fmt: skip
     result = benchmark.pedantic(run_compiled, args=(problem, False), rounds=20, warmup_rounds=1)
     np.testing.assert_allclose(np.degrees(result.max_error), [m.max_error_deg for m in reference], rtol=1e-9)
 
@@ -50,7 +51,7 @@ def test_sweep(benchmark, workers: int) -> None:
     ids = spec.run_ids()
     benchmark.group = "sweep-puma600"
     benchmark.extra_info.update(benchmark="sweep", robot="puma600", n=3, controller="amfc", workers=workers,
-                                runs=len(ids), simulated_s=DURATION_S * len(ids))  # fmt: skip
+                                runs=len(ids), simulated_s=DURATION_S * len(ids), ts_s=DEFAULT_TS)  # fmt: skip
     expected = run_chunk(spec, ids[:1])
     if workers == 1:
         rows = benchmark.pedantic(run_chunk, args=(spec, ids), rounds=3, warmup_rounds=1)

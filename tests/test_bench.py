@@ -40,7 +40,7 @@ def entry(kind: str, robot: str, controller: str, median_s: float, **extra: floa
 FIXTURE = {
     "machine_info": {"cpu": {"brand_raw": "Test CPU"}, "python_version": "3.11.0"},
     "benchmarks": [
-        entry("simulator", "puma600", "newton-euler", 0.0125, simulated_s=1.0),
+        entry("simulator", "puma600", "newton-euler", 0.0125, simulated_s=1.0, ts_s=1e-3),
         entry("step", "ur5", "newton-euler", 1.5e-6),
         entry("step", "puma600", "computed-torque", 2.0e-6),
         entry("step", "puma600", "amfc", 0.5e-6, multiplications=42, additions=33),
@@ -124,7 +124,7 @@ def test_command_writes_the_csv_and_prints_the_table(monkeypatch, tmp_path, caps
         "rounds",
         "ratio_to_amfc",
     ]
-    none = ["", "", ""]  # workers, runs_per_s, real_time_per_core: sweep rows only
+    none = ["", "", "", ""]  # workers, runs_per_s, real_time_per_core: sweep rows only; step_us: simulating rows
     assert table[1] == ["step", "puma600", "3", "amfc", "0.5", "0.05", "500", "1", "200", "", "42", "33", *none]
     assert table[4] == ["step", "puma600", "3", "newton-euler", "1.2", "0.12", "500", "2.4", "200", "", "", "", *none]
     assert table[-1] == [
@@ -140,7 +140,10 @@ def test_command_writes_the_csv_and_prints_the_table(monkeypatch, tmp_path, caps
         "80",
         "",
         "",
-        *none,
+        "",
+        "",
+        "",
+        "12.5",  # [µs] per sampling period: 12.5 ms for 1 s at Ts = 1 ms
     ]
     assert len(table) == 1 + len(EXPECTED)
     printed = capsys.readouterr()
@@ -148,7 +151,9 @@ def test_command_writes_the_csv_and_prints_the_table(monkeypatch, tmp_path, caps
     lines = printed.out.splitlines()
     assert lines[0] == "machine: Test CPU, Python 3.11.0"
     assert any(line.split()[:4] == ["step", "puma600", "3", "newton-euler"] and "2.40" in line for line in lines)
-    assert any(line.startswith("simulator") and line.endswith(" 80.0×") for line in lines)
+    (simulated,) = [line for line in lines if line.startswith("simulator") and "newton-euler" in line]
+    assert simulated.split()[-2:] == ["12.50", "80.0×"]  # µs per step beside the real-time factor
+    assert "median [µs/call]" in lines[1] and "µs/step" in lines[1]
     assert lines[-1] == f"wrote {out}"
 
 
@@ -161,6 +166,21 @@ def test_sweep_rows_report_runs_per_second_and_real_time_per_core() -> None:
     assert row.real_time_factor == pytest.approx(800.0)
     assert row.real_time_per_core == pytest.approx(400.0)
     assert row.fields()[COLUMNS.index("workers")] == 2
+
+
+def test_the_two_sweep_rows_are_told_apart_by_their_workers_and_give_time_per_step() -> None:
+    def sweep(workers: int, median: float) -> dict:
+        return {"name": f"test_sweep[{workers}]", "stats": {"median": median, "iqr": 0.01, "rounds": 3},
+                "extra_info": {"benchmark": "sweep", "robot": "puma600", "n": 3, "controller": "amfc",
+                               "workers": workers, "runs": 100, "simulated_s": 400.0, "ts_s": 1e-3}}  # fmt: skip
+
+    rows = rows_from_json({"benchmarks": [sweep(2, 0.5), sweep(1, 0.8)]})
+    assert [row.workers for row in rows] == [1, 2]
+    assert rows[0].step_us == pytest.approx(0.8e6 / 400_000)  # 400 s at 1 ms: 400 000 periods
+    header, _, one, two = bench.format_table(rows).splitlines()
+    workers = header.index("workers") + len("workers")
+    assert one[:workers].split()[-1] == "1" and two[:workers].split()[-1] == "2"
+    assert one.split()[-4:-2] == ["2.00", "500.0×"] and two.split()[-4:-2] == ["1.25", "800.0×"]
 
 
 def test_command_without_out_only_prints(monkeypatch, tmp_path, capsys) -> None:

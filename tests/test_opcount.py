@@ -42,7 +42,7 @@ def run(tmp_path_factory):
 
     stdout, stderr = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-        status = command(out, plot, quiet=False)
+        status = command(out, plot, quiet=False, every_row=True)
     with out.open(newline="") as handle:
         reader = csv.DictReader(handle)
         header, rows = reader.fieldnames, list(reader)

@@ -44,6 +44,7 @@ COLUMNS = (
     "workers",
     "runs_per_s",
     "real_time_per_core",
+    "step_us",
 )
 
 
@@ -72,6 +73,9 @@ class BenchRow:
         workers: Worker processes (``sweep`` rows), None otherwise.
         runs_per_s: Runs completed per second of wall time (``sweep`` rows).
         real_time_per_core: real_time_factor / workers (``sweep`` and ``compiled-loop`` rows).
+        step_us: Wall time per simulated sampling period [µs]: the median over the call's
+            simulated_s / ts_s periods (``simulator``, ``compiled-loop`` and ``sweep`` rows whose
+            benchmark gives its Ts), None otherwise.
     """
 
     benchmark: str
@@ -89,6 +93,7 @@ class BenchRow:
     workers: int | None = None
     runs_per_s: float | None = None
     real_time_per_core: float | None = None
+    step_us: float | None = None
 
     def fields(self) -> tuple[object, ...]:
         """The CSV fields in :data:`COLUMNS` order."""
@@ -99,8 +104,9 @@ def rows_from_json(report: dict) -> list[BenchRow]:
     """Rows from a pytest-benchmark JSON report, sorted and with their ratios to the AMFC.
 
     Each benchmark must carry ``benchmark``, ``robot``, ``n`` and ``controller`` in its
-    ``extra_info``; a simulator benchmark also ``simulated_s`` [s], the simulated time of one call,
-    and a step benchmark ``multiplications`` and ``additions``, its operation counts.
+    ``extra_info``; a simulator benchmark also ``simulated_s`` [s], the simulated time of one call
+    (and ``ts_s`` [s], its sampling period, for the time per step), and a step benchmark
+    ``multiplications`` and ``additions``, its operation counts.
     The ratio of a row is its median over the ``amfc`` median of the same benchmark and robot (for
     ``step`` rows, the AMFC law's step), so every ratio compares like with like in the same run.
 
@@ -122,6 +128,8 @@ def rows_from_json(report: dict) -> list[BenchRow]:
         rtf = None if simulated is None else float(simulated) / median
         workers = info.get("workers")
         runs = info.get("runs")
+        ts = info.get("ts_s")
+        periods = None if simulated is None or not ts else float(simulated) / float(ts)
         rows.append(
             BenchRow(
                 benchmark=str(info["benchmark"]),
@@ -138,6 +146,7 @@ def rows_from_json(report: dict) -> list[BenchRow]:
                 workers=None if workers is None else int(workers),
                 runs_per_s=None if runs is None else float(runs) / median,
                 real_time_per_core=None if rtf is None or workers is None else rtf / int(workers),
+                step_us=None if not periods else median * 1e6 / periods,
             )
         )
     return with_ratios(rows)
@@ -162,22 +171,29 @@ def with_ratios(rows: Sequence[BenchRow]) -> list[BenchRow]:
 
 
 def format_table(rows: Sequence[BenchRow]) -> str:
-    """A fixed-width text table of ``rows``: one line per benchmark, a blank line between kinds."""
-    header = f"{'benchmark':<16} {'robot':<8} {'n':>2}  {'controller':<21} {'median [µs]':>12} {'IQR [µs]':>10}"
-    header += f" {'× amfc':>8} {'real time':>10} {'runs/s':>8} {'per core':>9}"
+    """A fixed-width text table of ``rows``: one line per benchmark, a blank line between kinds.
+
+    ``median`` is per call of the benchmark (one step, one closed-loop run, one batch of runs);
+    ``µs/step`` is the wall time per simulated sampling period of the rows that simulate, and
+    ``workers`` tells the sweep rows apart.
+    """
+    header = f"{'benchmark':<16} {'robot':<8} {'n':>2}  {'controller':<21} {'workers':>7} {'median [µs/call]':>17}"
+    header += f" {'IQR [µs]':>10} {'× amfc':>8} {'µs/step':>8} {'real time':>10} {'runs/s':>8} {'per core':>9}"
     lines = [header, "-" * len(header)]
     previous = None
     for row in rows:
         if previous is not None and row.benchmark != previous:
             lines.append("")
         previous = row.benchmark
+        workers = "" if row.workers is None else str(row.workers)
         ratio = "" if row.ratio_to_amfc is None else f"{row.ratio_to_amfc:.2f}"
+        step = "" if row.step_us is None else f"{row.step_us:.2f}"
         rtf = "" if row.real_time_factor is None else f"{row.real_time_factor:.1f}×"
         rate = "" if row.runs_per_s is None else f"{row.runs_per_s:.1f}"
         core = "" if row.real_time_per_core is None else f"{row.real_time_per_core:.0f}×"
         lines.append(
-            f"{row.benchmark:<16} {row.robot:<8} {row.n:>2}  {row.controller:<21} {row.median_us:>12.3f}"
-            f" {row.iqr_us:>10.3f} {ratio:>8} {rtf:>10} {rate:>8} {core:>9}".rstrip()
+            f"{row.benchmark:<16} {row.robot:<8} {row.n:>2}  {row.controller:<21} {workers:>7} {row.median_us:>17.3f}"
+            f" {row.iqr_us:>10.3f} {ratio:>8} {step:>8} {rtf:>10} {rate:>8} {core:>9}".rstrip()
         )
     return "\n".join(lines)
 

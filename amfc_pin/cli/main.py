@@ -363,6 +363,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated robots (puma600,ur5,xarm7,chain-2 … chain-30)")  # fmt: skip
     p.add_argument("--out", default=None, help="write the counts to this CSV")
     p.add_argument("--plot", default=None, help="write a log-log PNG of cost against n")
+    p.add_argument("--all", action="store_true",
+                   help="print every robot's rows (by default the chains are summed up in a few lines; the CSV has"
+                        " every row)")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     p = sub.add_parser("payload-estimate", help=commands.COMMANDS["payload-estimate"])
@@ -663,13 +666,22 @@ def _inputs(args: argparse.Namespace) -> list[tuple[str, str | None]]:
 
 def _cmd_opcount(args: argparse.Namespace) -> int:
     prepare_outputs([("--out", args.out), ("--plot", args.plot)])
-    return opcount_command(args.out, args.plot, args.quiet, robots=args.robots)
+    return opcount_command(args.out, args.plot, args.quiet, robots=args.robots, every_row=args.all)
 
 
 def opcount_command(
-    out: str | Path | None, plot: str | Path | None, quiet: bool, robots: Sequence[str] | None = None
+    out: str | Path | None,
+    plot: str | Path | None,
+    quiet: bool,
+    robots: Sequence[str] | None = None,
+    every_row: bool = False,
 ) -> int:
-    """Count every step on each robot, print the table, write the CSV and the plot."""
+    """Count every step on each robot, print the table, write the CSV and the plot.
+
+    Without ``robots`` the default robots are counted (the named arms and chain-2 … chain-30); the
+    table then shows the named arms' rows and the chains in brief (:func:`_chain_summary`), unless
+    ``every_row``. Robots asked for by name are printed in full. The CSV always has every row.
+    """
     from ..opcount.count import count_table
     from ..opcount.table import COLUMNS as COUNT_COLUMNS
     from ..opcount.table import csv_rows, format_table
@@ -689,7 +701,12 @@ def opcount_command(
     if show:
         sys.stderr.write("\r" + " " * 40 + "\r")
         sys.stderr.flush()
-    sys.stdout.write(format_table(rows))
+    chains = [row for row in rows if row.robot.startswith("chain-")]
+    if robots is None and not every_row and chains:
+        sys.stdout.write(format_table([row for row in rows if not row.robot.startswith("chain-")]))
+        sys.stdout.write(_chain_summary(chains, out))
+    else:
+        sys.stdout.write(format_table(rows))
     if out is not None:
         write_csv(out, COUNT_COLUMNS, csv_rows(rows))
     if plot is not None:
@@ -698,6 +715,23 @@ def opcount_command(
 
         save_figure(plot_counts(rows), plot)
     return ExitCode.OK
+
+
+def _chain_summary(chains: Sequence[Any], out: str | Path | None) -> str:
+    """The chains' counts in brief: per controller, multiplications / additions at the smallest, 12 and largest n."""
+    sizes = sorted({row.n for row in chains})
+    shown = list(dict.fromkeys(n for n in (sizes[0], 12, sizes[-1]) if n in sizes))
+    names = list(dict.fromkeys(row.controller for row in chains))
+    counts = {(row.controller, row.n): row.ops for row in chains}
+    every = f"every row: --all, or the CSV ({out})" if out is not None else "every row: --all, or --out FILE.csv"
+    lines = [f"\nchain-{sizes[0]} … chain-{sizes[-1]} ({len(sizes)} generated chains), mult. / add. per step"
+             f" ({every}):",
+             f"  {'controller':<22}" + "".join(f"{f'n = {n}':>16}" for n in shown)]  # fmt: skip
+    for name in names:
+        cells = [counts.get((name, n)) for n in shown]
+        lines.append(f"  {name:<22}" + "".join(f"{'—' if c is None else f'{c.multiplications} / {c.additions}':>16}"
+                                              for c in cells))  # fmt: skip
+    return "\n".join(lines) + "\n"
 
 
 def _cmd_payload_estimate(args: argparse.Namespace) -> int:

@@ -233,7 +233,7 @@ def plot_counts(rows: Sequence[CountRow]) -> Figure:
         for name in steps:
             mine = sorted((row.n, getattr(row.ops, kind)) for row in chains if row.controller == name)
             if mine:
-                axis.plot(*zip(*mine, strict=True), color=colours[name], lw=1.8, label=f"{name} (counted)")
+                axis.plot(*zip(*mine, strict=True), color=colours[name], lw=1.8)
             for row in (row for row in named if row.controller == name):
                 axis.plot(row.n, getattr(row.ops, kind), _MARKERS.get(row.robot, "D"), color=colours[name], ms=7)
         for key, formula in TABLE_IV.items():
@@ -246,18 +246,27 @@ def plot_counts(rows: Sequence[CountRow]) -> Figure:
             axis.plot(n_line, values, ":", color="black", lw=1.2, zorder=3, label=label)
         axis.set_xscale("log")
         axis.set_yscale("log")
-        axis.xaxis.set_major_locator(FixedLocator([2, 3, 5, 7, 10, 20, 30]))
+        ticks = sorted({t for t in (2, 3, 5, 7, 10, 20, 30) if n_all[0] <= t <= n_all[-1]} | set(n_all[:1] + n_all[-1:])
+                       | {row.n for row in named})  # fmt: skip
+        axis.xaxis.set_major_locator(FixedLocator(ticks))
+        axis.set_xlim(n_all[0] / 1.12, n_all[-1] * 1.12)  # markers at the ends stay inside the axes
         axis.xaxis.set_major_formatter(ScalarFormatter())
         axis.xaxis.set_minor_formatter(NullFormatter())
         axis.set_xlabel("number of joints n [-]")
         axis.set_ylabel(f"{kind} per control step [-]")
         axis.grid(True, which="both", alpha=0.3)
         axis.set_title(kind.capitalize())
-    handles, labels = axes[0].get_legend_handles_labels()
+    # One entry per controller, whether it is drawn as a chain line, as markers on the named robots, or both.
+    handles: list = [Line2D([], [], color=colours[name], lw=1.8 if chains else 0, marker=None if chains else "o",
+                            label=f"{name} (counted)") for name in steps]  # fmt: skip
+    labels = [h.get_label() for h in handles]
+    more, more_labels = axes[0].get_legend_handles_labels()  # Table IV's formulas and the reference
+    handles += more
+    labels += more_labels
     robots = [r for r in _MARKERS if any(row.robot == r for row in named)]
     handles += [Line2D([], [], ls="", marker=_MARKERS[r], color="k") for r in robots]
     labels += robots
-    figure.legend(handles, labels, loc="outside lower center", ncol=4, fontsize=8)
+    figure.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=8)
     figure.suptitle("Operations per control step: counted by execution (solid, markers) vs Table IV (dashed)")
     return figure
 
@@ -437,7 +446,7 @@ def stability_figure(spec: SweepSpec, recs: Sequence[RunRecord]) -> Figure:
     for r in recs:
         key = (float(r.values[cx]), float(r.values[cy]))
         points[key] = points.get(key, False) or r.diverged
-    fig = _figure((7.5, 5.5))
+    fig = _figure((9.0, 5.5))
     ax = fig.subplots()
     stable = [k for k, d in points.items() if not d]
     broken = [k for k, d in points.items() if d]
@@ -456,9 +465,35 @@ def stability_figure(spec: SweepSpec, recs: Sequence[RunRecord]) -> Figure:
             boundary.append((x, math.sqrt(below[-1] * first_bad) if below[-1] > 0 else 0.5 * first_bad))
     if boundary:
         ax.plot(*zip(*boundary, strict=True), "k-", lw=1.5, label="stability boundary")
-    ax.set(xlabel=axis_label(cx), ylabel=axis_label(cy), xscale="log", yscale="log",
-           title=f"{spec.name}: {len(recs)} runs, stable or diverged")  # fmt: skip
+    ax.set(xlabel=axis_label(cx), ylabel=axis_label(cy), xscale="log", yscale="log")
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator
+
+    xs = sorted({k[0] for k in points})
+    if xs:  # a tick at each swept value, written as the spec writes it
+        ax.xaxis.set_major_locator(FixedLocator(xs))
+        ax.xaxis.set_major_formatter(lambda value, _: f"{value:g}")
+        ax.xaxis.set_minor_locator(NullLocator())
+        ax.xaxis.set_minor_formatter(NullFormatter())
+    case = textwrap.fill(f"{spec.name}: {_case_text(spec)}", 70, break_on_hyphens=False)
+    ax.set_title(f"{case}\n{len(recs)} runs, stable or diverged")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0))  # beside the axes: it covers no point
     fig.tight_layout()
     return fig
+
+
+_CASE_UNITS = {"payload": "kg", "duration": "s", "ts": "s", "omega": "rad/s"}  # a fixed setting's unit
+
+
+def _case_text(spec: SweepSpec) -> str:
+    """The settings every run of the sweep shares, e.g. ``amfc, step command, payload 5 kg, duration 4 s``."""
+    fixed = dict(spec.fixed)
+    parts = [str(fixed.pop("controller"))] if "controller" in fixed else []
+    if "command" in fixed:
+        parts.append(f"{fixed.pop('command')} command")
+    for key, value in fixed.items():
+        unit = _CASE_UNITS.get(key)
+        parts.append(f"{key} {value:g} {unit}" if unit and isinstance(value, (int, float)) else f"{key} {value}")
+    if spec.designs != "default":
+        parts.append(f"{spec.designs} designs")
+    return ", ".join(parts)
