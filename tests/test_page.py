@@ -61,7 +61,7 @@ def test_collect_finds_each_folder_s_reports(results: Path) -> None:
     assert [name for name, _ in folders["evaluate"].figures] == ["evaluation.png"]
     assert [name for name, _ in folders["tune"].designs] == ["tuned.json"]
     assert commands(folders["tune"]) == ["amfc-pin tune --controller amfc --budget 10"]
-    assert commands(folders["evaluate"]) == ["amfc-pin tune --controller amfc --budget 10"]
+    assert commands(folders["evaluate"]) == ["designs: amfc-pin tune --controller amfc --budget 10"]
 
 
 def test_page_is_self_contained(results: Path) -> None:

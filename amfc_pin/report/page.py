@@ -136,13 +136,22 @@ def versions() -> dict[str, str]:
 
 
 def commands(folder: Folder) -> list[str]:
-    """The ``amfc-pin`` command lines that the folder's files name (tuned.json, captured output, sweep.json)."""
+    """The command lines the folder's files record, in the order found.
+
+    A ``tuned.json``'s ``command``; in captured output and specs, a line that is a command (``$ ...``,
+    ``amfc-pin ...``, or ``# amfc-pin ...`` in a spec's comment, cut at the first double space), and
+    ``designs: amfc-pin ...``, the line by which ``evaluate`` names the designs it ran.
+    """
     found = [str(content["command"]) for _, content in folder.designs if content.get("command")]
     for _, text in folder.texts:
-        for line in text.splitlines():
-            start = line.find("amfc-pin ")
-            if start >= 0:
-                found.append(line[start:].rstrip().rstrip('",'))
+        for raw in text.splitlines():
+            line = raw.strip()
+            if line.startswith("$ "):
+                found.append(line[2:].strip())
+            elif line.startswith(("amfc-pin ", "designs: amfc-pin ")):
+                found.append(line)
+            elif line.startswith("#") and line.lstrip("# ").startswith("amfc-pin "):
+                found.append(line.lstrip("# ").split("  ")[0])
     return list(dict.fromkeys(found))
 
 
@@ -160,6 +169,7 @@ figure img { max-width: 100%; border: 1px solid #eee; }
 pre { background: #f7f7f7; padding: 0.6em; overflow-x: auto; font-size: 0.85em; }
 code { background: #f3f3f3; padding: 0 0.2em; }
 .note { color: #666; font-size: 0.9em; }
+.wide { overflow-x: auto; }
 """
 
 # Click a header to sort its table by that column; again to reverse. A column whose non-empty cells are
@@ -215,7 +225,8 @@ def _table(name: str, header: list[str], rows: list[list[str]]) -> str:
             )
             + "</tr>"
         )
-    table = f'<table class="sortable"><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody></table>'
+    table = f'<div class="wide"><table class="sortable"><thead><tr>{head}</tr></thead><tbody>{"".join(body)}</tbody>'\
+            "</table></div>"  # fmt: skip
     summary = f"<code>{html.escape(name)}</code> ({len(rows)} rows; click a header to sort)"
     state = " open" if len(rows) <= OPEN_ROWS else ""
     return f"<details{state}><summary>{summary}</summary>{table}</details>"
@@ -266,7 +277,7 @@ def build_page(folders: list[Folder], title: str, built_with: dict[str, str]) ->
         parts.append(f'<section id="f{i}"><h2>{html.escape(folder.name)}/</h2>')
         found = commands(folder)
         if found:
-            parts.append("<h3>Commands</h3><pre>" + html.escape("\n".join(found)) + "</pre>")
+            parts.append("<h3>Commands recorded in these files</h3><pre>" + html.escape("\n".join(found)) + "</pre>")
         if folder.tables:
             parts.append("<h3>Tables</h3>")
             parts.extend(_table(name, header, rows) for name, header, rows in folder.tables)
