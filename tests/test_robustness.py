@@ -111,7 +111,8 @@ def test_bad_input_is_one_line_exit_2(args: list[str], needles: list[str], workd
 def test_simulate_divergence_exits_3_naming_controller_payload_time_joint(tmp_path: Path) -> None:
     proc = cli("simulate", "--payload", "2.5", "--f-prime", "1000", "--csv", "run.csv", cwd=tmp_path)
     assert_one_line_error(proc, "amfc", "payload 2.5 kg", "diverged at t = ", "joint ", code=3)
-    assert not (tmp_path / "run.csv").exists()
+    lines = (tmp_path / "run.csv").read_text(encoding="utf-8").splitlines()  # kept up to the divergence, marked
+    assert lines[-1].endswith(",diverged") and all(line.endswith(",ok") for line in lines[1:-1])
 
 
 def test_compare_records_divergence_and_completes_the_rest(tmp_path: Path) -> None:
