@@ -329,6 +329,7 @@ def test_unknown_step_is_refused(arm) -> None:
 
 def test_pytest_benchmarks_times_them_from_a_checkout(tmp_path) -> None:
     """``pytest benchmarks/`` takes pytest-benchmark's options and times (the tests' --benchmark-disable stays out)."""
+    import os
     import subprocess
     import sys
 
@@ -339,7 +340,7 @@ def test_pytest_benchmarks_times_them_from_a_checkout(tmp_path) -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "pytest", "benchmarks/test_simulator.py", "-k", "test_simulator and amfc and not arms",
          "-p", "no:cacheprovider", "-q", f"--benchmark-json={report}"],
-        cwd=root, capture_output=True, text=True, timeout=600,
+        cwd=root, capture_output=True, text=True, timeout=600, env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"},
     )  # fmt: skip
     assert proc.returncode == 0, proc.stdout + proc.stderr
     (entry,) = json.loads(report.read_text(encoding="utf-8"))["benchmarks"]

@@ -298,12 +298,14 @@ def _failure_line(returncode: int, output: str) -> str:
 def command(out: Path | None = None, quiet: bool = False) -> int:
     """Run all the benchmarks once and write ``bench.csv``: the ``amfc-pin bench`` command.
 
-    The benchmarks run in one pytest-benchmark subprocess on the ``benchmarks/`` folder of the
-    wheel (they take about 30 s here, with the sweep rows). The CSV has one row per benchmark, columns
-    :data:`COLUMNS`: ``benchmark, robot, n, controller, median_us, iqr_us, rounds, ratio_to_amfc``,
-    then ``iterations``, ``real_time_factor`` (simulator rows), ``multiplications`` and ``additions``
-    (the operation counts of the ``step`` rows). A table of the same always goes
-    to stdout; progress goes to stderr, only when stderr is a terminal and not ``quiet``.
+    The benchmarks run in one pytest-benchmark subprocess on the ``benchmarks/`` folder (the
+    checkout's, or the wheel's copy: :func:`benchmarks_path`; about two minutes here, with the sweep
+    rows). The CSV has one row per benchmark, columns :data:`COLUMNS`: ``benchmark, robot, n,
+    controller, median_us, iqr_us, rounds, ratio_to_amfc``, then ``iterations``, ``real_time_factor``
+    (simulator rows), ``multiplications`` and ``additions`` (the operation counts of the ``step``
+    rows), the sweep rows' ``workers``, ``runs_per_s`` and ``real_time_per_core``, and ``step_us``.
+    A table of the same always goes to stdout; progress goes to stderr, only when stderr is a
+    terminal and not ``quiet``.
 
     Args:
         out: CSV path, written atomically; None prints the table only (as ``compare`` and the

@@ -34,7 +34,7 @@ CHECKOUT = Path(__file__).resolve().parents[2]  # the repository's top, in a che
 def shipped_path(relative: str) -> Path:
     """A file or folder the repository keeps at its top level, e.g. ``models/puma600.urdf`` or ``benchmarks``.
 
-    The wheel carries them as package data (``amfc_pin/_data/``, pyproject's ``force-include``); a
+    The wheel carries them as package data (``amfc_pin/_data/``, pyproject's wheel ``sources``); a
     checkout (an editable install) has them beside the package. The package data is looked at first.
 
     Args:
