@@ -97,6 +97,15 @@ def test_nothing_to_report_is_one_line_and_writes_nothing(case: str, tmp_path: P
     assert not (tmp_path / "new").exists()
 
 
+def test_the_page_never_overwrites_a_report_it_reads(results: Path, capsys) -> None:
+    summary = results / "evaluate" / "summary.csv"
+    before = summary.read_bytes()
+    assert run_cli(["report", str(results), "--out", str(summary)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("amfc-pin: error: --out ") and "never writes over its inputs" in err
+    assert summary.read_bytes() == before
+
+
 # --- In a real browser -----------------------------------------------------------------------------
 
 

@@ -958,10 +958,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
-    from ..report.page import collect, write_page
+    from ..report.page import collect, files_read, write_page
 
     folders = collect(args.folder)  # a missing folder, or one with nothing to report, is refused before any file
-    prepare_outputs([("--out", args.out)])
+    prepare_outputs([("--out", args.out)], [("DIR's", path) for path in files_read(args.folder, folders)])
     print(f"wrote {write_page(args.folder, args.out, folders)}")
     return ExitCode.OK
 

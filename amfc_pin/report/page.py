@@ -52,6 +52,16 @@ class Folder:
         return not (self.tables or self.figures or self.designs or self.texts)
 
 
+def files_read(root: str | Path, folders: list[Folder]) -> list[Path]:
+    """Every file the page is built from, as paths under ``root`` (which no output may name)."""
+    out = []
+    for folder in folders:
+        names = [n for n, _, _ in folder.tables] + [n for n, _ in folder.figures]
+        names += [n for n, _ in folder.designs] + [n for n, _ in folder.texts]
+        out.extend(Path(root) / folder.name / name for name in names)
+    return out
+
+
 def _read_csv(path: Path) -> tuple[list[str], list[list[str]]] | None:
     try:
         text = path.read_text(encoding="utf-8")
