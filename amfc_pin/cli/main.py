@@ -13,6 +13,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
+import numpy as np
+
 from .. import signals
 from ..control import registry
 from ..errors import AmfcPinError, ExitCode, SimulationDiverged
@@ -361,6 +363,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated robots (puma600,ur5,xarm7,chain-2 … chain-30)")  # fmt: skip
     p.add_argument("--out", default=None, help="write the counts to this CSV")
     p.add_argument("--plot", default=None, help="write a log-log PNG of cost against n")
+    p.add_argument("--all", action="store_true",
+                   help="print every robot's rows (by default the chains are summed up in a few lines; the CSV has"
+                        " every row)")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     p = sub.add_parser("payload-estimate", help=commands.COMMANDS["payload-estimate"])
@@ -420,6 +425,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run only this many of the run ids, spread evenly (a small-size check)")  # fmt: skip
     p.add_argument("--samples", type=_count("--samples"), default=None, help="monte-carlo: this many samples instead")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    p = sub.add_parser("report", help=commands.COMMANDS["report"])
+    p.add_argument("folder", metavar="DIR", help="a folder that reproduce, evaluate, tune or sweep wrote (or a parent)")
+    p.add_argument("--out", default="report.html", metavar="FILE.html",
+                   help="the page to write (report.html); it works opened from disk")  # fmt: skip
     return parser
 
 
@@ -512,39 +522,89 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return _grid_exit_code(cells, "tracking.csv")
 
 
+DRIVE_TEXT = {"ideal": "ideal (no friction, no rotor inertia)",
+              "puma560": "puma560 (rotor inertia and friction: Corke & Armstrong-Hélouvry 1994)"}  # fmt: skip
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     choice(args.controller, "controller", registry.names())
     choice(args.command, "command", COMMANDS)
     (spec,) = _specs(args, [(args.controller, args.command, args.payload)])
     prepare_outputs([("--csv", args.csv), ("--plot", args.plot)], _inputs(args))
+    diverged = None
     try:
         result = run(spec)
     except SimulationDiverged as exc:
-        print(f"amfc-pin: {spec.controller} at payload {spec.payload:g} kg: {exc}", file=sys.stderr)
-        return ExitCode.DIVERGED
-    metrics = joint_metrics(result)
+        # The simulator keeps the run up to the last finite sample: it is summarized and written, marked.
+        diverged, result = exc, exc.partial
+        if result is None or len(result.t) == 0:
+            print(f"amfc-pin: {spec.controller} at payload {spec.payload:g} kg: {exc}", file=sys.stderr)
+            return ExitCode.DIVERGED
+    limit_text = _limit_text(spec, getattr(args, "torque_limit", None))
     print(f"{spec.controller}, {spec.command} command, payload {spec.payload:g} kg (unknown to the controller"
           f"{'' if spec.belief == 'unloaded' else '; controller told the true model'}),"
           f" Ts = {spec.ts * 1e3:g} ms, {spec.duration:g} s" + _arm_text(spec))  # fmt: skip
-    print(f"{'joint':>5} {'max |x-q| [deg]':>16} {'rms [deg]':>10} {'max |u| [N·m]':>14}")
-    for j, m in enumerate(metrics, start=1):
-        print(f"{j:>5} {m.max_error_deg:>16.4f} {m.rms_error_deg:>10.4f} {m.max_abs_torque_nm:>14.1f}")
+    _print_saturation(spec, result, limit_text)
+    if diverged is not None:
+        print(f"diverged at t = {diverged.time:.4f} s (joint {diverged.joint}): the summary and the files hold the"
+              f" run up to t = {float(result.t[-1]):.4f} s")  # fmt: skip
     if args.csv is not None:
-        n = result.q.shape[1]
-        series = (("q", "rad", result.q), ("qd", "rad_s", result.qd), ("u", "nm", result.u),
-                  ("x", "rad", result.logs["x"][:, :n]), ("r", "rad", result.logs["r"]),
-                  ("u_applied", "nm", result.applied))  # fmt: skip
-        columns = ["t_s"] + [f"{key}{i + 1}_{unit}" for key, unit, _ in series for i in range(n)]
-        rows = ((float(result.t[k]), *(float(v) for _, _, a in series for v in a[k])) for k in range(len(result.t)))
-        print(f"wrote {write_csv(args.csv, columns, rows, SERIES_FLOAT_FORMAT)}")
+        print(f"wrote {_write_run_csv(args.csv, result, diverged is not None)}")
     if args.plot is not None:
         from ..report.figures import run_figure
 
         title = f"{spec.controller}, {spec.command}, payload {spec.payload:g} kg"
         if spec.robot != "puma600":
             title += f", {spec.robot}"
-        print(f"wrote {run_figure(result, title, args.plot)}")
+        title += f"; drive {spec.drive}, torque limit {limit_text}"
+        limit = None if spec.torque_limit is None else np.asarray(spec.torque_limit, dtype=float)
+        mark = None if diverged is None else (diverged.time, diverged.joint)
+        print(f"wrote {run_figure(result, title, args.plot, torque_limit=limit, diverged=mark)}")
+    if diverged is not None:
+        print(f"amfc-pin: {spec.controller} at payload {spec.payload:g} kg: {diverged}", file=sys.stderr)
+        return ExitCode.DIVERGED
     return 0
+
+
+def _limit_text(spec: RunSpec, given: object) -> str:
+    """The torque limit as the summary and the plot name it, e.g. ``rated (97.6, 186.4, 89.4 N·m)`` or ``none``."""
+    if spec.torque_limit is None:
+        return "none"
+    values = ", ".join(f"{v:g}" for v in spec.torque_limit)
+    return f"rated ({values} N·m)" if given == "rated" else f"{values} N·m"
+
+
+def _print_saturation(spec: RunSpec, result: Any, limit_text: str) -> None:
+    """The per-joint table: errors, commanded and applied peaks [N·m], the limit and its saturated share."""
+    metrics = joint_metrics(result)
+    applied = result.u if result.applied is None else result.applied
+    shared = f"; saturated in {100 * result.saturated_fraction:.1f} % of the samples (any joint)"
+    print(f"drive {DRIVE_TEXT.get(spec.drive, spec.drive)}; torque limit {limit_text}"
+          + (shared if spec.torque_limit is not None else " (applied = commanded)"))  # fmt: skip
+    print(f"{'joint':>5} {'max |x-q| [deg]':>16} {'rms [deg]':>10} {'max |u| [N·m]':>14} {'applied [N·m]':>14}"
+          f" {'limit [N·m]':>12} {'saturated [%]':>14}")  # fmt: skip
+    for j, m in enumerate(metrics, start=1):
+        peak = float(np.max(np.abs(applied[:, j - 1])))
+        if spec.torque_limit is None:
+            limit, share = "none", "—"
+        else:
+            bound = float(spec.torque_limit[j - 1])
+            limit, share = f"{bound:g}", f"{100 * float(np.mean(np.abs(result.u[:, j - 1]) > bound)):.1f}"
+        print(f"{j:>5} {m.max_error_deg:>16.4f} {m.rms_error_deg:>10.4f} {m.max_abs_torque_nm:>14.1f} {peak:>14.1f}"
+              f" {limit:>12} {share:>14}")  # fmt: skip
+
+
+def _write_run_csv(path: str, result: Any, diverged: bool) -> Path:
+    """The run's time series (docs/csv.md), ``status`` ``ok`` on each row, ``diverged`` on a diverged run's last."""
+    n = result.q.shape[1]
+    series = (("q", "rad", result.q), ("qd", "rad_s", result.qd), ("u", "nm", result.u),
+              ("x", "rad", result.logs["x"][:, :n]), ("r", "rad", result.logs["r"]),
+              ("u_applied", "nm", result.u if result.applied is None else result.applied))  # fmt: skip
+    columns = ["t_s"] + [f"{key}{i + 1}_{unit}" for key, unit, _ in series for i in range(n)] + ["status"]
+    last = len(result.t) - 1
+    rows = ((float(result.t[k]), *(float(v) for _, _, a in series for v in a[k]),
+             "diverged" if diverged and k == last else "ok") for k in range(len(result.t)))  # fmt: skip
+    return write_csv(path, columns, rows, SERIES_FLOAT_FORMAT)
 
 
 def _default_payloads(robot: str) -> list[float]:
@@ -606,13 +666,22 @@ def _inputs(args: argparse.Namespace) -> list[tuple[str, str | None]]:
 
 def _cmd_opcount(args: argparse.Namespace) -> int:
     prepare_outputs([("--out", args.out), ("--plot", args.plot)])
-    return opcount_command(args.out, args.plot, args.quiet, robots=args.robots)
+    return opcount_command(args.out, args.plot, args.quiet, robots=args.robots, every_row=args.all)
 
 
 def opcount_command(
-    out: str | Path | None, plot: str | Path | None, quiet: bool, robots: Sequence[str] | None = None
+    out: str | Path | None,
+    plot: str | Path | None,
+    quiet: bool,
+    robots: Sequence[str] | None = None,
+    every_row: bool = False,
 ) -> int:
-    """Count every step on each robot, print the table, write the CSV and the plot."""
+    """Count every step on each robot, print the table, write the CSV and the plot.
+
+    Without ``robots`` the default robots are counted (the named arms and chain-2 … chain-30); the
+    table then shows the named arms' rows and the chains in brief (:func:`_chain_summary`), unless
+    ``every_row``. Robots asked for by name are printed in full. The CSV always has every row.
+    """
     from ..opcount.count import count_table
     from ..opcount.table import COLUMNS as COUNT_COLUMNS
     from ..opcount.table import csv_rows, format_table
@@ -632,7 +701,12 @@ def opcount_command(
     if show:
         sys.stderr.write("\r" + " " * 40 + "\r")
         sys.stderr.flush()
-    sys.stdout.write(format_table(rows))
+    chains = [row for row in rows if row.robot.startswith("chain-")]
+    if robots is None and not every_row and chains:
+        sys.stdout.write(format_table([row for row in rows if not row.robot.startswith("chain-")]))
+        sys.stdout.write(_chain_summary(chains, out))
+    else:
+        sys.stdout.write(format_table(rows))
     if out is not None:
         write_csv(out, COUNT_COLUMNS, csv_rows(rows))
     if plot is not None:
@@ -641,6 +715,23 @@ def opcount_command(
 
         save_figure(plot_counts(rows), plot)
     return ExitCode.OK
+
+
+def _chain_summary(chains: Sequence[Any], out: str | Path | None) -> str:
+    """The chains' counts in brief: per controller, multiplications / additions at the smallest, 12 and largest n."""
+    sizes = sorted({row.n for row in chains})
+    shown = list(dict.fromkeys(n for n in (sizes[0], 12, sizes[-1]) if n in sizes))
+    names = list(dict.fromkeys(row.controller for row in chains))
+    counts = {(row.controller, row.n): row.ops for row in chains}
+    every = f"every row: --all, or the CSV ({out})" if out is not None else "every row: --all, or --out FILE.csv"
+    lines = [f"\nchain-{sizes[0]} … chain-{sizes[-1]} ({len(sizes)} generated chains), mult. / add. per step"
+             f" ({every}):",
+             f"  {'controller':<22}" + "".join(f"{f'n = {n}':>16}" for n in shown)]  # fmt: skip
+    for name in names:
+        cells = [counts.get((name, n)) for n in shown]
+        lines.append(f"  {name:<22}" + "".join(f"{'—' if c is None else f'{c.multiplications} / {c.additions}':>16}"
+                                              for c in cells))  # fmt: skip
+    return "\n".join(lines) + "\n"
 
 
 def _cmd_payload_estimate(args: argparse.Namespace) -> int:
@@ -866,6 +957,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return ExitCode.OK
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    from ..report.page import collect, files_read, write_page
+
+    folders = collect(args.folder)  # a missing folder, or one with nothing to report, is refused before any file
+    prepare_outputs([("--out", args.out)], [("DIR's", path) for path in files_read(args.folder, folders)])
+    print(f"wrote {write_page(args.folder, args.out, folders)}")
+    return ExitCode.OK
+
+
 COMMAND_HANDLERS = {
     "reproduce": _cmd_reproduce,
     "simulate": _cmd_simulate,
@@ -876,6 +976,7 @@ COMMAND_HANDLERS = {
     "evaluate": _cmd_evaluate,
     "payload-estimate": _cmd_payload_estimate,
     "sweep": _cmd_sweep,
+    "report": _cmd_report,
 }
 
 

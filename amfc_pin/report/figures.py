@@ -79,27 +79,86 @@ def paper_figure(results: dict[float, SimulationResult], title: str, path: str |
     return save_figure(build_paper_figure(results, title), path)
 
 
-def run_figure(result: SimulationResult, title: str, path: str | Path) -> Path:
-    """One run, every joint: reference and response [deg], error [deg], torque [N·m]."""
+def build_run_figure(
+    result: SimulationResult,
+    title: str,
+    torque_limit: np.ndarray | None = None,
+    diverged: tuple[float, int] | None = None,
+) -> Figure:
+    """One run, every joint: reference and response [deg], error [deg], commanded and applied torque [N·m].
+
+    The reference model's output is dashed, the response solid, one colour per joint. With a torque
+    limit the applied torque has a panel of its own beside the commanded one, and both show the
+    limits ±τ_max as dash-dotted lines; a diverged run is drawn up to its divergence, marked by a
+    vertical line on every panel.
+
+    Args:
+        result: The run (or its part up to a divergence).
+        title: The figure's title (the run's conditions: controller, payload, drive, limit).
+        torque_limit: Per-joint limit [N·m], shape (n,); None for none.
+        diverged: (time [s], 1-based joint) of the divergence; None for a run that finished.
+    """
+    from matplotlib.lines import Line2D
+
     n = result.q.shape[1]
-    fig = _figure((9, 8))
-    axes = fig.subplots(3, 1, sharex=True)
+    limited = torque_limit is not None
+    fig = _figure((11, 10.5 if limited else 8.5))
+    outside = {"loc": "center left", "bbox_to_anchor": (1.01, 0.5), "fontsize": 8}  # legends beside: nothing covered
+    axes = fig.subplots(4 if limited else 3, 1, sharex=True)
     x = result.logs["x"]
+    applied = result.u if result.applied is None else result.applied
+    joints = [Line2D([], [], color=f"C{i}", lw=2, label=f"joint {i + 1}") for i in range(n)]
     for i in range(n):
         color = f"C{i}"
-        axes[0].plot(result.t, np.degrees(x[:, i]), color=color, lw=2.5, alpha=0.4)
-        axes[0].plot(result.t, np.degrees(result.q[:, i]), color=color, lw=1.0, label=f"joint {i + 1}")
-        axes[1].plot(result.t, np.degrees(x[:, i] - result.q[:, i]), color=color, label=f"joint {i + 1}")
-        axes[2].plot(result.t, result.u[:, i], color=color, label=f"joint {i + 1}")
-    axes[0].set(ylabel="angle [deg]", title="reference model (thick) and response (thin)")
+        axes[0].plot(result.t, np.degrees(x[:, i]), color=color, lw=1.6, ls=(0, (5, 3)))
+        axes[0].plot(result.t, np.degrees(result.q[:, i]), color=color, lw=1.0)
+        axes[1].plot(result.t, np.degrees(x[:, i] - result.q[:, i]), color=color)
+        axes[2].plot(result.t, result.u[:, i], color=color, lw=1.0)
+        if limited:
+            axes[3].plot(result.t, applied[:, i], color=color, lw=1.0)
+            for ax in axes[2:]:
+                for sign in (1.0, -1.0):
+                    ax.axhline(sign * float(torque_limit[i]), color=color, lw=0.9, ls="-.", alpha=0.8)
+    styles = [Line2D([], [], color="black", lw=1.6, ls=(0, (5, 3)), label="reference model x"),
+              Line2D([], [], color="black", lw=1.0, label="response q")]  # fmt: skip
+    axes[0].legend(handles=joints + styles, **outside)
+    axes[0].set(ylabel="angle [deg]", title="reference model x (dashed) and response q (solid)")
     axes[1].set(ylabel="error x - q [deg]")
-    axes[2].set(ylabel="torque u [N·m]", xlabel="time [s]")
+    axes[1].legend(handles=joints, **outside)
+    limit_line = [Line2D([], [], color="black", lw=0.9, ls="-.", label="limit ±τ_max")]
+    if limited:
+        axes[2].set(ylabel="commanded u [N·m]", title="commanded torque (the limits dash-dotted)")
+        axes[3].set(ylabel="applied u [N·m]", xlabel="time [s]", title="applied torque: commanded, saturated")
+        bound = 1.15 * float(np.max(torque_limit))
+        axes[3].set_ylim(-bound, bound)
+        for ax in axes[2:]:
+            ax.legend(handles=joints + limit_line, **outside)
+    else:
+        axes[2].set(ylabel="torque u [N·m]", xlabel="time [s]", title="commanded torque = applied (no limit)")
+        axes[2].legend(handles=joints, **outside)
+    if diverged is not None:
+        when, joint = diverged
+        for ax in axes:
+            ax.axvline(when, color="tab:red", lw=1.2, ls="--")
+        axes[0].text(when, 0.5, f" diverged at t = {when:.3f} s (joint {joint}) ", color="tab:red", ha="right",
+                     va="center", fontsize=9, rotation=90, transform=axes[0].get_xaxis_transform())  # fmt: skip
+        axes[0].set_xlim(right=when + 0.02 * max(when, float(result.t[-1]) or 1.0))
     for ax in axes:
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.suptitle(title)
+    fig.suptitle(textwrap.fill(title, TITLE_WIDTH, break_on_hyphens=False))
     fig.tight_layout()
-    return save_figure(fig, path)
+    return fig
+
+
+def run_figure(
+    result: SimulationResult,
+    title: str,
+    path: str | Path,
+    torque_limit: np.ndarray | None = None,
+    diverged: tuple[float, int] | None = None,
+) -> Path:
+    """Write :func:`build_run_figure` as a PNG, atomically; returns its path."""
+    return save_figure(build_run_figure(result, title, torque_limit, diverged), path)
 
 
 def build_payload_figure(estimates: dict[float, PayloadEstimate], title: str) -> Figure:
@@ -174,7 +233,7 @@ def plot_counts(rows: Sequence[CountRow]) -> Figure:
         for name in steps:
             mine = sorted((row.n, getattr(row.ops, kind)) for row in chains if row.controller == name)
             if mine:
-                axis.plot(*zip(*mine, strict=True), color=colours[name], lw=1.8, label=f"{name} (counted)")
+                axis.plot(*zip(*mine, strict=True), color=colours[name], lw=1.8)
             for row in (row for row in named if row.controller == name):
                 axis.plot(row.n, getattr(row.ops, kind), _MARKERS.get(row.robot, "D"), color=colours[name], ms=7)
         for key, formula in TABLE_IV.items():
@@ -187,18 +246,27 @@ def plot_counts(rows: Sequence[CountRow]) -> Figure:
             axis.plot(n_line, values, ":", color="black", lw=1.2, zorder=3, label=label)
         axis.set_xscale("log")
         axis.set_yscale("log")
-        axis.xaxis.set_major_locator(FixedLocator([2, 3, 5, 7, 10, 20, 30]))
+        ticks = sorted({t for t in (2, 3, 5, 7, 10, 20, 30) if n_all[0] <= t <= n_all[-1]} | set(n_all[:1] + n_all[-1:])
+                       | {row.n for row in named})  # fmt: skip
+        axis.xaxis.set_major_locator(FixedLocator(ticks))
+        axis.set_xlim(n_all[0] / 1.12, n_all[-1] * 1.12)  # markers at the ends stay inside the axes
         axis.xaxis.set_major_formatter(ScalarFormatter())
         axis.xaxis.set_minor_formatter(NullFormatter())
         axis.set_xlabel("number of joints n [-]")
         axis.set_ylabel(f"{kind} per control step [-]")
         axis.grid(True, which="both", alpha=0.3)
         axis.set_title(kind.capitalize())
-    handles, labels = axes[0].get_legend_handles_labels()
+    # One entry per controller, whether it is drawn as a chain line, as markers on the named robots, or both.
+    handles: list = [Line2D([], [], color=colours[name], lw=1.8 if chains else 0, marker=None if chains else "o",
+                            label=f"{name} (counted)") for name in steps]  # fmt: skip
+    labels = [h.get_label() for h in handles]
+    more, more_labels = axes[0].get_legend_handles_labels()  # Table IV's formulas and the reference
+    handles += more
+    labels += more_labels
     robots = [r for r in _MARKERS if any(row.robot == r for row in named)]
     handles += [Line2D([], [], ls="", marker=_MARKERS[r], color="k") for r in robots]
     labels += robots
-    figure.legend(handles, labels, loc="outside lower center", ncol=4, fontsize=8)
+    figure.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=8)
     figure.suptitle("Operations per control step: counted by execution (solid, markers) vs Table IV (dashed)")
     return figure
 
@@ -378,7 +446,7 @@ def stability_figure(spec: SweepSpec, recs: Sequence[RunRecord]) -> Figure:
     for r in recs:
         key = (float(r.values[cx]), float(r.values[cy]))
         points[key] = points.get(key, False) or r.diverged
-    fig = _figure((7.5, 5.5))
+    fig = _figure((9.0, 5.5))
     ax = fig.subplots()
     stable = [k for k, d in points.items() if not d]
     broken = [k for k, d in points.items() if d]
@@ -397,9 +465,35 @@ def stability_figure(spec: SweepSpec, recs: Sequence[RunRecord]) -> Figure:
             boundary.append((x, math.sqrt(below[-1] * first_bad) if below[-1] > 0 else 0.5 * first_bad))
     if boundary:
         ax.plot(*zip(*boundary, strict=True), "k-", lw=1.5, label="stability boundary")
-    ax.set(xlabel=axis_label(cx), ylabel=axis_label(cy), xscale="log", yscale="log",
-           title=f"{spec.name}: {len(recs)} runs, stable or diverged")  # fmt: skip
+    ax.set(xlabel=axis_label(cx), ylabel=axis_label(cy), xscale="log", yscale="log")
+    from matplotlib.ticker import FixedLocator, NullFormatter, NullLocator
+
+    xs = sorted({k[0] for k in points})
+    if xs:  # a tick at each swept value, written as the spec writes it
+        ax.xaxis.set_major_locator(FixedLocator(xs))
+        ax.xaxis.set_major_formatter(lambda value, _: f"{value:g}")
+        ax.xaxis.set_minor_locator(NullLocator())
+        ax.xaxis.set_minor_formatter(NullFormatter())
+    case = textwrap.fill(f"{spec.name}: {_case_text(spec)}", 70, break_on_hyphens=False)
+    ax.set_title(f"{case}\n{len(recs)} runs, stable or diverged")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0))  # beside the axes: it covers no point
     fig.tight_layout()
     return fig
+
+
+_CASE_UNITS = {"payload": "kg", "duration": "s", "ts": "s", "omega": "rad/s"}  # a fixed setting's unit
+
+
+def _case_text(spec: SweepSpec) -> str:
+    """The settings every run of the sweep shares, e.g. ``amfc, step command, payload 5 kg, duration 4 s``."""
+    fixed = dict(spec.fixed)
+    parts = [str(fixed.pop("controller"))] if "controller" in fixed else []
+    if "command" in fixed:
+        parts.append(f"{fixed.pop('command')} command")
+    for key, value in fixed.items():
+        unit = _CASE_UNITS.get(key)
+        parts.append(f"{key} {value:g} {unit}" if unit and isinstance(value, (int, float)) else f"{key} {value}")
+    if spec.designs != "default":
+        parts.append(f"{spec.designs} designs")
+    return ", ".join(parts)
