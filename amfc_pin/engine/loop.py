@@ -51,10 +51,14 @@ def pack_drive(drive: Drive | None, n: int, torque_limit: np.ndarray | None) -> 
     return out
 
 
-@njit(inline="always")
+@njit
 def _fd(p: np.ndarray, d: np.ndarray, w: np.ndarray, mm: np.ndarray, v: np.ndarray, q: np.ndarray, qd: np.ndarray,
         u: np.ndarray, qdd: np.ndarray) -> None:  # fmt: skip
-    """Q̈ = M(q)⁻¹ (u + τ_f(q̇) - b(q, q̇)) [rad/s²], u already saturated."""
+    """Q̈ = M(q)⁻¹ (u + τ_f(q̇) - b(q, q̇)) [rad/s²], u already saturated.
+
+    Called, not inlined, at the four RK4 stages: one copy of RNEA + CRBA + Cholesky in the loop's machine
+    code compiles in a fifth of the time (7 against 37 s of CPU) and runs as fast (within 2 %, measured).
+    """
     friction(qd, d, u, v[V_TAU])
     _forward_dynamics(p, w, mm, v, q, qd, qdd)
 
