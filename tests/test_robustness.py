@@ -53,7 +53,7 @@ BAD_INPUTS = [
     (["simulate", "--controller", "amfc", "--kp", "400"], ["--kp", "computed-torque, newton-euler", "amfc does not"]),
     (["compare", "--controllers", "computed-torque,newton-euler", "--form", "full"], ["--form", "amfc only"]),
     (["simulate", "--form", "other"], ["--form", "decoupled, full"]),
-    (["simulate", "--controller", "newton-euler", "--kp", "0"], ["k_p", "> 0"]),
+    (["simulate", "--controller", "newton-euler", "--kp", "0"], ["--kp", "> 0"]),
     (["simulate", "--f", "0"], ["F must be positive definite"]),
     (["simulate", "--m", "-5"], ["M must be positive definite"]),
     (["simulate", "--f-prime", "-1"], ["F' must be positive semidefinite"]),

@@ -13,6 +13,24 @@ def names_a_command(argv: list[str]) -> bool:
     return any(arg in COMMANDS for arg in argv if not arg.startswith("-"))
 
 
+def environment_problem() -> str | None:
+    """What is wrong with the environment numba reads when it is imported, or None.
+
+    numba raises its own ValueError at import for a thread count it cannot use; this says it in one
+    line, before numba (or anything heavy) is imported.
+    """
+    import os
+
+    text = os.environ.get("NUMBA_NUM_THREADS")
+    if text is None:
+        return None
+    stripped = text.strip()
+    if not (stripped.isascii() and stripped.isdigit()) or int(stripped) < 1:
+        return (f"NUMBA_NUM_THREADS={text!r}: numba takes a whole number of threads ≥ 1;"
+                " give one (e.g. 1) or unset it")  # fmt: skip
+    return None
+
+
 def run_cli(argv: list[str] | None = None) -> int:
     """Parse ``argv`` and run the command; returns the exit code (:func:`amfc_pin.cli.main.run_cli`).
 
@@ -21,6 +39,10 @@ def run_cli(argv: list[str] | None = None) -> int:
     """
     argv = sys.argv[1:] if argv is None else list(argv)
     if names_a_command(argv):
+        problem = environment_problem()
+        if problem is not None:
+            print(f"amfc-pin: error: {problem}", file=sys.stderr)
+            return ExitCode.BAD_INPUT
         from .. import signals
 
         # numpy, Pinocchio, numba and scipy load native code here; a signal's exception raised in the

@@ -18,7 +18,7 @@ from ..control import registry
 from ..errors import AmfcPinError, ExitCode, SimulationDiverged
 from ..paper import COMMANDS, LOADS_KG
 from ..plant.simulator import DEFAULT_TS
-from ..report.files import SERIES_FLOAT_FORMAT, prepare_outputs, write_csv
+from ..report.files import SERIES_FLOAT_FORMAT, prepare_outputs, protected, write_csv
 from ..report.progress import Progress
 from ..study.paper_study import (
     TABLE_COLUMNS,
@@ -40,6 +40,7 @@ T = TypeVar("T")
 DEFAULT_OUT = Path("results")
 DEFAULT_TUNE_OUT = Path("tune")
 DEFAULT_EVALUATE_OUT = Path("evaluate")
+MIN_BUDGET = 10  # tune's smallest budget: one generation of study.tune.POPULATION designs
 
 EPILOG = commands.EPILOG
 _Parser = commands.Parser
@@ -174,8 +175,23 @@ def _designs(args: argparse.Namespace, controllers: Sequence[str]) -> dict[str, 
                 if field.metadata.get("kind") == "choice":
                     choice(value, f"{flag}", tuple(field.metadata["choices"]))
                 changes[field.name] = value
-        designs[name] = dataclasses.replace(entry.default_design(), **changes) if changes else None
+        try:
+            designs[name] = dataclasses.replace(entry.default_design(), **changes) if changes else None
+        except AmfcPinError as exc:
+            typed = {field.name: flag for flag, field in options.items() if flag in given}
+            raise AmfcPinError(_as_typed(str(exc), typed)) from None
     return designs
+
+
+def _as_typed(message: str, typed: dict[str, str]) -> str:
+    """A design's message with its field names as the user typed them (``q_weights`` → ``--q``)."""
+    import re
+
+    named = False
+    for field_name, flag in typed.items():
+        message, count = re.subn(rf"(?<![\w-]){re.escape(field_name)}(?!\w)", flag, message)
+        named = named or count > 0
+    return message if named else f"{', '.join(typed.values())}: {message}"
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
@@ -324,8 +340,28 @@ def _check_buildable(specs: list[RunSpec]) -> None:
     built = set()
     for spec in specs:
         if (spec.controller, spec.command, spec.belief) not in built:
-            build_controller(spec)
+            try:
+                build_controller(spec)
+            except AmfcPinError as exc:
+                typed = _typed_design_flags(spec)
+                if not typed:
+                    raise
+                try:
+                    build_controller(spec.replace(design=None))  # the default builds: the options given are at fault
+                except AmfcPinError:
+                    raise exc from None
+                raise AmfcPinError(_as_typed(str(exc), typed)) from None
             built.add((spec.controller, spec.command, spec.belief))
+
+
+def _typed_design_flags(spec: RunSpec) -> dict[str, str]:
+    """Field name → flag of each design option that differs from the default in ``spec``'s design."""
+    if spec.design is None:
+        return {}
+    entry = registry.get(spec.controller)
+    default = entry.default_design()
+    return {field.name: flag for flag, field in entry.options().items()
+            if repr(getattr(spec.design, field.name)) != repr(getattr(default, field.name))}  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -333,7 +369,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser, sub = commands.top_parser()
 
     p = sub.add_parser("reproduce", help=commands.COMMANDS["reproduce"])
-    p.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (results/)")
+    p.add_argument("--out", type=_folder("--out"), default=DEFAULT_OUT, help="output folder (results/)")
     _add_run_options(p)
 
     p = sub.add_parser("simulate", help=commands.COMMANDS["simulate"])
@@ -365,8 +401,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("payload-estimate", help=commands.COMMANDS["payload-estimate"])
     p.add_argument("--command", default="step", help="step|ramp (step)")
-    p.add_argument("--out", type=Path, default=None, help="write the figure (PNG) to this file")
-    p.add_argument("--csv", type=Path, default=None, help="write the time series to this CSV")
+    p.add_argument("--out", default=None, help="write the figure (PNG) to this file")
+    p.add_argument("--csv", default=None, help="write the time series to this CSV")
     _add_run_options(p)
 
     p = sub.add_parser("bench", help=commands.COMMANDS["bench"])
@@ -376,7 +412,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("tune", help=commands.COMMANDS["tune"])
     p.add_argument("--controller", type=_controller_list, default=None, metavar="NAME[,NAME…]",
                    help="controllers to tune (every registered one)")  # fmt: skip
-    p.add_argument("--out", type=Path, default=DEFAULT_TUNE_OUT, help="output folder: tune.csv, pareto.png,"
+    p.add_argument("--out", type=_folder("--out"), default=DEFAULT_TUNE_OUT, help="output folder: tune.csv, pareto.png,"
                    " tuned.json (tune/)")  # fmt: skip
     p.add_argument("--torque-limit", type=_torque_limit, default="rated", metavar="none|rated|N1,…,Nn",
                    help="applied-torque saturation during tuning (rated: the PUMA's 97.6,186.4,89.4 N·m, another"
@@ -384,14 +420,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", default="puma600", metavar="NAME|PATH",
                    help="the arm to tune on (puma600; see simulate --help)")  # fmt: skip
     p.add_argument("--drive", default="ideal", help="drive train: ideal|puma560 (ideal)")
-    p.add_argument("--budget", type=_count("--budget"), default=None,
-                   help="designs per controller, each on the 6 training runs (120)")  # fmt: skip
+    p.add_argument("--budget", type=_count("--budget", MIN_BUDGET), default=None,
+                   help=f"designs per controller, each on the 6 training runs, at least {MIN_BUDGET}"
+                        " (one generation) (120)")  # fmt: skip
     p.add_argument("--seed", type=_count("--seed", 0), default=None, help="optimizer seed (1983)")
     p.add_argument("--workers", type=_count("--workers"), default=None, help="processes (one per core)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     p = sub.add_parser("evaluate", help=commands.COMMANDS["evaluate"])
-    p.add_argument("--out", type=Path, default=DEFAULT_EVALUATE_OUT,
+    p.add_argument("--out", type=_folder("--out"), default=DEFAULT_EVALUATE_OUT,
                    help="output folder: evaluation.csv, evaluation.png, summary (evaluate/)")  # fmt: skip
     p.add_argument("--controllers", type=_controller_list, default=None,
                    help="comma-separated (every registered one)")  # fmt: skip
@@ -406,7 +443,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help=commands.COMMANDS["sweep"])
     p.add_argument("spec", metavar="SPEC.toml", help="a sweep spec (TOML), or a shipped one by name:"
                    f" {', '.join(_shipped_specs())}")  # fmt: skip
-    p.add_argument("--out", type=Path, required=True, help="output folder: runs.csv, summary.csv, summary.png")
+    p.add_argument("--out", type=_folder("--out"), required=True,
+                   help="output folder: runs.csv, summary.csv, summary.png")  # fmt: skip
     p.add_argument(
         "--workers",
         type=_count("--workers"),
@@ -436,17 +474,31 @@ def _sweep_text(spec: str) -> str:
     import importlib.resources
 
     path = Path(spec)
-    if path.is_file():
+    if path.is_file():  # read as bytes: the copy in --out keeps them, CRLF line ends included
         try:
-            return path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise AmfcPinError(f"cannot read sweep spec {spec!r}: {exc}") from None
+            return path.read_bytes().decode("utf-8")
+        except OSError as exc:
+            raise AmfcPinError(f"cannot read sweep spec {spec!r}: {exc.strerror or exc}") from None
+        except UnicodeDecodeError as exc:
+            raise AmfcPinError(f"sweep spec {spec!r} is not UTF-8 text (byte {exc.start}); give a TOML file") from None
     name = path.name.removesuffix(".toml")
     if path.parent == Path(".") and name in _shipped_specs():
-        return importlib.resources.files("amfc_pin.study").joinpath("sweeps", f"{name}.toml").read_text("utf-8")
+        shipped = importlib.resources.files("amfc_pin.study").joinpath("sweeps", f"{name}.toml")
+        return shipped.read_bytes().decode("utf-8")
     raise AmfcPinError(
         f"no sweep spec file {spec!r}; give a TOML file or a shipped spec: {', '.join(_shipped_specs())}"
     )
+
+
+def _folder(flag: str) -> Callable[[str], Path]:
+    """An output folder: any path but the empty one (which would be the current folder, unasked)."""
+
+    def parse(text: str) -> Path:
+        if not text:
+            raise AmfcPinError(f"{flag} is empty; give a folder name (. for the current folder)")
+        return Path(text)
+
+    return _argument(parse)
 
 
 def _count(flag: str, minimum: int = 1) -> Callable[[str], int]:
@@ -599,13 +651,16 @@ def _inputs(args: argparse.Namespace) -> list[tuple[str, str | None]]:
     """The files a command reads, which no output may name."""
     from ..plant.arms import is_path
 
-    robots = [getattr(args, "robot", None), *(getattr(args, "robots", None) or [])]
+    robot = getattr(args, "robot", None)
+    spec = getattr(args, "spec", None)
     return [("--urdf", getattr(args, "urdf", None)),
-            *(("--robot", robot) for robot in robots if robot and is_path(robot))]  # fmt: skip
+            *([("--robot", robot)] if robot and is_path(robot) else []),
+            *(("--robots", name) for name in getattr(args, "robots", None) or [] if is_path(name)),
+            *([("SPEC.toml", spec)] if spec is not None and os.path.isfile(spec) else [])]  # fmt: skip
 
 
 def _cmd_opcount(args: argparse.Namespace) -> int:
-    prepare_outputs([("--out", args.out), ("--plot", args.plot)])
+    prepare_outputs([("--out", args.out), ("--plot", args.plot)], _inputs(args))
     return opcount_command(args.out, args.plot, args.quiet, robots=args.robots)
 
 
@@ -694,7 +749,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     from ..report.figures import pareto_figure
     from ..report.files import save_figure
     from ..study.paper_study import worker_pool
-    from ..study.tune import DEFAULT_BUDGET, DEFAULT_SEED, TUNE_COLUMNS, best, pareto_front, tune
+    from ..study.tune import DEFAULT_BUDGET, DEFAULT_SEED, POPULATION, TUNE_COLUMNS, best, pareto_front, tune
 
     choice(args.drive, "drive (--drive)", DRIVES)
     controllers = args.controller or list(registry.names())
@@ -702,6 +757,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         if not registry.get(name).tunables():
             raise AmfcPinError(f"controller {name!r} declares no tunable gains; tune takes {_tunable_names()}")
     budget = args.budget or DEFAULT_BUDGET
+    if budget < POPULATION:  # study.tune refuses it too, but only once the outputs are prepared
+        raise AmfcPinError(f"--budget takes a whole number ≥ {POPULATION} (one generation), got {budget}")
     seed = DEFAULT_SEED if args.seed is None else args.seed
     _check_robot(args.robot)
     limit = _resolve_torque_limit(args.torque_limit, args.robot)
@@ -709,7 +766,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     base.motion()  # the training motion: refuses limits too narrow for it before anything is made
     names = ("tune.csv", "pareto.png", "tuned.json")
     paths = [args.out / name for name in names]
-    prepare_outputs([(f"--out {name}", path) for name, path in zip(names, paths, strict=True)])
+    prepare_outputs([(f"--out {name}", path) for name, path in zip(names, paths, strict=True)], _inputs(args))
     progress = Progress("tune", quiet=args.quiet)
     results = {}
     with worker_pool(_workers(args)) as pool:
@@ -764,7 +821,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         drives = args.drives or list(DRIVES)
         names = ("evaluation.csv", "evaluation.png", "summary.csv")
         paths = [args.out / name for name in names]
-        prepare_outputs([(f"--out {name}", path) for name, path in zip(names, paths, strict=True)])
+        prepare_outputs([(f"--out {name}", path) for name, path in zip(names, paths, strict=True)], _inputs(args))
         summary, code = _evaluate_robot(args, "puma600", controllers, drives, paths)
         print(f"wrote {paths[0]}, {paths[1].name}, {paths[2].name}")
         return code
@@ -858,7 +915,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if args.scheduler is not None and args.workers is not None:
         raise AmfcPinError("--scheduler runs on that cluster's workers; drop --workers")
     workers = args.workers or default_workers()
-    report = run_sweep(spec, args.out, workers, args.scheduler, args.resume, args.quiet)
+    source = args.spec if os.path.isfile(args.spec) else None
+    report = run_sweep(spec, args.out, workers, args.scheduler, args.resume, args.quiet, source=source)
     where = f"the cluster at {args.scheduler}" if args.scheduler else f"{report.workers} worker(s)"
     print(f"{spec.name}: {report.total} runs ({report.ran} run now, {report.diverged} diverged) on {where}"
           f" in {report.wall_s:.1f} s")  # fmt: skip
@@ -883,7 +941,8 @@ def run_cli(argv: list[str] | None = None) -> int:
     """Parse ``argv`` and run the command; returns the exit code. Signals: see :mod:`amfc_pin.cli.entry`."""
     try:
         args = build_parser().parse_args(argv)
-        return COMMAND_HANDLERS[args.command_name](args)
+        with protected(_inputs(args)):
+            return COMMAND_HANDLERS[args.command_name](args)
     except SimulationDiverged as exc:
         signals.check()
         print(f"amfc-pin: {exc}", file=sys.stderr)

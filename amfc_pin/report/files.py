@@ -3,8 +3,10 @@
 Every file is written to a temporary name in its own folder, flushed to disk, then renamed into
 place, so an interrupted run leaves either the previous complete file or none, never a part.
 Before a command writes anything, :func:`prepare_outputs` checks all its output paths at once:
-none may name an input or another output, a folder, a link or a device, and each folder must be
-writable; only then are folders made.
+none may name an input or another output, a folder, a link, a device or a file the user could not
+open for writing, and each folder must be writable; only then are folders made. The inputs a
+command declares with :func:`protected` are checked again before every file it writes, so no
+report, however it is reached, replaces one.
 
 Float formatting (documented in the README): ``%.6g``, six significant digits, in reports;
 ``%.10g`` in time series (:data:`SERIES_FLOAT_FORMAT`); an empty field for a missing value (None
@@ -22,7 +24,7 @@ import os
 import re
 import secrets
 import tempfile
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -77,9 +79,44 @@ def _text(path: str | os.PathLike) -> str:
     return os.fsdecode(os.fspath(path))
 
 
+_PROTECTED: list[tuple[str, str]] = []  # (label, path) of the running command's inputs: see protected()
+
+
+@contextlib.contextmanager
+def protected(inputs: Sequence[tuple[str, str | os.PathLike | None]]) -> Iterator[None]:
+    """Within the block, every output path :func:`prepare_outputs` checks is also checked against ``inputs``.
+
+    Every file amfc-pin writes passes there, so none may be one of the inputs, whatever its name,
+    through links and ``.``.
+
+    Args:
+        inputs: (label, path) of each file the command reads, e.g. ``("--robot", "arm.urdf")``; None
+            paths are skipped.
+    """
+    added = [(label, _text(path)) for label, path in inputs if path is not None]
+    _PROTECTED.extend(added)
+    try:
+        yield
+    finally:
+        del _PROTECTED[len(_PROTECTED) - len(added) :]
+
+
+def _absolute(text: str, label: str) -> str:
+    """``text`` made absolute; a relative path once the current folder was deleted is refused."""
+    if os.path.isabs(text):
+        return text
+    try:
+        return os.path.join(os.getcwd(), text)
+    except FileNotFoundError:
+        raise AmfcPinError(
+            f"{label} {text!r} is relative, but the current folder no longer exists;"
+            " cd to an existing folder or give an absolute path"
+        ) from None
+
+
 def _nearest_existing(folder: str) -> str:
     """``folder`` or its nearest ancestor that exists (lexically: ``a/b/..`` is looked at as written)."""
-    current = os.path.abspath(folder)
+    current = os.path.normpath(_absolute(folder, "folder"))
     while not os.path.lexists(current):
         parent = os.path.dirname(current)
         if parent == current:
@@ -93,6 +130,7 @@ def _check_output(label: str, raw: str | os.PathLike) -> Path:
     text = _text(raw)
     if not text:
         raise AmfcPinError(f"{label} is empty; give a file name")
+    _absolute(text, label)
     base = os.path.basename(text)
     if text.endswith(("/", os.sep)) or base in ("", ".", ".."):
         raise AmfcPinError(f"{label} {text!r} ends in '{base or '/'}', so it names a folder; give a file name")
@@ -103,6 +141,11 @@ def _check_output(label: str, raw: str | os.PathLike) -> Path:
         raise AmfcPinError(
             f"{label} {text!r} exists and is not a regular file (a link or a device);"
             " give a new file name or a regular file to replace"
+        )
+    if os.path.lexists(path) and not os.access(path, os.W_OK):
+        raise AmfcPinError(
+            f"{label} {text!r} exists and cannot be opened for writing (read-only, or another user's);"
+            " amfc-pin does not replace it: give another name, or make it writable"
         )
     if len(os.fsencode(base)) + _TEMPORARY_EXTRA > NAME_MAX:
         raise AmfcPinError(f"{label} {text!r}: the file name is too long; give a name of at most 200 bytes")
@@ -115,8 +158,9 @@ def _check_output(label: str, raw: str | os.PathLike) -> Path:
     return path
 
 
-def _same_file(a: str, b: str) -> bool:
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
     """``a`` and ``b`` are one file: the same path once links and ``..`` are resolved, or the same inode."""
+    a, b = _absolute(_text(a), "path"), _absolute(_text(b), "path")
     if os.path.realpath(a) == os.path.realpath(b):
         return True
     try:
@@ -128,6 +172,7 @@ def _same_file(a: str, b: str) -> bool:
 def prepare_outputs(
     outputs: Sequence[tuple[str, str | os.PathLike | None]],
     inputs: Sequence[tuple[str, str | os.PathLike | None]] = (),
+    create: bool = True,
 ) -> list[Path | None]:
     """Check every output path of a command, then create their folders; returns them as paths.
 
@@ -141,27 +186,32 @@ def prepare_outputs(
     Args:
         outputs: (label, path) of each file the command writes, e.g. ``("--csv", "run.csv")``;
             a None path is skipped.
-        inputs: (label, path) of each file the command reads, e.g. ``("--urdf", "arm.urdf")``.
+        inputs: (label, path) of each file the command reads, e.g. ``("--urdf", "arm.urdf")``;
+            the inputs declared with :func:`protected` are checked too.
+        create: False to check only: no folder is made and no temporary removed.
 
     Raises:
         AmfcPinError: naming the option and the path, and what is accepted.
     """
     given = [(label, _text(path)) for label, path in outputs if path is not None]
     paths = [_check_output(label, path) for label, path in given]
-    read = [(label, _text(path)) for label, path in inputs if path is not None]
+    read = [(label, _text(path)) for label, path in inputs if path is not None] + _PROTECTED
     for i, (label, path) in enumerate(given):
         for in_label, in_path in read:
-            if _same_file(path, in_path):
+            if same_file(path, in_path):
                 raise AmfcPinError(
                     f"{label} {path!r} is the input {in_label} {in_path!r}; amfc-pin never writes over its inputs:"
                     " give another output name"
                 )
         for other_label, other in given[:i]:
-            if _same_file(path, other):
+            if same_file(path, other):
                 raise AmfcPinError(f"{other_label} and {label} name the same file {path!r}; give two names")
     folders = list(dict.fromkeys(path.parent for path in paths))
     for folder in folders:
         _probe(folder)
+    if not create:
+        it = iter(paths)
+        return [None if path is None else next(it) for _, path in outputs]
     created: list[Path] = []
     try:
         for folder in folders:
@@ -188,7 +238,7 @@ def _probe(folder: Path) -> None:
         with tempfile.TemporaryFile(dir=existing):
             pass
     except OSError as exc:
-        if os.path.abspath(existing) == os.path.abspath(folder):
+        if os.path.normpath(existing) == os.path.normpath(_absolute(str(folder), "folder")):
             raise AmfcPinError(
                 f"cannot write to folder {str(folder)!r} ({exc.strerror}); give an output path in a writable folder"
             ) from None

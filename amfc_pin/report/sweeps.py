@@ -32,7 +32,15 @@ from pathlib import Path
 
 from ..errors import AmfcPinError
 from ..study.sweep import SUMMARY_COLUMNS, SweepSpec, records, run_chunk, summarize
-from .files import atomic_write, csv_text, prepare_folder, remove_stale_temporaries, save_figure
+from .files import (
+    atomic_write,
+    csv_text,
+    prepare_folder,
+    prepare_outputs,
+    remove_stale_temporaries,
+    same_file,
+    save_figure,
+)
 
 PARTS = "parts"
 OUTPUTS = ("runs.csv", "summary.csv", "summary.png", "spec.toml", "sweep.json")
@@ -64,28 +72,87 @@ def _parts_dir(out: Path) -> Path:
     return out / PARTS
 
 
-def read_parts(out: Path, columns: Sequence[str]) -> dict[int, list[list[str]]]:
+def read_parts(out: Path, columns: Sequence[str], total: int | None = None) -> dict[int, list[list[str]]]:
     """Run id → its rows (text fields) from every part in ``out``; a run id in two parts is read once.
 
+    Every part is checked whole before any is used: a damaged one is named, and nothing is replaced.
+
+    Args:
+        out: The sweep's folder.
+        columns: runs.csv's columns (:meth:`SweepSpec.columns`).
+        total: Run ids are 0 … total-1; None not to check the range.
+
     Raises:
-        AmfcPinError: if a part's header is not ``columns`` (a part of another sweep).
+        AmfcPinError: naming the part and what is wrong with it: not a regular file, not UTF-8 text,
+            other columns (a part of another sweep), a row of the wrong length, a bad run id, joint,
+            status or metric.
     """
     found: dict[int, list[list[str]]] = {}
     folder = _parts_dir(out)
     if not folder.is_dir():
         return found
     for path in sorted(folder.glob("part-*.csv")):
-        with path.open(newline="", encoding="utf-8") as handle:
-            reader = csv.reader(handle)
-            header = next(reader, None)
-            if header != list(columns):
-                raise AmfcPinError(f"{path} is not a part of this sweep (its columns differ); remove {out} or --out")
-            mine: dict[int, list[list[str]]] = {}
-            for row in reader:
-                mine.setdefault(int(row[0]), []).append(row)
-        for run_id, rows in mine.items():
+        for run_id, rows in _read_part(path, out, list(columns), total).items():
             found.setdefault(run_id, rows)
     return found
+
+
+_NUMBERS = ("max_error_deg", "rms_error_deg", "max_abs_torque_nm")  # a finished run's metrics, never empty
+
+
+def _read_part(path: Path, out: Path, columns: list[str], total: int | None) -> dict[int, list[list[str]]]:
+    """One part's rows by run id, every field the merge and the summary read checked."""
+
+    def damaged(what: str) -> AmfcPinError:
+        return AmfcPinError(f"sweep part {str(path)!r} is damaged: {what}; remove it (--resume runs its runs again)")
+
+    if path.is_symlink() or not path.is_file():
+        raise damaged("it is not a regular file")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise damaged(f"it cannot be read ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise damaged(f"it is not UTF-8 text (byte {exc.start})") from None
+    reader = csv.reader(io.StringIO(text, newline=""))
+    try:
+        header = next(reader, None)
+        if header != columns:
+            raise AmfcPinError(f"{path} is not a part of this sweep (its columns differ); remove {out} or --out")
+        index = {name: i for i, name in enumerate(columns)}
+        mine: dict[int, list[list[str]]] = {}
+        for line, row in enumerate(reader, start=2):
+            if len(row) != len(columns):
+                raise damaged(f"line {line} has {len(row)} fields, not {len(columns)}")
+            run_id = _whole(row[0])
+            if run_id is None or (total is not None and run_id >= total):
+                shown = "" if total is None else f" (0 … {total - 1})"
+                raise damaged(f"line {line}: run_id {row[0]!r} is not a run id of this sweep{shown}")
+            if _whole(row[index["joint"]]) in (None, 0):
+                raise damaged(f"line {line}: joint {row[index['joint']]!r} is not a joint number ≥ 1")
+            status = row[index["status"]]
+            if status not in ("ok", "diverged"):
+                raise damaged(f"line {line}: status {status!r} is neither ok nor diverged")
+            if status == "ok":
+                for name in _NUMBERS:
+                    if not _finite(row[index[name]]):
+                        raise damaged(f"line {line}: {name} {row[index[name]]!r} is not a number")
+            mine.setdefault(run_id, []).append(row)
+    except csv.Error as exc:
+        raise damaged(f"it is not CSV ({exc})") from None
+    return mine
+
+
+def _whole(text: str) -> int | None:
+    """``text`` as a whole number ≥ 0 written in digits, else None."""
+    return int(text) if text.isascii() and text.isdigit() else None
+
+
+def _finite(text: str) -> bool:
+    try:
+        return math.isfinite(float(text))
+    except ValueError:
+        return False
 
 
 def _write_part(out: Path, spec: SweepSpec, rows: list[tuple[object, ...]]) -> None:
@@ -109,22 +176,27 @@ def _progress(total: int, initial: int, quiet: bool) -> Callable[[int], None] | 
     return bar.update
 
 
-def _check_folder(out: Path, spec: SweepSpec, resume: bool) -> None:
+def _check_folder(out: Path, spec: SweepSpec, resume: bool) -> dict[int, list[list[str]]]:
+    """Refuse a folder holding another sweep, or one without ``resume``; returns the parts' runs (checked)."""
     meta = out / "sweep.json"
     parts = _parts_dir(out)
     has_parts = parts.is_dir() and any(parts.glob("part-*.csv"))
-    if not (meta.exists() or has_parts):
-        return
+    if not (os.path.lexists(meta) or has_parts):
+        return {}
     if not resume:
         raise AmfcPinError(
             f"{out} already holds a sweep; pass --resume to run only its missing runs, or give another --out"
         )
     try:
-        stored = json.loads(meta.read_text(encoding="utf-8"))
+        stored = json.loads(meta.read_bytes().decode("utf-8"))
     except (OSError, ValueError):
         raise AmfcPinError(f"{meta} is missing or unreadable; it cannot be resumed: give another --out") from None
-    if stored.get("digest") != spec.digest():
+    if not isinstance(stored, dict) or not isinstance(stored.get("digest"), str):
+        raise AmfcPinError(f"{meta} is not a sweep's record (a JSON object with its digest); it cannot be resumed:"
+                           " give another --out")  # fmt: skip
+    if stored["digest"] != spec.digest():
         raise AmfcPinError(f"{out} holds a sweep of another spec (or --limit/--samples); resume needs the same")
+    return read_parts(out, spec.columns(), spec.total)
 
 
 def run_sweep(
@@ -134,6 +206,7 @@ def run_sweep(
     scheduler: str | None = None,
     resume: bool = False,
     quiet: bool = False,
+    source: str | os.PathLike | None = None,
 ) -> SweepReport:
     """Run ``spec`` into ``out`` (see the module); returns what it did.
 
@@ -145,41 +218,59 @@ def run_sweep(
         scheduler: Address of an existing Dask scheduler (``tcp://HOST:PORT``), or None.
         resume: Run only the run ids no part in ``out`` holds.
         quiet: No progress on stderr (shown only on a terminal anyway).
+        source: The spec's file, if it is one: no output may replace it, and if it is ``out/spec.toml``
+            itself it is left as it is (it holds the very bytes the copy would).
+
+    Nothing is made before every check has passed: the output paths, the folder's sweep and each of
+    its parts. The folder, ``spec.toml`` (the spec's bytes, CRLF line ends kept), ``sweep.json`` and
+    ``parts/`` are made when the first run starts.
 
     Raises:
-        AmfcPinError: for a folder that holds another sweep, or one without ``resume``.
+        AmfcPinError: for a folder that holds another sweep, or one without ``resume``, or a damaged part.
     """
     start = time.perf_counter()
     out = Path(out)
-    for name in OUTPUTS:
-        prepare_folder(out / name)
-    _check_folder(out, spec, resume)
-    prepare_folder(_parts_dir(out) / "part.csv")
-    remove_stale_temporaries(_parts_dir(out), [p.name for p in _parts_dir(out).glob("part-*.csv")])
-    spec_text = spec.text.encode("utf-8")
-    atomic_write(out / "spec.toml", lambda handle: handle.write(spec_text))
-    meta = {"name": spec.name, "digest": spec.digest(), "mode": spec.mode, "runs": len(spec.run_ids())}
-    meta_text = (json.dumps(meta, indent=2, sort_keys=True) + "\n").encode("utf-8")
-    atomic_write(out / "sweep.json", lambda handle: handle.write(meta_text))
+    inputs = [] if source is None else [("SPEC.toml", source)]
+    spec_is_copy = source is not None and same_file(out / "spec.toml", source)
+    figures = ("stability.png",) if spec.figure["kind"] == "stability" else ()
+    outputs = [name for name in (*OUTPUTS, *figures) if not (name == "spec.toml" and spec_is_copy)]
+    prepare_outputs([(f"--out {name}", out / name) for name in outputs] + [("--out parts", _parts_dir(out) / "p")],
+                    inputs, create=False)  # fmt: skip
+    done = _check_folder(out, spec, resume)
+
+    def begin() -> None:
+        """Make the folder and its records: the first run is under way."""
+        prepare_outputs([(f"--out {name}", out / name) for name in outputs], inputs)
+        prepare_folder(_parts_dir(out) / "part.csv")
+        remove_stale_temporaries(_parts_dir(out), [p.name for p in _parts_dir(out).glob("part-*.csv")])
+        if not spec_is_copy:
+            spec_bytes = spec.text.encode("utf-8")
+            atomic_write(out / "spec.toml", lambda handle: handle.write(spec_bytes))
+        meta = {"name": spec.name, "digest": spec.digest(), "mode": spec.mode, "runs": len(spec.run_ids())}
+        meta_text = (json.dumps(meta, indent=2, sort_keys=True) + "\n").encode("utf-8")
+        atomic_write(out / "sweep.json", lambda handle: handle.write(meta_text))
 
     ids = spec.run_ids()
-    done = read_parts(out, spec.columns())
     missing = [i for i in ids if i not in done]
     update = _progress(len(ids), len(ids) - len(missing), quiet)
     used = 1
-    if missing:
-        if scheduler is None and workers <= 1:
-            for chunk in _chunks(missing, 1):
-                _write_part(out, spec, run_chunk(spec, chunk))
-                if update:
-                    update(len(chunk))
-        else:
-            used = _run_on_dask(spec, out, missing, workers, scheduler, update)
+    if not missing:
+        begin()
+    elif scheduler is None and workers <= 1:
+        for number, chunk in enumerate(_chunks(missing, 1)):
+            rows = run_chunk(spec, chunk)
+            if number == 0:
+                begin()
+            _write_part(out, spec, rows)
+            if update:
+                update(len(chunk))
+    else:
+        used = _run_on_dask(spec, out, missing, workers, scheduler, update, begin)
     return _merge(spec, out, ids, len(missing), used, start)
 
 
 def _run_on_dask(spec: SweepSpec, out: Path, missing: list[int], workers: int, scheduler: str | None,
-                 update: Callable[[int], None] | None) -> int:  # fmt: skip
+                 update: Callable[[int], None] | None, begin: Callable[[], None]) -> int:  # fmt: skip
     import logging
 
     from dask.distributed import Client, LocalCluster, as_completed
@@ -199,6 +290,7 @@ def _run_on_dask(spec: SweepSpec, out: Path, missing: list[int], workers: int, s
         prefix = f"amfc-sweep-{spec.digest()[:12]}"
         futures = [client.submit(run_chunk, spec, chunk, key=f"{prefix}-{chunk[0]}-{chunk[-1]}", retries=1)
                    for chunk in _chunks(missing, used)]  # fmt: skip
+        begin()  # the cluster answered and holds the runs: now the folder is made
         for future in as_completed(futures):
             rows = future.result()
             _write_part(out, spec, rows)
@@ -216,7 +308,7 @@ def _merge(spec: SweepSpec, out: Path, ids: list[int], ran: int, workers: int, s
     from .figures import stability_figure, sweep_figure
 
     columns = spec.columns()
-    found = read_parts(out, columns)
+    found = read_parts(out, columns, spec.total)
     lacking = [i for i in ids if i not in found]
     if lacking:
         raise AmfcPinError(f"{len(lacking)} runs are missing after the sweep (first: run {lacking[0]}); --resume them")

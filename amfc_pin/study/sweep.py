@@ -32,7 +32,10 @@ Run ids are 0 … total-1: for a grid, the product in axis order (the first axis
 monte-carlo, one draw each from ``numpy.random.default_rng`` on (seed, run id). A run's own seed
 (noise, model error) is drawn from (seed, run id) too, so any run can be run alone, anywhere, in any
 order, and give the same row. Everything is checked when the spec is read, before any run: a bad key,
-type, value or an empty axis is refused in one line naming it.
+type, value (a boolean where a number belongs, an infinite bound, a delay of at least the run's
+samples) or an empty axis is refused in one line naming it. The grid's size is computed from its axes'
+sizes, and its runs are checked through every value of every axis (:func:`checked_run_ids`), so a
+million-run grid is answered in well under a second.
 """
 
 from __future__ import annotations
@@ -50,7 +53,8 @@ import numpy as np
 from ..control import registry
 from ..errors import AmfcPinError
 from ..plant.drive import RATED_TORQUE_NM
-from .engine import ENGINES, run_outcome
+from ..plant.simulator import MAX_SAMPLES
+from .engine import ENGINES, compiled_problem, run_outcome
 from .spec import RunSpec, build_controller
 
 if sys.version_info >= (3, 11):
@@ -65,6 +69,7 @@ DISTRIBUTIONS = ("uniform", "loguniform", "normal", "integers")
 TOP_KEYS = ("name", "mode", "seed", "samples", "designs", "engine", "fixed", "axes", "figure")
 FIGURE_KEYS = ("kind", "x", "y")
 MAX_RUNS = 1_000_000
+MAX_WHOLE = {"delay": MAX_SAMPLES, "encoder_counts": 2**31}  # largest value of each whole-number axis
 DRAW_STREAM = 0xA5  # SeedSequence spawn key of a monte-carlo run's draws
 SEED_STREAM = 0x5E  # ... and of its own seed
 
@@ -263,20 +268,28 @@ def _run_spec(values: dict[str, Any], seed: int, designs: str) -> RunSpec:
 # --------------------------------------------------------------------------------------------------
 
 
-def _check_value(key: str, axis: str, value: Any) -> Any:
-    """One axis value's TOML type; returns it normalized (ints as floats for number axes)."""
-    if axis.startswith("design."):  # the design dataclass checks the value itself
-        if _is_number(value):
-            return float(value)
-        if isinstance(value, (str, bool)) or (isinstance(value, list) and all(_is_number(v) for v in value)):
-            return value
-        raise _fail(key, f"takes a number, a text, true/false or a list of numbers, got {value!r}")
+def _check_value(key: str, axis: str, value: Any, design_kinds: dict[str, str] | None = None) -> Any:
+    """One axis value's TOML type and bounds; returns it normalized (ints as floats for number axes)."""
+    if axis.startswith("design."):  # the design dataclass checks the value itself, once its type is right
+        kind = (design_kinds or {}).get(axis.split(".", 1)[1], _NUMBER)
+        if kind == _BOOLEAN:
+            if isinstance(value, bool):
+                return value
+        elif kind == _TEXT:
+            if isinstance(value, str):
+                return value
+        elif _is_number(value):
+            return _finite(key, value)
+        elif isinstance(value, list) and value and all(_is_number(v) for v in value):
+            return [_finite(key, v) for v in value]
+        wanted = {_BOOLEAN: "true or false", _TEXT: "a text"}.get(kind, "a number or a list of numbers")
+        raise _fail(key, f"takes {wanted}, got {value!r}")
     kind = AXES[axis]
     if axis == "torque_limit":
         if value in ("none", "rated"):
             return value
         if isinstance(value, list) and len(value) == 3 and all(_is_number(v) for v in value):
-            return [float(v) for v in value]
+            return [_finite(key, v) for v in value]
         raise _fail(key, f"takes {kind}, got {value!r}")
     if kind == _TEXT:
         if not isinstance(value, str):
@@ -285,14 +298,41 @@ def _check_value(key: str, axis: str, value: Any) -> Any:
     if kind == _WHOLE:
         if isinstance(value, bool) or not isinstance(value, int):
             raise _fail(key, f"takes {kind}, got {value!r}")
+        if not 0 <= value <= MAX_WHOLE[axis]:
+            raise _fail(key, f"takes a whole number from 0 to {MAX_WHOLE[axis]:,}, got {value!r}")
         return value
     if not _is_number(value):
         raise _fail(key, f"takes {kind}, got {value!r}")
-    return float(value)
+    return _finite(key, value)
 
 
 def _is_number(value: Any) -> bool:
     return not isinstance(value, bool) and isinstance(value, (int, float))
+
+
+def _finite(key: str, value: int | float) -> float:
+    """``value`` as a finite float, or refused naming ``key`` (inf, nan, an integer beyond every float)."""
+    try:
+        x = float(value)
+    except OverflowError:
+        x = math.inf
+    if not math.isfinite(x):
+        raise _fail(key, f"takes a finite number, got {value!r}")
+    return x
+
+
+_BOOLEAN = "true or false"
+
+
+def _design_kinds(controllers: Sequence[str]) -> dict[str, str]:
+    """Design field → what a sweep value of it is: a text, true/false, or numbers (the first controller's)."""
+    kinds: dict[str, str] = {}
+    for controller in controllers:
+        for field in dataclasses.fields(registry.get(controller).design_type):
+            declared = str(field.type)
+            kind = _BOOLEAN if declared == "bool" else _TEXT if declared == "str" else _NUMBER
+            kinds.setdefault(field.name, kind)
+    return kinds
 
 
 def _axis_name(key: str, name: str, design_fields: dict[str, set[str]]) -> None:
@@ -354,13 +394,14 @@ def parse(text: str, limit: int | None = None, samples: int | None = None) -> Sw
     fixed_raw = data.get("fixed", {})
     controllers = _controllers(axes_raw, fixed_raw, mode)
     design_fields = {c: {f.name for f in dataclasses.fields(registry.get(c).design_type)} for c in controllers}
+    kinds = _design_kinds(controllers)
     fixed = {}
     for axis, value in fixed_raw.items():
         key = f"fixed.{axis}"
         _axis_name(key, axis, design_fields)
         if axis in axes_raw:
             raise _fail(key, "is an axis too; give it in [axes] or [fixed], not both")
-        fixed[axis] = _check_value(key, axis, value)
+        fixed[axis] = _check_value(key, axis, value, kinds)
     axes: dict[str, Any] = {}
     for axis, values in axes_raw.items():
         key = f"axes.{axis}"
@@ -368,7 +409,7 @@ def parse(text: str, limit: int | None = None, samples: int | None = None) -> Sw
         if axis == "controller":  # a list (a grid's values, a monte-carlo choice)
             axes[axis] = controllers
             continue
-        axes[axis] = _axis(key, axis, values, mode)
+        axes[axis] = _axis(key, axis, values, mode, kinds)
     figure = _figure(data.get("figure", {}), axes)
     spec = SweepSpec(name, mode, seed, drawn, designs, engine, fixed, axes, figure, text, limit)
     if spec.total > MAX_RUNS:
@@ -395,13 +436,15 @@ def _controllers(axes: dict[str, Any], fixed: dict[str, Any], mode: str) -> list
     return values
 
 
-def _axis(key: str, axis: str, values: Any, mode: str) -> Any:
+def _axis(key: str, axis: str, values: Any, mode: str, kinds: dict[str, str]) -> Any:
     if mode == "grid" or isinstance(values, list):
         if not isinstance(values, list):
             raise _fail(key, f"takes a list of values, got {values!r}")
         if not values:
             raise _fail(key, "is empty; give at least one value")
-        checked = [_check_value(key, axis, v) for v in values]
+        if len(values) > MAX_RUNS:
+            raise _fail(key, f"has {len(values):,} values; at most {MAX_RUNS:,} are accepted")
+        checked = [_check_value(key, axis, v, kinds) for v in values]
         if len({repr(v) for v in checked}) != len(checked):
             raise _fail(key, f"lists a value twice: {values!r}")
         return checked
@@ -413,7 +456,9 @@ def _axis(key: str, axis: str, values: Any, mode: str) -> Any:
     if not isinstance(bounds, list) or len(bounds) != 2 or not all(_is_number(b) for b in bounds):
         raise _fail(f"{key}.{kind}", f"takes two numbers, got {bounds!r}")
     a, b = bounds
-    if AXES.get(axis) in (_TEXT,) or axis == "torque_limit":
+    for bound in bounds:
+        _finite(f"{key}.{kind}", bound)
+    if AXES.get(axis) in (_TEXT,) or axis == "torque_limit" or kinds.get(axis.partition(".")[2]) in (_TEXT, _BOOLEAN):
         raise _fail(key, f"takes a list of choices, not a {kind} distribution")
     if kind == "integers" and not all(isinstance(v, int) for v in bounds):
         raise _fail(f"{key}.{kind}", f"takes two whole numbers, got {bounds!r}")
@@ -425,6 +470,13 @@ def _axis(key: str, axis: str, values: Any, mode: str) -> Any:
         raise _fail(f"{key}.{kind}", f"takes [lo, hi] with lo ≤ hi, got {bounds!r}")
     if kind == "loguniform" and not a > 0:
         raise _fail(f"{key}.{kind}", f"takes [lo, hi] with lo > 0, got {bounds!r}")
+    spread = float(b) - float(a) if kind == "uniform" else abs(float(a)) + 10.0 * float(b)
+    if kind in ("uniform", "normal") and not math.isfinite(spread):
+        raise _fail(f"{key}.{kind}", f"takes bounds whose spread is a finite number, got {bounds!r}")
+    if kind == "integers" and not -(2**62) <= a <= b < 2**62:
+        raise _fail(f"{key}.{kind}", f"takes whole numbers of magnitude below 2**62, got {bounds!r}")
+    if axis in MAX_WHOLE and not 0 <= a <= b <= MAX_WHOLE[axis]:
+        raise _fail(f"{key}.{kind}", f"takes whole numbers from 0 to {MAX_WHOLE[axis]:,}, got {bounds!r}")
     return {kind: [a, b]}
 
 
@@ -445,16 +497,49 @@ def _figure(figure: dict[str, Any], axes: dict[str, Any]) -> dict[str, str]:
     return out
 
 
+# Axes whose values are checked together (a run's length in samples, its delay, its controller's
+# build); every other axis is checked on its own, one value at a time.
+COUPLED = ("controller", "command", "ts", "duration", "omega", "zeta", "belief", "delay", "drive")
+MAX_DRAWS_CHECKED = 2_000  # monte-carlo: the draws checked when the spec is read (besides each axis' bounds)
+
+
+def checked_run_ids(spec: SweepSpec) -> list[int]:
+    """The runs whose RunSpecs are built when the spec is read: they hold every value of every axis.
+
+    A grid: every combination of the coupled axes (:data:`COUPLED` and ``design.*``, whose checks
+    involve each other: whole periods, the delay against the run's length, the controller's build),
+    and each value of every other axis with the rest at their first value. A monte-carlo sweep: its
+    first :data:`MAX_DRAWS_CHECKED` draws. Computed from the axes' sizes, never by listing the runs.
+    """
+    if spec.mode != "grid":
+        return spec.run_ids()[:MAX_DRAWS_CHECKED]
+    sizes = [len(v) for v in spec.axes.values()]
+    strides = _suffix_products(sizes)
+    coupled = [i for i, name in enumerate(spec.axes) if name in COUPLED or name.startswith("design.")]
+    ids = {0}
+    combos = [0]
+    for i in coupled:
+        combos = [base + k * strides[i] for base in combos for k in range(sizes[i])]
+    ids.update(combos)
+    for i in range(len(sizes)):
+        if i not in coupled:
+            ids.update(k * strides[i] for k in range(sizes[i]))
+    return sorted(ids)
+
+
 def _check_runs(spec: SweepSpec) -> None:
-    """Build every run's RunSpec (and each distinct controller once), naming the first bad one."""
+    """Build the RunSpecs of :func:`checked_run_ids` (and each distinct controller once), naming the first bad one."""
     built: set[tuple] = set()
-    for run_id in spec.run_ids():
+    for run_id in checked_run_ids(spec):
         values = spec.axis_values(run_id)
         try:
             run = spec.run_spec(run_id)
             key = (run.controller, run.command, run.ts, run.omega, run.zeta, run.belief, repr(run.design))
             if key not in built:
                 build_controller(run)
+                if spec.engine == "compiled" and compiled_problem(run) is None:
+                    raise AmfcPinError(f"controller {run.controller!r} (this design) has no compiled step;"
+                                       " give engine = \"auto\" or \"pinocchio\"")  # fmt: skip
                 built.add(key)
         except AmfcPinError as exc:
             shown = ", ".join(f"{k} = {v!r}" for k, v in values.items())
@@ -555,6 +640,7 @@ def records(spec: SweepSpec, rows: Iterable[dict[str, str]]) -> list[RunRecord]:
         joints = by_run[run_id]
         diverged = joints[0]["status"] != "ok"
         values = {column_name(a): joints[0][column_name(a)] for a in spec.axes}
+        values.setdefault("controller", spec.controllers()[0])  # a fixed controller: the figures group by it too
         error = None if diverged else max(float(j["max_error_deg"]) for j in joints)
         torque = None if diverged else max(float(j["max_abs_torque_nm"]) for j in joints)
         out.append(RunRecord(run_id, values, diverged, error, torque))

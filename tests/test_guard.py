@@ -1,0 +1,262 @@
+"""One output guard for every command: no output replaces an input, a spec is copied byte for byte,
+a write-protected file is refused, a trailing ``/`` is a folder, and a refusal makes nothing.
+
+Each case runs ``amfc-pin`` in this process (:mod:`inprocess`) and checks the exit code, the one
+stderr line, and that every file that existed before is byte-identical afterwards.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+from inprocess import refused, run
+
+from amfc_pin import puma600_urdf_path
+from amfc_pin.errors import AmfcPinError
+from amfc_pin.study import sweep
+
+from cli_helpers import assert_kept, snapshot
+
+TINY = """name = "tiny"
+mode = "grid"
+
+[fixed]
+duration = 0.05
+
+[axes]
+payload = [0.0]
+"""
+CRLF = TINY.replace("\n", "\r\n").encode("utf-8")
+
+
+@pytest.fixture
+def work(tmp_path: Path) -> Path:
+    """A folder with a user's files: a URDF, a CRLF sweep spec, an output folder holding copies of them."""
+    urdf = puma600_urdf_path().read_bytes()
+    (tmp_path / "r3.urdf").write_bytes(urdf)
+    (tmp_path / "spec.toml").write_bytes(CRLF)
+    (tmp_path / "o").mkdir()
+    (tmp_path / "o" / "tune.csv").write_bytes(urdf)  # a URDF under an output's name
+    (tmp_path / "o" / "robots.csv").write_bytes(urdf)
+    (tmp_path / "o" / "runs.csv").write_bytes(CRLF)  # a spec under an output's name
+    (tmp_path / "here").symlink_to(".")
+    return tmp_path
+
+
+# --- An output never replaces an input, whatever its name -----------------------------------------
+
+INPUT_AS_OUTPUT = [
+    (["tune", "--controller", "amfc", "--budget", "10", "--torque-limit", "none", "--robot", "o/tune.csv",
+      "--out", "o"], ["--out tune.csv", "is the input --robot 'o/tune.csv'"]),
+    (["tune", "--controller", "amfc", "--budget", "10", "--torque-limit", "none", "--robot", "here/o/tune.csv",
+      "--out", "o"], ["is the input --robot"]),  # through a link
+    (["evaluate", "--robots", "o/robots.csv", "--controllers", "amfc", "--out", "o"],
+     ["--out robots.csv", "is the input --robots 'o/robots.csv'"]),
+    (["sweep", "o/runs.csv", "--out", "o", "--workers", "1"], ["--out runs.csv", "is the input SPEC.toml"]),
+    (["sweep", "o/runs.csv", "--out", "here/o", "--workers", "1"], ["is the input SPEC.toml"]),
+    (["simulate", "--robot", "r3.urdf", "--duration", "0.01", "--csv", "here/r3.urdf"], ["is the input --robot"]),
+    (["compare", "--robot", "r3.urdf", "--duration", "0.01", "--controllers", "amfc", "--out", "./r3.urdf"],
+     ["is the input --robot"]),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("args", "needles"), INPUT_AS_OUTPUT, ids=[" ".join(a)[:70] for a, _ in INPUT_AS_OUTPUT])
+def test_an_output_that_would_replace_an_input_is_refused(args: list[str], needles: list[str], work: Path) -> None:
+    before = snapshot(work)
+    refused(run(*args, "--quiet", cwd=work), *needles)
+    assert snapshot(work) == before
+
+
+def test_a_hard_link_of_an_input_is_the_input(work: Path) -> None:
+    os.link(work / "r3.urdf", work / "o" / "copy.csv")
+    before = snapshot(work)
+    refused(run("simulate", "--robot", "r3.urdf", "--duration", "0.01", "--csv", "o/copy.csv", cwd=work),
+            "is the input --robot")  # fmt: skip
+    assert snapshot(work) == before
+
+
+def test_every_write_is_checked_against_the_declared_inputs(tmp_path: Path) -> None:
+    from amfc_pin.report.files import protected, write_csv
+
+    (tmp_path / "in.urdf").write_text("kept\n")
+    with protected([("--robot", str(tmp_path / "in.urdf"))]):
+        with pytest.raises(AmfcPinError, match="is the input --robot"):
+            write_csv(tmp_path / "sub" / ".." / "in.urdf", ["a"], [[1]])
+        write_csv(tmp_path / "other.csv", ["a"], [[1]])
+    assert (tmp_path / "in.urdf").read_text() == "kept\n"
+    write_csv(tmp_path / "in.urdf", ["a"], [[1]])  # outside the block: an ordinary file again
+    assert (tmp_path / "in.urdf").read_text() == "a\n1\n"
+
+
+# --- A sweep spec is copied byte for byte, and never rewritten --------------------------------------
+
+
+def test_a_crlf_spec_is_copied_byte_for_byte(work: Path) -> None:
+    result = run("sweep", "spec.toml", "--out", "new", "--workers", "1", "--quiet", cwd=work)
+    assert result.returncode == 0, result.stderr
+    assert (work / "new" / "spec.toml").read_bytes() == CRLF
+
+
+@pytest.mark.parametrize(("spec", "out"), [("o2/spec.toml", "o2"), ("./spec.toml", "."), ("spec.toml", "here"),
+                                           ("here/o2/spec.toml", "o2")])  # fmt: skip
+def test_a_spec_that_is_the_outputs_spec_toml_is_left_as_it_is(spec: str, out: str, work: Path) -> None:
+    (work / "o2").mkdir()
+    (work / "o2" / "spec.toml").write_bytes(CRLF)
+    os.chmod(work / "o2" / "spec.toml", 0o640)
+    inode = os.stat(work / spec).st_ino
+    before = snapshot(work)
+    result = run("sweep", spec, "--out", out, "--workers", "1", "--quiet", cwd=work)
+    assert result.returncode == 0, result.stderr
+    assert (work / spec).read_bytes() == CRLF
+    assert os.stat(work / spec).st_ino == inode  # not replaced through a rename either
+    assert_kept(before, work)
+    assert (work / out / "runs.csv").is_file()
+
+
+# --- A file the user could not open for writing is refused ------------------------------------------
+
+
+@pytest.fixture
+def read_only(work: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """``work/base.toml``, mode 0444; as root (who may write anything) ``os.access`` answers as for a user."""
+    target = work / "base.toml"
+    target.write_text("a user's read-only file\n")
+    target.chmod(0o444)
+    if os.geteuid() == 0:
+        real = os.access
+
+        def access(path: object, mode: int, *args: object, **kwargs: object) -> bool:
+            if mode & os.W_OK and os.path.isfile(path) and not os.stat(path).st_mode & 0o222:  # type: ignore[arg-type]
+                return False
+            return real(path, mode, *args, **kwargs)  # type: ignore[arg-type]
+
+        monkeypatch.setattr(os, "access", access)
+    return target
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["simulate", "--duration", "0.01", "--csv", "base.toml"],
+        ["simulate", "--duration", "0.01", "--plot", "here/base.toml"],
+        ["opcount", "--robots", "puma600", "--out", "base.toml"],
+    ],
+    ids=["simulate --csv", "simulate --plot through a link", "opcount --out"],
+)
+def test_a_write_protected_file_is_refused_not_replaced(args: list[str], work: Path, read_only: Path) -> None:
+    before = snapshot(work)
+    refused(run(*args, cwd=work), "cannot be opened for writing")
+    assert snapshot(work) == before
+    assert read_only.stat().st_mode & 0o777 == 0o444
+
+
+def test_a_write_protected_sweep_output_is_refused_before_anything_is_made(work: Path, read_only: Path) -> None:
+    (work / "s").mkdir()
+    os.rename(read_only, work / "s" / "summary.csv")
+    before = snapshot(work)
+    refused(run("sweep", "spec.toml", "--out", "s", "--workers", "1", cwd=work), "--out summary.csv",
+            "cannot be opened for writing")  # fmt: skip
+    assert snapshot(work) == before
+
+
+# --- A trailing slash is a folder; an empty path is refused -----------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [
+        (["payload-estimate", "--duration", "0.05", "--out", "pe/"], ["--out 'pe/'", "names a folder"]),
+        (["payload-estimate", "--duration", "0.05", "--csv", "pe/"], ["--csv 'pe/'", "names a folder"]),
+        (["payload-estimate", "--duration", "0.05", "--out", "new/"], ["--out 'new/'", "names a folder"]),
+        (["simulate", "--duration", "0.01", "--plot", "new/"], ["--plot 'new/'", "names a folder"]),
+        (["opcount", "--robots", "puma600", "--plot", "pe/"], ["--plot 'pe/'", "names a folder"]),
+    ],
+    ids=lambda v: " ".join(v) if isinstance(v, list) and v and v[0].startswith(("p", "s", "o")) else None,
+)
+def test_a_trailing_slash_names_a_folder_in_every_file_option(args: list[str], needles: list[str], work: Path) -> None:
+    (work / "pe").mkdir()
+    before = snapshot(work)
+    refused(run(*args, cwd=work), *needles)
+    assert snapshot(work) == before  # no file named pe or new, no folder new/
+
+
+EMPTY = [
+    ["simulate", "--duration", "0.01", "--csv", ""],
+    ["compare", "--duration", "0.01", "--controllers", "amfc", "--out", ""],
+    ["payload-estimate", "--duration", "0.05", "--out", ""],
+    ["opcount", "--robots", "puma600", "--out", ""],
+    ["reproduce", "--duration", "0.01", "--out", ""],
+    ["tune", "--controller", "amfc", "--budget", "10", "--out", ""],
+    ["evaluate", "--controllers", "amfc", "--out", ""],
+    ["sweep", "spec.toml", "--out", ""],
+]
+
+
+@pytest.mark.parametrize("args", EMPTY, ids=[a[0] for a in EMPTY])
+def test_an_empty_output_path_is_refused(args: list[str], work: Path) -> None:
+    before = snapshot(work)
+    refused(run(*args, cwd=work), "is empty")
+    assert snapshot(work) == before
+
+
+# --- Nothing is made before a refusal ---------------------------------------------------------------
+
+
+def test_a_budget_below_one_generation_is_refused_before_the_folder_exists(work: Path) -> None:
+    from amfc_pin.cli.main import MIN_BUDGET
+    from amfc_pin.study.tune import POPULATION
+
+    assert MIN_BUDGET == POPULATION
+    before = snapshot(work)
+    refused(run("tune", "--controller", "amfc", "--budget", "9", "--out", "tuneout", cwd=work), "--budget", "≥ 10")
+    assert snapshot(work) == before
+    help_text = run("tune", "--help", cwd=work).stdout
+    assert "at least 10" in " ".join(help_text.split())
+
+
+def test_a_sweep_that_fails_before_its_first_run_ends_makes_no_folder(
+    work: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import amfc_pin.report.sweeps as sweeps
+
+    def failing(spec: object, chunk: object) -> list:
+        raise AmfcPinError("the first run could not start")
+
+    monkeypatch.setattr(sweeps, "run_chunk", failing)
+    before = snapshot(work)
+    refused(run("sweep", "spec.toml", "--out", "s", "--workers", "1", cwd=work), "could not start")
+    assert snapshot(work) == before  # no s/, no spec.toml, sweep.json or parts/
+
+
+def test_a_sweep_refused_for_its_folder_makes_nothing_in_it(work: Path) -> None:
+    (work / "s").mkdir()
+    (work / "s" / "sweep.json").write_text("{}\n")
+    before = snapshot(work)
+    refused(run("sweep", "spec.toml", "--out", "s", "--workers", "1", cwd=work), "already holds a sweep")
+    assert snapshot(work) == before
+
+
+def test_a_million_run_grid_is_answered_within_a_second() -> None:
+    values = ", ".join(f"{i * 1e-4:g}" for i in range(100))
+    axes = "".join(f"{name} = [{values}]\n" for name in ("noise_q", "noise_qd", "model_error"))
+    text = f"[fixed]\nduration = 0.05\n[axes]\n{axes}"
+    start = time.perf_counter()
+    spec = sweep.parse(text)
+    elapsed = time.perf_counter() - start
+    assert spec.total == 1_000_000
+    assert len(sweep.checked_run_ids(spec)) == 1 + 3 * 99  # every value of each axis, not every run
+    assert elapsed < 1.0, elapsed
+    start = time.perf_counter()
+    with pytest.raises(AmfcPinError, match="2,000,000 runs; at most 1,000,000"):
+        sweep.parse(text + "payload = [0.0, 1.0]\n")
+    assert time.perf_counter() - start < 1.0
+
+
+def test_a_refused_engine_makes_nothing(work: Path) -> None:
+    (work / "full.toml").write_text('engine = "compiled"\n[fixed]\nduration = 0.05\n[axes]\n"design.form" = ["full"]\n')
+    before = snapshot(work)
+    refused(run("sweep", "full.toml", "--out", "s", "--workers", "1", cwd=work), "no compiled step", "engine")
+    assert snapshot(work) == before

@@ -1,0 +1,89 @@
+"""Messages name what the user typed, and a hostile environment is one line, exit 2, never a traceback."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+from pathlib import Path
+
+import pytest
+from inprocess import Run, refused, run
+
+from amfc_pin.cli.entry import main
+
+from cli_helpers import cli, snapshot
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [
+        (["--q=0,1"], ["--q: Q position weight must be > 0"]),
+        (["--f", "-5"], ["--f: AMFC design matrix F must be positive definite"]),
+        (["--f-prime", "-5"], ["--f-prime: AMFC design matrix F'"]),
+        (["--controller", "computed-torque", "--kp", "-1"], ["--kp must be finite and > 0"]),
+        (["--controller", "passivity", "--lambda", "-1"], ["--lambda"]),
+    ],
+    ids=["--q", "--f", "--f-prime", "--kp", "--lambda"],
+)
+def test_a_design_option_is_named_as_typed(args: list[str], needles: list[str], tmp_path: Path) -> None:
+    line = refused(run("simulate", "--duration", "0.01", *args, cwd=tmp_path), *needles)
+    assert "q_weights" not in line and "f_prime" not in line
+
+
+def test_a_setting_at_fault_beside_a_design_option_is_not_blamed_on_it(tmp_path: Path) -> None:
+    line = refused(run("simulate", "--duration", "0.6", "--ts", "0.3", "--f", "4000", cwd=tmp_path), "too coarse")
+    assert "--f" not in line  # ω·Ts is at fault, whatever F is
+
+
+def _in_a_deleted_folder(tmp_path: Path, *args: str) -> Run:
+    gone = tmp_path / "gone"
+    gone.mkdir()
+    here = os.getcwd()
+    out, err = io.StringIO(), io.StringIO()
+    os.chdir(gone)
+    try:
+        gone.rmdir()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = main(list(args))
+    finally:
+        os.chdir(here)
+    return Run(code, out.getvalue(), err.getvalue())
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["simulate", "--duration", "0.01", "--csv", "x.csv"],
+        ["compare", "--duration", "0.01", "--controllers", "amfc", "--out", "sub/x.csv"],
+        ["tune", "--controller", "amfc", "--budget", "10", "--out", "rel"],
+        ["reproduce", "--duration", "0.01", "--out", "results"],
+    ],
+    ids=["simulate --csv", "compare --out", "tune --out", "reproduce --out"],
+)
+def test_a_relative_output_after_the_current_folder_was_deleted_is_one_line(args: list[str], tmp_path: Path) -> None:
+    before = snapshot(tmp_path)
+    refused(_in_a_deleted_folder(tmp_path, *args), "the current folder no longer exists")
+    assert snapshot(tmp_path) == {**before}
+
+
+def test_an_absolute_output_after_the_current_folder_was_deleted_is_written(tmp_path: Path) -> None:
+    result = _in_a_deleted_folder(tmp_path, "simulate", "--duration", "0.01", "--csv", str(tmp_path / "x.csv"))
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "x.csv").is_file()
+
+
+@pytest.mark.parametrize("value", ["0", "-2", "two", ""])
+def test_a_numba_thread_count_numba_refuses_is_one_line_before_numba_is_imported(
+    value: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("NUMBA_NUM_THREADS", value)
+    refused(run("simulate", "--duration", "0.01", cwd=tmp_path), f"NUMBA_NUM_THREADS={value!r}", "≥ 1")
+
+
+def test_numba_num_threads_0_in_a_fresh_process_is_one_line(tmp_path: Path) -> None:
+    proc = cli("simulate", "--duration", "0.01", "--csv", "x.csv", cwd=tmp_path, env={"NUMBA_NUM_THREADS": "0"})
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.startswith("amfc-pin: error: NUMBA_NUM_THREADS='0'"), proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert not (tmp_path / "x.csv").exists()
