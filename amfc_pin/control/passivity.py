@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio
 
+from ..validate import instance
 from . import registry
 from .kernels import damped, damped_difference_call, sliding_reference, sliding_reference_halves_call
 from .reference import ReferenceModel, ReferenceTrajectory
@@ -114,6 +115,10 @@ class PassivityController(LawTracker):
         self, trajectory: ReferenceTrajectory, model: pinocchio.Model, gains: PassivityGains | None = None,
         record: bool = True,
     ) -> None:  # fmt: skip
+        instance(trajectory, "trajectory", ReferenceTrajectory, "a ReferenceTrajectory")
+        instance(model, "model", pinocchio.Model, "a pinocchio.Model (the believed model)")
+        instance(gains, "gains", PassivityGains, "a PassivityGains", optional=True)
+        instance(record, "record", bool, "True or False")
         self.gains = gains or PassivityGains()
         super().__init__(trajectory, PassivityLaw(model, trajectory.model, self.gains), record)
 

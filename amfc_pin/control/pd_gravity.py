@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio
 
+from ..validate import instance
 from . import registry
 from .kernels import pd_gravity, pd_gravity_call
 from .reference import ReferenceModel, ReferenceTrajectory
@@ -113,6 +114,10 @@ class PdGravityController(LawTracker):
         self, trajectory: ReferenceTrajectory, model: pinocchio.Model, gains: PdGravityGains | None = None,
         record: bool = True,
     ) -> None:  # fmt: skip
+        instance(trajectory, "trajectory", ReferenceTrajectory, "a ReferenceTrajectory")
+        instance(model, "model", pinocchio.Model, "a pinocchio.Model (the believed model)")
+        instance(gains, "gains", PdGravityGains, "a PdGravityGains", optional=True)
+        instance(record, "record", bool, "True or False")
         self.gains = gains or PdGravityGains()
         super().__init__(trajectory, PdGravityLaw(model, trajectory.model, self.gains), record)
 

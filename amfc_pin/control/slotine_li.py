@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio
 
 from ..errors import AmfcPinError
-from ..validate import finite_number
+from ..validate import finite_number, float_array, instance
 from . import registry
 from .kernels import damped, sliding_reference, sliding_reference_halves_call, slotine_li_law_call
 from .reference import ReferenceModel, ReferenceTrajectory
@@ -181,6 +181,12 @@ class SlotineLiController(LawTracker):
         self, trajectory: ReferenceTrajectory, model: pinocchio.Model, gains: SlotineLiGains | None = None,
         theta0: np.ndarray | None = None, record: bool = True,
     ) -> None:  # fmt: skip
+        instance(trajectory, "trajectory", ReferenceTrajectory, "a ReferenceTrajectory")
+        instance(model, "model", pinocchio.Model, "a pinocchio.Model (the believed model)")
+        instance(gains, "gains", SlotineLiGains, "a SlotineLiGains", optional=True)
+        instance(record, "record", bool, "True or False")
+        if theta0 is not None:
+            theta0 = float_array(theta0, "theta0 (θ̂(0))")
         self.gains = gains or SlotineLiGains()
         super().__init__(trajectory, SlotineLiLaw(model, trajectory.model, self.gains, theta0), record)
 

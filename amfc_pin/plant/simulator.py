@@ -12,13 +12,15 @@ import pinocchio
 from ..control.base import Controller
 from ..errors import AmfcPinError, SimulationDiverged
 from ..jit import MAT, VEC, entry_point, njit
-from ..validate import finite_number, integer, short, whole_periods
+from ..validate import finite_number, instance, integer, short, whole_periods
 from .conditions import Sensor, measure_call
 from .drive import Drive
 
 DEFAULT_TS = 1e-3  # [s] sampling period (issue: Ts = 1 ms by default; the paper gives none)
 DEFAULT_Q_BOUND = 4 * math.pi  # [rad] |q| past two turns from zero is called a divergence
 MAX_SAMPLES = 200_000  # duration / Ts above this is refused: ~1.3 kB of arrays and logs per sample, ~3 s per run
+MAX_SUBSTEPS = 1_000  # RK4 steps per sampling period above this are refused
+MAX_RK4_STEPS = 10 * MAX_SAMPLES  # samples × substeps above this are refused: ~1 min of ABA at most
 
 
 @dataclass(frozen=True)
@@ -181,21 +183,29 @@ def simulate(
             "controller must implement the Controller protocol (name, reset, step, logs),"
             f" got {type(controller).__name__}"
         )
-    ts = finite_number(ts, "Ts [s]", minimum=0.0, strict=True)
-    duration = finite_number(duration, "duration [s]", minimum=0.0, strict=True)
-    substeps = integer(substeps, "substeps", minimum=1)
-    q_bound = finite_number(q_bound, "q bound [rad]", minimum=0.0, strict=True)
+    ts = finite_number(ts, "Ts [s]", minimum=0.0, strict=True, exact=True)
+    duration = finite_number(duration, "duration [s]", minimum=0.0, strict=True, exact=True)
+    substeps = integer(substeps, "substeps", minimum=1, maximum=MAX_SUBSTEPS)
+    instance(drive, "drive", Drive, "a Drive (amfc_pin.plant.drive.drive('puma560'))", optional=True)
+    instance(sensor, "sensor", Sensor, "a Sensor (amfc_pin.plant.conditions.sensor(...))", optional=True)
+    q_bound = finite_number(q_bound, "q_bound [rad]", minimum=0.0, strict=True)
     n = model.nv
     if model.nq != n:
         raise AmfcPinError(f"the model has nq = {model.nq}, nv = {n}; a model of revolute joints (nq = nv) is needed")
     q = _joint_vector(q0, n, "q0 (initial positions [rad])")
     qd = np.zeros(n) if qd0 is None else _joint_vector(qd0, n, "qd0 (initial velocities [rad/s])")
     steps = whole_periods(duration, ts, MAX_SAMPLES)
+    if steps * substeps > MAX_RK4_STEPS:
+        raise AmfcPinError(f"{steps:,} samples × substeps {substeps} is {steps * substeps:,} RK4 steps;"
+                           f" at most {MAX_RK4_STEPS:,} are accepted")  # fmt: skip
     limit = None
     if torque_limit is not None:
-        limit = np.array(torque_limit, dtype=float).reshape(-1)
+        try:
+            limit = np.array(torque_limit, dtype=float).reshape(-1)
+        except (TypeError, ValueError, OverflowError):
+            raise AmfcPinError(f"torque_limit needs {n} numbers > 0 [N·m] or None, got {short(torque_limit)}") from None
         if limit.shape != (n,) or not np.all(limit > 0.0):
-            raise AmfcPinError(f"torque limit needs {n} values > 0 [N·m] (inf for none), got {limit.tolist()}")
+            raise AmfcPinError(f"torque_limit needs {n} values > 0 [N·m] (inf for none), got {limit.tolist()}")
     friction = None
     if drive is not None and drive.has_friction:
         friction = drive.friction_parameters()

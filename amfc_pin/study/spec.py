@@ -27,7 +27,7 @@ from ..plant.conditions import sensor as make_sensor
 from ..plant.drive import DRIVES, Drive
 from ..plant.drive import drive as make_drive
 from ..plant.puma600 import load_puma600
-from ..plant.simulator import DEFAULT_TS, MAX_SAMPLES, SimulationResult, simulate
+from ..plant.simulator import DEFAULT_TS, MAX_RK4_STEPS, MAX_SAMPLES, MAX_SUBSTEPS, SimulationResult, simulate
 from ..validate import choice, finite_number, integer, whole_periods
 
 DEFAULT_DURATION = 4.0  # [s] run length per command (issue 3; the paper leaves it open)
@@ -106,7 +106,7 @@ class RunSpec:
     def __post_init__(self) -> None:
         entry = registry.get(self.controller)
         choice(self.command, "command", COMMANDS)
-        choice(self.belief, "believed model", BELIEFS)
+        choice(self.belief, "belief (believed model)", BELIEFS)
         arm = self.arm
         if self.robot != PUMA:
             if self.urdf is not None:
@@ -119,20 +119,20 @@ class RunSpec:
             if self.robot == PUMA and self.payload_frame != arm.tool_frame:
                 raise AmfcPinError(f"--payload-frame: the PUMA's payload sits at {arm.tool_frame!r}; a payload frame"
                                    " is for other arms")  # fmt: skip
-            check_frame(arm, self.payload_frame)
+            _check_payload_frame(arm, self.payload_frame)
         finite_number(self.payload, "payload [kg]", minimum=0.0)
-        finite_number(self.ts, "Ts [s]", minimum=0.0, strict=True)
-        finite_number(self.duration, "duration [s]", minimum=0.0, strict=True)
-        finite_number(self.zeta, "ζ (damping ratio)", minimum=0.0, strict=True)
+        finite_number(self.ts, "Ts [s]", minimum=0.0, strict=True, exact=True)
+        finite_number(self.duration, "duration [s]", minimum=0.0, strict=True, exact=True)
+        finite_number(self.zeta, "zeta ζ (damping ratio)", minimum=0.0, strict=True)
         if self.omega is not None:
-            finite_number(self.omega, "ω [rad/s]", minimum=0.0, strict=True)
+            finite_number(self.omega, "omega ω [rad/s]", minimum=0.0, strict=True)
         if self.design is not None and not isinstance(self.design, entry.design_type):
             raise AmfcPinError(
                 f"the design of {self.controller} must be a {entry.design_type.__name__},"
                 f" got {type(self.design).__name__}"
             )
         if self.substeps is not None:
-            integer(self.substeps, "substeps (or None)", minimum=1)
+            integer(self.substeps, "substeps (or None)", minimum=1, maximum=MAX_SUBSTEPS)
         choice(self.drive, "drive", DRIVES)
         for name in ("start", "goal", "torque_limit"):
             value = getattr(self, name)
@@ -158,7 +158,11 @@ class RunSpec:
         error = finite_number(self.model_error, "model_error [-]", minimum=0.0)
         if error > MAX_MODEL_ERROR:
             raise AmfcPinError(f"model_error must be ≤ {MAX_MODEL_ERROR:g} (relative), got {error:g}")
-        whole_periods(self.duration, self.ts, MAX_SAMPLES)
+        steps = whole_periods(self.duration, self.ts, MAX_SAMPLES)
+        if self.delay >= steps:
+            raise AmfcPinError(f"delay must be below the run's {steps:,} samples (duration / Ts), got {self.delay}")
+        if self.substeps is not None and steps * self.substeps > MAX_RK4_STEPS:
+            raise AmfcPinError(f"substeps {self.substeps} × {steps:,} samples is more than {MAX_RK4_STEPS:,} RK4 steps")
 
     @property
     def arm(self) -> Robot:
@@ -235,6 +239,17 @@ class RunSpec:
     def replace(self, **changes: Any) -> RunSpec:
         """A copy with ``changes``, checked again."""
         return dataclasses.replace(self, **changes)
+
+
+def _check_payload_frame(arm: Robot, frame: str) -> None:
+    """Refuse a payload frame ``arm`` does not have on a joint, listing every frame it accepts."""
+    model = arm.model
+    accepted = [f.name for f in model.frames if f.parentJoint > 0]
+    if frame in accepted or frame == arm.tool_frame:
+        check_frame(arm, frame)
+        return
+    raise AmfcPinError(f"--payload-frame: robot {arm.name!r} has no frame {frame!r} on its joints; accepted:"
+                       f" {', '.join(dict.fromkeys(accepted))} (the default is {arm.tool_frame})")  # fmt: skip
 
 
 def _check_inside_limits(pose: np.ndarray, arm: Robot, name: str) -> None:
