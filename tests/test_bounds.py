@@ -137,3 +137,34 @@ def test_the_accepted_payload_frames_are_listed_completely_and_each_is_accepted(
     assert set(listed) == set(on_joints)
     for frame in listed:
         RunSpec("amfc", robot="ur5", payload_frame=frame, duration=0.01)  # every listed frame is accepted
+
+
+# --- Counts on the command line ---------------------------------------------------------------------
+
+
+def test_the_clis_bounds_are_the_librarys() -> None:
+    from amfc_pin.cli import main
+
+    assert main.MAX_RUNS == sweep.MAX_RUNS
+    assert main.MAX_SEED == 2**32 - 1  # scipy.optimize.differential_evolution's largest seed
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [
+        (["tune", "--seed", str(2**32)], ["--seed takes a whole number from 0 to 4,294,967,295"]),
+        (["tune", "--budget", "1000001"], ["--budget takes a whole number from 10 to 100,000"]),
+        (["tune", "--workers", "1000000000"], ["--workers takes a whole number from 1 to 1,024"]),
+        (["evaluate", "--workers", "0"], ["--workers"]),
+        (["sweep", "robustness", "--out", "s", "--workers", "99999"], ["--workers"]),
+        (["sweep", "robustness", "--out", "s", "--samples", "1000001"], ["--samples"]),
+        (["sweep", "robustness", "--out", "s", "--limit", "1" * 5000], ["--limit", "..."]),
+    ],
+    ids=["seed", "budget", "tune workers", "evaluate workers", "sweep workers", "samples", "a 5000-digit limit"],
+)
+def test_a_count_beyond_its_bound_is_refused_before_anything_is_made(
+    args: list[str], needles: list[str], tmp_path: Path
+) -> None:
+    line = refused(run(*args, cwd=tmp_path), *needles)
+    assert len(line) < 300
+    assert snapshot(tmp_path) == {}

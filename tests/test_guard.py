@@ -211,7 +211,9 @@ def test_a_budget_below_one_generation_is_refused_before_the_folder_exists(work:
 
     assert MIN_BUDGET == POPULATION
     before = snapshot(work)
-    refused(run("tune", "--controller", "amfc", "--budget", "9", "--out", "tuneout", cwd=work), "--budget", "≥ 10")
+    refused(
+        run("tune", "--controller", "amfc", "--budget", "9", "--out", "tuneout", cwd=work), "--budget", "from 10 to"
+    )
     assert snapshot(work) == before
     help_text = run("tune", "--help", cwd=work).stdout
     assert "at least 10" in " ".join(help_text.split())
@@ -260,3 +262,44 @@ def test_a_refused_engine_makes_nothing(work: Path) -> None:
     before = snapshot(work)
     refused(run("sweep", "full.toml", "--out", "s", "--workers", "1", cwd=work), "no compiled step", "engine")
     assert snapshot(work) == before
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="needs root, to make a root-owned file and run as nobody")
+def test_as_another_user_a_root_owned_read_only_file_is_refused_not_replaced() -> None:
+    import pwd
+    import subprocess
+    import sys
+    import tempfile
+
+    from cli_helpers import amfc_pin_executable
+
+    nobody = pwd.getpwnam("nobody")
+    folder = Path(tempfile.mkdtemp(prefix="amfc-pin-guard-"))
+    try:
+        folder.chmod(0o777)  # nobody may write the folder, so the rename would succeed
+        (folder / "base.toml").write_text("root's read-only file\n")
+        (folder / "base.toml").chmod(0o444)
+        before = snapshot(folder)
+
+        def demote() -> None:
+            os.setgid(nobody.pw_gid)
+            os.setuid(nobody.pw_uid)
+
+        env = dict(os.environ, HOME=str(folder / "home"), PYTHONWARNINGS="error")
+        try:
+            subprocess.run([*amfc_pin_executable(), "--version"], cwd=folder, capture_output=True, timeout=60,
+                           env=env, preexec_fn=demote, check=True)  # fmt: skip
+        except (PermissionError, subprocess.CalledProcessError):
+            pytest.skip("nobody cannot run this interpreter here (it lives in a folder only root may enter)")
+        proc = subprocess.run([*amfc_pin_executable(), "simulate", "--duration", "0.01", "--csv", "base.toml"],
+                              cwd=folder, capture_output=True, text=True, timeout=120, env=env,
+                              preexec_fn=demote)  # fmt: skip
+        assert proc.returncode == 2, (proc.returncode, proc.stderr, sys.executable)
+        assert proc.stderr.startswith("amfc-pin: error: --csv 'base.toml' exists and cannot be opened for writing")
+        assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+        assert snapshot(folder) == before
+        assert (folder / "base.toml").stat().st_uid == 0
+    finally:
+        import shutil
+
+        shutil.rmtree(folder)

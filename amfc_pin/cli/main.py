@@ -33,7 +33,7 @@ from ..study.paper_study import (
     tracking_rows,
 )
 from ..study.spec import BELIEFS, DEFAULT_DURATION, RunSpec, build_controller, joint_metrics, run
-from ..validate import choice, finite_number
+from ..validate import choice, finite_number, short
 from . import commands
 
 T = TypeVar("T")
@@ -41,6 +41,10 @@ DEFAULT_OUT = Path("results")
 DEFAULT_TUNE_OUT = Path("tune")
 DEFAULT_EVALUATE_OUT = Path("evaluate")
 MIN_BUDGET = 10  # tune's smallest budget: one generation of study.tune.POPULATION designs
+MAX_BUDGET = 100_000  # tune's largest: 600,000 closed-loop runs per controller
+MAX_SEED = 2**32 - 1  # scipy's differential_evolution takes seeds below 2**32
+MAX_WORKERS = 1_024  # processes of a pool or a local cluster
+MAX_RUNS = 1_000_000  # runs of a sweep (study.sweep.MAX_RUNS)
 
 EPILOG = commands.EPILOG
 _Parser = commands.Parser
@@ -420,11 +424,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", default="puma600", metavar="NAME|PATH",
                    help="the arm to tune on (puma600; see simulate --help)")  # fmt: skip
     p.add_argument("--drive", default="ideal", help="drive train: ideal|puma560 (ideal)")
-    p.add_argument("--budget", type=_count("--budget", MIN_BUDGET), default=None,
+    p.add_argument("--budget", type=_count("--budget", MIN_BUDGET, MAX_BUDGET), default=None,
                    help=f"designs per controller, each on the 6 training runs, at least {MIN_BUDGET}"
                         " (one generation) (120)")  # fmt: skip
-    p.add_argument("--seed", type=_count("--seed", 0), default=None, help="optimizer seed (1983)")
-    p.add_argument("--workers", type=_count("--workers"), default=None, help="processes (one per core)")
+    p.add_argument("--seed", type=_count("--seed", 0, MAX_SEED), default=None, help="optimizer seed (1983)")
+    p.add_argument("--workers", type=_count("--workers", 1, MAX_WORKERS), default=None, help="processes (one per core)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     p = sub.add_parser("evaluate", help=commands.COMMANDS["evaluate"])
@@ -437,7 +441,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robots", type=_arm_list, default=None, metavar="NAME|PATH[,…]",
                    help="evaluate on each of these arms, one folder each in --out, and robots.csv (the PUMA alone,"
                         " its files in --out)")  # fmt: skip
-    p.add_argument("--workers", type=_count("--workers"), default=None, help="processes (one per core)")
+    p.add_argument("--workers", type=_count("--workers", 1, MAX_WORKERS), default=None, help="processes (one per core)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     p = sub.add_parser("sweep", help=commands.COMMANDS["sweep"])
@@ -447,16 +451,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output folder: runs.csv, summary.csv, summary.png")  # fmt: skip
     p.add_argument(
         "--workers",
-        type=_count("--workers"),
+        type=_count("--workers", 1, MAX_WORKERS),
         default=None,
         help="worker processes of a local Dask cluster, one per core by default; 1 runs in this process",
     )
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run on the existing Dask cluster at ADDRESS (tcp://HOST:PORT) instead")  # fmt: skip
     p.add_argument("--resume", action="store_true", help="run only the runs missing from --out, then merge")
-    p.add_argument("--limit", type=_count("--limit"), default=None,
+    p.add_argument("--limit", type=_count("--limit", 1, MAX_RUNS), default=None,
                    help="run only this many of the run ids, spread evenly (a small-size check)")  # fmt: skip
-    p.add_argument("--samples", type=_count("--samples"), default=None, help="monte-carlo: this many samples instead")
+    p.add_argument("--samples", type=_count("--samples", 1, MAX_RUNS), default=None,
+                   help="monte-carlo: this many samples instead")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     return parser
 
@@ -501,14 +506,19 @@ def _folder(flag: str) -> Callable[[str], Path]:
     return _argument(parse)
 
 
-def _count(flag: str, minimum: int = 1) -> Callable[[str], int]:
+def _count(flag: str, minimum: int = 1, maximum: int | None = None) -> Callable[[str], int]:
+    """A whole number from ``minimum`` to ``maximum`` (None: no bound)."""
+    accepted = f"≥ {minimum}" if maximum is None else f"from {minimum} to {maximum:,}"
+
     def parse(text: str) -> int:
         try:
-            value = int(text)
+            value = int(text) if len(text) <= 40 else None
         except ValueError:
-            raise AmfcPinError(f"{flag} takes a whole number ≥ {minimum}, got {text!r}") from None
-        if value < minimum:
-            raise AmfcPinError(f"{flag} takes a whole number ≥ {minimum}, got {value}")
+            value = None
+        if value is None:
+            raise AmfcPinError(f"{flag} takes a whole number {accepted}, got {short(text)}")
+        if value < minimum or (maximum is not None and value > maximum):
+            raise AmfcPinError(f"{flag} takes a whole number {accepted}, got {short(value)}")
         return value
 
     return _argument(parse)
