@@ -168,3 +168,20 @@ def test_a_count_beyond_its_bound_is_refused_before_anything_is_made(
     line = refused(run(*args, cwd=tmp_path), *needles)
     assert len(line) < 300
     assert snapshot(tmp_path) == {}
+
+
+def test_a_late_monte_carlo_draw_a_run_refuses_stops_the_sweep_in_one_line_its_parts_kept(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(sweep, "MAX_DRAWS_CHECKED", 1)  # only the first draw is checked when the spec is read
+    (tmp_path / "mc.toml").write_text('mode = "monte-carlo"\nseed = 7\nsamples = 40\n[fixed]\nduration = 0.01\n'
+                                      "[axes]\npayload = {normal = [1.0, 0.5]}\n")  # fmt: skip
+    spec = sweep.parse((tmp_path / "mc.toml").read_text())
+    draws = [spec.axis_values(i)["payload"] for i in range(40)]
+    first_bad = next(i for i, d in enumerate(draws) if d < 0)
+    assert first_bad == 25  # seed 7: draw 25 is the first negative payload
+    refused(run("sweep", "mc.toml", "--out", "s", "--workers", "1", cwd=tmp_path), "run 25", "payload [kg]")
+    parts = sorted((tmp_path / "s" / "parts").glob("part-*.csv"))
+    assert [p.name for p in parts] == ["part-00000000-00000009.csv", "part-00000010-00000019.csv"]  # chunks of 10
+    resumed = run("sweep", "mc.toml", "--out", "s", "--workers", "1", "--resume", cwd=tmp_path)
+    refused(resumed, "run 25")  # the same run refused again, the kept parts not run twice

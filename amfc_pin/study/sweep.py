@@ -500,7 +500,7 @@ def _figure(figure: dict[str, Any], axes: dict[str, Any]) -> dict[str, str]:
 # Axes whose values are checked together (a run's length in samples, its delay, its controller's
 # build); every other axis is checked on its own, one value at a time.
 COUPLED = ("controller", "command", "ts", "duration", "omega", "zeta", "belief", "delay", "drive")
-MAX_DRAWS_CHECKED = 2_000  # monte-carlo: the draws checked when the spec is read (besides each axis' bounds)
+MAX_DRAWS_CHECKED = 1_000  # monte-carlo: the draws checked when the spec is read (besides each axis' bounds)
 
 
 def checked_run_ids(spec: SweepSpec) -> list[int]:
@@ -555,7 +555,12 @@ def run_rows(spec: SweepSpec, run_id: int) -> list[tuple[object, ...]]:
     """The runs.csv rows of run ``run_id`` (one per joint): a pure function of (spec, run id)."""
     values = spec.axis_values(run_id)
     seed = spec.run_seed(run_id)
-    outcome = run_outcome(spec.run_spec(run_id), spec.engine)
+    try:
+        run = spec.run_spec(run_id)
+    except AmfcPinError as exc:  # a monte-carlo draw beyond those checked when the spec was read
+        shown = ", ".join(f"{k} = {v!r}" for k, v in values.items())
+        raise AmfcPinError(f"sweep: run {run_id} ({shown}) cannot run: {exc}") from None
+    outcome = run_outcome(run, spec.engine)
     shown = [_shown(values[a]) for a in spec.axes]
     metrics = outcome.metrics or [None] * 3
     rows = []
