@@ -143,3 +143,20 @@ def test_none_for_the_model_names_the_model(name: str) -> None:
         kind(_TRAJECTORY, None)
     with pytest.raises(AmfcPinError, match="trajectory must be a ReferenceTrajectory"):
         kind(None, _MODEL)
+
+
+@pytest.mark.parametrize(
+    ("bad", "word"),
+    [
+        ({"torque_limit": "x"}, "torque_limit"),
+        ({"drive": "puma560"}, "drive"),
+        ({"sensor": 5}, "sensor"),
+        ({"substeps": 2**40}, "substeps"),
+    ],
+    ids=["torque_limit='x'", "drive='puma560'", "sensor=5", "substeps=2**40"],
+)
+def test_the_campaigns_simulate_calls_name_their_argument(bad: dict[str, Any], word: str) -> None:
+    with pytest.raises(AmfcPinError) as caught:
+        _simulate(**bad)
+    assert type(caught.value) is AmfcPinError
+    assert str(caught.value).startswith(word), str(caught.value)
