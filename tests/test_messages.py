@@ -87,3 +87,12 @@ def test_numba_num_threads_0_in_a_fresh_process_is_one_line(tmp_path: Path) -> N
     assert proc.stderr.startswith("amfc-pin: error: NUMBA_NUM_THREADS='0'"), proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert not (tmp_path / "x.csv").exists()
+
+
+@pytest.mark.parametrize("variable", ["NUMBA_OPT", "NUMBA_DISABLE_JIT"])
+def test_a_numba_variable_numba_cannot_parse_is_one_line_not_its_warning(variable: str, tmp_path: Path) -> None:
+    proc = cli("simulate", "--duration", "0.01", "--csv", "x.csv", cwd=tmp_path, env={variable: "x"})
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr == f"amfc-pin: error: {variable}='x': numba cannot read this value; give one it accepts," \
+                          f" or unset {variable}\n"  # fmt: skip
+    assert not (tmp_path / "x.csv").exists()

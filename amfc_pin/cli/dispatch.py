@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import warnings  # loaded by Python at start-up: costs nothing
 
 from ..errors import AmfcPinError, ExitCode
 from .commands import COMMANDS, light_parser
@@ -31,6 +32,19 @@ def environment_problem() -> str | None:
     return None
 
 
+_NUMBA_UNPARSED = r"Environment variable '\w+' is defined but its associated value"
+
+
+def _unparsed(warning: str) -> str:
+    """The warning numba gives of an environment variable it cannot parse, as one line."""
+    import re
+
+    found = re.match(r"Environment variable '(\w+)' is defined but its associated value '(.*?)' could not", warning)
+    if found is None:
+        return " ".join(warning.split("\n", 1)[0].split())
+    return f"{found[1]}={found[2]!r}: numba cannot read this value; give one it accepts, or unset {found[1]}"
+
+
 def run_cli(argv: list[str] | None = None) -> int:
     """Parse ``argv`` and run the command; returns the exit code (:func:`amfc_pin.cli.main.run_cli`).
 
@@ -49,8 +63,14 @@ def run_cli(argv: list[str] | None = None) -> int:
         # middle of an extension's initialization can leave it half set up, and the interpreter's
         # clean-up then crashes (a SIGSEGV seen once in ~750 SIGTERMs). So a signal during these imports
         # (~0.5 s) is recorded, and raised when they are done.
-        with signals.deferred():
-            from .main import run_cli as full
+        with signals.deferred(), warnings.catch_warnings():
+            # numba warns, with a traceback, of a NUMBA_* variable it cannot parse, and goes on without it
+            warnings.filterwarnings("error", message=_NUMBA_UNPARSED, category=RuntimeWarning)
+            try:
+                from .main import run_cli as full
+            except RuntimeWarning as exc:
+                print(f"amfc-pin: error: {_unparsed(str(exc))}", file=sys.stderr)
+                return ExitCode.BAD_INPUT
 
         return full(argv)
     try:
