@@ -185,3 +185,12 @@ def test_a_late_monte_carlo_draw_a_run_refuses_stops_the_sweep_in_one_line_its_p
     assert [p.name for p in parts] == ["part-00000000-00000009.csv", "part-00000010-00000019.csv"]  # chunks of 10
     resumed = run("sweep", "mc.toml", "--out", "s", "--workers", "1", "--resume", cwd=tmp_path)
     refused(resumed, "run 25")  # the same run refused again, the kept parts not run twice
+
+
+def test_a_sensors_delay_of_at_least_the_runs_samples_is_refused_by_simulate(model, ctrl) -> None:
+    from amfc_pin.plant.conditions import sensor
+
+    with pytest.raises(AmfcPinError, match=r"sensor\.delay .* from 0 to 9"):
+        simulate(model, ctrl, 0.01, np.zeros(3), sensor=sensor(3, 10, delay=10))
+    result = simulate(model, ctrl, 0.01, np.zeros(3), sensor=sensor(3, 10, delay=9))
+    assert result.t.shape == (11,)

@@ -214,9 +214,11 @@ def simulate(
         if not np.allclose(np.asarray(model.armature), drive.armature, rtol=0, atol=0):
             raise AmfcPinError(f"the model's armature is not drive {drive.name!r}'s; apply the drive to the model")
     if sensor is not None:
-        if sensor.noise.shape != (2, steps + 1, n):
+        integer(sensor.delay, "sensor.delay [samples] (below the run's samples)", minimum=0, maximum=max(0, steps - 1))
+        finite_number(sensor.quantum, "sensor.quantum [rad]", minimum=0.0)
+        if not isinstance(sensor.noise, np.ndarray) or sensor.noise.shape != (2, steps + 1, n):
             raise AmfcPinError(
-                f"the sensor's noise has shape {sensor.noise.shape}; this run needs (2, {steps + 1}, {n})"
+                f"the sensor's noise has shape {np.shape(sensor.noise)}; this run needs (2, {steps + 1}, {n})"
             )
         measured_q, measured_qd = np.empty((steps + 1, n)), np.empty((steps + 1, n))
         noise, quantum, delay = sensor.noise, float(sensor.quantum), int(sensor.delay)
