@@ -178,8 +178,10 @@ def prepare_outputs(
 
     Every check runs before anything is created, folders included, so a refused command leaves
     the disk as it was. Refused: an output that names an input or another output (through links
-    and ``..``); a name ending in ``/`` (a folder); an existing folder, link or device; a folder
-    that cannot be created or written. Then the folders are made (and removed again if one
+    and ``..``); a name ending in ``/`` (a folder); an existing folder, link or device; an existing
+    file the user could not open for writing (``os.access``: the rename would replace it all the
+    same); a relative path once the current folder was deleted; a folder that cannot be created
+    or written. Then the folders are made (and removed again if one
     cannot be), and what killed runs left of these reports is removed
     (:func:`remove_stale_temporaries`).
 
