@@ -303,3 +303,16 @@ def test_as_another_user_a_root_owned_read_only_file_is_refused_not_replaced() -
         import shutil
 
         shutil.rmtree(folder)
+
+
+def test_a_scheduler_that_cannot_be_reached_makes_nothing(work: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import dask.distributed
+
+    def unreachable(address: str, **kwargs: object) -> None:
+        raise OSError(f"Timed out trying to connect to {address}")
+
+    monkeypatch.setattr(dask.distributed, "Client", unreachable)
+    before = snapshot(work)
+    refused(run("sweep", "spec.toml", "--out", "s", "--scheduler", "tcp://127.0.0.1:1", cwd=work),
+            "cannot reach the Dask scheduler")  # fmt: skip
+    assert snapshot(work) == before  # no s/: the folder waits for the cluster to hold the runs
