@@ -21,6 +21,7 @@ import pinocchio
 from ..dynamics.adaptive import A_WIDTH, passivity_torque
 from ..dynamics.chain import extract, pack
 from ..jit import njit
+from ..validate import instance
 from . import registry
 from .kernels import damped, damped_difference_call, sliding_reference, sliding_reference_halves_call
 from .reference import ReferenceModel, ReferenceTrajectory
@@ -123,6 +124,10 @@ class PassivityController(LawTracker):
         self, trajectory: ReferenceTrajectory, model: pinocchio.Model, gains: PassivityGains | None = None,
         record: bool = True,
     ) -> None:  # fmt: skip
+        instance(trajectory, "trajectory", ReferenceTrajectory, "a ReferenceTrajectory")
+        instance(model, "model", pinocchio.Model, "a pinocchio.Model (the believed model)")
+        instance(gains, "gains", PassivityGains, "a PassivityGains", optional=True)
+        instance(record, "record", bool, "True or False")
         self.gains = gains or PassivityGains()
         super().__init__(trajectory, PassivityLaw(model, trajectory.model, self.gains), record)
 

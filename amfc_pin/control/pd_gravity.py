@@ -16,6 +16,7 @@ import numpy as np
 import pinocchio
 
 from ..dynamics.chain import extract, pack, work_size
+from ..validate import instance
 from . import registry
 from .kernels import pd_gravity, pd_gravity_call, pd_gravity_step
 from .reference import ReferenceModel, ReferenceTrajectory
@@ -114,6 +115,10 @@ class PdGravityController(LawTracker):
         self, trajectory: ReferenceTrajectory, model: pinocchio.Model, gains: PdGravityGains | None = None,
         record: bool = True,
     ) -> None:  # fmt: skip
+        instance(trajectory, "trajectory", ReferenceTrajectory, "a ReferenceTrajectory")
+        instance(model, "model", pinocchio.Model, "a pinocchio.Model (the believed model)")
+        instance(gains, "gains", PdGravityGains, "a PdGravityGains", optional=True)
+        instance(record, "record", bool, "True or False")
         self.gains = gains or PdGravityGains()
         super().__init__(trajectory, PdGravityLaw(model, trajectory.model, self.gains), record)
 

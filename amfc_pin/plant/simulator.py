@@ -10,7 +10,7 @@ import pinocchio
 
 from ..control.base import Controller
 from ..errors import AmfcPinError, SimulationDiverged
-from ..validate import finite_number, integer, short, whole_periods
+from ..validate import finite_number, instance, integer, short, whole_periods
 from .conditions import Sensor
 from .drive import Drive
 from .kernels import friction_call, rk4_finish_call, rk4_stage_call, saturate_call, sense_call
@@ -18,6 +18,8 @@ from .kernels import friction_call, rk4_finish_call, rk4_stage_call, saturate_ca
 DEFAULT_TS = 1e-3  # [s] sampling period, our default (the paper gives none)
 DEFAULT_Q_BOUND = 4 * math.pi  # [rad] |q| past two turns from zero is called a divergence
 MAX_SAMPLES = 200_000  # duration / Ts above this is refused: ~1.3 kB of arrays and logs per sample, ~3 s per run
+MAX_SUBSTEPS = 1_000  # RK4 steps per sampling period above this are refused
+MAX_RK4_STEPS = 10 * MAX_SAMPLES  # samples × substeps above this are refused: ~1 min of ABA at most
 
 
 @dataclass(frozen=True)
@@ -137,21 +139,29 @@ def simulate(
             "controller must implement the Controller protocol (name, reset, step, logs),"
             f" got {type(controller).__name__}"
         )
-    ts = finite_number(ts, "Ts [s]", minimum=0.0, strict=True)
-    duration = finite_number(duration, "duration [s]", minimum=0.0, strict=True)
-    substeps = integer(substeps, "substeps", minimum=1)
-    q_bound = finite_number(q_bound, "q bound [rad]", minimum=0.0, strict=True)
+    ts = finite_number(ts, "Ts [s]", minimum=0.0, strict=True, exact=True)
+    duration = finite_number(duration, "duration [s]", minimum=0.0, strict=True, exact=True)
+    substeps = integer(substeps, "substeps", minimum=1, maximum=MAX_SUBSTEPS)
+    instance(drive, "drive", Drive, "a Drive (amfc_pin.plant.drive.drive('puma560'))", optional=True)
+    instance(sensor, "sensor", Sensor, "a Sensor (amfc_pin.plant.conditions.sensor(...))", optional=True)
+    q_bound = finite_number(q_bound, "q_bound [rad]", minimum=0.0, strict=True)
     n = model.nv
     if model.nq != n:
         raise AmfcPinError(f"the model has nq = {model.nq}, nv = {n}; a model of revolute joints (nq = nv) is needed")
     q = _joint_vector(q0, n, "q0 (initial positions [rad])")
     qd = np.zeros(n) if qd0 is None else _joint_vector(qd0, n, "qd0 (initial velocities [rad/s])")
     steps = whole_periods(duration, ts, MAX_SAMPLES)
+    if steps * substeps > MAX_RK4_STEPS:
+        raise AmfcPinError(f"{steps:,} samples × substeps {substeps} is {steps * substeps:,} RK4 steps;"
+                           f" at most {MAX_RK4_STEPS:,} are accepted")  # fmt: skip
     limit = None
     if torque_limit is not None:
-        limit = np.array(torque_limit, dtype=float).reshape(-1)
+        try:
+            limit = np.array(torque_limit, dtype=float).reshape(-1)
+        except (TypeError, ValueError, OverflowError):
+            raise AmfcPinError(f"torque_limit needs {n} numbers > 0 [N·m] or None, got {short(torque_limit)}") from None
         if limit.shape != (n,) or not np.all(limit > 0.0):
-            raise AmfcPinError(f"torque limit needs {n} values > 0 [N·m] (inf for none), got {limit.tolist()}")
+            raise AmfcPinError(f"torque_limit needs {n} values > 0 [N·m] (inf for none), got {limit.tolist()}")
     friction = None
     if drive is not None and drive.has_friction:
         friction = drive.friction_parameters()
@@ -160,9 +170,11 @@ def simulate(
         if not np.allclose(np.asarray(model.armature), drive.armature, rtol=0, atol=0):
             raise AmfcPinError(f"the model's armature is not drive {drive.name!r}'s; apply the drive to the model")
     if sensor is not None:
-        if sensor.noise.shape != (2, steps + 1, n):
+        integer(sensor.delay, "sensor.delay [samples] (below the run's samples)", minimum=0, maximum=max(0, steps - 1))
+        finite_number(sensor.quantum, "sensor.quantum [rad]", minimum=0.0)
+        if not isinstance(sensor.noise, np.ndarray) or sensor.noise.shape != (2, steps + 1, n):
             raise AmfcPinError(
-                f"the sensor's noise has shape {sensor.noise.shape}; this run needs (2, {steps + 1}, {n})"
+                f"the sensor's noise has shape {np.shape(sensor.noise)}; this run needs (2, {steps + 1}, {n})"
             )
         noise = np.ascontiguousarray(sensor.noise, dtype=np.float64)
         quantum, delay = float(sensor.quantum), int(sensor.delay)
