@@ -68,7 +68,7 @@ def extract(model: pinocchio.Model) -> ChainArrays:
         The arrays, copies (later changes to ``model`` do not reach them).
 
     Raises:
-        ValueError: naming the first joint that is not a 1-dof revolute joint of a serial chain, or
+        AmfcPinError: naming the first joint that is not a 1-dof revolute joint of a serial chain, or
             for a model whose gravity has an angular part.
     """
     n = model.njoints - 1
@@ -85,7 +85,7 @@ def extract(model: pinocchio.Model) -> ChainArrays:
             )
         if kind not in REVOLUTE_JOINT_TYPES or joint.nq != 1 or joint.nv != 1:
             raise AmfcPinError(
-                f"joint {name!r} is {kind} (nq={joint.nq}, nv={joint.nv}); only 1-dof revolute joints"
+                f"joint {name!r} is {kind} (nq={joint.nq}, nv={joint.nv}), not revolute; only 1-dof revolute joints"
                 f" ({', '.join(REVOLUTE_JOINT_TYPES)}) are accepted"
             )
         data = joint.createData()

@@ -42,7 +42,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 import pinocchio
 
-from ..errors import AmfcPinError
+from ..dynamics.chain import ChainArrays, extract
 from .counting import cos, sin
 from .spatial import ZERO, Mat, Scalar, Vec
 from .spatial import add as _add
@@ -58,10 +58,7 @@ from .spatial import rotate_z as _rotate_z
 from .spatial import rz_t as _rz_t
 from .spatial import scalars as _scalars
 
-__all__ = ["ZERO", "Chain", "Link", "chain_from_model", "crba", "nonlinear_effects", "rnea"]
-
-
-AXIS_TOLERANCE = 1e-12  # |S_linear| and ||S_angular| - 1| above this: not a revolute joint (float rounding)
+__all__ = ["ZERO", "Chain", "Link", "chain_from_arrays", "chain_from_model", "crba", "nonlinear_effects", "rnea"]
 
 
 @dataclass(frozen=True)
@@ -140,60 +137,53 @@ def _axis_frame(axis: np.ndarray) -> np.ndarray:
     return pinocchio.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), axis).matrix()
 
 
-def _joint_axis(model: pinocchio.Model, k: int) -> np.ndarray:
-    joint = model.joints[k]
-    name = model.names[k]
-    if model.parents[k] != k - 1:
-        raise AmfcPinError(f"joint {name!r} hangs from joint {model.parents[k]}, not {k - 1}; a serial chain is needed")
-    if joint.nq != 1 or joint.nv != 1:
-        raise AmfcPinError(
-            f"joint {name!r} ({joint.shortname()}) has nq={joint.nq}, nv={joint.nv}; need a revolute joint"
-        )
-    data = joint.createData()
-    joint.calc(data, np.zeros(1))
-    s = np.asarray(data.S).reshape(6)
-    if np.linalg.norm(s[:3]) > AXIS_TOLERANCE or abs(np.linalg.norm(s[3:]) - 1.0) > AXIS_TOLERANCE:
-        raise AmfcPinError(f"joint {name!r} ({joint.shortname()}) is not revolute; only revolute joints are accepted")
-    return s[3:] / np.linalg.norm(s[3:])
-
-
 def chain_from_model(model: pinocchio.Model) -> Chain:
     """The chain constants of a Pinocchio model (done once, offline; no per-step work).
+
+    Reads the model through :func:`amfc_pin.dynamics.chain.extract` and re-expresses each link in the
+    frame turned so that its joint axis is z.
 
     Raises:
         AmfcPinError: unless the model is a serial chain of 1-dof revolute joints about fixed axes.
     """
-    n = model.njoints - 1
-    if n < 1 or model.nq != n or model.nv != n:
-        raise AmfcPinError(f"model {model.name!r} has nq={model.nq}, nv={model.nv} for {n} joints; need 1-dof joints")
-    armature = np.asarray(model.armature, dtype=float)
-    frames = [np.eye(3)] + [_axis_frame(_joint_axis(model, k)) for k in range(1, n + 1)]
-    masses = [model.inertias[k].mass for k in range(1, n + 1)]
+    return chain_from_arrays(extract(model))
+
+
+def chain_from_arrays(arrays: ChainArrays) -> Chain:
+    """The counted form of a chain's constants, each link frame turned so that its joint axis is z.
+
+    Args:
+        arrays: The chain in Pinocchio's joint frames, from :func:`amfc_pin.dynamics.chain.extract`.
+
+    Returns:
+        Float constants; :meth:`Chain.map` turns them into counting scalars.
+    """
+    n = arrays.n
+    frames = [np.eye(3)] + [_axis_frame(arrays.axis[k] / np.linalg.norm(arrays.axis[k])) for k in range(n)]
+    masses = [arrays.mass[k] for k in range(n)]
     links = []
     for k in range(1, n + 1):
-        placement = model.jointPlacements[k]
         q_parent, q_self = frames[k - 1], frames[k]
-        inertia = model.inertias[k]
-        m = float(inertia.mass)
-        c = q_self.T @ inertia.lever
-        i_c = q_self.T @ inertia.inertia @ q_self
+        m = float(arrays.mass[k - 1])
+        c = q_self.T @ arrays.com[k - 1]
+        i_c = q_self.T @ arrays.inertia[k - 1] @ q_self
         cx = pinocchio.skew(c)
         links.append(
             Link(
-                rotation=_rows(q_parent.T @ placement.rotation @ q_self),
-                translation=_vec(q_parent.T @ placement.translation),
+                rotation=_rows(q_parent.T @ arrays.rotation[k - 1] @ q_self),
+                translation=_vec(q_parent.T @ arrays.translation[k - 1]),
                 mass=m,
                 com=_vec(c),
                 inertia_com=_rows(i_c),
                 first_moment=_vec(m * c),
                 inertia_origin=_rows(i_c - m * cx @ cx),
                 subtree_mass=float(sum(masses[k - 1 :])),
-                armature=float(armature[k - 1]),
+                armature=float(arrays.armature[k - 1]),
             )
         )
-    gravity_root = np.asarray(links[0].rotation).T @ -np.asarray(model.gravity.linear)
+    gravity_root = np.asarray(links[0].rotation).T @ -arrays.gravity
     axis_frames = tuple(_rows(frame) for frame in frames[1:])
-    return Chain(tuple(links), _vec(gravity_root), bool(np.any(armature != 0.0)), axis_frames)
+    return Chain(tuple(links), _vec(gravity_root), bool(np.any(arrays.armature != 0.0)), axis_frames)
 
 
 def _com_acceleration(link: Link, lin: Vec, ang: Vec, acc_lin: Vec, acc_ang: Vec) -> Vec:
