@@ -22,7 +22,7 @@ OMEGA = {"step": 3.0, "ramp": 5.0}  # [rad/s] ω_i, item (3)
 Q_POSITION_WEIGHT = 10.0
 Q_VELOCITY_WEIGHT = 1.0
 
-# Section II computes K_y, K_r at a "typical position" and does not say which. Ours (issue 3's choice):
+# Section II computes K_y, K_r at a "typical position" and does not say which. Ours (a choice):
 # the midpoint of the paper's motion, (-90°, -157.5°, 112.5°).
 TYPICAL_POSE_DEG = (-90.0, -157.5, 112.5)  # [deg]
 

@@ -50,7 +50,7 @@ def test_simulator(benchmark, controller: str) -> None:
         benchmark.extra_info["real_time_factor"] = SIMULATED_S / benchmark.stats.stats.median
 
 
-# How the closed-loop cost grows with n (issue 12): the same 1000 sampling periods on a 6-, a 7- and a
+# How the closed-loop cost grows with n: the same 1000 sampling periods on a 6-, a 7- and a
 # 12-joint arm, each controller with its default (scaled) design, the arm's rated payload (1 kg on the
 # chain, which has none). The generated chain-12 runs at Ts = 0.1 ms, where the AMFC's fixed gains
 # (from D_ii at the typical pose) are stable on it; at 1 ms they are not (docs/methods.md).

@@ -1,11 +1,11 @@
-"""Sweep speed (issue 13): one compiled four-second PUMA AMFC run, and batches of them on 1 and 2 workers.
+"""Sweep speed: one compiled four-second PUMA AMFC run, and batches of them on 1 and 2 workers.
 
 ``compiled-loop``: :func:`amfc_pin.engine.loop.run_compiled` of the 5-kg step (metrics only), whose
 result is checked against the Pinocchio path's. ``sweep``: :data:`RUNS` four-second runs with payloads
 spread over 0 … 10 kg (:func:`amfc_pin.study.sweep.run_chunk`, so each run builds its controller and
 plant as a sweep does), in this process (1 worker) and on a ``LocalCluster`` of 2 single-threaded
 worker processes (started, and warmed up, outside the timer). Each row's ``runs_per_s`` and
-``real_time_per_core`` are the figures the README sets beside issue 13's targets.
+``real_time_per_core`` are the figures the README sets beside its speed targets.
 """
 
 from __future__ import annotations

@@ -140,7 +140,7 @@ def held_out() -> str:
 
 
 def goal() -> str:
-    """Issue 10's goal, read off the held-out summary: the AMFC's worst error against the best baseline's."""
+    """The held-out goal, read off the held-out summary: the AMFC's worst error against the best baseline's."""
     rows = [r for r in read(DOCS / "evaluate" / "summary.csv") if r["scenarios"] != "0"]
     lines = []
     for drive in dict.fromkeys(r["drive"] for r in rows):
@@ -166,7 +166,7 @@ def _wall_medians() -> list[float]:
 
 
 def speed() -> str:
-    """Issue 13's speed targets beside one bench run (docs/results/bench.csv) and farm-bench's medians."""
+    """The speed targets beside one bench run (docs/results/bench.csv) and farm-bench's medians."""
     rows = read(DOCS / "results" / "bench.csv")
     sim = {r["controller"]: float(r["real_time_factor"]) for r in rows
            if r["benchmark"] == "simulator" and r["robot"] == "puma600"}  # fmt: skip
@@ -197,7 +197,7 @@ def speed() -> str:
 
 
 def robots() -> str:
-    """Issue 12: the held-out table on each arm (docs/evaluate/robots/robots.csv), ideal drive, rated limits."""
+    """The held-out table on each arm (docs/evaluate/robots/robots.csv), ideal drive, rated limits."""
     rows = read(DOCS / "evaluate" / "robots" / "robots.csv")
     head = ("| robot | held-out payloads [kg] | controller | feasible: n | worst [deg] | median [deg] | peak |u| [N·m]"
             " | infeasible: n | worst [deg] | median [deg] | peak |u| [N·m] |")  # fmt: skip
@@ -226,7 +226,7 @@ SIMULATOR_STEPS = 1000  # sampling periods of every simulator benchmark call (be
 
 
 def scaling() -> str:
-    """Issue 12: the closed loop's cost per sampling period against n, from one bench run (docs/results/bench.csv)."""
+    """The closed loop's cost per sampling period against n, from one bench run (docs/results/bench.csv)."""
     rows = [r for r in read(DOCS / "results" / "bench.csv") if r["benchmark"] == "simulator"]
     robots = list(dict.fromkeys((r["robot"], int(r["n"])) for r in rows))
     controllers = list(dict.fromkeys(r["controller"] for r in rows))

@@ -11,7 +11,7 @@ from ..errors import AmfcPinError
 from ..validate import finite_number, integer, short
 from .kernels import reference_update_call
 
-MAX_OMEGA_TS = 0.5  # ω·Ts above this samples the model too coarsely to call it continuous (issue 5)
+MAX_OMEGA_TS = 0.5  # [-] ω·Ts above this samples the model too coarsely to call it continuous (a choice)
 
 
 class ReferenceModel:

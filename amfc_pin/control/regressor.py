@@ -70,7 +70,7 @@ def slotine_li_regressor(
 def slotine_li_regressor_direct(
     model: pinocchio.Model, data: pinocchio.Data, q: np.ndarray, qd: np.ndarray, qd_r: np.ndarray, qdd_r: np.ndarray
 ) -> np.ndarray:
-    """Y(q,0,q̈_r) + ½[Y(q,q̇+q̇_r,0) - Y(q,q̇,0) - Y(q,q̇_r,0)] + ½Y(q,0,0): issue 11's five-call form."""
+    """Y(q,0,q̈_r) + ½[Y(q,q̇+q̇_r,0) - Y(q,q̇,0) - Y(q,q̇_r,0)] + ½Y(q,0,0): the five-call form."""
     z = np.zeros_like(q)
 
     def y(v: np.ndarray, a: np.ndarray) -> np.ndarray:

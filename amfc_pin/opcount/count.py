@@ -39,8 +39,8 @@ from .counting import Counted, OpCount, counting, unwrap, wrap
 from .dynamics import ZERO, Chain, chain_from_model, crba, nonlinear_effects, rnea
 from .table import CountRow
 
-COMMAND_STEP = 0.1  # [rad] command r = typical pose + this, for checkable values only (issue 4's choice)
-SAMPLE_SEED = 0  # seed of the sample state (issue 4's choice; counts do not depend on it)
+COMMAND_STEP = 0.1  # [rad] command r = typical pose + this, for checkable values only (a choice; counts do not depend on it)
+SAMPLE_SEED = 0  # seed of the sample state (a choice; counts do not depend on it)
 
 
 class CountedChain:

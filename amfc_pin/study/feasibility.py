@@ -2,7 +2,7 @@
 
 Any controller that tracked the reference exactly would apply this torque; so a motion whose need
 exceeds the torque limit cannot be tracked by any controller, and tracking quality and graceful
-saturation are two different questions (issue 10). Computed with the *true* plant: the payload and
+saturation are two different questions. Computed with the *true* plant: the payload and
 the drive train (rotor inertia and friction) included.
 """
 
@@ -13,7 +13,7 @@ import pinocchio
 
 from .spec import RunSpec
 
-FEASIBLE_SHARE = 0.8  # issue 10: a scenario is feasible when its need is ≤ 80 % of the limit on every joint
+FEASIBLE_SHARE = 0.8  # [-] a choice: a scenario is feasible when its need is ≤ 80 % of the limit on every joint
 
 
 def nominal_torque(spec: RunSpec) -> np.ndarray:
