@@ -39,7 +39,7 @@ from .counting import Counted, OpCount, counting, unwrap, wrap
 from .dynamics import ZERO, Chain, chain_from_model, crba, nonlinear_effects, rnea
 from .table import CountRow
 
-COMMAND_STEP = 0.1  # [rad] command r = typical pose + this, for checkable values only (a choice; counts do not depend on it)
+COMMAND_STEP = 0.1  # [rad] command r = typical pose + this, for checkable values only (a choice; counts ignore it)
 SAMPLE_SEED = 0  # seed of the sample state (a choice; counts do not depend on it)
 
 
