@@ -1,13 +1,7 @@
 """amfc-pin: Kim & Shin's adaptive model following control (1983) of the PUMA 600, on Pinocchio.
 
-The Python API (docs/api.md): :func:`run` a :class:`RunSpec` to get a :class:`RunResult`;
-:func:`controllers`, :func:`robots` and :func:`load_tuned` say what there is; :func:`compare`,
-:func:`evaluate` and :func:`sweep` run batches. The names below are imported on first use, so that
-``import amfc_pin`` (and the ``amfc-pin`` console script's start-up) stays light; ``dir(amfc_pin)``
-lists them. The package's rooms, from the bottom up: ``errors``, ``validate``,
-``paper`` and ``jit`` (shared by all), :mod:`~amfc_pin.control`, :mod:`~amfc_pin.plant`,
-:mod:`~amfc_pin.opcount`, :mod:`~amfc_pin.study`, :mod:`~amfc_pin.report`, :mod:`~amfc_pin.bench`,
-:mod:`~amfc_pin.cli`; each imports only from the rooms below it.
+The Python API (docs/api.md): :func:`run` a :class:`RunSpec` to get a :class:`RunResult`. The names
+below are imported on first use, so ``import amfc_pin`` stays light; the rooms: docs/architecture.md.
 """
 
 from __future__ import annotations

@@ -1,21 +1,7 @@
 """Compiled kernels: the one decorator every kernel uses, numba's types for their arrays, their entry points.
 
-Every kernel is decorated with :func:`njit`: numba's ``njit(cache=True)``, so the compiled code is
-stored beside the source (or in the user's cache) and later runs start fast. Where numba can write
-no cache at all (a read-only installation whose user has a read-only home, as on shared and cluster
-machines), numba refuses ``cache=True`` with "cannot cache function"; :func:`njit` then compiles the
-kernel in memory instead: the start is slower (each run compiles again), and nothing fails. It does
-not point numba at a temporary folder instead: a cache in a shared ``/tmp`` could be planted by
-another user (numba's cache files are pickles), and a private one would outlive the run.
-
-Hot loops call each kernel through the compiled entry point of its one signature (float64,
-C-contiguous arrays). It skips the dispatcher's type resolution, which costs about 40 ns per array
-argument on every call and would otherwise be most of a sub-microsecond step. Every kernel gets
-the same treatment, so the comparison stays fair. An entry point does not check its arguments: the
-callers pass only their own C-contiguous float64 buffers.
-
-With ``NUMBA_DISABLE_JIT=1`` (numba's debugging switch) nothing is compiled: a kernel is its plain
-Python function and its entry point is that function, giving the same numbers, only slower.
+:func:`njit` is numba's ``njit(cache=True)``, compiling in memory where no cache can be written; hot
+loops call each kernel's compiled entry point, which skips type resolution. docs/architecture.md.
 """
 
 from __future__ import annotations

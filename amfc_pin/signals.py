@@ -1,21 +1,7 @@
 """SIGINT and SIGTERM, recorded so that none is lost: the CLI's handler and the checks at safe points.
 
-Python runs a signal handler between two bytecodes of whatever code is running, and the exception
-it raises can land inside a library's callback (llvmlite's and ctypes' callbacks, importlib,
-``__del__``), which prints "Exception ignored" and carries on. So the handler first *records* the
-signal, then raises :class:`KeyboardInterrupt` (SIGINT) or :class:`Terminated` (SIGTERM) to stop
-the work at once. If that exception is swallowed, the record stays: :func:`check`, called at every
-safe point (after the imports, at each run of a grid, right before each report is renamed into
-place, at the end of a command), raises it again. A run that received a signal therefore ends with
-130 or 143 and never replaces an output after the signal arrived.
-
-The handler raises only once per run: a second signal (Ctrl-C then SIGTERM at once) is recorded,
-never raised in the middle of the clean-up of the first. Inside :func:`deferred` (the few lines
-that create, write and rename a report's temporary file) signals are only recorded, and raised
-when the block ends.
-
-Only the console script installs the handler (:func:`install`); through the Python API the
-interpreter's own SIGINT handling is untouched and :func:`check` does nothing.
+The handler records a signal, then raises; :func:`check` raises a recorded signal again at each safe
+point, and :func:`deferred` only records. Why and where: docs/architecture.md.
 """
 
 from __future__ import annotations

@@ -1,14 +1,7 @@
 """Passivity-based control: u = M̂ q̈_r + Ĉ q̇_r + ĝ - K_D s on the believed model (Slotine-Li without adaptation).
 
-It separates what adaptation buys from what the structure buys: the same law as
-:mod:`amfc_pin.control.slotine_li` with θ̂ fixed at the believed parameters (Γ = 0).
-
-The step that runs (and is timed): :func:`~amfc_pin.control.kernels.sliding_reference_halves`, two
-``pinocchio.rnea`` calls, RNEA(q, v₊, q̈_r) - RNEA₀(q, v₋, 0) (:mod:`amfc_pin.control.regressor`'s
-identity, RNEA₀ without gravity), and :func:`~amfc_pin.control.kernels.damped_difference`. The step
-that is counted is the one-pass form (:func:`amfc_pin.opcount.adaptive.passivity_torque`, about 1.5
-RNEAs); both give the same torque to rounding (tested). The compiled closed loop runs :func:`passivity_step`,
-the one-pass form compiled (:func:`amfc_pin.dynamics.adaptive.passivity_torque`).
+The timed step is two ``pinocchio.rnea`` calls; the counted and compiled steps are the one-pass form,
+equal to rounding (tested). docs/architecture.md.
 """
 
 from __future__ import annotations

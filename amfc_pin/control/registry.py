@@ -1,22 +1,7 @@
 """The controller registry: each controller module declares itself here once, and every command reads it.
 
-A controller module ends with one :func:`register` call giving a :class:`ControllerType`:
-
-* its name as written in the CSVs;
-* its design: a frozen dataclass with units (the default design is ``design_type()``); a field
-  whose ``metadata`` has a ``flag`` (and ``kind``: ``number``, ``pair`` or ``choice``, with
-  ``choices``) is a command-line option of that controller, and one whose ``metadata`` has
-  ``tune = (low, high)`` is searched by ``amfc-pin tune`` between those bounds, on a log scale (a
-  scalar for every joint);
-* how it is built from a run's description, a :class:`Setup` (the trajectory, the believed model,
-  the typical pose) and a design;
-* its counted step for Table IV: the same algorithm on counting scalars (:class:`CountedDynamics`);
-* its timed step for the benchmarks: the compiled code on preallocated buffers (:class:`TimedStep`).
-
-Importing :mod:`amfc_pin.control` registers the shipped controllers, then those of the installed
-packages' entry points in :data:`PLUGIN_GROUP`. A test, a notebook or a user's module may register
-more; each then takes part in ``compare``, ``opcount`` and ``bench`` (which runs the benchmarks in a
-subprocess: there only controllers of entry points are seen).
+A module ends with one :func:`register` call giving a :class:`ControllerType`; plug-ins register
+through the entry points in :data:`PLUGIN_GROUP`. What an entry holds: docs/architecture.md.
 """
 
 from __future__ import annotations

@@ -1,23 +1,7 @@
 """Slotine-Li's regressor from Pinocchio, and the dynamic parameters θ it multiplies.
 
-Pinocchio's ``computeJointTorqueRegressor(model, data, q, v, a)`` is Y with RNEA(q, v, a) = Y θ, θ
-the stack of ``model.inertias[k].toDynamicParameters()``: per link (m, h_x, h_y, h_z, I_xx, I_xy,
-I_yy, I_xz, I_yz, I_zz), with h = m c [kg·m] and I the rotational inertia about the joint frame's
-origin [kg·m²], in Pinocchio's joint frame. Armature is not a parameter of it.
-
-Slotine-Li needs Y_SL with Y_SL θ = M(q) q̈_r + C(q, q̇) q̇_r + g(q), C Christoffel-consistent (as
-``computeCoriolisMatrix`` gives it). Write RNEA(q, v, a) = M a + c(v) + g with c(v) = C(q, v) v, a
-quadratic form in v. Its polarization B(a, b) = ¼[c(a + b) - c(a - b)] is symmetric and bilinear,
-and since the Christoffel symbols Γ_ijk = ½(∂M_ij/∂q_k + ∂M_ik/∂q_j - ∂M_jk/∂q_i) are symmetric in
-j, k, C(q, q̇) q̇_r = B(q̇, q̇_r). With v₊ = ½(q̇ + q̇_r), v₋ = ½(q̇ - q̇_r), c(v₊) - c(v₋) = B(q̇, q̇_r).
-Hence, with Y₀ the regressor of the same model without gravity (Y₀(q, v, 0) θ = c(v)),
-
-    Y_SL(q, q̇, q̇_r, q̈_r) = Y(q, v₊, q̈_r) - Y₀(q, v₋, 0),
-
-two regressor calls instead of the five of the direct form Y(q, 0, q̈_r) + ½[Y(q, q̇ + q̇_r, 0) -
-Y(q, q̇, 0) - Y(q, q̇_r, 0)] + ½ Y(q, 0, 0). Both hold column by column (each column of Y is the
-dynamics of one unit parameter), so as matrices, not only times θ. The same identity with RNEA in
-place of Y gives the passivity torque from two RNEA calls.
+Y_SL = Y(q, v₊, q̈_r) - Y₀(q, v₋, 0), two regressor calls (v± = ½(q̇ ± q̇_r), Y₀ without gravity),
+checked against the five-call form. The derivation: docs/architecture.md.
 """
 
 from __future__ import annotations

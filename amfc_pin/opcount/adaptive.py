@@ -1,38 +1,7 @@
-"""The new controllers' dynamics as scalar loops on a :class:`~amfc_pin.opcount.dynamics.Chain` (issue 11).
+"""The adaptive controllers' dynamics as scalar loops on a :class:`~amfc_pin.opcount.dynamics.Chain`.
 
-What a careful implementer runs, written out so that counting scalars give Table IV's counts. The
-conventions are :mod:`amfc_pin.opcount.dynamics`'s: link frames turned so that the joint axis is z,
-quantities in link coordinates, one composed rotation per joint, structural :data:`ZERO` for
-entries known to be zero, the root link reduced to its axial moment.
-
-* :func:`gravity`: ĝ(q) = RNEA(q, 0, 0) with structural-zero velocities and accelerations.
-* :func:`passivity_torque`: M(q) q̈_r + C(q, q̇) q̇_r + g(q) in one pass, C Christoffel-consistent
-  (Niemeyer & Slotine's idea: velocities from q̇, reference velocities from q̇_r). Every product
-  that is quadratic in the velocity in RNEA is replaced by its symmetric polarization: the
-  kinematic term v × S q̇ by ½[v_r × S q̇ + v × S q̇_r], the body terms ω × v_c and ω × I_c ω by
-  ½[ω × v_c,r + ω_r × v_c] and ½[ω × I_c ω_r + ω_r × I_c ω]. RNEA's velocity part c(q̇) is a
-  quadratic form; the pass computes its polarization B(q̇, q̇_r), which is C(q, q̇) q̇_r for the
-  Christoffel C (:mod:`amfc_pin.control.regressor`); acceleration and gravity enter as in RNEA.
-* :func:`slotine_li_torque`: Slotine-Li's Y_SL θ̂ and update in O(n), Y never formed — **the form
-  counted as ``slotine-li``**. Per link the body regressor A_k(v, v_r, a_r) (6×10, f_k = A_k θ_k,
-  the polarized body force about the frame origin) gives f_k = A_k θ̂_k, and the torque is the
-  usual backward pass: τ = Σ_k J_kᵀ f_k, so Y's block k is J_kᵀ A_k and (Yᵀ s)_k = A_kᵀ J_k s =
-  A_kᵀ w_k, where w_k = X_k w_λ + S_k s_k is s propagated like a velocity; A_kᵀ w_k is written out
-  as ten numbers.
-* :func:`slotine_li_regressor` and :func:`slotine_li_torque_explicit`: the O(n²) form, Y formed by
-  the recursive regressor (A_k mapped up the chain, ten force transforms per joint pair): what the
-  timed Pinocchio step's shape costs, counted for comparison only.
-
-Parameters live in the turned frames: θ'_k = T_k θ_k (:func:`frame_maps`); the counted code keeps
-θ̂' and uses Γ' = T Γ Tᵀ, which runs exactly Pinocchio's adaptation in the turned coordinates. The
-default Γ (:data:`amfc_pin.control.slotine_li.INERTIA_METRIC_INVERSE`) is invariant under T, so Γ'
-is diagonal on every chain: 10 multiplications per link.
-
-Body force about the frame origin from θ = (m, h, Ī) (Ī about the origin), with ω, v the velocity,
-ω_r, v_r the reference velocity and (α, a) the reference acceleration, β = a + ½(ω × v_r + ω_r × v):
-
-    f_lin = m β + α × h + ½[ω_r (ω·h) + ω (ω_r·h)] - (ω·ω_r) h
-    f_ang = Ī α + ½[ω × Ī ω_r + ω_r × Ī ω] + h × β.
+Passivity's one-pass torque and Slotine-Li's O(n) and O(n²) forms, written out so that counting
+scalars give Table IV's counts. The polarization and the turned-frame parameters: docs/architecture.md.
 """
 
 from __future__ import annotations

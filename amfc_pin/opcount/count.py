@@ -1,22 +1,7 @@
 """Table IV by execution: the operations each registered controller's step makes, counted by running its code.
 
-Every controller's per-step arithmetic runs on counting scalars (:mod:`amfc_pin.opcount.counting`),
-with every input wrapped — state, reference, command, gains, kernel constants, model constants — so
-no work hides in an uncounted constant. Each controller module says what its step is (its registry
-entry's ``count``): for the shipped ones,
-
-* ``amfc``: the decoupled AMFC law alone, :func:`amfc_pin.control.kernels.amfc_law` (its uncompiled
-  ``py_func``: the very lines the compiled step runs);
-* ``amfc-reference-model``: the reference model's update, :func:`amfc_pin.control.kernels.reference_update`
-  (the trajectory generator, counted apart as the paper does);
-* ``computed-torque``: :func:`~amfc_pin.control.kernels.tracking_acceleration` + CRBA + nonLinearEffects
-  (:mod:`amfc_pin.opcount.dynamics`) + :func:`~amfc_pin.control.kernels.mass_times_plus`;
-* ``newton-euler``: :func:`~amfc_pin.control.kernels.tracking_acceleration` + RNEA.
-
-Controllers are built through the registry as a run builds them (ζ = 1, ω = 3 rad/s, Ts = 1 ms; the
-believed model is the robot's own, unloaded; fixed gains at the robot's typical pose). The counts
-do not depend on the state (the code has no data-dependent branch); the state only makes the values
-checkable.
+Every input is wrapped in a counting scalar, so no work hides in an uncounted constant; each registry
+entry's ``count`` says what its step is. docs/architecture.md and docs/methods.md.
 """
 
 from __future__ import annotations

@@ -1,26 +1,7 @@
 """Counting scalars: a float that tallies every arithmetic operation done on it (Table IV, by execution).
 
-Run any scalar code on :class:`Counted` values inside a ``with counting() as ops:`` block and
-``ops`` holds how many multiplications, additions, divisions and square roots / trigonometric calls
-it made::
-
-    with counting() as ops:
-        y = Counted(2.0) * Counted(3.0) + Counted(1.0)
-    assert (ops.multiplications, ops.additions) == (1, 1)
-
-What counts as what:
-
-* ``a * b`` is one multiplication, ``a / b`` one division, ``a + b`` and ``a - b`` one addition,
-  whenever at least one operand is :class:`Counted` (a plain float constant is an operand like any
-  other, so wrap every input to see all the work).
-* Negation (``-a``) and ``+a`` count nothing: a sign flip folds into the addition that uses it.
-* :func:`sin`, :func:`cos` and :func:`sqrt` count one ``sqrt_trig`` each.
-
-A :class:`Counted` has no ``__float__``, ``__int__``, ``__index__`` or truth value, so an accidental
-cast (``float(x)``, ``np.asarray(a, dtype=float)``) or a branch on a value raises instead of
-silently doing uncounted work; neither does it support ``**`` or comparisons. Arithmetic outside a
-:func:`counting` block raises too. Blocks nest: an operation counts in every open block. Not
-thread-safe (one global stack of open counters).
+Run scalar code on :class:`Counted` values inside ``with counting() as ops:``; ``ops`` holds the
+multiplications, additions, divisions and sqrt/trig calls. What counts as what: docs/architecture.md.
 """
 
 from __future__ import annotations

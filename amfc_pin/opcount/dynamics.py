@@ -1,37 +1,8 @@
 """RNEA, CRBA and nonLinearEffects as scalar loops, for floats or :class:`~amfc_pin.opcount.counting.Counted`.
 
-The model-based baselines' per-step work, written out scalar by scalar so that running it on
-counting scalars gives its operation count (Table IV). For a serial chain of revolute joints, as
-Pinocchio models it: joint k turns about a fixed unit axis of its own frame, placed in its parent's
-frame by ``model.jointPlacements[k]``; link k's inertia is ``model.inertias[k]``; gravity is
-``model.gravity``. Each function equals Pinocchio's (``pin.rnea``, ``pin.crba``,
-``pin.nonLinearEffects``) to rounding, armature included.
-
-How the work is kept small — what a careful implementer of Featherstone's algorithms does:
-
-* Offline, each link frame is turned so that its joint axis is its z axis (Pinocchio's RX, RY and
-  RevoluteUnaligned become RZ); placements and inertias are re-expressed in the turned frames. The
-  motion subspace is then S = e_z (angular), so S q̇ is one entry, Sᵀ f one entry and no product.
-* Quantities in each link's own frame (spatial algebra, Featherstone 2008, ch. 5-6). The
-  parent-to-child rotation R = R_J Rz(q) is composed once per joint (12 mult., 6 add.), then used
-  for every motion and force transform of that joint (9 mult., 6 add. each).
-* The body force f = I a + v ×* I v is taken about the centre of mass (f_lin = m(a + ω̇×c + ω×v_c),
-  f_ang = I_c ω̇ + ω × I_c ω + c × f_lin): 51 mult., 42 add. instead of 66, 54 for the 6×6 form.
-* CRBA's composite inertias are (m, h = m c, Ī about the frame origin), so summing them is additions
-  only; subtree masses are model constants.
-* Structural zeros (:data:`ZERO`): the base at rest, the entries of S, and q̈ = 0 in
-  nonLinearEffects are entries known to be zero; arithmetic on them is skipped, as code written
-  for the first links by hand would. The root link only needs the axial moment n_z.
-
-The resulting counts, for n ≥ 3 joints (n = 2 saves a few more; no divisions; sin and cos once per
-joint whose angle enters):
-
-* :func:`rnea`: 139n - 158 multiplications, 114n - 146 additions (n ≥ 2);
-* :func:`nonlinear_effects`: 139n - 176, 113n - 162;
-* :func:`crba`: 12n² + 59n - 123, 9n² + 52n - 109 (n ≥ 2): n(n-1)/2 force transforms.
-
-Model constants (placements, inertias, gravity) are precomputed from the Pinocchio model once
-(:func:`chain_from_model`); :meth:`Chain.map` turns them into counting scalars.
+Equal to Pinocchio's to rounding, armature included, on the chain read by
+:func:`amfc_pin.dynamics.chain.extract` with each link frame turned so its joint axis is z. How the
+work is kept small, and the resulting counts: docs/architecture.md.
 """
 
 from __future__ import annotations

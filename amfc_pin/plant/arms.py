@@ -1,37 +1,7 @@
-"""The robots the operation counts run on: the PUMA 600, two arms from example-robot-data, and chains.
+"""The robots: the PUMA 600, example-robot-data arms, any serial-arm URDF, and generated chains.
 
-``puma600`` is the paper's arm (:func:`amfc_pin.load_puma600`, unloaded); ``ur5`` (6 joints) and
-``xarm7`` (7 joints) come from ``example_robot_data.load``; ``chain-N`` (N = 2 … 30) is a generated
-serial chain of N revolute joints, so counts can be plotted against n.
-
-Generated chains (our choice; nothing here is from the paper). Link k (k = 1 … N):
-
-* Joint axis, cycling with k: z, y, x (Pinocchio's JointModelRZ, RY, RX), then a seeded random unit
-  axis (JointModelRevoluteUnaligned), so every joint type the dynamics accept is exercised.
-* Body: a uniform solid cylinder of radius :data:`CHAIN_RADIUS` along the link's x axis, length
-  L_k ~ U(:data:`CHAIN_LENGTH`) and mass m_k ~ U(:data:`CHAIN_MASS`); centre of mass (L_k/2, 0, 0),
-  central inertia diag(m r²/2, m(3r² + L²)/12, m(3r² + L²)/12), physically consistent by
-  construction.
-* Joint k sits at the far end of link k-1, (L_{k-1}, 0, 0), turned about that x axis by a twist
-  α_k ~ U(:data:`CHAIN_TWIST`) (as a DH twist); joint 1 sits at the base origin, untwisted.
-* Limits ±π [rad].
-
-Link k's numbers come from ``numpy.random.default_rng((CHAIN_SEED, k))``, so chain-N is the first N
-links of chain-(N+1): counts along the chains change by one link at a time.
-
-Typical pose (where the AMFC's nominal inertia is taken): for ``puma600`` the paper's "typical
-position" as this project reads it, :data:`amfc_pin.paper.TYPICAL_POSE_DEG`; otherwise the middle of
-each joint's limits where both are finite, else the neutral configuration (0 for a revolute joint). For
-``ur5`` and the chains that is the zero pose. Every model gets gravity 9.81 m/s² along -z.
-
-Any serial arm: :func:`load_robot` also takes any other example-robot-data name or the
-path of a URDF. Its arm is the chain of joints from the base up to the first joint that carries more
-than one joint (a gripper's fingers); every joint beyond is locked at its neutral position with
-``pinocchio.buildReducedModel`` (``panda``: the two finger joints). Each joint left must be a revolute
-joint with finite limits (a prismatic, floating, planar or continuous one is refused, by name). The
-payload sits at the tool frame: the body frame of the last joint's child link, or a frame the user
-names. The rated torque is the URDF's effort limit (``model.effortLimit``; the PUMA's is Armstrong,
-Khatib & Burdick's, :data:`amfc_pin.plant.drive.RATED_TORQUE_NM`); generated chains have none.
+:func:`load_robot` takes ``puma600``, ``ur5``, ``xarm7`` and other example-robot-data names, a URDF
+path, or ``chain-N``. The generated chains, typical poses and reduced models: docs/architecture.md.
 """
 
 from __future__ import annotations

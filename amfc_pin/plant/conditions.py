@@ -1,24 +1,7 @@
 """Plant conditions a sweep varies and no controller is told: the sensor (noise, quantization, delay), model error.
 
-Both closed loops (:func:`amfc_pin.plant.simulator.simulate` on Pinocchio and
-:mod:`amfc_pin.engine.loop`) measure through the same kernel (:func:`measure`, in
-:func:`amfc_pin.plant.kernels.sense`) on the same noise arrays, so they agree to rounding of the plant alone.
-
-The sensor (this project's choices):
-
-* **Noise.** Gaussian, σ_q [rad] on each position and σ_q̇ [rad/s] on each velocity, independent per
-  joint and sample, drawn once per run from ``numpy.random.default_rng`` on the run's seed
-  (stream :data:`NOISE_STREAM`).
-* **Encoder quantization.** ``counts`` per joint revolution: the measured position is rounded to the
-  nearest multiple of 2π/counts [rad] (after the noise, as an encoder reads a jittering shaft:
-  y_q = Δ·floor((q + n_q)/Δ + ½)); the velocity is not quantized (a tachometer).
-* **Delay.** The controller at sample k is given the measurement taken at sample max(k - d, 0): d
-  samples of latency between the sensor and the law; the reference model is not delayed.
-
-The believed-model error: each link's mass, first moment (m·c, per component) and rotational
-inertia about its centre of mass (scaled as a whole, so it stays physical) are multiplied by
-(1 + ε·u) with u uniform in [-1, 1], independent per link and parameter, drawn from the run's seed
-(stream :data:`MODEL_STREAM`). ε < 1 keeps every mass positive.
+Both closed loops measure through :func:`measure` on the same noise arrays. The sensor model and the
+believed-model error (this project's choices): docs/architecture.md.
 """
 
 from __future__ import annotations

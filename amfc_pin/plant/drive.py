@@ -1,19 +1,7 @@
 """The PUMA's drive train and rated torques: what the paper's bare arm (Table I) leaves out.
 
-Neither is told to any controller. Sources (``shared/paper/DRIVE.md``):
-
-* Rated (maximum) joint torques: Armstrong, Khatib & Burdick, "The explicit dynamic model and
-  inertial parameters of the PUMA 560 arm", Proc. IEEE ICRA 1986, Table 7. The PUMA 600 shares the
-  560's arm and drives.
-* Drive parameters, motor side: Corke & Armstrong-Hélouvry, "A search for consensus among model
-  parameters reported for the PUMA 560 robot", Proc. IEEE ICRA 1994 (Robotics Toolbox for Python's
-  ``Puma560`` carries the same values). Referred to the joint, with G the gear ratio: the rotor's
-  reflected inertia Jm·G² (Pinocchio's ``model.armature``), viscous friction B·G², and
-  direction-dependent Coulomb friction |G|·Tc.
-
-The Coulomb term is regularized so that fixed-step RK4 integrates a Lipschitz right-hand side:
-Tc(q̇) = Tc⁺·max(σ, 0) + |Tc⁻|·min(σ, 0) with σ = tanh(q̇ / v_s), which tends to Tc⁺ for q̇ ≫ v_s and to
-Tc⁻ for q̇ ≪ -v_s. The joint friction torque is τ_f = -(B·G²·q̇ + |G|·Tc(q̇)).
+Neither is told to any controller. Sources: Armstrong, Khatib & Burdick (ICRA 1986) and Corke &
+Armstrong-Hélouvry (ICRA 1994), ``shared/paper/DRIVE.md``; the friction model: docs/architecture.md.
 """
 
 from __future__ import annotations

@@ -1,20 +1,7 @@
 """Running a sweep into a folder, on Dask: chunks written as they complete, merged, resumable, summarized.
 
-Layout of ``DIR`` (``amfc-pin sweep SPEC.toml --out DIR``):
-
-* ``spec.toml``: a copy of the spec; ``sweep.json``: its fingerprint and size (what ``--resume`` checks);
-* ``parts/part-FIRST-LAST.csv``: the rows of one completed chunk of run ids, each file written
-  atomically (:func:`amfc_pin.report.files.write_csv`) as soon as its chunk completes, so an interrupted
-  sweep (Ctrl-C, SIGKILL of the client, a lost worker) keeps every chunk that finished;
-* ``runs.csv``: every part merged, one row per run × joint in run-id order: byte-identical for any worker
-  count, scheduler or completion order, since each run is a pure function of (spec, run id);
-* ``summary.csv`` and ``summary.png`` (and ``stability.png`` for a stability map).
-
-Execution: ``workers = 1`` runs in this process (for debugging); otherwise a ``dask.distributed``
-``LocalCluster`` of one single-threaded worker process per core, or the existing cluster at
-``scheduler``. Dask reschedules the chunk of a worker that died; a chunk's rows are written once, by
-the client, when its result arrives, so nothing is counted twice. ``resume`` runs only the run ids no
-part holds, then merges.
+``runs.csv`` is byte-identical for any worker count or completion order. The folder's layout and the
+execution: docs/architecture.md; the command: docs/sweeps.md.
 """
 
 from __future__ import annotations
