@@ -1,28 +1,7 @@
 """Generate ``puma600.urdf``: the first three joints of the PUMA 600 with Kim & Shin's Table I dynamics.
 
-Every number in the URDF traces to one of two tables below:
-
-* ``DH``: Paul's standard Denavit-Hartenberg parameters of the PUMA 560/600 arm
-  (R. Paul, *Robot Manipulators*, MIT Press 1981; ``../shared/paper/READING.md``, "Kinematics").
-* ``TABLE_I``: Kim & Shin (1983), Table I: mass, centre of mass and the three "inertia"
-  columns of links 1-3.
-
-How Table I is read (READING.md, "Table I"): the centres of mass are given in link ``i``'s own DH
-frame, and the inertia columns are the diagonal second moments ``∫x² dm, ∫y² dm, ∫z² dm`` about
-the frame *origin* (Paul's pseudo-inertia), not central moments.  The URDF wants the inertia about
-the centre of mass, so::
-
-    S   = diag(Jxx, Jyy, Jzz) - m c cᵀ       (central second moments)
-    I_c = trace(S)·1 - S                     (central inertia tensor)
-
-URDF layout.  The URDF frame of ``link{i}`` is the frame of joint ``i`` (DH frame ``i-1`` turned by
-``q_i`` about its z axis).  DH frame ``i`` sits in it at ``Tz(d_i)·Tx(a_i)·Rx(α_i)``; that fixed
-transform is the origin of joint ``i+1`` and, composed with the centre of mass, the ``<inertial>``
-origin.  The ``<inertial>`` frame is parallel to DH frame ``i``, so ``I_c`` is written as computed.
-A massless ``wrist_centre`` link sits ``D4`` along z3 (READING.md: the payload's point).
-
-Run ``python tools/make_puma600_urdf.py`` to rewrite ``models/puma600.urdf``; a test checks that
-the committed file equals this script's output.
+Every number traces to ``DH`` (Paul 1981) or ``TABLE_I`` (Kim & Shin 1983) below; how Table I is read
+and the URDF's layout: docs/architecture.md. Run it to rewrite ``models/puma600.urdf``.
 """
 
 from __future__ import annotations

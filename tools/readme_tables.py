@@ -1,17 +1,7 @@
 """Paste the README's result tables from the committed reports under ``docs/`` (never typed by hand).
 
-Each table sits between ``<!-- generated:NAME -->`` and ``<!-- /generated -->`` in README.md and is
-made from:
-
-* ``controllers``: the controller registry (name, what it computes, what it knows) and Table IV's
-  counts in ``docs/results/table4.csv`` (``amfc-pin reproduce``);
-* ``paper-tables``: ``docs/results/table2.csv`` and ``table3.csv`` (``amfc-pin reproduce``);
-* ``baselines``: ``docs/results/tracking.csv`` (``amfc-pin reproduce``);
-* ``tuned``: ``docs/tune/tuned.json`` (``amfc-pin tune``) beside each controller's old default design;
-* ``held-out``: ``docs/evaluate/summary.csv`` (``amfc-pin evaluate``).
-
-Run ``python tools/readme_tables.py`` to rewrite README.md; ``--check`` exits 1 if it is out of date
-(tests/test_readme.py runs the check).
+Each table sits between ``<!-- generated:NAME -->`` and ``<!-- /generated -->`` in README.md; which
+report makes which table: docs/architecture.md. ``--check`` exits 1 if README.md is out of date.
 """
 
 from __future__ import annotations
