@@ -1,17 +1,7 @@
 """Paste the README's result tables from the committed reports under ``docs/`` (never typed by hand).
 
-Each table sits between ``<!-- generated:NAME -->`` and ``<!-- /generated -->`` in README.md and is
-made from:
-
-* ``controllers``: the controller registry (name, what it computes, what it knows) and Table IV's
-  counts in ``docs/results/table4.csv`` (``amfc-pin reproduce``);
-* ``paper-tables``: ``docs/results/table2.csv`` and ``table3.csv`` (``amfc-pin reproduce``);
-* ``baselines``: ``docs/results/tracking.csv`` (``amfc-pin reproduce``);
-* ``tuned``: ``docs/tune/tuned.json`` (``amfc-pin tune``) beside each controller's old default design;
-* ``held-out``: ``docs/evaluate/summary.csv`` (``amfc-pin evaluate``).
-
-Run ``python tools/readme_tables.py`` to rewrite README.md; ``--check`` exits 1 if it is out of date
-(tests/test_readme.py runs the check).
+Each table sits between ``<!-- generated:NAME -->`` and ``<!-- /generated -->`` in README.md; which
+report makes which table: docs/architecture.md. ``--check`` exits 1 if README.md is out of date.
 """
 
 from __future__ import annotations
@@ -140,7 +130,7 @@ def held_out() -> str:
 
 
 def goal() -> str:
-    """Issue 10's goal, read off the held-out summary: the AMFC's worst error against the best baseline's."""
+    """The held-out goal, read off the held-out summary: the AMFC's worst error against the best baseline's."""
     rows = [r for r in read(DOCS / "evaluate" / "summary.csv") if r["scenarios"] != "0"]
     lines = []
     for drive in dict.fromkeys(r["drive"] for r in rows):
@@ -166,7 +156,7 @@ def _wall_medians() -> list[float]:
 
 
 def speed() -> str:
-    """Issue 13's speed targets beside one bench run (docs/results/bench.csv) and farm-bench's medians."""
+    """The speed targets beside one bench run (docs/results/bench.csv) and farm-bench's medians."""
     rows = read(DOCS / "results" / "bench.csv")
     sim = {r["controller"]: float(r["real_time_factor"]) for r in rows
            if r["benchmark"] == "simulator" and r["robot"] == "puma600"}  # fmt: skip
@@ -197,7 +187,7 @@ def speed() -> str:
 
 
 def robots() -> str:
-    """Issue 12: the held-out table on each arm (docs/evaluate/robots/robots.csv), ideal drive, rated limits."""
+    """The held-out table on each arm (docs/evaluate/robots/robots.csv), ideal drive, rated limits."""
     rows = read(DOCS / "evaluate" / "robots" / "robots.csv")
     head = ("| robot | held-out payloads [kg] | controller | feasible: n | worst [deg] | median [deg] | peak |u| [N·m]"
             " | infeasible: n | worst [deg] | median [deg] | peak |u| [N·m] |")  # fmt: skip
@@ -226,7 +216,7 @@ SIMULATOR_STEPS = 1000  # sampling periods of every simulator benchmark call (be
 
 
 def scaling() -> str:
-    """Issue 12: the closed loop's cost per sampling period against n, from one bench run (docs/results/bench.csv)."""
+    """The closed loop's cost per sampling period against n, from one bench run (docs/results/bench.csv)."""
     rows = [r for r in read(DOCS / "results" / "bench.csv") if r["benchmark"] == "simulator"]
     robots = list(dict.fromkeys((r["robot"], int(r["n"])) for r in rows))
     controllers = list(dict.fromkeys(r["controller"] for r in rows))

@@ -1,37 +1,8 @@
 """RNEA, CRBA and nonLinearEffects as scalar loops, for floats or :class:`~amfc_pin.opcount.counting.Counted`.
 
-The model-based baselines' per-step work, written out scalar by scalar so that running it on
-counting scalars gives its operation count (Table IV). For a serial chain of revolute joints, as
-Pinocchio models it: joint k turns about a fixed unit axis of its own frame, placed in its parent's
-frame by ``model.jointPlacements[k]``; link k's inertia is ``model.inertias[k]``; gravity is
-``model.gravity``. Each function equals Pinocchio's (``pin.rnea``, ``pin.crba``,
-``pin.nonLinearEffects``) to rounding, armature included.
-
-How the work is kept small — what a careful implementer of Featherstone's algorithms does:
-
-* Offline, each link frame is turned so that its joint axis is its z axis (Pinocchio's RX, RY and
-  RevoluteUnaligned become RZ); placements and inertias are re-expressed in the turned frames. The
-  motion subspace is then S = e_z (angular), so S q̇ is one entry, Sᵀ f one entry and no product.
-* Quantities in each link's own frame (spatial algebra, Featherstone 2008, ch. 5-6). The
-  parent-to-child rotation R = R_J Rz(q) is composed once per joint (12 mult., 6 add.), then used
-  for every motion and force transform of that joint (9 mult., 6 add. each).
-* The body force f = I a + v ×* I v is taken about the centre of mass (f_lin = m(a + ω̇×c + ω×v_c),
-  f_ang = I_c ω̇ + ω × I_c ω + c × f_lin): 51 mult., 42 add. instead of 66, 54 for the 6×6 form.
-* CRBA's composite inertias are (m, h = m c, Ī about the frame origin), so summing them is additions
-  only; subtree masses are model constants.
-* Structural zeros (:data:`ZERO`): the base at rest, the entries of S, and q̈ = 0 in
-  nonLinearEffects are entries known to be zero; arithmetic on them is skipped, as code written
-  for the first links by hand would. The root link only needs the axial moment n_z.
-
-The resulting counts, for n ≥ 3 joints (n = 2 saves a few more; no divisions; sin and cos once per
-joint whose angle enters):
-
-* :func:`rnea`: 139n - 158 multiplications, 114n - 146 additions (n ≥ 2);
-* :func:`nonlinear_effects`: 139n - 176, 113n - 162;
-* :func:`crba`: 12n² + 59n - 123, 9n² + 52n - 109 (n ≥ 2): n(n-1)/2 force transforms.
-
-Model constants (placements, inertias, gravity) are precomputed from the Pinocchio model once
-(:func:`chain_from_model`); :meth:`Chain.map` turns them into counting scalars.
+Equal to Pinocchio's to rounding, armature included, on the chain read by
+:func:`amfc_pin.dynamics.chain.extract` with each link frame turned so its joint axis is z. How the
+work is kept small, and the resulting counts: docs/architecture.md.
 """
 
 from __future__ import annotations
@@ -42,7 +13,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 import pinocchio
 
-from ..errors import AmfcPinError
+from ..dynamics.chain import ChainArrays, extract
 from .counting import cos, sin
 from .spatial import ZERO, Mat, Scalar, Vec
 from .spatial import add as _add
@@ -58,10 +29,7 @@ from .spatial import rotate_z as _rotate_z
 from .spatial import rz_t as _rz_t
 from .spatial import scalars as _scalars
 
-__all__ = ["ZERO", "Chain", "Link", "chain_from_model", "crba", "nonlinear_effects", "rnea"]
-
-
-AXIS_TOLERANCE = 1e-12  # |S_linear| and ||S_angular| - 1| above this: not a revolute joint (float rounding)
+__all__ = ["ZERO", "Chain", "Link", "chain_from_arrays", "chain_from_model", "crba", "nonlinear_effects", "rnea"]
 
 
 @dataclass(frozen=True)
@@ -140,60 +108,53 @@ def _axis_frame(axis: np.ndarray) -> np.ndarray:
     return pinocchio.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), axis).matrix()
 
 
-def _joint_axis(model: pinocchio.Model, k: int) -> np.ndarray:
-    joint = model.joints[k]
-    name = model.names[k]
-    if model.parents[k] != k - 1:
-        raise AmfcPinError(f"joint {name!r} hangs from joint {model.parents[k]}, not {k - 1}; a serial chain is needed")
-    if joint.nq != 1 or joint.nv != 1:
-        raise AmfcPinError(
-            f"joint {name!r} ({joint.shortname()}) has nq={joint.nq}, nv={joint.nv}; need a revolute joint"
-        )
-    data = joint.createData()
-    joint.calc(data, np.zeros(1))
-    s = np.asarray(data.S).reshape(6)
-    if np.linalg.norm(s[:3]) > AXIS_TOLERANCE or abs(np.linalg.norm(s[3:]) - 1.0) > AXIS_TOLERANCE:
-        raise AmfcPinError(f"joint {name!r} ({joint.shortname()}) is not revolute; only revolute joints are accepted")
-    return s[3:] / np.linalg.norm(s[3:])
-
-
 def chain_from_model(model: pinocchio.Model) -> Chain:
     """The chain constants of a Pinocchio model (done once, offline; no per-step work).
+
+    Reads the model through :func:`amfc_pin.dynamics.chain.extract` and re-expresses each link in the
+    frame turned so that its joint axis is z.
 
     Raises:
         AmfcPinError: unless the model is a serial chain of 1-dof revolute joints about fixed axes.
     """
-    n = model.njoints - 1
-    if n < 1 or model.nq != n or model.nv != n:
-        raise AmfcPinError(f"model {model.name!r} has nq={model.nq}, nv={model.nv} for {n} joints; need 1-dof joints")
-    armature = np.asarray(model.armature, dtype=float)
-    frames = [np.eye(3)] + [_axis_frame(_joint_axis(model, k)) for k in range(1, n + 1)]
-    masses = [model.inertias[k].mass for k in range(1, n + 1)]
+    return chain_from_arrays(extract(model))
+
+
+def chain_from_arrays(arrays: ChainArrays) -> Chain:
+    """The counted form of a chain's constants, each link frame turned so that its joint axis is z.
+
+    Args:
+        arrays: The chain in Pinocchio's joint frames, from :func:`amfc_pin.dynamics.chain.extract`.
+
+    Returns:
+        Float constants; :meth:`Chain.map` turns them into counting scalars.
+    """
+    n = arrays.n
+    frames = [np.eye(3)] + [_axis_frame(arrays.axis[k] / np.linalg.norm(arrays.axis[k])) for k in range(n)]
+    masses = [arrays.mass[k] for k in range(n)]
     links = []
     for k in range(1, n + 1):
-        placement = model.jointPlacements[k]
         q_parent, q_self = frames[k - 1], frames[k]
-        inertia = model.inertias[k]
-        m = float(inertia.mass)
-        c = q_self.T @ inertia.lever
-        i_c = q_self.T @ inertia.inertia @ q_self
+        m = float(arrays.mass[k - 1])
+        c = q_self.T @ arrays.com[k - 1]
+        i_c = q_self.T @ arrays.inertia[k - 1] @ q_self
         cx = pinocchio.skew(c)
         links.append(
             Link(
-                rotation=_rows(q_parent.T @ placement.rotation @ q_self),
-                translation=_vec(q_parent.T @ placement.translation),
+                rotation=_rows(q_parent.T @ arrays.rotation[k - 1] @ q_self),
+                translation=_vec(q_parent.T @ arrays.translation[k - 1]),
                 mass=m,
                 com=_vec(c),
                 inertia_com=_rows(i_c),
                 first_moment=_vec(m * c),
                 inertia_origin=_rows(i_c - m * cx @ cx),
                 subtree_mass=float(sum(masses[k - 1 :])),
-                armature=float(armature[k - 1]),
+                armature=float(arrays.armature[k - 1]),
             )
         )
-    gravity_root = np.asarray(links[0].rotation).T @ -np.asarray(model.gravity.linear)
+    gravity_root = np.asarray(links[0].rotation).T @ -arrays.gravity
     axis_frames = tuple(_rows(frame) for frame in frames[1:])
-    return Chain(tuple(links), _vec(gravity_root), bool(np.any(armature != 0.0)), axis_frames)
+    return Chain(tuple(links), _vec(gravity_root), bool(np.any(arrays.armature != 0.0)), axis_frames)
 
 
 def _com_acceleration(link: Link, lin: Vec, ang: Vec, acc_lin: Vec, acc_ang: Vec) -> Vec:
