@@ -20,6 +20,14 @@ from ..paper import COMMANDS, LOADS_KG
 from ..plant.simulator import DEFAULT_TS
 from ..report.files import SERIES_FLOAT_FORMAT, prepare_outputs, write_csv
 from ..report.progress import Progress
+from ..study.executor import (
+    DEFAULT_WORKER_TIMEOUT_S,
+    HANDSHAKE_TIMEOUT_S,
+    SMALL_BATCH,
+    Executor,
+    available_cores,
+    parse_address,
+)
 from ..study.paper_study import (
     TABLE_COLUMNS,
     TRACKING_COLUMNS,
@@ -328,12 +336,33 @@ def _check_buildable(specs: list[RunSpec]) -> None:
             built.add((spec.controller, spec.command, spec.belief))
 
 
+def _add_executor_options(p: argparse.ArgumentParser) -> None:
+    """--workers, --scheduler, --worker-timeout: where the command's runs go (:mod:`amfc_pin.study.executor`)."""
+    p.add_argument("--workers", type=_count("--workers"), default=None,
+                   help="worker processes of a local Dask cluster (one per core); 1, or a batch of fewer than"
+                        f" {SMALL_BATCH} runs, runs in this process")  # fmt: skip
+    p.add_argument("--scheduler", type=_argument(parse_address), default=None, metavar="ADDRESS",
+                   help="run on the existing Dask cluster at ADDRESS (tcp://HOST:PORT) instead; it must answer"
+                        f" within {HANDSHAKE_TIMEOUT_S:g} s")  # fmt: skip
+    p.add_argument("--worker-timeout", type=_number("--worker-timeout [s]", 0.0, True),
+                   default=DEFAULT_WORKER_TIMEOUT_S, metavar="SECONDS",
+                   help=f"stop after this long without a live worker ({DEFAULT_WORKER_TIMEOUT_S:g} s)")  # fmt: skip
+
+
+def _executor(args: argparse.Namespace) -> Executor:
+    """The executor of ``--workers``/``--scheduler``, connected (a bad scheduler is refused before any output)."""
+    if args.scheduler is not None and args.workers is not None:
+        raise AmfcPinError("--scheduler runs on that cluster's workers; drop --workers")
+    return Executor(args.workers or available_cores(), args.scheduler, args.worker_timeout).open()
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``amfc-pin``."""
     parser, sub = commands.top_parser()
 
     p = sub.add_parser("reproduce", help=commands.COMMANDS["reproduce"])
     p.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (results/)")
+    _add_executor_options(p)
     _add_run_options(p)
 
     p = sub.add_parser("simulate", help=commands.COMMANDS["simulate"])
@@ -353,6 +382,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated [kg] (0,2.5,5 on the PUMA; 0, half and all of another arm's rated"
                         " payload, or 0)")  # fmt: skip
     p.add_argument("--out", default=None, help="write the table (tracking.csv columns) to this CSV")
+    _add_executor_options(p)
     _add_run_options(p)
     _add_robot_options(p)
 
@@ -387,7 +417,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--budget", type=_count("--budget"), default=None,
                    help="designs per controller, each on the 6 training runs (120)")  # fmt: skip
     p.add_argument("--seed", type=_count("--seed", 0), default=None, help="optimizer seed (1983)")
-    p.add_argument("--workers", type=_count("--workers"), default=None, help="processes (one per core)")
+    _add_executor_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     p = sub.add_parser("evaluate", help=commands.COMMANDS["evaluate"])
@@ -400,21 +430,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robots", type=_arm_list, default=None, metavar="NAME|PATH[,…]",
                    help="evaluate on each of these arms, one folder each in --out, and robots.csv (the PUMA alone,"
                         " its files in --out)")  # fmt: skip
-    p.add_argument("--workers", type=_count("--workers"), default=None, help="processes (one per core)")
+    _add_executor_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     p = sub.add_parser("sweep", help=commands.COMMANDS["sweep"])
     p.add_argument("spec", metavar="SPEC.toml", help="a sweep spec (TOML), or a shipped one by name:"
                    f" {', '.join(_shipped_specs())}")  # fmt: skip
     p.add_argument("--out", type=Path, required=True, help="output folder: runs.csv, summary.csv, summary.png")
-    p.add_argument(
-        "--workers",
-        type=_count("--workers"),
-        default=None,
-        help="worker processes of a local Dask cluster, one per core by default; 1 runs in this process",
-    )
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on the existing Dask cluster at ADDRESS (tcp://HOST:PORT) instead")  # fmt: skip
+    _add_executor_options(p)
     p.add_argument("--resume", action="store_true", help="run only the runs missing from --out, then merge")
     p.add_argument("--limit", type=_count("--limit"), default=None,
                    help="run only this many of the run ids, spread evenly (a small-size check)")  # fmt: skip
@@ -473,11 +496,12 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     specs = paper_study(_base_spec(args), {k: v for k, v in _designs(args, registry.names()).items() if v})
     _check_buildable(specs)
     names = ("tracking.csv", "table2.csv", "table3.csv", "table4.csv", "fig2.png", "fig3.png")
-    prepare_outputs([(f"--out {name}", os.path.join(args.out, name)) for name in names], _inputs(args))
-    out = Path(args.out)
-    progress = Progress("reproduce", quiet=args.quiet)
-    cells = run_grid(specs, progress.update, keep_result=lambda spec: spec.controller == "amfc")
-    progress.done()
+    with _executor(args) as executor:
+        prepare_outputs([(f"--out {name}", os.path.join(args.out, name)) for name in names], _inputs(args))
+        out = Path(args.out)
+        progress = Progress("reproduce", quiet=args.quiet)
+        cells = run_grid(specs, progress.update, keep_result=_keeps_result, workers=executor)
+        progress.done()
     write_csv(out / "tracking.csv", TRACKING_COLUMNS, [row.fields() for row in tracking_rows(cells)])
     tables = {}
     titles = (
@@ -510,6 +534,11 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     print("AMFC peak torque, max over joints [N·m]: " + ", ".join(peaks))
     print(f"wrote {out}/tracking.csv, table2.csv, table3.csv, table4.csv, fig2.png, fig3.png")
     return _grid_exit_code(cells, "tracking.csv")
+
+
+def _keeps_result(spec: RunSpec) -> bool:
+    """The reproduction keeps the AMFC's time series (Figs 2-3)."""
+    return spec.controller == "amfc"
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -576,10 +605,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     _check_robot(args.robot)
     payloads = _default_payloads(args.robot) if args.payloads is None else args.payloads
     specs = _specs(args, [(c, args.command, p) for c in args.controllers for p in payloads])
-    prepare_outputs([("--out", args.out)], _inputs(args))
-    progress = Progress("compare", quiet=args.quiet)
-    cells = run_grid(specs, progress.update)
-    progress.done()
+    with _executor(args) as executor:
+        prepare_outputs([("--out", args.out)], _inputs(args))
+        progress = Progress("compare", quiet=args.quiet)
+        cells = run_grid(specs, progress.update, workers=executor)
+        progress.done()
     rows = tracking_rows(cells)
     print(format_tracking(rows))
     if args.out is not None:
@@ -681,19 +711,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return command(args.out, args.quiet)
 
 
-def _workers(args: argparse.Namespace) -> int:
-    import os
-
-    return args.workers or os.cpu_count() or 1
-
-
 def _cmd_tune(args: argparse.Namespace) -> int:
     import json
 
     from ..plant.drive import DRIVES
     from ..report.figures import pareto_figure
     from ..report.files import save_figure
-    from ..study.paper_study import worker_pool
     from ..study.tune import DEFAULT_BUDGET, DEFAULT_SEED, TUNE_COLUMNS, best, pareto_front, tune
 
     choice(args.drive, "drive (--drive)", DRIVES)
@@ -709,14 +732,14 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     base.motion()  # the training motion: refuses limits too narrow for it before anything is made
     names = ("tune.csv", "pareto.png", "tuned.json")
     paths = [args.out / name for name in names]
-    prepare_outputs([(f"--out {name}", path) for name, path in zip(names, paths, strict=True)])
-    progress = Progress("tune", quiet=args.quiet)
     results = {}
-    with worker_pool(_workers(args)) as pool:
+    with _executor(args) as executor:
+        prepare_outputs([(f"--out {name}", path) for name, path in zip(names, paths, strict=True)])
+        progress = Progress("tune", quiet=args.quiet)
         for name in controllers:
-            results[name] = tune(name, base, budget, seed, pool,
+            results[name] = tune(name, base, budget, seed, executor,
                                  lambda i, total, text: progress.update(i - 1, total, text))  # fmt: skip
-    progress.done()
+        progress.done()
     rows = [t.fields(base) for trials in results.values() for t in trials]
     write_csv(paths[0], TUNE_COLUMNS, rows)
     limit = "none" if base.torque_limit is None else ",".join(f"{v:g}" for v in base.torque_limit)
@@ -756,18 +779,12 @@ def _tunable_names() -> str:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    from ..plant.drive import DRIVES
     from ..study.evaluate import SUMMARY_COLUMNS
 
     controllers = args.controllers or list(registry.names())
-    if args.robots is None:  # the PUMA alone: the files in --out itself (issue 10)
-        drives = args.drives or list(DRIVES)
-        names = ("evaluation.csv", "evaluation.png", "summary.csv")
-        paths = [args.out / name for name in names]
-        prepare_outputs([(f"--out {name}", path) for name, path in zip(names, paths, strict=True)])
-        summary, code = _evaluate_robot(args, "puma600", controllers, drives, paths)
-        print(f"wrote {paths[0]}, {paths[1].name}, {paths[2].name}")
-        return code
+    if args.robots is None:
+        with _executor(args) as executor:
+            return _evaluate_puma(args, controllers, executor)
     robots = list(dict.fromkeys(args.robots))
     drives = args.drives or ["ideal"]
     from ..plant.arms import is_path
@@ -787,19 +804,33 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     outputs = [(f"--out {folder}/{name}", args.out / folder / name) for folder in folders.values()
                for name in ("evaluation.csv", "evaluation.png", "summary.csv")]  # fmt: skip
     outputs.append(("--out robots.csv", args.out / "robots.csv"))
-    prepare_outputs(outputs, _inputs(args))
     combined, code = [], ExitCode.OK
-    for robot in robots:
-        folder = args.out / folders[robot]
-        folder.mkdir(parents=True, exist_ok=True)
-        paths = [folder / name for name in ("evaluation.csv", "evaluation.png", "summary.csv")]
-        summary, robot_code = _evaluate_robot(args, robot, controllers, drives, paths)
-        code = code or robot_code
-        payloads = _payload_range(robot)
-        combined.extend((robot, payloads, *dataclasses.astuple(s)) for s in summary)
+    with _executor(args) as executor:
+        prepare_outputs(outputs, _inputs(args))
+        for robot in robots:
+            folder = args.out / folders[robot]
+            folder.mkdir(parents=True, exist_ok=True)
+            paths = [folder / name for name in ("evaluation.csv", "evaluation.png", "summary.csv")]
+            summary, robot_code = _evaluate_robot(args, robot, controllers, drives, paths, executor)
+            code = code or robot_code
+            payloads = _payload_range(robot)
+            combined.extend((robot, payloads, *dataclasses.astuple(s)) for s in summary)
     write_csv(args.out / "robots.csv", ("robot", "payloads_kg", *SUMMARY_COLUMNS), combined)
     print(f"wrote {', '.join(str(args.out / f) for f in folders.values())} (evaluation.csv, evaluation.png,"
           f" summary.csv each) and {args.out / 'robots.csv'}")  # fmt: skip
+    return code
+
+
+def _evaluate_puma(args: argparse.Namespace, controllers: list[str], executor: Executor) -> int:
+    """The PUMA alone: the files in --out itself."""
+    from ..plant.drive import DRIVES
+
+    drives = args.drives or list(DRIVES)
+    names = ("evaluation.csv", "evaluation.png", "summary.csv")
+    paths = [args.out / name for name in names]
+    prepare_outputs([(f"--out {name}", path) for name, path in zip(names, paths, strict=True)])
+    _, code = _evaluate_robot(args, "puma600", controllers, drives, paths, executor)
+    print(f"wrote {paths[0]}, {paths[1].name}, {paths[2].name}")
     return code
 
 
@@ -811,17 +842,15 @@ def _payload_range(robot: str) -> str:
 
 
 def _evaluate_robot(args: argparse.Namespace, robot: str, controllers: list[str], drives: list[str],
-                    paths: list[Path]) -> tuple[list[Any], int]:  # fmt: skip
+                    paths: list[Path], executor: Executor) -> tuple[list[Any], int]:  # fmt: skip
     """Run and write the held-out evaluation of one robot: evaluation.csv, evaluation.png, summary.csv."""
     from ..report.figures import evaluation_figure
     from ..report.files import save_figure
     from ..study.evaluate import EVALUATION_COLUMNS, SUMMARY_COLUMNS, evaluate, format_summary, summarize, tuned_designs
-    from ..study.paper_study import worker_pool
 
     designs, command = tuned_designs(robot)
     progress = Progress("evaluate" if robot == "puma600" else f"evaluate {robot}", quiet=args.quiet)
-    with worker_pool(_workers(args)) as pool:
-        rows, cells, cases = evaluate(designs, controllers, drives, pool, progress.update, robot=robot)
+    rows, cells, cases = evaluate(designs, controllers, drives, executor, progress.update, robot=robot)
     progress.done()
     write_csv(paths[0], EVALUATION_COLUMNS, [row.fields() for row in rows])
     summary = summarize(cells, cases, controllers)
@@ -851,14 +880,12 @@ def _evaluate_robot(args: argparse.Namespace, robot: str, controllers: list[str]
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from ..report.sweeps import default_workers, run_sweep
+    from ..report.sweeps import run_sweep
     from ..study.sweep import parse
 
     spec = parse(_sweep_text(args.spec), limit=args.limit, samples=args.samples)
-    if args.scheduler is not None and args.workers is not None:
-        raise AmfcPinError("--scheduler runs on that cluster's workers; drop --workers")
-    workers = args.workers or default_workers()
-    report = run_sweep(spec, args.out, workers, args.scheduler, args.resume, args.quiet)
+    with _executor(args) as executor:
+        report = run_sweep(spec, args.out, executor, resume=args.resume, quiet=args.quiet)
     where = f"the cluster at {args.scheduler}" if args.scheduler else f"{report.workers} worker(s)"
     print(f"{spec.name}: {report.total} runs ({report.ran} run now, {report.diverged} diverged) on {where}"
           f" in {report.wall_s:.1f} s")  # fmt: skip

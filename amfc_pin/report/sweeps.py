@@ -10,33 +10,31 @@ Layout of ``DIR`` (``amfc-pin sweep SPEC.toml --out DIR``):
   count, scheduler or completion order, since each run is a pure function of (spec, run id);
 * ``summary.csv`` and ``summary.png`` (and ``stability.png`` for a stability map).
 
-Execution: ``workers = 1`` runs in this process (for debugging); otherwise a ``dask.distributed``
-``LocalCluster`` of one single-threaded worker process per core, or the existing cluster at
-``scheduler``. Dask reschedules the chunk of a worker that died; a chunk's rows are written once, by
-the client, when its result arrives, so nothing is counted twice. ``resume`` runs only the run ids no
-part holds, then merges.
+Execution: :class:`amfc_pin.study.executor.Executor`, in this process, on a local Dask cluster or on
+the cluster at ``scheduler``. Dask reschedules the chunk of a worker that died; a chunk's rows are
+written once, by the client, when its result arrives, so nothing is counted twice. ``resume`` runs
+only the run ids no part holds, then merges.
 """
 
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
-import math
-import os
-import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import AmfcPinError
-from ..study.sweep import SUMMARY_COLUMNS, SweepSpec, records, run_chunk, summarize
+from ..study.executor import ClusterError, Executor, available_cores
+from ..study.sweep import SUMMARY_COLUMNS, SweepSpec, records, run_rows, summarize
 from .files import atomic_write, csv_text, prepare_folder, remove_stale_temporaries, save_figure
+from .progress import Progress
 
 PARTS = "parts"
 OUTPUTS = ("runs.csv", "summary.csv", "summary.png", "spec.toml", "sweep.json")
-MAX_CHUNK = 25  # runs per task: ~0.1-1 s of work, small enough for a fine-grained progress bar and resume
 
 
 @dataclass(frozen=True)
@@ -95,20 +93,6 @@ def _write_part(out: Path, spec: SweepSpec, rows: list[tuple[object, ...]]) -> N
     atomic_write(path, lambda handle: handle.write(text))
 
 
-def _chunks(ids: Sequence[int], workers: int) -> list[list[int]]:
-    size = max(1, min(MAX_CHUNK, math.ceil(len(ids) / (4 * max(1, workers)))))
-    return [list(ids[i : i + size]) for i in range(0, len(ids), size)]
-
-
-def _progress(total: int, initial: int, quiet: bool) -> Callable[[int], None] | None:
-    if quiet or not sys.stderr.isatty():
-        return None
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, initial=initial, unit="run", file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
-    return bar.update
-
-
 def _check_folder(out: Path, spec: SweepSpec, resume: bool) -> None:
     meta = out / "sweep.json"
     parts = _parts_dir(out)
@@ -130,7 +114,7 @@ def _check_folder(out: Path, spec: SweepSpec, resume: bool) -> None:
 def run_sweep(
     spec: SweepSpec,
     out: Path,
-    workers: int = 1,
+    workers: int | Executor = 1,
     scheduler: str | None = None,
     resume: bool = False,
     quiet: bool = False,
@@ -140,15 +124,20 @@ def run_sweep(
     Args:
         spec: The checked spec.
         out: The output folder.
-        workers: 1 to run in this process; more for a LocalCluster of that many worker processes
-            (ignored with ``scheduler``).
-        scheduler: Address of an existing Dask scheduler (``tcp://HOST:PORT``), or None.
+        workers: An :class:`~amfc_pin.study.executor.Executor` (opened, so that a bad scheduler is
+            refused before ``out`` exists), or a worker count for a new one: 1 runs in this process.
+        scheduler: With a worker count: the address of an existing Dask scheduler, or None.
         resume: Run only the run ids no part in ``out`` holds.
         quiet: No progress on stderr (shown only on a terminal anyway).
 
     Raises:
         AmfcPinError: for a folder that holds another sweep, or one without ``resume``.
+        ClusterError: the cluster stopped the sweep (its finished parts are kept: ``resume`` goes on).
     """
+    if not isinstance(workers, Executor):
+        with Executor(workers, scheduler).open() as executor:
+            return run_sweep(spec, out, executor, resume=resume, quiet=quiet)
+    executor = workers
     start = time.perf_counter()
     out = Path(out)
     for name in OUTPUTS:
@@ -165,51 +154,26 @@ def run_sweep(
     ids = spec.run_ids()
     done = read_parts(out, spec.columns())
     missing = [i for i in ids if i not in done]
-    update = _progress(len(ids), len(ids) - len(missing), quiet)
+    progress = Progress(spec.name, quiet=quiet)
+    initial = len(ids) - len(missing)
+
+    def write(chunk: list[int], rows: list[list[tuple[object, ...]]]) -> None:
+        _write_part(out, spec, [row for run in rows for row in run])
+
+    def shown(i: int, total: int, run_id: int) -> None:
+        progress.update(initial + i, len(ids), f"run {run_id}")
+
     used = 1
     if missing:
-        if scheduler is None and workers <= 1:
-            for chunk in _chunks(missing, 1):
-                _write_part(out, spec, run_chunk(spec, chunk))
-                if update:
-                    update(len(chunk))
-        else:
-            used = _run_on_dask(spec, out, missing, workers, scheduler, update)
-    return _merge(spec, out, ids, len(missing), used, start)
-
-
-def _run_on_dask(spec: SweepSpec, out: Path, missing: list[int], workers: int, scheduler: str | None,
-                 update: Callable[[int], None] | None) -> int:  # fmt: skip
-    import logging
-
-    from dask.distributed import Client, LocalCluster, as_completed
-
-    cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)  # fmt: skip
-        client = Client(cluster)
-    else:
         try:
-            client = Client(scheduler, timeout="10s")
-        except OSError as exc:
-            raise AmfcPinError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
-    try:
-        used = max(1, len(client.scheduler_info().get("workers", {})))
-        prefix = f"amfc-sweep-{spec.digest()[:12]}"
-        futures = [client.submit(run_chunk, spec, chunk, key=f"{prefix}-{chunk[0]}-{chunk[-1]}", retries=1)
-                   for chunk in _chunks(missing, used)]  # fmt: skip
-        for future in as_completed(futures):
-            rows = future.result()
-            _write_part(out, spec, rows)
-            future.release()
-            if update:
-                update(len({r[0] for r in rows}))
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-    return used
+            executor.map(functools.partial(run_rows, spec), missing, shown, write)
+        except ClusterError as exc:
+            progress.done()
+            raise ClusterError(f"{exc}; the sweep stopped, its finished parts are kept in {_parts_dir(out)}:"
+                               " run it again with --resume to go on") from None  # fmt: skip
+        used = executor.used
+    progress.done()
+    return _merge(spec, out, ids, len(missing), used, start)
 
 
 def _merge(spec: SweepSpec, out: Path, ids: list[int], ran: int, workers: int, start: float) -> SweepReport:
@@ -241,4 +205,4 @@ def _merge(spec: SweepSpec, out: Path, ids: list[int], ran: int, workers: int, s
 
 def default_workers() -> int:
     """One worker per core."""
-    return os.cpu_count() or 1
+    return available_cores()

@@ -20,7 +20,6 @@ an arm nobody tuned, the default designs scaled by the inertia rule.
 
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
 import functools
 import importlib.resources
@@ -35,6 +34,7 @@ from ..control import registry
 from ..errors import AmfcPinError
 from ..plant.arms import cached_robot, point_to_point
 from ..plant.drive import DRIVES
+from .executor import Executor
 from .feasibility import feasible, nominal_peak_torque
 from .paper_study import TRACKING_COLUMNS, Cell, TrackingRow, run_grid, tracking_rows
 from .spec import PUMA, RunSpec
@@ -219,11 +219,14 @@ def evaluate(
     designs: dict[str, Any],
     controllers: Sequence[str],
     drives: Sequence[str] = DRIVES,
-    workers: int | concurrent.futures.Executor = 1,
+    workers: int | Executor = 1,
     progress: Callable[[int, int, RunSpec], None] | None = None,
     robot: str = PUMA,
 ) -> tuple[list[EvaluationRow], list[Cell], list[Scenario]]:
     """Run every controller on every held-out scenario; the rows, the cells and the scenarios.
+
+    The runs are one batch on ``workers`` (an :class:`~amfc_pin.study.executor.Executor`, or a worker
+    count for a new one).
 
     Raises:
         AmfcPinError: for an unknown controller or drive.

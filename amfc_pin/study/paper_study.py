@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import concurrent.futures
-import multiprocessing
 from collections.abc import Callable, Iterable
 from dataclasses import astuple, dataclass, fields
 
-from .. import signals
 from ..control import registry
 from ..errors import SimulationDiverged
 from ..paper import LOADS_KG, paper_max_error
 from ..plant.simulator import SimulationResult
+from .executor import Executor
 from .spec import JointMetrics, RunSpec, joint_metrics, run
 
 AMFC = "amfc"  # the paper's method: Tables II-III and Figs 2-3 report it
@@ -110,49 +108,27 @@ def run_grid(
     specs: Iterable[RunSpec],
     progress: Callable[[int, int, RunSpec], None] | None = None,
     keep_result: Callable[[RunSpec], bool] = lambda spec: False,
-    workers: int | concurrent.futures.Executor = 1,
+    workers: int | Executor = 1,
 ) -> list[Cell]:
-    """Run every spec, calling ``progress(i, total, spec)`` as each starts (serially) or ends (in parallel).
+    """Run every spec, calling ``progress(i, total, spec)`` as each starts (in-process) or ends (on a cluster).
 
     Only the time series that ``keep_result(spec)`` asks for are kept (the figures' runs): the rest
-    are reduced to their metrics at once, so a long study's memory stays that of a few runs. With
-    ``workers > 1`` the runs go to that many processes (or to ``workers`` itself, an executor from
-    :func:`worker_pool`); each run is a pure function of its spec, so the cells (returned in
-    ``specs`` order) are the same for any worker count.
+    are reduced to their metrics at once, so a long study's memory stays that of a few runs. The
+    runs go to ``workers``, an :class:`~amfc_pin.study.executor.Executor` (or a worker count for a
+    new one); each run is a pure function of its spec, so the cells (returned in ``specs`` order)
+    are the same for any worker count.
     """
-    specs = list(specs)
-    if isinstance(workers, concurrent.futures.Executor):
-        return _run_on(workers, specs, progress, keep_result)
-    if workers <= 1 or len(specs) <= 1:
-        cells = []
-        for i, spec in enumerate(specs):
-            signals.check()  # a safe point: a signal swallowed by a library ends the grid here
-            if progress is not None:
-                progress(i, len(specs), spec)
-            cells.append(run_cell(spec, keep_result(spec)))
-        return cells
-    with worker_pool(workers) as pool:
-        return _run_on(pool, specs, progress, keep_result)
+    items = [(spec, bool(keep_result(spec))) for spec in specs]
+    shown = None if progress is None else (lambda i, total, item: progress(i, total, item[0]))
+    if isinstance(workers, Executor):
+        return workers.map(_run_item, items, shown)
+    with Executor(workers) as executor:
+        return executor.map(_run_item, items, shown)
 
 
-def worker_pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
-    """``workers`` processes for :func:`run_grid` (forked where the platform can: no re-import)."""
-    context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else None)
-    return concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=context)
-
-
-def _run_on(
-    pool: concurrent.futures.Executor,
-    specs: list[RunSpec],
-    progress: Callable[[int, int, RunSpec], None] | None,
-    keep_result: Callable[[RunSpec], bool],
-) -> list[Cell]:
-    futures = [pool.submit(run_cell, spec, keep_result(spec)) for spec in specs]
-    index = {future: i for i, future in enumerate(futures)}
-    for done, future in enumerate(concurrent.futures.as_completed(futures)):
-        if progress is not None:
-            progress(done, len(specs), specs[index[future]])
-    return [future.result() for future in futures]
+def _run_item(item: tuple[RunSpec, bool]) -> Cell:
+    """:func:`run_cell` of one (spec, keep the time series) item of a batch."""
+    return run_cell(*item)
 
 
 def paper_study(base: RunSpec | None = None, designs: dict[str, object] | None = None) -> list[RunSpec]:

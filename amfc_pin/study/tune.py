@@ -19,10 +19,9 @@
 
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,6 +32,7 @@ from ..control import registry
 from ..errors import AmfcPinError
 from ..paper import COMMANDS, LOADS_KG
 from ..plant.arms import cached_robot
+from .executor import Executor
 from .feasibility import nominal_saturated_fraction
 from .paper_study import Cell, run_grid
 from .spec import PUMA, RunSpec
@@ -144,17 +144,21 @@ def tune(
     base: RunSpec,
     budget: int = DEFAULT_BUDGET,
     seed: int = DEFAULT_SEED,
-    workers: int | concurrent.futures.Executor = 1,
+    workers: int | Executor = 1,
     progress: Callable[[int, int, str], None] | None = None,
 ) -> list[Trial]:
     """Search ``controller``'s tunable gains on the training set; every evaluated design, in order.
+
+    Each generation of designs is one batch: its 6 runs per design go to ``workers`` together, and
+    the optimizer updates its population once per generation (``updating="deferred"``), so the
+    trials are the same for any worker count.
 
     Args:
         controller: A registered controller with at least one tunable field.
         base: Plant conditions and settings every run shares (torque limit, drive, Ts, duration).
         budget: Designs to evaluate, ≥ :data:`POPULATION` (each costs 6 closed-loop runs).
         seed: The optimizer's seed.
-        workers: Processes for the six runs of each design, or an executor (:func:`worker_pool`).
+        workers: An :class:`~amfc_pin.study.executor.Executor` for the runs, or a worker count for a new one.
         progress: ``progress(done, budget, text)`` after each design.
 
     Raises:
@@ -166,33 +170,51 @@ def tune(
         raise AmfcPinError(f"controller {controller!r} declares no tunable gains (design field metadata 'tune')")
     if isinstance(budget, bool) or not isinstance(budget, int) or budget < POPULATION:
         raise AmfcPinError(f"the tuning budget must be an integer ≥ {POPULATION} designs, got {budget!r}")
+    if not isinstance(workers, Executor):
+        with Executor(workers) as executor:
+            return tune(controller, base, budget, seed, executor, progress)
     names = list(bounds)
     log_bounds = [(math.log10(low), math.log10(high)) for low, high in bounds.values()]
     default = entry.default_design()
     allowance = [nominal_saturated_fraction(spec) for spec in training_specs(base, controller, default)]
     trials: list[Trial] = []
 
-    def objective(x: np.ndarray) -> float:
-        if len(trials) >= budget:
+    def generation(_objective: Callable[[np.ndarray], float], population: Iterable[np.ndarray]) -> list[float]:
+        """The objective of each design of a generation, its runs as one batch (scipy's ``workers`` map)."""
+        asked = list(population)
+        chosen = asked[: budget - len(trials)]
+        designs = []
+        for x in chosen:
+            values = {name: float(10.0**v) for name, v in zip(names, x, strict=True)}
+            designs.append((values, dataclasses.replace(default, **values)))
+        specs = [spec for _, design in designs for spec in training_specs(base, controller, design)]
+        cells = run_grid(specs, workers=workers)
+        per = len(specs) // max(1, len(designs))
+        out = []
+        for k, (values, design) in enumerate(designs):
+            worst, peak, saturation, status, value = score(cells[k * per : (k + 1) * per], allowance)
+            trials.append(Trial(controller, len(trials), values, design, worst, peak, saturation, status, value))
+            out.append(value)
+            if progress is not None:
+                best_so_far = min(t.objective for t in trials)
+                progress(len(trials), budget, f"{controller}: best {best_so_far:.4g}")
+        if len(chosen) < len(asked) or len(trials) >= budget:
             raise _BudgetSpent
-        values = {name: float(10.0**v) for name, v in zip(names, x, strict=True)}
-        design = dataclasses.replace(default, **values)
-        cells = run_grid(training_specs(base, controller, design), workers=workers)
-        worst, peak, saturation, status, value = score(cells, allowance)
-        trials.append(Trial(controller, len(trials), values, design, worst, peak, saturation, status, value))
-        if progress is not None:
-            best = min(t.objective for t in trials)
-            progress(len(trials), budget, f"{controller}: best {best:.4g}")
-        return value
+        return out
 
     popsize = math.ceil(POPULATION / len(names))
     generations = math.ceil(budget / (popsize * len(names)))
     try:
-        scipy.optimize.differential_evolution(objective, log_bounds, seed=seed, popsize=popsize, maxiter=generations,
-                                              init="latinhypercube", polish=False, tol=0.0)  # fmt: skip
+        scipy.optimize.differential_evolution(_unused_objective, log_bounds, seed=seed, popsize=popsize,
+                                              maxiter=generations, init="latinhypercube", polish=False, tol=0.0,
+                                              updating="deferred", workers=generation)  # fmt: skip
     except _BudgetSpent:
         pass
     return trials
+
+
+def _unused_objective(x: np.ndarray) -> float:  # pragma: no cover - the generation map computes every objective
+    raise AssertionError("tune's objective is computed a generation at a time")
 
 
 def best(trials: list[Trial]) -> Trial:

@@ -1,0 +1,252 @@
+"""A sick cluster fails in bounded time with one line; no worker outlives its parent; no fixed port.
+
+Malformed addresses and a silent port are checked in-process through the CLI's entry function; the
+cluster faults run the real console script against a ``dask scheduler`` (and ``dask worker``)
+subprocess on port 0.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from amfc_pin.cli.main import run_cli
+from amfc_pin.study import executor
+
+from cli_helpers import amfc_pin_executable, assert_stderr_lines, cli
+
+SPEC = """
+name = "faults"
+seed = 3
+
+[fixed]
+command = "step"
+duration = 2.0
+
+[axes]
+controller = ["amfc", "newton-euler"]
+payload = [0.0, 10.0]
+noise_q = [0.0, 1e-3]
+delay = [0, 1, 2, 3]
+"""
+DASK = Path(sys.executable).with_name("dask")
+
+
+def _spec(folder: Path) -> Path:
+    path = folder / "faults.toml"
+    path.write_text(SPEC)
+    return path
+
+
+@pytest.mark.parametrize(
+    "address",
+    ["garbage", "", "inproc://x", "tcp://127.0.0.1", "tcp://localhost:notaport", "http://127.0.0.1:8786",
+     "tls://127.0.0.1:1", "tcp://127.0.0.1:0", "tcp://127.0.0.1:65536", "tcp://:8786"],
+)  # fmt: skip
+def test_a_malformed_address_is_one_line_naming_the_form_before_any_output(
+    address: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    spec = _spec(tmp_path)
+    out = tmp_path / "out"
+    assert run_cli(["sweep", str(spec), "--out", str(out), "--scheduler", address]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("amfc-pin: error:"), err
+    assert "tcp://HOST:PORT" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["faults.toml"]
+
+
+@pytest.mark.parametrize("command", ["compare", "tune", "evaluate", "reproduce"])
+def test_every_batch_command_takes_the_same_cluster_flags(command: str, capsys: pytest.CaptureFixture[str],
+                                                          tmp_path: Path) -> None:  # fmt: skip
+    out = tmp_path / "out"
+    flag = ["--out", str(out / "x.csv")] if command == "compare" else ["--out", str(out)]
+    assert run_cli([command, *flag, "--scheduler", "tcp://127.0.0.1"]) == 2
+    assert "tcp://HOST:PORT" in capsys.readouterr().err
+    assert run_cli([command, *flag, "--scheduler", "tcp://127.0.0.1:1", "--workers", "2"]) == 2
+    assert "drop --workers" in capsys.readouterr().err
+    assert run_cli([command, *flag, "--worker-timeout", "0"]) == 2
+    assert "--worker-timeout" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_a_port_that_accepts_but_never_answers_is_refused_within_the_handshake_timeout(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(executor, "HANDSHAKE_TIMEOUT_S", 1.0)  # the real one is 10 s
+    with socket.socket() as silent:
+        silent.bind(("127.0.0.1", 0))
+        silent.listen(8)  # the kernel completes the connection; nobody ever reads or writes
+        port = silent.getsockname()[1]
+        out = tmp_path / "out"
+        code = run_cli(["sweep", str(_spec(tmp_path)), "--out", str(out), "--scheduler", f"tcp://127.0.0.1:{port}"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "did not answer within 1 s" in err, err
+    assert not out.exists()
+
+
+@pytest.fixture
+def scheduler(tmp_path: Path) -> Iterator[tuple[str, subprocess.Popen]]:
+    """A ``dask scheduler`` subprocess on a free port, no dashboard, no worker: its address and process."""
+    info = tmp_path / "scheduler.json"
+    command = [str(DASK), "scheduler", "--scheduler-file", str(info), "--port", "0", "--host", "127.0.0.1",
+               "--no-dashboard"]  # fmt: skip
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        end = time.monotonic() + 60
+        while not info.exists() or not info.read_text():
+            assert proc.poll() is None and time.monotonic() < end, "the scheduler did not start"
+            time.sleep(0.05)
+        time.sleep(0.1)  # the file is written whole, but give it a moment
+        yield json.loads(info.read_text())["address"], proc
+    finally:
+        proc.kill()
+        proc.wait(timeout=30)
+
+
+def _worker(address: str) -> subprocess.Popen:
+    return subprocess.Popen([str(DASK), "worker", address, "--no-nanny", "--nthreads", "1", "--no-dashboard"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+
+
+def test_a_scheduler_without_workers_is_refused_after_the_worker_timeout(
+    scheduler: tuple[str, subprocess.Popen], tmp_path: Path
+) -> None:
+    proc = cli("sweep", str(_spec(tmp_path)), "--out", "out", "--scheduler", scheduler[0], "--worker-timeout", "1",
+               cwd=tmp_path, timeout=120)  # fmt: skip
+    assert proc.returncode == 2
+    (line,) = assert_stderr_lines(proc)
+    assert "no live worker for 1 s" in line and "--worker-timeout" in line
+    assert not (tmp_path / "out").exists()
+
+
+def _wait_for_parts(parts: Path, proc: subprocess.Popen, timeout: float = 120) -> None:
+    end = time.monotonic() + timeout
+    while not (parts.is_dir() and any(parts.glob("part-*.csv"))):
+        if proc.poll() is not None or time.monotonic() > end:
+            proc.kill()
+            pytest.fail(f"no part before the sweep ended: {proc.communicate()}")
+        time.sleep(0.05)
+
+
+@pytest.mark.parametrize("fault", ["worker", "scheduler"])
+def test_a_lost_worker_or_scheduler_stops_the_sweep_in_one_line_and_resume_goes_on(
+    fault: str, scheduler: tuple[str, subprocess.Popen], tmp_path: Path
+) -> None:
+    address, server = scheduler
+    spec = _spec(tmp_path)
+    worker = _worker(address)
+    try:
+        command = [*amfc_pin_executable(), "sweep", str(spec), "--out", "out", "--scheduler", address,
+                   "--worker-timeout", "2"]  # fmt: skip
+        proc = subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                env=dict(os.environ, PYTHONWARNINGS="error"))  # fmt: skip
+        _wait_for_parts(tmp_path / "out" / "parts", proc)
+        if fault == "worker":
+            worker.kill()
+        else:
+            server.kill()
+        _, err = proc.communicate(timeout=60)
+    finally:
+        worker.kill()
+        worker.wait(timeout=30)
+    assert proc.returncode == 2, err
+    assert "Traceback" not in err and err.count("\n") == 1, err
+    assert ("no live Dask worker" if fault == "worker" else "lost the Dask scheduler") in err
+    assert "--resume" in err
+    kept = sorted((tmp_path / "out" / "parts").glob("part-*.csv"))
+    assert kept
+    done = cli("sweep", str(spec), "--out", "out", "--workers", "1", "--resume", cwd=tmp_path, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert f"({32 - 8 * len(kept)} run now" in done.stdout  # one worker: chunks of 8 runs
+    whole = cli("sweep", str(spec), "--out", "whole", "--workers", "1", cwd=tmp_path, timeout=300)
+    assert whole.returncode == 0, whole.stderr
+    assert (tmp_path / "out" / "runs.csv").read_bytes() == (tmp_path / "whole" / "runs.csv").read_bytes()
+
+
+def _children(pid: int) -> set[int]:
+    """Every live descendant of ``pid`` (from /proc/*/stat's ppid)."""
+    parents: dict[int, int] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            text = stat.read_text()
+        except OSError:
+            continue
+        fields = text[text.rindex(")") + 2 :].split()
+        if fields[0] != "Z":
+            parents[int(stat.parent.name)] = int(fields[1])
+    found, frontier = set(), {pid}
+    while frontier:
+        frontier = {child for child, parent in parents.items() if parent in frontier} - found
+        found |= frontier
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return text[text.rindex(")") + 2] != "Z"
+
+
+ORPHAN_COMMANDS = {
+    "sweep": ["sweep", "faults.toml", "--out", "out"],
+    "tune": ["tune", "--controller", "amfc", "--budget", "30", "--out", "out"],
+    "evaluate": ["evaluate", "--controllers", "amfc", "--out", "out"],
+    "compare": ["compare", "--controllers", "amfc,newton-euler,computed-torque", "--payloads", "0,1,2,3,4",
+                "--duration", "8", "--out", "out.csv"],
+}  # fmt: skip
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+@pytest.mark.parametrize("command", list(ORPHAN_COMMANDS))
+def test_no_worker_survives_a_sigkill_of_its_parent(command: str, tmp_path: Path) -> None:
+    _spec(tmp_path)
+    proc = subprocess.Popen([*amfc_pin_executable(), *ORPHAN_COMMANDS[command], "--workers", "2", "--quiet"],
+                            cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+        end = time.monotonic() + 120
+        while len(_children(proc.pid)) < 2:  # the local cluster's two workers
+            assert proc.poll() is None, f"{command} ended before its workers started"
+            assert time.monotonic() < end, "no workers after 120 s"
+            time.sleep(0.05)
+        time.sleep(0.5)  # mid-run
+        children = _children(proc.pid)
+        assert proc.poll() is None, f"{command} ended before it was killed"
+    finally:
+        proc.kill()
+        proc.wait(timeout=30)
+    end = time.monotonic() + 5
+    while any(_alive(pid) for pid in children) and time.monotonic() < end:
+        time.sleep(0.1)
+    assert not [pid for pid in children if _alive(pid)], f"{command}: workers outlived their parent"
+
+
+def test_a_sweep_beside_another_cluster_with_a_dashboard_on_8787_prints_nothing_extra(tmp_path: Path) -> None:
+    import warnings
+
+    from dask.distributed import LocalCluster
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the neighbour's own warnings (8787 held by yet another one) are not ours
+        neighbour = LocalCluster(n_workers=1, processes=False, dashboard_address="127.0.0.1:8787")
+    try:
+        with socket.socket() as probe, pytest.raises(OSError):
+            probe.bind(("127.0.0.1", 8787))  # the port is taken, by the neighbour or by someone else
+        spec = tmp_path / "small.toml"
+        spec.write_text(SPEC.replace("duration = 2.0", "duration = 0.5").replace("[0, 1, 2, 3]", "[0, 2]"))
+        proc = cli("sweep", str(spec), "--out", "out", "--workers", "2", cwd=tmp_path, timeout=300)
+    finally:
+        neighbour.close()
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    assert "on 2 worker(s)" in proc.stdout

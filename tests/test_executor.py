@@ -1,0 +1,86 @@
+"""The executor: run-id order, chunking, in-process for small jobs, and the same results on a local cluster."""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+
+import pytest
+
+from amfc_pin.errors import AmfcPinError
+from amfc_pin.study import executor
+from amfc_pin.study.executor import SMALL_BATCH, ClusterError, Executor, chunks, parse_address
+
+
+def _square_and_pid(x: int) -> tuple[int, int]:
+    return x * x, os.getpid()
+
+
+def _fails_at(bad: int, x: int) -> int:
+    if x == bad:
+        raise AmfcPinError(f"run {x} is refused")
+    return x
+
+
+@pytest.mark.parametrize(("count", "workers"), [(1, 1), (7, 1), (100, 1), (100, 2), (1000, 2), (33, 8)])
+def test_chunks_cover_every_run_id_once_in_order(count: int, workers: int) -> None:
+    parts = chunks(count, workers)
+    assert [i for part in parts for i in part] == list(range(count))
+    # at most MAX_CHUNK runs, and small enough for about CHUNKS_PER_WORKER chunks per worker
+    assert max(len(p) for p in parts) == min(
+        executor.MAX_CHUNK, math.ceil(count / (executor.CHUNKS_PER_WORKER * workers))
+    )
+
+
+@pytest.mark.parametrize("address", ["tcp://127.0.0.1:8786", "tcp://scheduler.lab-2.example:1", "tcp://[::1]:65535"])
+def test_an_address_of_the_form_tcp_host_port_is_accepted(address: str) -> None:
+    assert parse_address(address) == address
+
+
+def test_a_small_job_or_one_worker_runs_in_this_process_without_a_cluster() -> None:
+    calls: list[tuple[int, int]] = []
+    chunked: list[list[int]] = []
+    with Executor(2) as ex:
+        results = ex.map(_square_and_pid, list(range(SMALL_BATCH - 1)), lambda i, n, item: calls.append((i, n)),
+                         lambda ids, rs: chunked.append(ids))  # fmt: skip
+        assert ex._cluster is None and ex._client is None  # no cluster was started
+    assert results == [(x * x, os.getpid()) for x in range(SMALL_BATCH - 1)]
+    assert calls == [(i, SMALL_BATCH - 1) for i in range(SMALL_BATCH - 1)]  # as each run starts
+    assert [i for ids in chunked for i in ids] == list(range(SMALL_BATCH - 1))
+    with Executor(1) as ex:
+        assert ex.map(_square_and_pid, list(range(40)))[-1] == (39 * 39, os.getpid())
+        assert ex._cluster is None and ex.used == 1
+
+
+def test_a_runs_error_stops_the_batch_as_it_is() -> None:
+    with Executor(1) as ex, pytest.raises(AmfcPinError, match="run 3 is refused"):
+        ex.map(functools.partial(_fails_at, 3), list(range(10)))
+
+
+@pytest.mark.parametrize(("workers", "timeout"), [(0, 30.0), (True, 30.0), (1, 0.0), (1, float("inf"))])
+def test_bad_settings_are_refused(workers: int, timeout: float) -> None:
+    with pytest.raises(AmfcPinError):
+        Executor(workers, worker_timeout=timeout)
+
+
+def test_a_refused_connection_is_one_cluster_error() -> None:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # bound, never listening: the connection is refused
+        with pytest.raises(ClusterError, match="cannot reach the Dask scheduler"):
+            Executor(1, f"tcp://127.0.0.1:{port}").open()
+
+
+def test_a_local_cluster_gives_the_in_process_results_in_run_id_order() -> None:
+    items = list(range(60))
+    done: list[int] = []
+    with Executor(2) as ex:
+        results = ex.map(_square_and_pid, items, on_chunk=lambda ids, rs: done.extend(ids))
+        assert ex.used == min(2, executor.available_cores())
+    assert [r for r, _ in results] == [x * x for x in items]
+    assert sorted(done) == items
+    if executor.available_cores() > 1:
+        assert os.getpid() not in {pid for _, pid in results}  # ran on the workers
