@@ -30,6 +30,7 @@ import signal
 import socket
 import threading
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
@@ -152,6 +153,7 @@ class Executor:
         self._client: Any = None
         self._cluster: Any = None
         self._log_levels: dict[logging.Logger, int] | None = None
+        self._config: Any = None
         self.used = 1
         """Workers the last batch ran on (1 in-process)."""
 
@@ -210,9 +212,15 @@ class Executor:
 
             self._silence()
             method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+            # Python ≥ 3.12 warns at every fork of a process with threads; Dask's own thread is idle then.
+            warnings.filterwarnings(
+                "ignore", message=r".*use of fork\(\) may lead to deadlocks", category=DeprecationWarning
+            )
             n = min(available_cores(), self.requested)
-            with dask.config.set({"distributed.worker.multiprocessing-method": method,
-                                  "distributed.scheduler.allowed-failures": 3}):  # fmt: skip
+            # Kept for the cluster's life: a worker the nanny restarts is started the same way.
+            self._config = dask.config.set({"distributed.worker.multiprocessing-method": method,
+                                            "distributed.scheduler.allowed-failures": 3})  # fmt: skip
+            try:
                 # dashboard_address=None alone still serves the scheduler's HTTP routes on 8787
                 # (and warns when a neighbour holds it): no dashboard, a free port on loopback.
                 self._cluster = LocalCluster(
@@ -228,6 +236,9 @@ class Executor:
                     preload=[__name__],
                 )
                 self._client = Client(self._cluster, set_as_default=False)
+            except Exception as exc:  # no fork, no free port, a worker that cannot start
+                self.close()
+                raise ClusterError(f"cannot start a local Dask cluster of {n} workers: {exc}") from None
         return self._client
 
     def _silence(self) -> None:
@@ -249,6 +260,9 @@ class Executor:
         if cluster is not None:
             with contextlib.suppress(Exception):
                 cluster.close(timeout=CLOSE_TIMEOUT_S)
+        if self._config is not None:
+            self._config.__exit__(None, None, None)
+            self._config = None
         for logger, level in (self._log_levels or {}).items():
             logger.setLevel(level)
         self._log_levels = None
