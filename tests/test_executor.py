@@ -5,12 +5,15 @@ from __future__ import annotations
 import functools
 import math
 import os
+from pathlib import Path
 
 import pytest
 
 from amfc_pin.errors import AmfcPinError
 from amfc_pin.study import executor
 from amfc_pin.study.executor import SMALL_BATCH, ClusterError, Executor, chunks, parse_address
+
+from cli_helpers import cli
 
 
 def _square_and_pid(x: int) -> tuple[int, int]:
@@ -84,3 +87,20 @@ def test_a_local_cluster_gives_the_in_process_results_in_run_id_order() -> None:
     assert sorted(done) == items
     if executor.available_cores() > 1:
         assert os.getpid() not in {pid for _, pid in results}  # ran on the workers
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("args", "files"),
+    [
+        (["tune", "--controller", "amfc", "--budget", "14"], ["tune.csv", "tuned.json"]),  # 12 designs, then 2 more
+        (["evaluate", "--controllers", "amfc", "--drives", "ideal"], ["evaluation.csv", "summary.csv"]),
+    ],
+)
+def test_tune_and_evaluate_write_the_same_bytes_on_1_and_2_workers(args: list[str], files: list[str],
+                                                                   tmp_path: Path) -> None:  # fmt: skip
+    for workers in ("1", "2"):
+        proc = cli(*args, "--workers", workers, "--out", f"w{workers}", cwd=tmp_path, timeout=600)
+        assert proc.returncode == 0, proc.stderr
+    for name in files:
+        assert (tmp_path / "w1" / name).read_bytes() == (tmp_path / "w2" / name).read_bytes(), name
