@@ -14,7 +14,9 @@
 * **Search**: scipy's ``differential_evolution`` (seeded, Latin-hypercube start, no polishing) over
   the log10 of each field the controller's design declares tunable (its ``tune`` bounds, one value
   for every joint), stopped after exactly ``budget`` designs. Each design costs 6 closed-loop runs.
-  Every controller gets the same budget and population size, whatever its number of gains.
+  Every controller gets the same budget and population size, whatever its number of gains. Each
+  generation's runs are one batch of :mod:`amfc_pin.study.executor`, and the population is updated
+  once per generation (``updating="deferred"``), so the trials are the same on any number of workers.
 """
 
 from __future__ import annotations
