@@ -83,6 +83,9 @@ def test_a_local_cluster_gives_the_in_process_results_in_run_id_order() -> None:
     with Executor(2) as ex:
         results = ex.map(_square_and_pid, items, on_chunk=lambda ids, rs: done.extend(ids))
         assert ex.used == min(2, executor.available_cores())
+        with pytest.raises(AmfcPinError, match="run 37 is refused"):  # a run's error on a worker, as it is
+            ex.map(functools.partial(_fails_at, 37), items)
+        assert ex.map(_square_and_pid, items, keep=False) == []
     assert [r for r, _ in results] == [x * x for x in items]
     assert sorted(done) == items
     if executor.available_cores() > 1:

@@ -166,7 +166,7 @@ def run_sweep(
     used = 1
     if missing:
         try:
-            executor.map(functools.partial(run_rows, spec), missing, shown, write)
+            executor.map(functools.partial(run_rows, spec), missing, shown, write, keep=False)
         except ClusterError as exc:
             progress.done()
             raise ClusterError(f"{exc}; the sweep stopped, its finished parts are kept in {_parts_dir(out)}:"

@@ -284,6 +284,7 @@ class Executor:
         items: Sequence[T],
         progress: ProgressFn | None = None,
         on_chunk: ChunkFn | None = None,
+        keep: bool = True,
     ) -> list[R]:
         """``[fn(item) for item in items]``, in that order, run where the executor runs batches.
 
@@ -294,6 +295,8 @@ class Executor:
                 cluster once ``i + 1`` runs are done.
             on_chunk: ``on_chunk(run_ids, results)`` in this process as each chunk completes (in
                 completion order), e.g. to write it at once.
+            keep: Keep the results and return them; False returns ``[]`` (``on_chunk`` has had them),
+                so a long batch's memory stays that of a few chunks.
 
         Raises:
             ClusterError: no live worker for ``worker_timeout`` s, or the scheduler lost.
@@ -304,12 +307,12 @@ class Executor:
             return []
         if self.in_process(len(items)):
             self.used = 1
-            return self._map_here(fn, items, progress, on_chunk)
+            return self._map_here(fn, items, progress, on_chunk, keep)
         client = self.open()._client if self.scheduler else self._local_client()
-        return self._map_on(client, fn, items, progress, on_chunk)
+        return self._map_on(client, fn, items, progress, on_chunk, keep)
 
     def _map_here(self, fn: Callable[[T], R], items: list[T], progress: ProgressFn | None,
-                  on_chunk: ChunkFn | None) -> list[R]:  # fmt: skip
+                  on_chunk: ChunkFn | None, keep: bool) -> list[R]:  # fmt: skip
         results: list[R] = []
         for chunk in chunks(len(items), 1):
             mine = []
@@ -318,13 +321,14 @@ class Executor:
                 if progress is not None:
                     progress(i, len(items), items[i])
                 mine.append(fn(items[i]))
-            results.extend(mine)
+            if keep:
+                results.extend(mine)
             if on_chunk is not None:
                 on_chunk(list(chunk), mine)
         return results
 
     def _map_on(self, client: Any, fn: Callable[[T], R], items: list[T], progress: ProgressFn | None,
-                on_chunk: ChunkFn | None) -> list[R]:  # fmt: skip
+                on_chunk: ChunkFn | None, keep: bool) -> list[R]:  # fmt: skip
         self.used = max(1, self._live_workers())
         parts = chunks(len(items), self.used)
         futures = [client.submit(run_chunk, fn, [items[i] for i in chunk], pure=False, retries=0) for chunk in parts]
@@ -338,11 +342,13 @@ class Executor:
                 finished = [k for k, future in pending.items() if future.status in ("finished", "error", "cancelled")]
                 for k in finished:
                     future = pending.pop(k)
-                    results[k] = self._result(future)
+                    chunk = self._result(future)
                     future.release()
                     done_runs += len(parts[k])
+                    if keep:
+                        results[k] = chunk
                     if on_chunk is not None:
-                        on_chunk(list(parts[k]), results[k])
+                        on_chunk(list(parts[k]), chunk)
                     if progress is not None:
                         progress(done_runs - 1, len(items), items[parts[k][-1]])
                 if finished:
