@@ -195,7 +195,7 @@ class Executor:
         try:
             if client.status not in ("running", "connecting", "newly-created"):
                 raise OSError(client.status)
-            return len(client.nthreads())
+            return len(client.sync(client.scheduler.ncores, callback_timeout=self.worker_timeout))
         except (OSError, TimeoutError) as exc:
             raise ClusterError(f"lost the Dask scheduler {self._where()} ({exc or type(exc).__name__})") from None
 
