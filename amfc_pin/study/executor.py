@@ -217,9 +217,11 @@ class Executor:
                 "ignore", message=r".*use of fork\(\) may lead to deadlocks", category=DeprecationWarning
             )
             n = min(available_cores(), self.requested)
-            # Kept for the cluster's life: a worker the nanny restarts is started the same way.
+            # Kept for the cluster's life: a worker the nanny restarts is started the same way. No
+            # statistical profiler (it samples every task's stack every 10 ms, for a dashboard nobody sees).
             self._config = dask.config.set({"distributed.worker.multiprocessing-method": method,
-                                            "distributed.scheduler.allowed-failures": 3})  # fmt: skip
+                                            "distributed.scheduler.allowed-failures": 3,
+                                            "distributed.worker.profile.enabled": False})  # fmt: skip
             try:
                 # dashboard_address=None alone still serves the scheduler's HTTP routes on 8787
                 # (and warns when a neighbour holds it): no dashboard, a free port on loopback.
