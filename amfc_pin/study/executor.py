@@ -46,6 +46,7 @@ CHUNKS_PER_WORKER = 4  # tasks per worker in a batch, at least: balances uneven 
 HANDSHAKE_TIMEOUT_S = 10.0  # [s] a scheduler's TCP connect and first handshake bytes
 DEFAULT_WORKER_TIMEOUT_S = 30.0  # [s] without a live worker before a batch stops (--worker-timeout)
 POLL_S = 0.5  # [s] between liveness checks while a batch waits for its chunks
+FETCH_TIMEOUT_S = 2.0  # [s] to fetch a finished chunk's result before looking again
 STATUS_POLL_S = 0.01  # [s] between looks at the chunks' states
 CLOSE_TIMEOUT_S = 3.0  # [s] for the client and the local cluster to close
 WATCHDOG_PERIOD_S = 0.5  # [s] between a local worker's checks that its parent is alive
@@ -54,6 +55,10 @@ _ADDRESS = re.compile(r"tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):(?P<p
 
 ProgressFn = Callable[[int, int, Any], None]
 ChunkFn = Callable[[list[int], list[Any]], None]
+
+
+class _NotYet(Exception):
+    """A finished chunk whose result could not be fetched yet."""
 
 
 class ClusterError(AmfcPinError):
@@ -342,9 +347,15 @@ class Executor:
                 signals.check()
                 # "lost" (its worker died) waits, as "pending", for the scheduler to run it again
                 finished = [k for k, future in pending.items() if future.status in ("finished", "error", "cancelled")]
+                fetched = False
                 for k in finished:
-                    future = pending.pop(k)
-                    chunk = self._result(future)
+                    future = pending[k]
+                    try:
+                        chunk = self._result(future)
+                    except _NotYet:  # its worker died with the result: the scheduler runs it again
+                        continue
+                    del pending[k]
+                    fetched = True
                     future.release()
                     done_runs += len(parts[k])
                     if keep:
@@ -353,7 +364,7 @@ class Executor:
                         on_chunk(list(parts[k]), chunk)
                     if progress is not None:
                         progress(done_runs - 1, len(items), items[parts[k][-1]])
-                if finished:
+                if fetched:
                     idle_since = None
                     continue
                 time.sleep(STATUS_POLL_S)
@@ -380,12 +391,14 @@ class Executor:
         from dask.distributed import CancelledError
 
         try:
-            return future.result(timeout=self.worker_timeout)
+            return future.result(timeout=FETCH_TIMEOUT_S)
+        except TimeoutError:
+            raise _NotYet from None
         except CancelledError:
             raise ClusterError(f"lost the Dask scheduler {self._where()}: its tasks were cancelled") from None
         except AmfcPinError:
             raise
-        except (OSError, TimeoutError) as exc:
+        except OSError as exc:
             raise ClusterError(f"lost the Dask scheduler {self._where()} ({exc or type(exc).__name__})") from None
         except Exception as exc:
             if type(exc).__name__ == "KilledWorker":
