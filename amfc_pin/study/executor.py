@@ -251,7 +251,12 @@ class Executor:
     def _silence(self) -> None:
         """Dask's own log lines stay off stderr while a client runs: a failure is this module's one line."""
         if self._log_levels is None:
-            names = ["distributed", *(n for n in logging.root.manager.loggerDict if n.startswith("distributed."))]
+            # and asyncio's: a fetch given up on leaves a task whose end nobody awaits
+            names = [
+                "asyncio",
+                "distributed",
+                *(n for n in logging.root.manager.loggerDict if n.startswith("distributed.")),
+            ]
             loggers = [logging.getLogger(name) for name in names]
             self._log_levels = {logger: logger.level for logger in loggers}
             for logger in loggers:
