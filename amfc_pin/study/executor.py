@@ -1,22 +1,8 @@
 """One executor for every batch: pure calls, chunked, run in-process, on a LocalCluster or on a Dask scheduler.
 
-A batch is one picklable function and a list of items; item ``i`` is run id ``i`` and its result is
-``fn(items[i])``. Results come back in run-id order, whatever the worker count or completion order,
-so outputs built from them are byte-identical for any ``--workers``. The same :class:`Executor`
-runs a batch
-
-* in this process: with ``workers = 1``, or a batch of fewer than :data:`SMALL_BATCH` runs (not
-  worth starting a cluster for);
-* on a ``dask.distributed`` ``LocalCluster`` of ``min(cores, workers)`` single-threaded worker
-  processes (forked where the platform can, so they start with the parent's imports and compiled
-  kernels), started at the first batch that needs it and kept for the later ones;
-* on the cluster at ``scheduler`` (``tcp://HOST:PORT``).
-
-The cluster fault model (docs/reliability.md): a scheduler must answer the handshake within
-:data:`HANDSHAKE_TIMEOUT_S`; a batch stops with :class:`ClusterError` after ``worker_timeout``
-seconds without a live worker, or when the scheduler is lost; a chunk whose worker died is rerun
-by the scheduler on another one. The local cluster has no dashboard and no fixed port, and its
-workers end within :data:`WATCHDOG_PERIOD_S` of the death of this process, even by SIGKILL.
+Item ``i`` of a batch is run id ``i``; results come back in run-id order whatever the worker count, so
+outputs are byte-identical for any ``--workers``. Where a batch runs, and what a sick cluster does, is
+docs/reliability.md's "cluster fault model".
 """
 
 from __future__ import annotations
