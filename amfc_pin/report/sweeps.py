@@ -7,18 +7,19 @@ execution: docs/architecture.md; the command: docs/sweeps.md.
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
 import math
 import os
-import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import AmfcPinError
-from ..study.sweep import SUMMARY_COLUMNS, SweepSpec, records, run_chunk, summarize
+from ..study.executor import ClusterError, Executor
+from ..study.sweep import SUMMARY_COLUMNS, SweepSpec, records, run_rows, summarize
 from .files import (
     atomic_write,
     csv_text,
@@ -28,10 +29,10 @@ from .files import (
     same_file,
     save_figure,
 )
+from .progress import Progress
 
 PARTS = "parts"
 OUTPUTS = ("runs.csv", "summary.csv", "summary.png", "spec.toml", "sweep.json")
-MAX_CHUNK = 25  # runs per task: ~0.1-1 s of work, small enough for a fine-grained progress bar and resume
 
 
 @dataclass(frozen=True)
@@ -149,20 +150,6 @@ def _write_part(out: Path, spec: SweepSpec, rows: list[tuple[object, ...]]) -> N
     atomic_write(path, lambda handle: handle.write(text))
 
 
-def _chunks(ids: Sequence[int], workers: int) -> list[list[int]]:
-    size = max(1, min(MAX_CHUNK, math.ceil(len(ids) / (4 * max(1, workers)))))
-    return [list(ids[i : i + size]) for i in range(0, len(ids), size)]
-
-
-def _progress(total: int, initial: int, quiet: bool) -> Callable[[int], None] | None:
-    if quiet or not sys.stderr.isatty():
-        return None
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, initial=initial, unit="run", file=sys.stderr, dynamic_ncols=True, smoothing=0.1)
-    return bar.update
-
-
 def _check_folder(out: Path, spec: SweepSpec, resume: bool) -> dict[int, list[list[str]]]:
     """Refuse a folder holding another sweep, or one without ``resume``; returns the parts' runs (checked)."""
     meta = out / "sweep.json"
@@ -189,7 +176,7 @@ def _check_folder(out: Path, spec: SweepSpec, resume: bool) -> dict[int, list[li
 def run_sweep(
     spec: SweepSpec,
     out: Path,
-    workers: int = 1,
+    workers: int | Executor = 1,
     scheduler: str | None = None,
     resume: bool = False,
     quiet: bool = False,
@@ -200,9 +187,9 @@ def run_sweep(
     Args:
         spec: The checked spec.
         out: The output folder.
-        workers: 1 to run in this process; more for a LocalCluster of that many worker processes
-            (ignored with ``scheduler``).
-        scheduler: Address of an existing Dask scheduler (``tcp://HOST:PORT``), or None.
+        workers: An :class:`~amfc_pin.study.executor.Executor` (opened, so that a bad scheduler is
+            refused before ``out`` exists), or a worker count for a new one: 1 runs in this process.
+        scheduler: With a worker count: the address of an existing Dask scheduler, or None.
         resume: Run only the run ids no part in ``out`` holds.
         quiet: No progress on stderr (shown only on a terminal anyway).
         source: The spec's file, if it is one: no output may replace it, and if it is ``out/spec.toml``
@@ -214,7 +201,12 @@ def run_sweep(
 
     Raises:
         AmfcPinError: for a folder that holds another sweep, or one without ``resume``, or a damaged part.
+        ClusterError: the cluster stopped the sweep (its finished parts are kept: ``resume`` goes on).
     """
+    if not isinstance(workers, Executor):
+        with Executor(workers, scheduler).open() as executor:
+            return run_sweep(spec, out, executor, resume=resume, quiet=quiet, source=source)
+    executor = workers
     start = time.perf_counter()
     out = Path(out)
     inputs = [] if source is None else [("SPEC.toml", source)]
@@ -239,56 +231,35 @@ def run_sweep(
 
     ids = spec.run_ids()
     missing = [i for i in ids if i not in done]
-    update = _progress(len(ids), len(ids) - len(missing), quiet)
+    progress = Progress(spec.name, quiet=quiet)
+    initial = len(ids) - len(missing)
+
+    begun = []
+
+    def write(chunk: list[int], rows: list[list[tuple[object, ...]]]) -> None:
+        if not begun:  # the first chunk is computed: now the folder is made
+            begin()
+            begun.append(True)
+        _write_part(out, spec, [row for run in rows for row in run])
+
+    def shown(i: int, total: int, run_id: int) -> None:
+        progress.update(initial + i, len(ids), f"run {run_id}")
+
     used = 1
-    if not missing:
-        begin()
-    elif scheduler is None and workers <= 1:
-        for number, chunk in enumerate(_chunks(missing, 1)):
-            rows = run_chunk(spec, chunk)
-            if number == 0:
-                begin()
-            _write_part(out, spec, rows)
-            if update:
-                update(len(chunk))
-    else:
-        used = _run_on_dask(spec, out, missing, workers, scheduler, update, begin)
-    return _merge(spec, out, ids, len(missing), used, start)
-
-
-def _run_on_dask(spec: SweepSpec, out: Path, missing: list[int], workers: int, scheduler: str | None,
-                 update: Callable[[int], None] | None, begin: Callable[[], None]) -> int:  # fmt: skip
-    import logging
-
-    from dask.distributed import Client, LocalCluster, as_completed
-
-    cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)  # fmt: skip
-        client = Client(cluster)
-    else:
+    if missing:
         try:
-            client = Client(scheduler, timeout="10s")
-        except OSError as exc:
-            raise AmfcPinError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
-    try:
-        used = max(1, len(client.scheduler_info().get("workers", {})))
-        prefix = f"amfc-sweep-{spec.digest()[:12]}"
-        futures = [client.submit(run_chunk, spec, chunk, key=f"{prefix}-{chunk[0]}-{chunk[-1]}", retries=1)
-                   for chunk in _chunks(missing, used)]  # fmt: skip
-        begin()  # the cluster answered and holds the runs: now the folder is made
-        for future in as_completed(futures):
-            rows = future.result()
-            _write_part(out, spec, rows)
-            future.release()
-            if update:
-                update(len({r[0] for r in rows}))
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-    return used
+            executor.map(functools.partial(run_rows, spec), missing, shown, write, keep=False)
+        except ClusterError as exc:
+            progress.done()
+            if not begun:
+                raise ClusterError(f"{exc}; the sweep stopped before its first run finished") from None
+            raise ClusterError(f"{exc}; the sweep stopped, its finished parts are kept in {_parts_dir(out)}:"
+                               " run it again with --resume to go on") from None  # fmt: skip
+        used = executor.used
+    if not begun:
+        begin()
+    progress.done()
+    return _merge(spec, out, ids, len(missing), used, start)
 
 
 def _merge(spec: SweepSpec, out: Path, ids: list[int], ran: int, workers: int, start: float) -> SweepReport:
@@ -316,8 +287,3 @@ def _merge(spec: SweepSpec, out: Path, ids: list[int], ran: int, workers: int, s
         outputs.append(save_figure(stability_figure(spec, recs), out / "stability.png"))
     diverged = sum(r.diverged for r in recs)
     return SweepReport(len(ids), ran, diverged, time.perf_counter() - start, workers, tuple(outputs))
-
-
-def default_workers() -> int:
-    """One worker per core."""
-    return os.cpu_count() or 1
