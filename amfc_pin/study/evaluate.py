@@ -49,7 +49,7 @@ MIN_DISTANCE_DEG = 20.0  # [deg] goal - start on at least one joint
 OMEGA_CANDIDATES = (3.0, 2.5, 2.0, 1.5)  # [rad/s] the paper's step ω first, then slower
 DURATION = 4.0  # [s] as the paper's cells
 TUNED_DESIGNS = "tuned.json"  # package data: the designs `tune` found under rated limits
-EVALUATION_COLUMNS = (*TRACKING_COLUMNS, "scenario", "nominal_peak_torque_nm", "feasible")
+EVALUATION_COLUMNS = (*TRACKING_COLUMNS, "scenario", "nominal_peak_torque_nm", "feasible", "engine")
 
 
 @dataclass(frozen=True)
@@ -203,16 +203,19 @@ class EvaluationRow:
         scenario: The scenario's name.
         nominal_peak_torque_nm: What the true model needs on this joint along the reference [N·m].
         feasible: Whether the scenario is feasible (every joint's need ≤ 80 % of rated).
+        engine: The closed loop that ran it: ``compiled`` or ``pinocchio``.
     """
 
     tracking: TrackingRow
     scenario: str
     nominal_peak_torque_nm: float
     feasible: bool
+    engine: str = "pinocchio"
 
     def fields(self) -> tuple[object, ...]:
         """The CSV fields (:data:`EVALUATION_COLUMNS`)."""
-        return (*astuple(self.tracking), self.scenario, self.nominal_peak_torque_nm, str(self.feasible).lower())
+        return (*astuple(self.tracking), self.scenario, self.nominal_peak_torque_nm, str(self.feasible).lower(),
+                self.engine)  # fmt: skip
 
 
 def evaluate(
@@ -239,12 +242,12 @@ def evaluate(
     cases = scenarios(drives, robot)
     specs = [case.spec(name, designs.get(name)) for name in controllers for case in cases]
     owners = [case for _ in controllers for case in cases]
-    cells = run_grid(specs, progress, workers=workers)
+    cells = run_grid(specs, progress, workers=workers, engine="auto")
     rows = []
     for cell, case in zip(cells, owners, strict=True):
         for row in tracking_rows([cell]):
             need = case.nominal_peak_torque_nm[row.joint - 1]
-            rows.append(EvaluationRow(row, case.name, need, case.feasible))
+            rows.append(EvaluationRow(row, case.name, need, case.feasible, cell.engine))
     return rows, cells, cases
 
 

@@ -9,6 +9,7 @@ from ..control import registry
 from ..errors import SimulationDiverged
 from ..paper import LOADS_KG, paper_max_error
 from ..plant.simulator import SimulationResult
+from .engine import run_outcome
 from .executor import Executor
 from .spec import JointMetrics, RunSpec, joint_metrics, run
 
@@ -86,6 +87,8 @@ class Cell:
         metrics: Per-joint metrics, or None if the run diverged.
         status: ``ok`` or ``diverged: <message>``.
         result: The time series, kept only where a figure needs it (None otherwise, and if diverged).
+        saturated_fraction: Share of samples with a command beyond a limit [-]; None if diverged.
+        engine: ``pinocchio`` or ``compiled``: which closed loop ran it.
     """
 
     spec: RunSpec
@@ -93,10 +96,25 @@ class Cell:
     status: str
     result: SimulationResult | None = None
     saturated_fraction: float | None = None
+    engine: str = "pinocchio"
 
 
-def run_cell(spec: RunSpec, keep_result: bool = False) -> Cell:
-    """Run one cell; a divergence is recorded in its status instead of stopping the study."""
+def run_cell(spec: RunSpec, keep_result: bool = False, engine: str = "pinocchio") -> Cell:
+    """Run one cell; a divergence is recorded in its status instead of stopping the study.
+
+    Args:
+        spec: The run.
+        keep_result: Keep its time series (on Pinocchio's loop, whatever ``engine`` says).
+        engine: ``pinocchio``, or ``auto`` for the compiled loop where the controller has a compiled
+            step (:func:`amfc_pin.study.engine.run_outcome`; the same run to about 1e-9 rad).
+    """
+    if engine != "pinocchio" and not keep_result:
+        outcome = run_outcome(spec, engine)
+        if outcome.metrics is None:
+            status = (f"diverged: simulation diverged at t = {outcome.diverged_time_s:.4f} s:"
+                      f" joint {outcome.diverged_joint} ({outcome.engine} loop)")  # fmt: skip
+            return Cell(spec, None, status, engine=outcome.engine)
+        return Cell(spec, outcome.metrics, "ok", None, outcome.saturated_fraction, outcome.engine)
     try:
         result = run(spec)
     except SimulationDiverged as exc:
@@ -109,6 +127,7 @@ def run_grid(
     progress: Callable[[int, int, RunSpec], None] | None = None,
     keep_result: Callable[[RunSpec], bool] = lambda spec: False,
     workers: int | Executor = 1,
+    engine: str = "pinocchio",
 ) -> list[Cell]:
     """Run every spec, calling ``progress(i, total, spec)`` as each starts (in-process) or ends (on a cluster).
 
@@ -118,7 +137,7 @@ def run_grid(
     new one); each run is a pure function of its spec, so the cells (returned in ``specs`` order)
     are the same for any worker count.
     """
-    items = [(spec, bool(keep_result(spec))) for spec in specs]
+    items = [(spec, bool(keep_result(spec)), engine) for spec in specs]
     shown = None if progress is None else (lambda i, total, item: progress(i, total, item[0]))
     if isinstance(workers, Executor):
         return workers.map(_run_item, items, shown)
@@ -126,8 +145,8 @@ def run_grid(
         return executor.map(_run_item, items, shown)
 
 
-def _run_item(item: tuple[RunSpec, bool]) -> Cell:
-    """:func:`run_cell` of one (spec, keep the time series) item of a batch."""
+def _run_item(item: tuple[RunSpec, bool, str]) -> Cell:
+    """:func:`run_cell` of one (spec, keep the time series, engine) item of a batch."""
     return run_cell(*item)
 
 

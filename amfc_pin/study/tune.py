@@ -59,6 +59,7 @@ TUNE_COLUMNS = (
     "objective",
     "torque_limit_nm",
     "drive",
+    "engine",
 )
 
 
@@ -76,6 +77,7 @@ class Trial:
         saturated_fraction: Largest share of samples saturated in any cell [-]; None if diverged.
         status: ``ok``, ``saturated`` (needs the limit too often) or ``diverged``.
         objective: What the optimizer minimized [deg].
+        engine: The closed loop its training runs ran on: ``compiled`` or ``pinocchio``.
     """
 
     controller: str
@@ -87,6 +89,7 @@ class Trial:
     saturated_fraction: float | None
     status: str
     objective: float
+    engine: str = "pinocchio"
 
     @property
     def feasible(self) -> bool:
@@ -101,7 +104,7 @@ class Trial:
         """The CSV fields (:data:`TUNE_COLUMNS`)."""
         limit = "none" if base.torque_limit is None else " ".join(f"{v:g}" for v in base.torque_limit)
         return (self.controller, self.trial, self.design_text(), self.worst_max_error_deg, self.peak_torque_nm,
-                self.saturated_fraction, self.status, self.objective, limit, base.drive)  # fmt: skip
+                self.saturated_fraction, self.status, self.objective, limit, base.drive, self.engine)  # fmt: skip
 
 
 class _BudgetSpent(Exception):
@@ -190,12 +193,16 @@ def tune(
             values = {name: float(10.0**v) for name, v in zip(names, x, strict=True)}
             designs.append((values, dataclasses.replace(default, **values)))
         specs = [spec for _, design in designs for spec in training_specs(base, controller, design)]
-        cells = run_grid(specs, workers=workers)
+        cells = run_grid(specs, workers=workers, engine="auto")
         per = len(specs) // max(1, len(designs))
         out = []
         for k, (values, design) in enumerate(designs):
             worst, peak, saturation, status, value = score(cells[k * per : (k + 1) * per], allowance)
-            trials.append(Trial(controller, len(trials), values, design, worst, peak, saturation, status, value))
+            mine = cells[k * per : (k + 1) * per]
+            engine = "compiled" if all(c.engine == "compiled" for c in mine) else "pinocchio"
+            trials.append(
+                Trial(controller, len(trials), values, design, worst, peak, saturation, status, value, engine)
+            )
             out.append(value)
             if progress is not None:
                 best_so_far = min(t.objective for t in trials)
