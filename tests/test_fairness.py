@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 from pathlib import Path
 
@@ -146,3 +147,29 @@ def test_shipped_tuned_designs_cover_every_controller_with_their_command() -> No
     for name, design in designs.items():
         assert isinstance(design, registry.get(name).design_type)
         assert design != registry.get(name).default_design()  # tuned, not the old default
+
+
+@pytest.mark.parametrize("controller", ["amfc", "slotine-li"])
+def test_anti_windup_is_told_the_limit_and_nothing_else(controller: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Off (the default): no limit reaches the controller. Conditional: exactly the run's torque limit does."""
+    entry = registry.get(controller)
+    told: list[registry.Setup] = []
+    spy = dataclasses.replace(entry, build=lambda setup, design: told.append(setup) or entry.build(setup, design))
+    monkeypatch.setitem(registry._REGISTRY, controller, spy)
+    conditional = dataclasses.replace(entry.default_design(), anti_windup="conditional")
+    limit = (40.0, 90.0, 30.0)  # [N·m]: binds on the seeded states of ``torques``
+    plants = ({"payload": 0.0}, {"payload": 5.0}, {"payload": 7.5, "drive": "puma560"})
+    for design in (None, conditional):
+        reference = torques(RunSpec(controller, design=design, torque_limit=limit))
+        for changes in plants:
+            np.testing.assert_array_equal(torques(RunSpec(controller, design=design, torque_limit=limit, **changes)),
+                                          reference, err_msg=str(changes))  # fmt: skip
+    assert [s.torque_limit for s in told[:4]] == [None] * 4
+    for setup in told[4:]:
+        np.testing.assert_array_equal(setup.torque_limit, limit)
+    assert all(s.believed.nv == 3 and s.record for s in told)
+    # The test can fail: the limit reaches the conditional design (another limit, other torques), never the off one.
+    wider = (80.0, 180.0, 60.0)
+    assert not np.array_equal(torques(RunSpec(controller, design=conditional, torque_limit=wider)),
+                              torques(RunSpec(controller, design=conditional, torque_limit=limit)))  # fmt: skip
+    np.testing.assert_array_equal(torques(RunSpec(controller, torque_limit=wider)), torques(RunSpec(controller)))

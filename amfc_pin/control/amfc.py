@@ -35,9 +35,16 @@ from ..validate import choice, finite_number, short
 from . import registry
 from .base import measured_state
 from .kernels import (
+    ANTI_WINDUP,
+    ANTI_WINDUP_FLAG,
+    amfc_conditional_law_call,
+    amfc_conditional_step,
     amfc_law,
     amfc_law_call,
     amfc_step,
+    anti_windup_limit,
+    full_amfc_conditional_step,
+    full_amfc_conditional_work_size,
     full_amfc_step,
     full_amfc_work_size,
     reference_update,
@@ -102,6 +109,13 @@ class AmfcDesign:
         q_matrix: A full Q (2n×2n, symmetric positive definite) instead of ``q_weights``.
         coupled_adaptation: Full form only: adapt every entry of ΔK_y, ΔK_r as eqs. (10)-(11) read
             (True), or each joint's own entries only (False).
+        anti_windup: ``off``: eqs. (10)-(11) as the paper writes them. ``conditional``: conditional
+            integration; on joint i, the sample's increment of the integral parts of ΔK_y and ΔK_r
+            (row i) is not applied when the command it gives, u_i*, has |u_i*| ≥ τ_max,i and the
+            increment's share of it, δ_i = Ts (F W_y)_i y + Ts (M W_r)_i r, has the sign of u_i* (it
+            pushes further into saturation). The controller is then told τ_max
+            (:class:`~amfc_pin.control.registry.Setup`'s ``torque_limit``), and a run without a
+            torque limit is refused.
     """
 
     form: str = field(default="decoupled", metadata=_FORM_FLAG)
@@ -119,9 +133,11 @@ class AmfcDesign:
         "--q", "Q = diag(POS…, VEL…) of eq. (13) (10,1)", "pair", metavar="POS,VEL", label="Q weight"))  # fmt: skip
     q_matrix: np.ndarray | None = None
     coupled_adaptation: bool = True
+    anti_windup: str = field(default="off", metadata=ANTI_WINDUP_FLAG)
 
     def __post_init__(self) -> None:
         choice(self.form, "AMFC form", FORMS)
+        choice(self.anti_windup, "AMFC anti_windup", ANTI_WINDUP)
         for name, label in (*_LABELS.items(), ("g_position", "G (positions)"), ("g_velocity", "G (velocities)"),
                             ("g_matrix", "G"), ("q_matrix", "Q")):  # fmt: skip
             value = getattr(self, name)
@@ -143,7 +159,10 @@ class AmfcDesign:
         return value
 
     def summary(self) -> str:
-        """A short text of the design for reports, e.g. ``F=5000 F'=10 M=5000 M'=10 Gq=1 Gv=1 N=1``."""
+        """A short text of the design for reports, e.g. ``F=5000 F'=10 M=5000 M'=10 Gq=1 Gv=1 N=1``.
+
+        ``anti-windup=conditional`` is appended for that variant; ``off`` adds nothing.
+        """
 
         def text(value: object) -> str:
             arr = np.asarray(value, dtype=float)
@@ -152,8 +171,9 @@ class AmfcDesign:
         g = f"G={text(self.g_matrix)}" if self.g_matrix is not None else (
             f"Gq={text(self.g_position)} Gv={text(self.g_velocity)}")  # fmt: skip
         r = self.resolved
+        windup = "" if self.anti_windup == "off" else f" anti-windup={self.anti_windup}"  # off: the paper's text
         return (f"F={text(r('f'))} F'={text(r('f_prime'))} M={text(r('m'))} M'={text(r('m_prime'))} {g}"
-                f" N={text(r('n_command'))}")  # fmt: skip
+                f" N={text(r('n_command'))}{windup}")  # fmt: skip
 
     def q(self, n: int) -> np.ndarray:
         """Q of eq. (13) for ``n`` joints: ``q_matrix``, or diag(POS…, VEL…) from ``q_weights``."""
@@ -287,6 +307,8 @@ class AmfcBase:
             offline, never updated. The decoupled form uses its diagonal.
         design: The design; None for the default :class:`AmfcDesign` of the subclass's form.
         record: Keep per-step logs (reference state, command, adaptive gains).
+        torque_limit: τ_max [N·m] per joint, shape (n,): told only to ``anti_windup = "conditional"``
+            (required there, refused otherwise).
     """
 
     name = "amfc"
@@ -294,7 +316,7 @@ class AmfcBase:
 
     def __init__(
         self, trajectory: ReferenceTrajectory, d_nominal: np.ndarray, design: AmfcDesign | None = None,
-        record: bool = True,
+        record: bool = True, torque_limit: np.ndarray | None = None,
     ) -> None:  # fmt: skip
         if not isinstance(trajectory, ReferenceTrajectory):
             raise AmfcPinError(f"trajectory must be a ReferenceTrajectory, got {type(trajectory).__name__}")
@@ -318,6 +340,8 @@ class AmfcBase:
         self.trajectory = trajectory
         self.record = record
         self.design = design
+        self.torque_limit = anti_windup_limit(design.anti_windup, torque_limit, n, "AMFC")
+        """τ_max [N·m] (n,) for conditional integration; None with ``anti_windup = "off"``."""
         self.p, self.h = lyapunov_gain(ref.a_m, ref.b_m, design.q(n))
         self.k_y, self.k_r = model_following_gains(self._used_inertia(d), ref.zeta, ref.omega)
         self._gains = np.zeros((3, n))
@@ -393,9 +417,9 @@ class DecoupledAmfc(AmfcBase):
 
     def __init__(
         self, trajectory: ReferenceTrajectory, d_nominal: np.ndarray, design: AmfcDesign | None = None,
-        record: bool = True,
+        record: bool = True, torque_limit: np.ndarray | None = None,
     ) -> None:  # fmt: skip
-        super().__init__(trajectory, d_nominal, design, record)
+        super().__init__(trajectory, d_nominal, design, record, torque_limit)
         ref = trajectory.model
         n = ref.n
         mats = self.design.matrices(n)
@@ -414,6 +438,8 @@ class DecoupledAmfc(AmfcBase):
             ]
         )
         """The (8, n) constants of :func:`amfc_pin.control.kernels.amfc_law`: h_p, h_v, Ts·F·G, F'·G rows."""
+        self._conditional = None if self.torque_limit is None else np.ascontiguousarray(
+            np.vstack([self.kernel_constants, self.torque_limit]))  # fmt: skip
         self.reset(trajectory.x[:n], trajectory.x[n:])
 
     def _used_inertia(self, d: np.ndarray) -> np.ndarray:
@@ -427,7 +453,13 @@ class DecoupledAmfc(AmfcBase):
         return np.vstack([self.fixed_gain_rows()] * 2)
 
     def compiled_step(self) -> registry.CompiledStep:
-        """:func:`~amfc_pin.control.kernels.amfc_law` on :attr:`kernel_constants`, from :meth:`initial_kernel_state`."""
+        """:func:`~amfc_pin.control.kernels.amfc_law` on :attr:`kernel_constants`, from :meth:`initial_kernel_state`.
+
+        With conditional integration, :func:`~amfc_pin.control.kernels.amfc_conditional_law` on those rows and τ_max.
+        """
+        if self._conditional is not None:
+            return registry.CompiledStep(amfc_conditional_step, self._conditional, self.initial_kernel_state(),
+                                         _NO_CHAIN)  # fmt: skip
         return registry.CompiledStep(amfc_step, self.kernel_constants, self.initial_kernel_state(), _NO_CHAIN)
 
     def _reset_gains(self) -> None:
@@ -438,7 +470,10 @@ class DecoupledAmfc(AmfcBase):
 
     def _law(self, q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray) -> np.ndarray:
         u = np.empty_like(q)
-        amfc_law_call(q, qd, x, r, self.kernel_constants, self.kernel_state, u)
+        if self._conditional is not None:
+            amfc_conditional_law_call(q, qd, x, r, self._conditional, self.kernel_state, u)
+        else:
+            amfc_law_call(q, qd, x, r, self.kernel_constants, self.kernel_state, u)
         return u
 
 
@@ -449,9 +484,9 @@ class FullAmfc(AmfcBase):
 
     def __init__(
         self, trajectory: ReferenceTrajectory, d_nominal: np.ndarray, design: AmfcDesign | None = None,
-        record: bool = True,
+        record: bool = True, torque_limit: np.ndarray | None = None,
     ) -> None:  # fmt: skip
-        super().__init__(trajectory, d_nominal, design, record)
+        super().__init__(trajectory, d_nominal, design, record, torque_limit)
         n = trajectory.model.n
         mats = self.design.matrices(n)
         self._f, self._fp, self._m, self._mp = mats["f"], mats["f_prime"], mats["m"], mats["m_prime"]
@@ -470,6 +505,11 @@ class FullAmfc(AmfcBase):
             np.hstack([self._mp, self.k_r]), -self.k_y, self._mask_y, np.hstack([self._mask_r, zero]),
             np.r_[self.trajectory.model.ts, np.zeros(2 * n - 1)][None, :],
         ])  # fmt: skip
+        if self.torque_limit is not None:  # conditional integration: one more row, τ_max
+            constants = np.vstack([constants, np.r_[self.torque_limit, np.zeros(n)][None, :]])
+            work = full_amfc_conditional_work_size(n)
+            return registry.CompiledStep(full_amfc_conditional_step, np.ascontiguousarray(constants),
+                                         np.zeros((2 * n, 2 * n)), _NO_CHAIN, work)  # fmt: skip
         return registry.CompiledStep(full_amfc_step, np.ascontiguousarray(constants), np.zeros((2 * n, 2 * n)),
                                      _NO_CHAIN, full_amfc_work_size(n))  # fmt: skip
 
@@ -486,24 +526,47 @@ class FullAmfc(AmfcBase):
         v = self.h @ (x - y)  # eqs. (5), (7)
         w_y = np.outer(v, self._g @ y) * self._mask_y
         w_r = np.outer(v, self._n @ r) * self._mask_r
-        self._ky_int += ts * (self._f @ w_y)  # eq. (10), integral term
-        self._kr_int += ts * (self._m @ w_r)  # eq. (11)
+        if self.torque_limit is not None:
+            self._hold_winding_rows(ts * (self._f @ w_y), ts * (self._m @ w_r), w_y, w_r, y, r)
+        else:
+            self._ky_int += ts * (self._f @ w_y)  # eq. (10), integral term
+            self._kr_int += ts * (self._m @ w_r)  # eq. (11)
         k_y = -self.k_y + self._ky_int + self._fp @ w_y  # -K_y + ΔK_y
         k_r = self.k_r + self._kr_int + self._mp @ w_r  # K_r + ΔK_r
         idx = np.arange(n)
         self._gains = np.vstack([k_y[idx, idx], k_y[idx, n + idx], k_r[idx, idx]])
         return k_y @ y + k_r @ r  # eq. (6)
 
+    def _hold_winding_rows(
+        self, inc_y: np.ndarray, inc_r: np.ndarray, w_y: np.ndarray, w_r: np.ndarray, y: np.ndarray, r: np.ndarray
+    ) -> None:  # fmt: skip
+        """Conditional integration (:attr:`AmfcDesign.anti_windup`): apply the increments of the rows not winding up.
+
+        Row i is held when u_i* (eq. 6 with the increments) has |u_i*| ≥ τ_max,i and δ_i u_i* > 0,
+        δ_i = inc_y,i y + inc_r,i r its increments' share of u_i*.
+        """
+        k_y = -self.k_y + (self._ky_int + inc_y) + self._fp @ w_y
+        k_r = self.k_r + (self._kr_int + inc_r) + self._mp @ w_r
+        u = k_y @ y + k_r @ r
+        push = inc_y @ y + inc_r @ r
+        keep = ~((np.abs(u) >= self.torque_limit) & (push * u > 0.0))
+        self._ky_int += inc_y * keep[:, None]
+        self._kr_int += inc_r * keep[:, None]
+
 
 def amfc_controller(
-    trajectory: ReferenceTrajectory, d_nominal: np.ndarray, design: AmfcDesign | None = None, record: bool = True
-) -> AmfcBase:
-    """The AMFC of ``design.form`` (:class:`DecoupledAmfc` by default, or :class:`FullAmfc`)."""
+    trajectory: ReferenceTrajectory, d_nominal: np.ndarray, design: AmfcDesign | None = None, record: bool = True,
+    torque_limit: np.ndarray | None = None,
+) -> AmfcBase:  # fmt: skip
+    """The AMFC of ``design.form`` (:class:`DecoupledAmfc` by default, or :class:`FullAmfc`).
+
+    ``torque_limit`` [N·m] (n,) is for ``anti_windup = "conditional"`` only (:class:`AmfcBase`).
+    """
     design = AmfcDesign() if design is None else design
     if not isinstance(design, AmfcDesign):
         raise AmfcPinError(f"design must be an AmfcDesign or None, got {type(design).__name__}")
     cls = FullAmfc if design.form == "full" else DecoupledAmfc
-    return cls(trajectory, d_nominal, design, record)
+    return cls(trajectory, d_nominal, design, record, torque_limit)
 
 
 def _require_per_joint(a: np.ndarray, label: str, hint: str) -> None:
@@ -520,9 +583,9 @@ def _require_per_joint(a: np.ndarray, label: str, hint: str) -> None:
 
 
 def _build(setup: registry.Setup, design: AmfcDesign) -> AmfcBase:
-    """K_y, K_r from the believed model's inertia at the typical pose; nothing else of the plant."""
+    """K_y, K_r from the believed model's inertia at the typical pose; τ_max for anti-windup only."""
     return amfc_controller(setup.trajectory, nominal_inertia(setup.believed, setup.typical_pose), design,
-                           record=setup.record)  # fmt: skip
+                           record=setup.record, torque_limit=setup.torque_limit)  # fmt: skip
 
 
 def _decoupled(controller: AmfcBase) -> DecoupledAmfc:
@@ -606,7 +669,8 @@ ENTRY = registry.register(
         name="amfc",
         summary="Kim & Shin's adaptive model following control, eqs. (5)-(13): fixed model-following gains from"
         " D at one pose plus integral-and-proportional adaptive gains",
-        knows="the believed (unloaded) model's inertia D at the typical pose, for K_y and K_r; nothing else",
+        knows="the believed (unloaded) model's inertia D at the typical pose, for K_y and K_r; nothing else"
+        " (with --anti-windup conditional, also the actuators' torque limits)",
         needs=("no", "D(q) at one pose, once (for K_y, K_r)", "no (adapted)", "no"),
         design_type=AmfcDesign,
         build=_build,

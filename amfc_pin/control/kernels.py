@@ -14,7 +14,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..dynamics.chain import V_BIAS, V_ZERO, _crba, _rnea, _rotations, work_views
+from ..errors import AmfcPinError
 from ..jit import MAT, VEC, entry_point, njit
+from ..validate import short
 
 
 @njit
@@ -66,6 +68,100 @@ def amfc_law(
         state[4, i] = gv
         state[5, i] = gr
         u[i] = gp * yp + gv * yv + gr * ri
+
+
+ANTI_WINDUP = ("off", "conditional")
+"""The adaptive laws' anti-windup options: ``off`` (the paper's law) or ``conditional`` integration."""
+ANTI_WINDUP_FLAG = {
+    "flag": "--anti-windup",
+    "kind": "choice",
+    "choices": ANTI_WINDUP,
+    "help": "adaptive law's anti-windup: off (the paper's law) or conditional integration, which tells the"
+    " controller the torque limit (off)",
+}
+"""Design-field metadata shared by ``amfc`` and ``slotine-li``: one flag sets both adaptive laws' anti-windup."""
+
+
+def anti_windup_limit(mode: str, torque_limit: object, n: int, who: str) -> np.ndarray | None:
+    """τ_max [N·m] (n,) for conditional integration, checked; None for ``off`` (which is told no limit).
+
+    Raises:
+        AmfcPinError: naming ``anti_windup``, if ``conditional`` has no torque limit (or one of the
+            wrong size or sign), or ``off`` is given one.
+    """
+    if mode == "off":
+        if torque_limit is not None:
+            raise AmfcPinError(f"{who}: a torque limit is told only to anti_windup 'conditional'; this design is 'off'")
+        return None
+    if torque_limit is None:
+        raise AmfcPinError(f"{who}: anti_windup {mode!r} needs a torque limit (--torque-limit rated or N1,…,Nn);"
+                           " this run has none")  # fmt: skip
+    try:
+        limit = np.array(torque_limit, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise AmfcPinError(
+            f"{who}: anti_windup's torque limit must be {n} numbers [N·m], got {short(torque_limit)}"
+        ) from None
+    if limit.shape != (n,) or np.any(np.isnan(limit)) or np.any(limit <= 0.0):
+        raise AmfcPinError(f"{who}: anti_windup's torque limit needs {n} values > 0 [N·m], got {short(torque_limit)}")
+    return np.ascontiguousarray(limit)
+
+
+@njit
+def amfc_conditional_law(
+    q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray, state: np.ndarray, u: np.ndarray
+) -> None:
+    """:func:`amfc_law` with conditional integration: a joint's integral increment waits while it winds up.
+
+    Per joint i, as :func:`amfc_law`, the increments of the integral parts of ΔK_y,ii, ΔK_y,i(n+i) and
+    ΔK_r,ii (a_s·w for s ∈ {q_i, q̇_i, r_i}) give the command u_i* and its share δ_i = Σ_s a_s·w·s of it.
+    If |u_i*| ≥ τ_max,i and δ_i·u_i* > 0 (the increment pushes u_i further into saturation), the
+    increments are not applied: the integral state keeps its value and u_i is eq. (6) with the
+    proportional terms alone moving. Otherwise the step is :func:`amfc_law`'s, to the bit.
+
+    Args:
+        q: Measured positions [rad], shape (n,).
+        qd: Measured velocities [rad/s], shape (n,).
+        x: Reference-model state [positions; velocities], shape (2n,).
+        r: Command [rad], shape (n,).
+        c: Constants, shape (9, n): :func:`amfc_law`'s eight rows, then τ_max [N·m] per joint.
+        state: As :func:`amfc_law`'s, shape (6, n), updated in place.
+        u: Output torque [N·m], shape (n,).
+    """
+    n = q.shape[0]
+    for i in range(n):
+        yp = q[i]
+        yv = qd[i]
+        ri = r[i]
+        vi = c[0, i] * (x[i] - yp) + c[1, i] * (x[n + i] - yv)
+        wp = vi * yp
+        wv = vi * yv
+        wr = vi * ri
+        dp = c[2, i] * wp
+        dv = c[3, i] * wv
+        dr = c[4, i] * wr
+        kp = state[0, i] + dp
+        kv = state[1, i] + dv
+        kr = state[2, i] + dr
+        gp = kp + c[5, i] * wp
+        gv = kv + c[6, i] * wv
+        gr = kr + c[7, i] * wr
+        ui = gp * yp + gv * yv + gr * ri
+        if abs(ui) >= c[8, i] and (dp * yp + dv * yv + dr * ri) * ui > 0.0:
+            kp = state[0, i]
+            kv = state[1, i]
+            kr = state[2, i]
+            gp = kp + c[5, i] * wp
+            gv = kv + c[6, i] * wv
+            gr = kr + c[7, i] * wr
+            ui = gp * yp + gv * yv + gr * ri
+        state[0, i] = kp
+        state[1, i] = kv
+        state[2, i] = kr
+        state[3, i] = gp
+        state[4, i] = gv
+        state[5, i] = gr
+        u[i] = ui
 
 
 @njit
@@ -211,6 +307,46 @@ def slotine_li_law(
 
 
 @njit
+def slotine_li_conditional_law(
+    y_a: np.ndarray, y_b: np.ndarray, s: np.ndarray, k_d: np.ndarray, gain: np.ndarray, theta: np.ndarray,
+    limit: np.ndarray, s_used: np.ndarray, u: np.ndarray,
+) -> None:  # fmt: skip
+    """:func:`slotine_li_law` with conditional integration: saturated joints pushing out leave θ̂'s update.
+
+    u = Y_SL θ̂ - K_D s with the current θ̂, as :func:`slotine_li_law`; then s̃_i = 0 on each joint with
+    |u_i| ≥ τ_max,i and s_i·u_i < 0 (its own term -Ts Γ Y_SL,iᵀ s_i would move the next u_i by
+    -Ts s_i Y_SL,i Γ Y_SL,iᵀ, further out), s̃_i = s_i elsewhere, and θ̂ ← θ̂ - Ts Γ Y_SLᵀ s̃.
+
+    Args:
+        y_a: As :func:`slotine_li_law`.
+        y_b: As :func:`slotine_li_law`.
+        s: Sliding variable [rad/s], shape (n,).
+        k_d: Diagonal of K_D [N·m·s/rad], shape (n,).
+        gain: Diagonal of Ts·Γ, shape (10n,).
+        theta: θ̂, shape (10n,), updated in place.
+        limit: τ_max [N·m] per joint, shape (n,).
+        s_used: Output: s̃ [rad/s], shape (n,).
+        u: Output torque [N·m], shape (n,).
+    """
+    n = s.shape[0]
+    for i in range(n):
+        u[i] = -k_d[i] * s[i]
+    for k in range(n):
+        for j in range(10 * k, 10 * k + 10):
+            th = theta[j]
+            for i in range(k + 1):
+                u[i] = u[i] + (y_a[i, j] - y_b[i, j]) * th
+    for i in range(n):
+        s_used[i] = 0.0 if abs(u[i]) >= limit[i] and s[i] * u[i] < 0.0 else s[i]
+    for k in range(n):
+        for j in range(10 * k, 10 * k + 10):
+            grad = (y_a[0, j] - y_b[0, j]) * s_used[0]
+            for i in range(1, k + 1):
+                grad = grad + (y_a[i, j] - y_b[i, j]) * s_used[i]
+            theta[j] = theta[j] - gain[j] * grad
+
+
+@njit
 def pd_gravity(q: np.ndarray, qd: np.ndarray, x: np.ndarray, c: np.ndarray, g: np.ndarray, u: np.ndarray) -> None:
     """U = K_p (x - q) + K_d (ẋ - q̇) + ĝ(q) [N·m]: 2 mult., 4 add. per joint.
 
@@ -232,6 +368,13 @@ def amfc_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np
               chain: np.ndarray, work: np.ndarray, u: np.ndarray) -> None:  # fmt: skip
     """The decoupled AMFC: :func:`amfc_law` (no chain, no scratch)."""
     amfc_law(q, qd, x, r, c, state, u)
+
+
+@njit
+def amfc_conditional_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray,
+                          state: np.ndarray, chain: np.ndarray, work: np.ndarray, u: np.ndarray) -> None:  # fmt: skip
+    """The decoupled AMFC with conditional integration: :func:`amfc_conditional_law`."""
+    amfc_conditional_law(q, qd, x, r, c, state, u)
 
 
 def full_amfc_work_size(n: int) -> int:
@@ -317,6 +460,103 @@ def full_amfc_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, 
         u[i] = total
 
 
+def full_amfc_conditional_work_size(n: int) -> int:
+    """Scratch of :func:`full_amfc_conditional_step`: :func:`full_amfc_work_size`'s, then one row's increments."""
+    return full_amfc_work_size(n) + 3 * n
+
+
+@njit
+def full_amfc_conditional_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray,
+                               state: np.ndarray, chain: np.ndarray, work: np.ndarray,
+                               u: np.ndarray) -> None:  # fmt: skip
+    """:func:`full_amfc_step` with conditional integration, row by row of ΔK_y and ΔK_r.
+
+    Row i of the gains drives u_i alone. Its integral increments Ts (F W_y)_i and Ts (M W_r)_i give the
+    command u_i* and its share δ_i = Ts (F W_y)_i y + Ts (M W_r)_i r. If |u_i*| ≥ τ_max,i and δ_i·u_i* > 0,
+    row i's integral parts keep their values and u_i is eq. (6) with the proportional terms alone moving.
+
+    Args:
+        q: Measured positions [rad], shape (n,).
+        qd: Measured velocities [rad/s], shape (n,).
+        x: Reference-model state [rad; rad/s], shape (2n,).
+        r: Command [rad], shape (n,).
+        c: Constants, shape (9n + 2, 2n): :func:`full_amfc_step`'s, then one row [τ_max [N·m] per joint, 0, …].
+        state: As :func:`full_amfc_step`'s, updated in place.
+        chain: Not used.
+        work: :func:`full_amfc_conditional_work_size` values of scratch.
+        u: Output torque [N·m], shape (n,).
+    """
+    n = q.shape[0]
+    m = 2 * n
+    y = work[:m]
+    v = work[m : m + n]
+    gy = work[m + n : 2 * m + n]
+    nr = work[2 * m + n : 3 * m]
+    wy = work[3 * m : 3 * m + n * m].reshape((n, m))
+    wr = work[3 * m + n * m : 3 * m + n * m + n * n].reshape((n, n))
+    inc = work[3 * m + n * m + n * n : 3 * m + n * m + n * n + m + n]
+    ts = c[9 * n, 0]
+    for i in range(n):
+        y[i] = q[i]
+        y[n + i] = qd[i]
+    for i in range(n):
+        acc = 0.0
+        for j in range(m):
+            acc += c[i, j] * (x[j] - y[j])
+        v[i] = acc
+    for i in range(m):
+        acc = 0.0
+        for j in range(m):
+            acc += c[n + i, j] * y[j]
+        gy[i] = acc
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += c[3 * n + i, n + j] * r[j]
+        nr[i] = acc
+    for i in range(n):
+        for j in range(m):
+            wy[i, j] = v[i] * gy[j] * c[7 * n + i, j]
+        for j in range(n):
+            wr[i, j] = v[i] * nr[j] * c[8 * n + i, j]
+    for i in range(n):
+        for j in range(m):
+            acc = 0.0
+            for k in range(n):
+                acc += c[3 * n + i, k] * wy[k, j]
+            inc[j] = ts * acc
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += c[4 * n + i, n + k] * wr[k, j]
+            inc[m + j] = ts * acc
+        total = 0.0
+        fixed = 0.0
+        push = 0.0
+        for j in range(m):
+            acc = 0.0
+            for k in range(n):
+                acc += c[4 * n + i, k] * wy[k, j]
+            total += (c[6 * n + i, j] + (state[i, j] + inc[j]) + acc) * y[j]
+            fixed += (c[6 * n + i, j] + state[i, j] + acc) * y[j]
+            push += inc[j] * y[j]
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += c[5 * n + i, k] * wr[k, j]
+            total += (c[5 * n + i, n + j] + (state[n + i, j] + inc[m + j]) + acc) * r[j]
+            fixed += (c[5 * n + i, n + j] + state[n + i, j] + acc) * r[j]
+            push += inc[m + j] * r[j]
+        if abs(total) >= c[9 * n + 1, i] and push * total > 0.0:
+            u[i] = fixed
+        else:
+            for j in range(m):
+                state[i, j] += inc[j]
+            for j in range(n):
+                state[n + i, j] += inc[m + j]
+            u[i] = total
+
+
 @njit
 def computed_torque_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray,
                          state: np.ndarray, chain: np.ndarray, work: np.ndarray, u: np.ndarray) -> None:  # fmt: skip
@@ -355,6 +595,7 @@ def pd_gravity_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray,
 
 
 amfc_law_call = entry_point(amfc_law, VEC, VEC, VEC, VEC, MAT, MAT, VEC)
+amfc_conditional_law_call = entry_point(amfc_conditional_law, VEC, VEC, VEC, VEC, MAT, MAT, VEC)
 reference_update_call = entry_point(reference_update, VEC, VEC, VEC, MAT, VEC)
 tracking_acceleration_call = entry_point(tracking_acceleration, VEC, VEC, VEC, VEC, MAT, VEC)
 mass_times_plus_call = entry_point(mass_times_plus, MAT, VEC, VEC, VEC)
@@ -363,4 +604,5 @@ sliding_reference_halves_call = entry_point(sliding_reference_halves, VEC, VEC, 
 damped_call = entry_point(damped, VEC, VEC, VEC, VEC)
 damped_difference_call = entry_point(damped_difference, VEC, VEC, VEC, VEC, VEC)
 slotine_li_law_call = entry_point(slotine_li_law, MAT, MAT, VEC, VEC, VEC, VEC, VEC)
+slotine_li_conditional_law_call = entry_point(slotine_li_conditional_law, MAT, MAT, VEC, VEC, VEC, VEC, VEC, VEC, VEC)
 pd_gravity_call = entry_point(pd_gravity, VEC, VEC, VEC, MAT, VEC, VEC)

@@ -47,12 +47,16 @@ class Setup:
             payload unless the run says ``belief = "true"``).
         typical_pose: Joint positions [rad] where fixed gains are computed from ``believed``.
         record: Keep per-step logs (reference state, command, adaptive gains).
+        torque_limit: The actuators' torque limits τ_max [N·m], shape (n,): given only to a design
+            that asks for anti-windup (``anti_windup = "conditional"``), from the run's limit; None
+            for every other design, which is told nothing of the limit.
     """
 
     trajectory: ReferenceTrajectory
     believed: pinocchio.Model
     typical_pose: np.ndarray
     record: bool = True
+    torque_limit: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

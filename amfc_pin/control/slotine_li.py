@@ -25,9 +25,18 @@ from ..dynamics.adaptive import A_WIDTH, PARAMETERS, T_WIDTH, parameter_turns, s
 from ..dynamics.chain import extract, pack
 from ..errors import AmfcPinError
 from ..jit import njit
-from ..validate import finite_number
+from ..validate import choice, finite_number
 from . import registry
-from .kernels import damped, sliding_reference, sliding_reference_halves_call, slotine_li_law_call
+from .kernels import (
+    ANTI_WINDUP,
+    ANTI_WINDUP_FLAG,
+    anti_windup_limit,
+    damped,
+    sliding_reference,
+    sliding_reference_halves_call,
+    slotine_li_conditional_law_call,
+    slotine_li_law_call,
+)
 from .reference import ReferenceModel, ReferenceTrajectory
 from .regressor import dynamic_parameters, without_gravity
 from .sliding import (
@@ -74,6 +83,12 @@ class SlotineLiGains:
             diag(1, ½, 1, ½, ½, 1) (:data:`INERTIA_METRIC_INVERSE`), the same in every link frame;
             ten values apply to every link, 10n to each. θ̂̇ = -Γ Y_SLᵀ s is in θ per second and
             Y_SLᵀ s in N·m·rad/(θ·s), so Γ's unit is θ² per N·m·rad.
+        anti_windup: ``off``: θ̂̇ = -Γ Y_SLᵀ s, the published law. ``conditional``: θ̂ is shared by
+            every joint, so the saturated joints' share of the update is projected out: with u the
+            command of this sample (from θ̂ before the update), s̃_i = 0 on each joint with
+            |u_i| ≥ τ_max,i and s_i·u_i < 0 (its own term moves the next u_i by -Ts s_i Y_SL,i Γ
+            Y_SL,iᵀ, further into saturation), s̃_i = s_i on the others, and θ̂ ← θ̂ - Ts Γ Y_SLᵀ s̃.
+            The controller is then told τ_max; a run without a torque limit is refused.
     """
 
     lambda_: Gain = field(default=DEFAULT_LAMBDA, metadata=LAMBDA_FLAG)
@@ -83,8 +98,10 @@ class SlotineLiGains:
                                       GAMMA_SCALE_RANGE), "scale": "inertia", "per_joint": False}
     )  # fmt: skip
     gamma: tuple[float, ...] = DEFAULT_GAMMA
+    anti_windup: str = field(default="off", metadata=ANTI_WINDUP_FLAG)
 
     def __post_init__(self) -> None:
+        choice(self.anti_windup, "Slotine-Li anti_windup", ANTI_WINDUP)
         check_gain(self.lambda_, "Λ [1/s]")
         check_gain(self.k_d, "K_D [N·m·s/rad]")
         finite_number(self.gamma_scale, "Γ scale", minimum=0.0)
@@ -121,14 +138,15 @@ class SlotineLiLaw:
         reference: The reference model (ω, ζ, Ts).
         gains: Λ, K_D, Γ.
         theta0: θ̂(0) (10n,); default the believed model's own parameters.
+        torque_limit: τ_max [N·m] (n,), for ``gains.anti_windup = "conditional"`` only (required there).
 
     Raises:
-        AmfcPinError: for a gain or θ̂(0) of the wrong size or sign.
+        AmfcPinError: for a gain or θ̂(0) of the wrong size or sign, or a torque limit not as above.
     """
 
     def __init__(
         self, model: pinocchio.Model, reference: ReferenceModel, gains: SlotineLiGains,
-        theta0: np.ndarray | None = None,
+        theta0: np.ndarray | None = None, torque_limit: np.ndarray | None = None,
     ) -> None:  # fmt: skip
         n = model.nv
         self.model, self.data = model, model.createData()
@@ -149,6 +167,9 @@ class SlotineLiLaw:
         """θ̂, in Pinocchio's parameter order; updated in place by every :meth:`torque`."""
         self.signals = np.zeros((4, n))
         """Rows q̈_r [rad/s²], s [rad/s], v₊, v₋ [rad/s] of the last step."""
+        self.torque_limit = anti_windup_limit(gains.anti_windup, torque_limit, n, "Slotine-Li")
+        """τ_max [N·m] (n,) for conditional integration; None with ``anti_windup = "off"``."""
+        self._s_used = np.zeros(n)
         self._zero = np.zeros(n)
         self.u = np.zeros(n)
 
@@ -162,7 +183,11 @@ class SlotineLiLaw:
         sliding_reference_halves_call(q, qd, x, r, self.constants, sig)
         y_a = pinocchio.computeJointTorqueRegressor(self.model, self.data, q, sig[2], sig[0])
         y_b = pinocchio.computeJointTorqueRegressor(self.model0, self.data0, q, sig[3], self._zero)
-        slotine_li_law_call(y_a, y_b, sig[1], self.k_d, self.gain, self.theta, self.u)
+        if self.torque_limit is not None:
+            slotine_li_conditional_law_call(y_a, y_b, sig[1], self.k_d, self.gain, self.theta, self.torque_limit,
+                                            self._s_used, self.u)  # fmt: skip
+        else:
+            slotine_li_law_call(y_a, y_b, sig[1], self.k_d, self.gain, self.theta, self.u)
         return self.u
 
     def state_logs(self) -> dict[str, np.ndarray]:
@@ -183,24 +208,27 @@ class SlotineLiController(LawTracker):
         gains: Λ, K_D, Γ; default :class:`SlotineLiGains`.
         theta0: θ̂(0) (10n,); default the believed model's parameters.
         record: Keep per-step logs: ``x``, ``r``, ``theta`` (θ̂ used at each step, (N+1, 10n)), ``s``.
+        torque_limit: τ_max [N·m] (n,), for ``gains.anti_windup = "conditional"`` only.
     """
 
     name = "slotine-li"
 
     def __init__(
         self, trajectory: ReferenceTrajectory, model: pinocchio.Model, gains: SlotineLiGains | None = None,
-        theta0: np.ndarray | None = None, record: bool = True,
+        theta0: np.ndarray | None = None, record: bool = True, torque_limit: np.ndarray | None = None,
     ) -> None:  # fmt: skip
         self.gains = gains or SlotineLiGains()
-        super().__init__(trajectory, SlotineLiLaw(model, trajectory.model, self.gains, theta0), record)
+        law = SlotineLiLaw(model, trajectory.model, self.gains, theta0, torque_limit)
+        super().__init__(trajectory, law, record)
 
 
 # --- Registry entry ----------------------------------------------------------------------------
 
 
 def _build(setup: registry.Setup, gains: SlotineLiGains) -> SlotineLiController:
-    """θ̂(0) and Y_SL's kinematics from the believed model; nothing else of the plant."""
-    return SlotineLiController(setup.trajectory, setup.believed, gains, record=setup.record)
+    """θ̂(0) and Y_SL's kinematics from the believed model; τ_max for anti-windup only."""
+    return SlotineLiController(setup.trajectory, setup.believed, gains, record=setup.record,
+                               torque_limit=setup.torque_limit)  # fmt: skip
 
 
 def counted_step(
@@ -231,7 +259,7 @@ def _count(ctrl: SlotineLiController, inputs: registry.StepInputs, dyn: registry
 def _timed(ctrl: SlotineLiController, inputs: registry.StepInputs, model: pinocchio.Model) -> registry.TimedStep:
     """The controller's own law on ``model``, fresh: θ̂ moves on at every call; ``reset`` restores θ̂(0)."""
     q, qd, x, r = inputs.q, inputs.qd, inputs.x, inputs.r
-    law = SlotineLiLaw(model, ctrl.trajectory.model, ctrl.gains, ctrl.law.theta0)
+    law = SlotineLiLaw(model, ctrl.trajectory.model, ctrl.gains, ctrl.law.theta0, ctrl.law.torque_limit)
 
     def slotine_li_step() -> np.ndarray:
         return law.torque(q, qd, x, r)
@@ -241,6 +269,7 @@ def _timed(ctrl: SlotineLiController, inputs: registry.StepInputs, model: pinocc
 
 C_GAIN = C_OWN  # the compiled step's constants: Ts Γ's diagonal per link (10 columns, Pinocchio's order) …
 C_TURN = C_GAIN + PARAMETERS  # … then the link's parameter turn (T_WIDTH columns)
+C_LIMIT = C_TURN + T_WIDTH  # … then, with conditional integration, τ_max [N·m]
 
 
 @njit
@@ -272,6 +301,59 @@ def slotine_li_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray,
         u[i] = v[3, i] - constants[i, C_K_D] * v[2, i]
 
 
+@njit
+def slotine_li_conditional_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, constants: np.ndarray,
+                                state: np.ndarray, chain: np.ndarray, work: np.ndarray,
+                                u: np.ndarray) -> None:  # fmt: skip
+    """:func:`slotine_li_step` with conditional integration (:attr:`SlotineLiGains.anti_windup`).
+
+    The O(n) pass runs with s, giving u from θ̂ before the update; if a joint has |u_i| ≥ τ_max,i and
+    s_i·u_i < 0, θ̂ is restored and the pass runs again with s̃ (those s_i zero): the same u, θ̂ updated by
+    -Ts Γ Y_SLᵀ s̃. Otherwise the step is :func:`slotine_li_step`'s.
+
+    Args:
+        q: Measured positions [rad], (n,).
+        qd: Measured velocities [rad/s], (n,).
+        x: Reference-model state [rad, rad/s], (2n,).
+        r: Command [rad], (n,).
+        constants: (n, C_LIMIT + 1): :func:`slotine_li_step`'s, then τ_max [N·m].
+        state: θ̂, (n, 10), updated in place.
+        chain: The packed believed chain.
+        work: :func:`conditional_work_size` values of scratch.
+        u: Output torque [N·m], (n,).
+    """
+    n = q.shape[0]
+    w = work[: n * A_WIDTH].reshape((n, A_WIDTH))
+    v = work[n * A_WIDTH : n * (A_WIDTH + SIGNALS)].reshape((SIGNALS, n))
+    rest = work[n * (A_WIDTH + SIGNALS) :]
+    before = rest[: n * PARAMETERS].reshape((n, PARAMETERS))
+    s_used = rest[n * PARAMETERS : n * (PARAMETERS + 1)]
+    step_signals(q, qd, x, r, constants, v)
+    gain = constants[:, C_GAIN : C_GAIN + PARAMETERS]
+    turn = constants[:, C_TURN : C_TURN + T_WIDTH]
+    for k in range(n):
+        for j in range(PARAMETERS):
+            before[k, j] = state[k, j]
+    slotine_li_torque(chain, w, q, qd, v[0], v[1], v[2], state, gain, turn, v[3])
+    held = False
+    for i in range(n):
+        u[i] = v[3, i] - constants[i, C_K_D] * v[2, i]
+        s_used[i] = v[2, i]
+        if abs(u[i]) >= constants[i, C_LIMIT] and v[2, i] * u[i] < 0.0:
+            s_used[i] = 0.0
+            held = True
+    if held:
+        for k in range(n):
+            for j in range(PARAMETERS):
+                state[k, j] = before[k, j]
+        slotine_li_torque(chain, w, q, qd, v[0], v[1], s_used, state, gain, turn, v[3])
+
+
+def conditional_work_size(n: int) -> int:
+    """Scratch values [-] of :func:`slotine_li_conditional_step`: :func:`step_work_size`'s, θ̂ before, s̃."""
+    return step_work_size(n) + n * (PARAMETERS + 1)
+
+
 def compiled_step(ctrl: SlotineLiController) -> registry.CompiledStep:
     """Its :class:`~amfc_pin.control.registry.CompiledStep`: :func:`slotine_li_step` from θ̂(0).
 
@@ -283,12 +365,15 @@ def compiled_step(ctrl: SlotineLiController) -> registry.CompiledStep:
     arrays = extract(law.model)
     constants = np.hstack([step_constants(law.constants, law.k_d), law.gain.reshape(n, PARAMETERS),
                            parameter_turns(arrays)])  # fmt: skip
+    conditional = law.torque_limit is not None
+    if conditional:
+        constants = np.hstack([constants, law.torque_limit[:, None]])
     return registry.CompiledStep(
-        kernel=slotine_li_step,
+        kernel=slotine_li_conditional_step if conditional else slotine_li_step,
         constants=np.ascontiguousarray(constants),
         state=np.ascontiguousarray(law.theta0.reshape(n, PARAMETERS).copy()),
         chain=pack(arrays),
-        work_size=step_work_size(n),
+        work_size=conditional_work_size(n) if conditional else step_work_size(n),
     )
 
 
@@ -297,7 +382,8 @@ ENTRY = registry.register(
         name="slotine-li",
         summary="Slotine & Li 1987: u = Y_SL(q, q̇, q̇_r, q̈_r) θ̂ - K_D s, θ̂̇ = -Γ Y_SLᵀ s (explicit Euler at Ts)",
         knows="the model's structure (kinematics, gravity's direction) and the believed parameters as θ̂(0),"
-        " which it adapts; no joint acceleration, no inverse inertia",
+        " which it adapts; no joint acceleration, no inverse inertia (with --anti-windup conditional, also the"
+        " actuators' torque limits)",
         needs=("yes (regressor)", "all, as θ̂(0), adapted", "yes (in Y θ̂)", "reference ẍ (in q̈_r)"),
         design_type=SlotineLiGains,
         build=_build,

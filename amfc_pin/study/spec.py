@@ -273,17 +273,22 @@ def build_controller(spec: RunSpec) -> Controller:
     """The controller of ``spec``, knowing only what a real controller would.
 
     It is given the reference trajectory, the believed model (unloaded unless ``belief = "true"``),
-    the typical pose and its design; never the plant or its payload.
+    the typical pose and its design; never the plant or its payload. The run's torque limit is told
+    only to a design with ``anti_windup = "conditional"`` (which needs it); every other design is
+    told nothing of it.
     """
     _require_spec(spec)
     trajectory = spec.reference_trajectory()
     believed = spec.believed()
+    design = spec.resolved_design
+    told = getattr(design, "anti_windup", "off") != "off" and spec.torque_limit is not None
+    limit = np.array(spec.torque_limit, dtype=float) if told else None
     if spec.robot == PUMA:
-        setup = registry.Setup(trajectory, believed, np.radians(TYPICAL_POSE_DEG))
-        return registry.get(spec.controller).build(setup, spec.resolved_design)
+        setup = registry.Setup(trajectory, believed, np.radians(TYPICAL_POSE_DEG), torque_limit=limit)
+        return registry.get(spec.controller).build(setup, design)
     pose = spec.arm.typical_pose
-    design = registry.scaled_design(spec.resolved_design, inertia_ratios(believed, pose))
-    return registry.get(spec.controller).build(registry.Setup(trajectory, believed, pose), design)
+    design = registry.scaled_design(design, inertia_ratios(believed, pose))
+    return registry.get(spec.controller).build(registry.Setup(trajectory, believed, pose, torque_limit=limit), design)
 
 
 @functools.lru_cache(maxsize=1)
