@@ -7,7 +7,7 @@ import hashlib
 
 import numpy as np
 import pytest
-from test_compiled import SENSOR, assert_same_run
+from test_compiled import ROBOTS, SENSOR, assert_same_run
 
 from amfc_pin.control import registry
 from amfc_pin.control.amfc import AmfcDesign, DecoupledAmfc
@@ -115,10 +115,12 @@ CONDITIONAL_CASES = [("amfc", AmfcDesign(anti_windup="conditional")),
                      ("slotine-li", SlotineLiGains(anti_windup="conditional"))]  # fmt: skip
 
 
+@pytest.mark.parametrize("robot", ["puma600", "ur5"])
 @pytest.mark.parametrize(("controller", "design"), CONDITIONAL_CASES, ids=["amfc", "amfc-full", "slotine-li"])
-def test_conditional_runs_alike_on_both_engines_where_the_limit_binds(controller: str, design: object) -> None:
-    spec = RunSpec(controller, "step", 5.0, design=design, duration=0.3, drive="puma560", **SENSOR)
-    off = spec.replace(design=with_windup(design, "off"), torque_limit=(1.0e9,) * 3)
+def test_conditional_runs_alike_on_both_engines_where_the_limit_binds(controller: str, design: object,
+                                                                      robot: str) -> None:  # fmt: skip
+    spec = RunSpec(controller, "step", design=design, duration=0.3, robot=robot, **ROBOTS[robot], **SENSOR)
+    off = spec.replace(design=with_windup(design, "off"))  # no limit: its peaks set the binding one
     peak = np.max(np.abs(loop.run_compiled(compiled_problem(off)).u), axis=0)
     limited = spec.replace(torque_limit=tuple(float(0.6 * p) for p in peak))
     assert assert_same_run(limited) > 0  # to 1e-9 rad, sample by sample, with the limit binding
