@@ -15,6 +15,8 @@ and the logs):
   With ``coupled_adaptation`` (the literal equations) every gain entry adapts, ΔK_y[i, j] for all
   joints j; without, the adaptation is masked to each joint's own entries, which with diagonal
   design matrices is exactly the decoupled law.
+
+Either form takes ``anti_windup = "conditional"`` (:attr:`AmfcDesign.anti_windup`), which is told the torque limit.
 """
 
 from __future__ import annotations

@@ -12,6 +12,7 @@ the products of Y θ̂ and Yᵀ s. The step that is *counted* (Table IV) is the 
 careful implementer would write, Y never formed (:func:`amfc_pin.opcount.adaptive.slotine_li_torque`);
 both give the same torque and θ̂ update to rounding (tested). The compiled closed loop runs
 :func:`slotine_li_step`, that O(n) form compiled (:func:`amfc_pin.dynamics.adaptive.slotine_li_torque`).
+``anti_windup = "conditional"`` (:attr:`SlotineLiGains.anti_windup`) is told the torque limit.
 """
 
 from __future__ import annotations
