@@ -1,20 +1,7 @@
 """The ``amfc-pin`` console script: light to import, so that signals are handled from the start.
 
-:func:`console_main` installs the signal handling (:mod:`amfc_pin.signals`) before anything else;
-the heavy imports (numpy, Pinocchio, numba) happen afterwards, inside :func:`main`. It also makes
-the environment safe for the run:
-
-* file descriptors 0-2 that the caller closed are opened on /dev/null, so that no report's
-  temporary file can become "stdout";
-* stdout and stderr never stop a run: text their encoding lacks is written in ASCII ("N·m" as
-  "N*m"), a closed pipe (exit 141) or a full disk (exit 4, one line) is noted and the run goes
-  on, so its files are still written;
-* matplotlib always draws with Agg (files only), whatever ``MPLBACKEND`` says, and its warnings
-  below errors (a read-only HOME's font cache) are not shown;
-* an exception a signal raised inside a library callback is not printed ("Exception ignored").
-
-Exit codes beyond the CLI's own: 130 Ctrl-C, 143 SIGTERM, 141 stdout closed by its reader (a pipe
-into ``head``), 4 stdout could not be written; each with at most one line on stderr.
+It installs signal handling before the heavy imports and makes closed descriptors, unencodable text,
+closed pipes and matplotlib safe; exit codes and guarantees: docs/architecture.md.
 """
 
 from __future__ import annotations
@@ -30,7 +17,6 @@ from ..errors import AmfcPinError, ExitCode
 if TYPE_CHECKING:  # typing costs ~5 ms at start-up, before the signal handling is in place
     from typing import Any, TextIO
 
-Terminated = signals.Terminated  # where it was before it moved to the signals module
 
 # Characters of amfc-pin's output and what an ASCII-only stdout or stderr shows instead.
 ASCII_FALLBACKS = {
@@ -130,7 +116,7 @@ def _quiet_stdout() -> None:
 
 def _unraisable(info: Any) -> None:
     """Stay silent about a signal's exception that a callback swallowed (the signal is recorded)."""
-    if isinstance(info.exc_value, (KeyboardInterrupt, Terminated)) and signals.received() is not None:
+    if isinstance(info.exc_value, (KeyboardInterrupt, signals.Terminated)) and signals.received() is not None:
         return
     sys.__unraisablehook__(info)
 

@@ -56,9 +56,6 @@ MAX_SEED = 2**32 - 1  # scipy's differential_evolution takes seeds below 2**32
 MAX_WORKERS = 1_024  # processes of a pool or a local cluster
 MAX_RUNS = 1_000_000  # runs of a sweep (study.sweep.MAX_RUNS)
 
-EPILOG = commands.EPILOG
-_Parser = commands.Parser
-
 
 def _argument(parse: Callable[[str], T]) -> Callable[[str], T]:
     """Let argparse print our message: it replaces a ValueError's text with a generic one."""
@@ -270,7 +267,7 @@ def _pose(text: str) -> tuple[float, ...]:
 
 
 def _add_robot_options(p: argparse.ArgumentParser) -> None:
-    """--robot, --payload-frame, --start, --goal: the arm and its motion (issue 12)."""
+    """--robot, --payload-frame, --start, --goal: the arm and its motion."""
     p.add_argument("--robot", default="puma600", metavar="NAME|PATH",
                    help="the arm: puma600, an example-robot-data arm (ur5, panda, xarm7, …), chain-N (2 … 30)"
                         " or a URDF of revolute joints (puma600)")  # fmt: skip

@@ -1,22 +1,7 @@
 """Kim & Shin's adaptive model following control, eqs. (5)-(13).
 
-u = (-K_y + ΔK_y) y + (K_r + ΔK_r) r (eq. 6), with e = x - y (eq. 5), v = H e (eq. 7),
-H = B_mᵀ P (eq. 12), A_mᵀ P + P A_m = -Q (eq. 13), and each adaptive gain an integral plus a
-proportional term in v (eqs. 10-11). K_y and K_r are fixed, from the nominal inertia at a typical
-pose; the payload is never known to the controller.
-
-Two forms, two classes on one base (:class:`AmfcBase`: the reference model, P, H, the fixed gains
-and the logs):
-
-* :class:`DecoupledAmfc` (``form = "decoupled"``, the default): one adaptation loop per joint with
-  diagonal design matrices, the form Table IV's 14n/13n counts describe; its step is
-  :func:`amfc_pin.control.kernels.amfc_law`.
-* :class:`FullAmfc` (``form = "full"``): eqs. (10)-(11) as matrices, F v (G y)ᵀ and M v (N r)ᵀ.
-  With ``coupled_adaptation`` (the literal equations) every gain entry adapts, ΔK_y[i, j] for all
-  joints j; without, the adaptation is masked to each joint's own entries, which with diagonal
-  design matrices is exactly the decoupled law.
-
-Either form takes ``anti_windup = "conditional"`` (:attr:`AmfcDesign.anti_windup`), which is told the torque limit.
+u = (-K_y + ΔK_y) y + (K_r + ΔK_r) r with integral-and-proportional adaptive gains (eqs. 10-11);
+:class:`DecoupledAmfc` (the default) and :class:`FullAmfc` share :class:`AmfcBase`. docs/architecture.md.
 """
 
 from __future__ import annotations

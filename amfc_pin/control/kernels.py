@@ -1,12 +1,7 @@
 """Per-step arithmetic of every controller, outside Pinocchio, as scalar loops.
 
-Each kernel is plain Python over arrays, compiled by numba for the timed and simulated runs. The
-uncompiled original (``kernel.py_func``) runs the very same lines on arrays of counting scalars to
-give Table IV's operation counts (:mod:`amfc_pin.opcount`). So every kernel writes into an output
-array it is given and allocates nothing: a counting scalar must never be cast to float.
-
-Hot loops (the controllers, the benchmarks) call the ``*_call`` names: the compiled entry point of
-each kernel for its one signature (:func:`amfc_pin.jit.entry_point`).
+Plain Python compiled by numba; the uncompiled source runs the same lines on counting scalars for
+Table IV, so kernels write into given arrays and allocate nothing. docs/architecture.md.
 """
 
 from __future__ import annotations

@@ -1,14 +1,6 @@
 """What Slotine-Li, passivity and PD + gravity share: per-joint gains, the sliding signals, a law behind the interface.
 
-Each of the three controllers is two layers:
-
-* a *law*: the per-step computation on preallocated buffers, compiled kernels around Pinocchio
-  calls; ``law.torque(q, q̇, x, r)`` is what the benchmarks time;
-* a :class:`LawTracker`: the law, the reference trajectory it tracks and the logs, behind the
-  :class:`~amfc_pin.control.base.Controller` interface.
-
-Signals (per joint, e = x - q, ė = ẋ - q̇, (x, ẋ, ẍ) from the reference model):
-q̇_r = ẋ + Λ e, q̈_r = ẍ + Λ ė, s = q̇ - q̇_r (:func:`~amfc_pin.control.kernels.sliding_reference`).
+Each controller is a law behind a :class:`LawTracker`; q̇_r = ẋ + Λ e, s = q̇ - q̇_r (docs/architecture.md).
 """
 
 from __future__ import annotations

@@ -1,18 +1,7 @@
 """Slotine & Li's adaptive controller (IJRR 6(3), 1987) on a believed Pinocchio model.
 
-u = Y_SL(q, q̇, q̇_r, q̈_r) θ̂ - K_D s and θ̂̇ = -Γ Y_SLᵀ s, with q̇_r = ẋ + Λ e, q̈_r = ẍ + Λ ė,
-s = q̇ - q̇_r (:mod:`amfc_pin.control.sliding`). Integration: explicit Euler at the sampling period,
-θ̂_{k+1} = θ̂_k - Ts Γ Y_SL,kᵀ s_k, the torque of step k using θ̂_k (the estimate before this step's
-update). θ̂(0) is the believed model's parameters (:func:`~amfc_pin.control.regressor.dynamic_parameters`).
-
-The step that runs (and is timed): :func:`~amfc_pin.control.kernels.sliding_reference_halves`, two
-``computeJointTorqueRegressor`` calls (:mod:`amfc_pin.control.regressor`'s identity) and
-:func:`~amfc_pin.control.kernels.slotine_li_law`, which reads Y's n(n+1)/2 filled blocks: O(n²) in
-the products of Y θ̂ and Yᵀ s. The step that is *counted* (Table IV) is the O(n) recursive form a
-careful implementer would write, Y never formed (:func:`amfc_pin.opcount.adaptive.slotine_li_torque`);
-both give the same torque and θ̂ update to rounding (tested). The compiled closed loop runs
-:func:`slotine_li_step`, that O(n) form compiled (:func:`amfc_pin.dynamics.adaptive.slotine_li_torque`).
-``anti_windup = "conditional"`` (:attr:`SlotineLiGains.anti_windup`) is told the torque limit.
+u = Y_SL θ̂ - K_D s, θ̂̇ = -Γ Y_SLᵀ s, explicit Euler at Ts. The timed step uses two regressor calls;
+the counted and compiled steps the O(n) form (docs/architecture.md).
 """
 
 from __future__ import annotations
@@ -61,7 +50,7 @@ from .sliding import (
 )
 
 # (γ_m, γ_h, γ_I) = γ_m (1, L², L⁴) with L = 0.32 m, the PUMA's link-length scale, rounded: masses,
-# first moments and inertias then adapt at comparable relative rates (docs/methods.md, issue 11).
+# first moments and inertias then adapt at comparable relative rates (docs/methods.md).
 DEFAULT_GAMMA = (20.0, 2.0, 0.2)  # [kg²/(N·m·rad)], [(kg·m)²/(N·m·rad)], [(kg·m²)²/(N·m·rad)]
 GAMMA_SCALE_RANGE = (0.05, 20.0)  # [-] tune's box: Γ from 1/20 to 20 times the default (2.5× overshoots m₃)
 # Γ's inertia block for three values: γ_I times the inverse of the Frobenius metric of (I_xx, I_xy,

@@ -1,16 +1,7 @@
 """Reports on disk: fixed float formatting, CSV and PNG written atomically.
 
-Every file is written to a temporary name in its own folder, flushed to disk, then renamed into
-place, so an interrupted run leaves either the previous complete file or none, never a part.
-Before a command writes anything, :func:`prepare_outputs` checks all its output paths at once:
-none may name an input or another output, a folder, a link, a device or a file the user could not
-open for writing, and each folder must be writable; only then are folders made. The inputs a
-command declares with :func:`protected` are checked again before every file it writes, so no
-report, however it is reached, replaces one.
-
-Float formatting (documented in the README): ``%.6g``, six significant digits, in reports;
-``%.10g`` in time series (:data:`SERIES_FLOAT_FORMAT`); an empty field for a missing value (None
-or NaN). The same inputs give the same bytes.
+Every file goes to a temporary name, then is renamed; :func:`prepare_outputs` checks every path of a
+command first, against its inputs too (docs/architecture.md, docs/reliability.md).
 """
 
 from __future__ import annotations

@@ -1,21 +1,6 @@
 """Held-out evaluation: every registered controller, with its tuned design, on scenarios the tuner never saw.
 
-* **Payloads** :data:`PAYLOADS_KG` (1, 4 and 7.5 kg; the training set has 0, 2.5 and 5).
-* **Motions** (:func:`motions`): :data:`MOTION_COUNT` seeded point-to-point steps, start and goal drawn
-  uniformly in :data:`MOTION_BOX_DEG` (a box around the paper's workspace, our choice) and at least
-  :data:`MIN_DISTANCE_DEG` apart on some joint; none is the paper's motion. Each motion's reference
-  ω is the largest of :data:`OMEGA_CANDIDATES` for which the motion is feasible at the heaviest payload
-  with the ``puma560`` drive (else the smallest), so that most motions can be tracked at all.
-* **Drives** ``ideal`` and ``puma560``; rated torque limits; every controller believes the unloaded,
-  ideal-drive model.
-* **Feasibility** is labelled, not hidden (:mod:`amfc_pin.study.feasibility`): the true model's
-  inverse dynamics along the reference needs ≤ 80 % of the rated torque on every joint.
-
-Another arm (``evaluate --robots``, issue 12): :data:`ARM_MOTION_COUNT` seeded point-to-point motions
-inside its joint limits (:func:`amfc_pin.plant.arms.point_to_point`, seed 1986), payloads
-:data:`ARM_PAYLOAD_FRACTIONS` × its rated payload at its tool frame (the tuner saw 0, ½, 1), the
-ideal drive, its URDF's effort limits, and its shipped tuned designs (``tuned-ROBOT.json``) or, for
-an arm nobody tuned, the default designs scaled by the inertia rule.
+Held-out payloads, seeded motions, two drives, rated limits, feasibility labelled (docs/architecture.md).
 """
 
 from __future__ import annotations
@@ -39,11 +24,11 @@ from .feasibility import feasible, nominal_peak_torque
 from .paper_study import TRACKING_COLUMNS, Cell, TrackingRow, run_grid, tracking_rows
 from .spec import PUMA, RunSpec
 
-PAYLOADS_KG = (1.0, 4.0, 7.5)  # [kg] issue 10's held-out payloads
+PAYLOADS_KG = (1.0, 4.0, 7.5)  # [kg] the held-out payloads (none is a training one)
 ARM_PAYLOAD_FRACTIONS = (0.25, 0.75, 1.5)  # [-] of the rated payload, other arms: none is a training one
-ARM_MOTION_COUNT = 12  # motions per other arm (issue 12's choice: half the PUMA's, to bound the run time)
-MOTION_SEED = 1986  # issue 10's choice: the seed of the held-out motions (any fixed seed would do)
-MOTION_COUNT = 24  # motions (issue 10: at least 20, with at least 20 feasible)
+ARM_MOTION_COUNT = 12  # motions per other arm (a choice: half the PUMA's, to bound the run time)
+MOTION_SEED = 1986  # a choice: the seed of the held-out motions (any fixed seed would do)
+MOTION_COUNT = 24  # motions (a choice: at least 20, with at least 20 feasible)
 MOTION_BOX_DEG = ((-150.0, -30.0), (-200.0, -110.0), (60.0, 160.0))  # [deg] joints 1-3, our choice
 MIN_DISTANCE_DEG = 20.0  # [deg] goal - start on at least one joint
 OMEGA_CANDIDATES = (3.0, 2.5, 2.0, 1.5)  # [rad/s] the paper's step ω first, then slower

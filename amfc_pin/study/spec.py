@@ -30,7 +30,7 @@ from ..plant.puma600 import load_puma600
 from ..plant.simulator import DEFAULT_TS, MAX_RK4_STEPS, MAX_SAMPLES, MAX_SUBSTEPS, SimulationResult, simulate
 from ..validate import choice, finite_number, integer, whole_periods
 
-DEFAULT_DURATION = 4.0  # [s] run length per command (issue 3; the paper leaves it open)
+DEFAULT_DURATION = 4.0  # [s] run length per command (our choice; the paper leaves it open)
 BELIEFS = ("unloaded", "true")
 PUMA = "puma600"  # the paper's arm, the default robot
 FRICTION_STEP_BOUND = 0.5  # h·slope/inertia: RK4's real stability bound is 2.785; 0.5 keeps it accurate too

@@ -1,41 +1,6 @@
 """Sweeps: a TOML description of many runs, each a pure function of (spec, run id), and their summary.
 
-A sweep spec (``amfc-pin sweep SPEC.toml``; ``sweeps/robustness.toml`` is an example)::
-
-    name = "robustness"          # a label for the figures
-    mode = "grid"                # "grid": the product of the axes; "monte-carlo": ``samples`` draws
-    seed = 13                    # every run's seed is drawn from (seed, run id)
-    designs = "default"          # or "tuned": the shipped tuned designs (study/tuned.json)
-
-    [fixed]                      # settings every run shares (any axis name, one value)
-    duration = 4.0
-
-    [axes]                       # grid: a list of values per axis; monte-carlo: a distribution
-    controller = ["amfc", "computed-torque"]      # or "all": every registered controller
-    payload = [0.0, 5.0, 10.0]
-
-    [figure]                     # optional: kind = "marginals" (default) or "stability" with x, y axes
-    kind = "stability"
-    x = "ts"
-    y = "design.f_prime"
-
-The axis names (:data:`AXES`) are :class:`~amfc_pin.study.spec.RunSpec` fields with their units:
-``controller``, ``command``, ``payload`` [kg], ``ts`` [s], ``duration`` [s], ``belief``, ``omega``
-[rad/s], ``zeta``, ``drive``, ``torque_limit`` (``"none"``, ``"rated"`` or three numbers [N·m]),
-``noise_q`` [rad], ``noise_qd`` [rad/s], ``encoder_counts`` [counts/rev], ``delay`` [samples],
-``model_error`` [-], and ``design.FIELD`` for a field of the controllers' design (every swept
-controller must have it). A monte-carlo axis is a list (a uniform choice), or one of
-``{uniform = [lo, hi]}``, ``{loguniform = [lo, hi]}``, ``{normal = [mean, sd]}``,
-``{integers = [lo, hi]}`` (inclusive).
-
-Run ids are 0 … total-1: for a grid, the product in axis order (the first axis slowest); for
-monte-carlo, one draw each from ``numpy.random.default_rng`` on (seed, run id). A run's own seed
-(noise, model error) is drawn from (seed, run id) too, so any run can be run alone, anywhere, in any
-order, and give the same row. Everything is checked when the spec is read, before any run: a bad key,
-type, value (a boolean where a number belongs, an infinite bound, a delay of at least the run's
-samples) or an empty axis is refused in one line naming it. The grid's size is computed from its axes'
-sizes, and its runs are checked through every value of every axis (:func:`checked_run_ids`), so a
-million-run grid is answered in well under a second.
+The spec format, axes and run ids: docs/sweeps.md and docs/architecture.md.
 """
 
 from __future__ import annotations

@@ -1,22 +1,7 @@
 """One tuning procedure for every controller: the same training set, objective, optimizer and budget.
 
-* **Training set** (:data:`TRAINING_SET`): the paper's six cells, step and saturated ramp at 0, 2.5 and
-  5 kg, from the paper's start pose. The held-out scenarios of :mod:`amfc_pin.study.evaluate` are
-  never run here. On another arm (:func:`training_set`): step and ramp of its default motion (seed
-  1983; the held-out motions are seed 1986) at 0, ½ and 1 × its rated payload.
-* **Objective**: the worst max tracking error [deg] over the six cells and the three joints.
-* **Feasibility**: a design is infeasible if a run diverges, or if in some cell it needs the limit
-  in more than :data:`EXTRA_SATURATION` (2 %) of the samples beyond the share that the reference
-  itself needs (:func:`~amfc_pin.study.feasibility.nominal_saturated_fraction`: under rated limits
-  the paper's 5 kg step cannot be tracked by anyone). Infeasible designs get objective
-  :data:`INFEASIBLE` × (1 + the excess share) plus their error, so the search moves toward feasibility
-  first and the least infeasible design wins when none is feasible.
-* **Search**: scipy's ``differential_evolution`` (seeded, Latin-hypercube start, no polishing) over
-  the log10 of each field the controller's design declares tunable (its ``tune`` bounds, one value
-  for every joint), stopped after exactly ``budget`` designs. Each design costs 6 closed-loop runs.
-  Every controller gets the same budget and population size, whatever its number of gains. Each
-  generation's runs are one batch of :mod:`amfc_pin.study.executor`, and the population is updated
-  once per generation (``updating="deferred"``), so the trials are the same on any number of workers.
+The training set, the objective, the feasibility rule and the ``differential_evolution`` search, a
+generation per batch: docs/architecture.md.
 """
 
 from __future__ import annotations
@@ -41,13 +26,17 @@ from .spec import PUMA, RunSpec
 
 TRAINING_SET = tuple((command, payload) for command in COMMANDS for payload in LOADS_KG)
 """(command, payload [kg]) of the paper's six cells: the only runs the tuner sees (on the PUMA)."""
-TRAINING_PAYLOAD_FRACTIONS = (0.0, 0.5, 1.0)  # [-] of the rated payload, on arms other than the PUMA (issue 12)
-EXTRA_SATURATION = 0.02  # [-] issue 10's "stated share": 2 % of the samples (80 ms of a 4-s run)
+TRAINING_PAYLOAD_FRACTIONS = (
+    0.0,
+    0.5,
+    1.0,
+)  # [-] of the rated payload, on arms other than the PUMA (a choice: unloaded, half and fully loaded)
+EXTRA_SATURATION = 0.02  # [-] tolerated share beyond the reference's own need (a choice): 2 % of the samples
 INFEASIBLE = 1.0e3  # [deg] objective offset of an infeasible design
 DIVERGED = 1.0e6  # [deg] objective of a design whose run diverged
 POPULATION = 10  # designs per generation, for every controller (ceil(10 / d) × d with d gains)
 DEFAULT_BUDGET = 120  # designs per controller (720 closed-loop runs)
-DEFAULT_SEED = 1983  # the optimizer's seed (issue 10's choice; any fixed seed would do)
+DEFAULT_SEED = 1983  # the optimizer's seed (a choice; any fixed seed would do)
 TUNE_COLUMNS = (
     "controller",
     "trial",
