@@ -1,12 +1,89 @@
-"""Running the real ``amfc-pin`` entry point in a subprocess."""
+"""Running ``amfc-pin``: in this process through the CLI's entry function, or as the real console script.
+
+:func:`run_cli` is the everyday way: a refusal, a small study, any check of exit code, output lines
+and files. :func:`cli` starts a new interpreter on the console script, for what only a process can
+show: signals, closed or full stdout, ``python -m``, variables read at import, plug-ins on
+``PYTHONPATH``.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import shutil
 import subprocess
 import sys
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
+
+
+@dataclass(frozen=True)
+class CliRun:
+    """One in-process run of ``amfc-pin``, read as a :class:`subprocess.CompletedProcess` is.
+
+    Attributes:
+        args: The arguments, without the program name.
+        returncode: The exit code :func:`amfc_pin.cli.entry.main` returned.
+        stdout: Everything written to stdout (``sys.stdout`` and file descriptor 1).
+        stderr: Everything written to stderr (``sys.stderr`` and file descriptor 2).
+    """
+
+    args: tuple[str, ...]
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+@contextlib.contextmanager
+def _descriptor_captured(fd: int) -> Iterator[list[str]]:
+    """What native code writes to file descriptor ``fd`` goes to a list instead (filled when the block ends)."""
+    captured: list[str] = []
+    saved = os.dup(fd)
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), fd)
+        try:
+            yield captured
+        finally:
+            os.dup2(saved, fd)
+            os.close(saved)
+            sink.seek(0)
+            captured.append(sink.read().decode("utf-8", errors="replace"))
+
+
+def run_cli(*args: str, cwd: Path) -> CliRun:
+    """Run ``amfc-pin ARGS`` in this process, in ``cwd``, with stdout and stderr captured.
+
+    The same entry function as the console script's (:func:`amfc_pin.cli.entry.main`, with its signal
+    handling installed for the run and removed after it); stderr is not a terminal, so no progress is
+    shown. What it leaves out is what the console script does to the process: opening closed file
+    descriptors, the ASCII fallback of the streams, a closed or full stdout, the exit on a signal. An
+    exception that the CLI does not turn into an exit code propagates (the console script would print
+    its traceback). The working folder is restored afterwards.
+
+    Args:
+        args: The arguments.
+        cwd: Folder to run in.
+    """
+    from amfc_pin.cli.entry import main
+
+    out, err = io.StringIO(), io.StringIO()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    with contextlib.ExitStack() as stack:
+        native_out = stack.enter_context(_descriptor_captured(1))
+        native_err = stack.enter_context(_descriptor_captured(2))
+        stack.enter_context(contextlib.chdir(cwd))
+        stack.enter_context(contextlib.redirect_stdout(out))
+        stack.enter_context(contextlib.redirect_stderr(err))
+        try:
+            code = main(list(args))
+        except BaseException as exc:
+            exc.add_note(f"amfc-pin {' '.join(args)}\nstdout: {out.getvalue()}\nstderr: {err.getvalue()}")
+            raise
+    return CliRun(tuple(args), code, out.getvalue() + "".join(native_out), err.getvalue() + "".join(native_err))
 
 
 def amfc_pin_executable() -> list[str]:
@@ -21,7 +98,10 @@ def amfc_pin_executable() -> list[str]:
 def cli(
     *args: str, cwd: Path, timeout: float = 120, env: dict[str, str] | None = None, stdout_to: str | None = None
 ) -> subprocess.CompletedProcess[str]:
-    """Run ``amfc-pin ARGS`` in ``cwd`` with stderr not a terminal (so no progress is shown).
+    """Run the console script ``amfc-pin ARGS`` in a new process in ``cwd``, stderr not a terminal (no progress).
+
+    Slower than :func:`run_cli` by an interpreter's start-up and its imports (~0.8 s): for what only a
+    process shows (exit on a signal, closed or full stdout, environment variables, ``python -m``).
 
     Args:
         args: The arguments.
@@ -55,7 +135,7 @@ def assert_kept(before: dict[str, bytes | None], folder: Path) -> None:
         assert after[key] == value, f"{key} was changed"
 
 
-def assert_stderr_lines(proc: subprocess.CompletedProcess[str], most: int = 1) -> list[str]:
+def assert_stderr_lines(proc: subprocess.CompletedProcess[str] | CliRun, most: int = 1) -> list[str]:
     """No traceback, at most ``most`` lines on stderr; returns them."""
     assert "Traceback" not in proc.stderr and "Exception ignored" not in proc.stderr, proc.stderr
     lines = proc.stderr.strip().splitlines()

@@ -1,7 +1,9 @@
-"""Issue 9's cases through the real CLI: never lose a user's file, never crash on a hostile environment.
+"""Never lose a user's file, never crash on a hostile environment: the CLI as users run it.
 
-Each test runs ``amfc-pin`` in a subprocess and checks the exit code, the one stderr line (or none),
-and that every file that existed before is byte-identical afterwards.
+Each test runs ``amfc-pin`` and checks the exit code, the one stderr line (or none), and that every
+file that existed before is byte-identical afterwards. Refusals run in this process
+(:func:`cli_helpers.run_cli`); what only a process can show (its environment at start-up, a closed or
+full stdout, signals, ``python -m``) runs the console script in a process of its own.
 """
 
 from __future__ import annotations
@@ -15,12 +17,12 @@ import pytest
 
 from amfc_pin.report.files import temporary_name
 
-from cli_helpers import amfc_pin_executable, assert_kept, assert_stderr_lines, cli, snapshot
+from cli_helpers import CliRun, amfc_pin_executable, assert_kept, assert_stderr_lines, cli, run_cli, snapshot
 
 SHORT = ("--duration", "0.05", "--payloads", "0", "--controllers", "amfc,newton-euler")  # a compare of ~0.1 s
 
 
-def refused(proc: subprocess.CompletedProcess[str], *needles: str) -> str:
+def refused(proc: subprocess.CompletedProcess[str] | CliRun, *needles: str) -> str:
     """Exit 2 with one line ``amfc-pin: error: ...`` containing ``needles``."""
     assert proc.returncode == 2, (proc.returncode, proc.stderr)
     (line,) = assert_stderr_lines(proc)
@@ -48,7 +50,7 @@ def work(tmp_path: Path) -> Path:
 def reference(tmp_path_factory: pytest.TempPathFactory) -> bytes:
     """What ``compare SHORT --out`` writes in an ordinary environment."""
     folder = tmp_path_factory.mktemp("reference")
-    proc = cli("compare", *SHORT, "--out", "ref.csv", cwd=folder)
+    proc = run_cli("compare", *SHORT, "--out", "ref.csv", cwd=folder)
     assert proc.returncode == 0 and proc.stderr == "", proc.stderr
     return (folder / "ref.csv").read_bytes()
 
@@ -78,7 +80,7 @@ def test_outputs_never_replace_inputs_or_each_other_and_a_refusal_makes_nothing(
     args: list[str], needles: list[str], work: Path
 ) -> None:
     before = snapshot(work)
-    refused(cli(*args, "--quiet", cwd=work, timeout=60), *needles)
+    refused(run_cli(*args, "--quiet", cwd=work), *needles)
     assert snapshot(work) == before  # nothing changed and nothing made: no new1/, no temporary
 
 
@@ -89,7 +91,8 @@ def test_stale_temporaries_are_removed_only_when_amfc_pin_made_them_and_their_wr
     for name in users:
         (work / name).write_text("the user's own\n")
     stale = temporary_name("o.csv").replace(f".{os.getpid()}.", f".{dead.pid}.", 1)
-    live = temporary_name("o.csv")  # this test's process is alive: another run writing o.csv
+    # This test's process is alive: another run writing o.csv (so the run must be a process of its own).
+    live = temporary_name("o.csv")
     other = temporary_name("p.csv").replace(f".{os.getpid()}.", f".{dead.pid}.", 1)  # another report's
     for name in (stale, live, other):
         (work / name).write_text("partial\n")
@@ -244,7 +247,7 @@ def test_sigint_then_sigterm_during_a_write_leaves_no_temporary(work: Path) -> N
     proc = subprocess.run([sys.executable, "-c", SIGINT_THEN_SIGTERM_IN_A_WRITE, "compare", *SHORT, "--out",
                            "o.csv"], cwd=work, capture_output=True, text=True, timeout=60)  # fmt: skip
     # Both are pending when the mask lifts, so the interpreter may run either handler first: the one it
-    # runs first decides (130 or 143), with its one line. What the issue asks: no temporary is left.
+    # runs first decides (130 or 143), with its one line. What matters above all: no temporary is left.
     assert (proc.returncode, assert_stderr_lines(proc)) in ((130, ["amfc-pin: interrupted"]),
                                                              (143, ["amfc-pin: terminated"])), proc.stderr  # fmt: skip
     assert snapshot(work) == before  # the old o.csv, and no .amfc-pin.*.tmp

@@ -1,4 +1,8 @@
-"""amfc-pin never lies and never loses a report (issue 5): bad input, divergence, interrupts, determinism."""
+"""amfc-pin never lies and never loses a report: bad input, divergence, interrupts, determinism.
+
+Bad input and divergence run the CLI in this process (:func:`cli_helpers.run_cli`); interrupts and
+determinism across processes need the console script in a process of its own (:func:`cli_helpers.cli`).
+"""
 
 from __future__ import annotations
 
@@ -13,13 +17,13 @@ import pytest
 
 from amfc_pin.control import registry
 
-from cli_helpers import amfc_pin_executable, cli, write_bad_urdfs
+from cli_helpers import CliRun, amfc_pin_executable, cli, run_cli, write_bad_urdfs
 
 REPORTS = ("tracking.csv", "table2.csv", "table3.csv", "table4.csv", "fig2.png", "fig3.png")
 CSV_REPORTS = ("tracking.csv", "table2.csv", "table3.csv", "table4.csv")
 
 
-def assert_one_line_error(proc: subprocess.CompletedProcess[str], *needles: str, code: int = 2) -> None:
+def assert_one_line_error(proc: subprocess.CompletedProcess[str] | CliRun, *needles: str, code: int = 2) -> None:
     assert proc.returncode == code, (proc.returncode, proc.stderr)
     assert "Traceback" not in proc.stderr + proc.stdout
     lines = proc.stderr.strip().splitlines()
@@ -104,19 +108,19 @@ def workdir(tmp_path: Path) -> Path:
 @pytest.mark.parametrize(("args", "needles"), BAD_INPUTS, ids=[" ".join(a) for a, _ in BAD_INPUTS])
 def test_bad_input_is_one_line_exit_2(args: list[str], needles: list[str], workdir: Path) -> None:
     before = sorted(p.name for p in workdir.rglob("*"))
-    assert_one_line_error(cli(*args, cwd=workdir, timeout=60), *needles)
+    assert_one_line_error(run_cli(*args, cwd=workdir), *needles)
     assert sorted(p.name for p in workdir.rglob("*")) == before  # nothing written, not even half a file
 
 
 def test_simulate_divergence_exits_3_naming_controller_payload_time_joint(tmp_path: Path) -> None:
-    proc = cli("simulate", "--payload", "2.5", "--f-prime", "1000", "--csv", "run.csv", cwd=tmp_path)
+    proc = run_cli("simulate", "--payload", "2.5", "--f-prime", "1000", "--csv", "run.csv", cwd=tmp_path)
     assert_one_line_error(proc, "amfc", "payload 2.5 kg", "diverged at t = ", "joint ", code=3)
     assert not (tmp_path / "run.csv").exists()
 
 
 def test_compare_records_divergence_and_completes_the_rest(tmp_path: Path) -> None:
-    proc = cli("compare", "--controllers", "amfc,newton-euler", "--payloads", "0,5", "--duration", "1",
-               "--f-prime", "1000", "--out", "cmp.csv", cwd=tmp_path)  # fmt: skip
+    proc = run_cli("compare", "--controllers", "amfc,newton-euler", "--payloads", "0,5", "--duration", "1",
+                   "--f-prime", "1000", "--out", "cmp.csv", cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 3, proc.stderr
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     with (tmp_path / "cmp.csv").open() as handle:
@@ -129,7 +133,7 @@ def test_compare_records_divergence_and_completes_the_rest(tmp_path: Path) -> No
 
 
 def test_reproduce_records_divergence_and_writes_every_report(tmp_path: Path) -> None:
-    proc = cli("reproduce", "--duration", "0.5", "--f-prime", "1000", "--out", "out", cwd=tmp_path)
+    proc = run_cli("reproduce", "--duration", "0.5", "--f-prime", "1000", "--out", "out", cwd=tmp_path)
     assert proc.returncode == 3, proc.stderr
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     for name in REPORTS:
@@ -143,8 +147,10 @@ def test_reproduce_records_divergence_and_writes_every_report(tmp_path: Path) ->
 
 
 def test_reproduce_is_byte_identical_across_processes(tmp_path: Path) -> None:
+    # A fresh console script, and this process (which has run other studies before): nothing of a
+    # process's history or start-up reaches the reports.
     first = cli("reproduce", "--quiet", "--duration", "1", "--out", "a", cwd=tmp_path)
-    second = cli("reproduce", "--quiet", "--duration", "1", "--out", "b", cwd=tmp_path)
+    second = run_cli("reproduce", "--quiet", "--duration", "1", "--out", "b", cwd=tmp_path)
     assert first.returncode == second.returncode == 0, first.stderr + second.stderr
     for name in CSV_REPORTS:
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
@@ -159,31 +165,36 @@ def _complete_png(data: bytes) -> bool:
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
 def test_interrupted_reproduce_never_leaves_a_partial_report(sig: signal.Signals, tmp_path: Path) -> None:
-    # A complete earlier report, from a different run (1 s), so a new file is told from the old one.
-    done = cli("reproduce", "--quiet", "--duration", "1", "--out", "out", cwd=tmp_path)
+    # A complete earlier report, from a different run (0.5 s), so a new file is told from the old one.
+    done = run_cli("reproduce", "--quiet", "--duration", "0.5", "--out", "out", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     previous = {name: (tmp_path / "out" / name).read_bytes() for name in REPORTS}
-    reference = cli("reproduce", "--quiet", "--out", "ref", cwd=tmp_path)  # what a complete 4 s run writes
-    assert reference.returncode == 0
+    # What a complete run of the interrupted command writes, and how long it takes from start to exit.
+    command = ["reproduce", "--quiet", "--duration", "1"]
+    started = time.monotonic()
+    reference = cli(*command, "--out", "ref", cwd=tmp_path)
+    whole = time.monotonic() - started
+    assert reference.returncode == 0, reference.stderr
     new = {name: (tmp_path / "ref" / name).read_bytes() for name in REPORTS}
-    for delay in (0.5, 2.0, 3.5, 4.5):
-        proc = subprocess.Popen([*amfc_pin_executable(), "reproduce", "--quiet", "--out", "out"], cwd=tmp_path,
+    # The signal at moments spread over such a run: in the start-up, during the runs, during the writes.
+    for share in (0.1, 0.4, 0.7, 0.9):
+        proc = subprocess.Popen([*amfc_pin_executable(), *command, "--out", "out"], cwd=tmp_path,
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
-        time.sleep(delay)
+        time.sleep(share * whole)
         proc.send_signal(sig)
         _, stderr = proc.communicate(timeout=60)
         if sig == signal.SIGINT:
-            assert proc.returncode in (0, 130), (delay, proc.returncode, stderr)  # 0: it had finished
+            assert proc.returncode in (0, 130), (share, proc.returncode, stderr)  # 0: it had finished
             assert stderr.strip() == ("amfc-pin: interrupted" if proc.returncode else "")
         for name in REPORTS:
             data = (tmp_path / "out" / name).read_bytes()
             # The old complete file or the new complete one (PNGs are byte-reproducible too).
-            assert data in (previous[name], new[name]), (name, delay)
+            assert data in (previous[name], new[name]), (name, share)
             assert name.endswith(".csv") or _complete_png(data)
         if sig == signal.SIGINT:
             assert not list((tmp_path / "out").glob(".*.tmp"))  # cleaned up on the way out
     # A later run removes what SIGKILL left and writes complete files.
-    again = cli("reproduce", "--quiet", "--out", "out", cwd=tmp_path)
+    again = run_cli(*command, "--out", "out", cwd=tmp_path)
     assert again.returncode == 0
     assert not list((tmp_path / "out").glob(".*.tmp"))
     for name in CSV_REPORTS:
@@ -216,5 +227,5 @@ def test_progress_only_on_a_terminal(tmp_path: Path) -> None:
     os.close(leader)
     assert proc.returncode == 0
     assert b"compare: [1/%d]" % len(registry.names()) in shown  # one run per registered controller
-    quiet = cli("compare", "--duration", "0.2", "--payloads", "0", cwd=tmp_path)
+    quiet = run_cli("compare", "--duration", "0.2", "--payloads", "0", cwd=tmp_path)
     assert quiet.stderr == ""
