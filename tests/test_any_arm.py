@@ -1,4 +1,4 @@
-"""Every controller in closed loop on any serial arm (issue 12): loading, the gain rule, stability, bad input."""
+"""Every controller in closed loop on any serial arm: loading, the gain rule, stability, bad input."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ from amfc_pin.study.evaluate import held_out_payloads, motions
 from amfc_pin.study.spec import RunSpec, build_controller, inertia_ratios, joint_metrics, run
 from amfc_pin.study.tune import training_set, training_specs
 
-from cli_helpers import assert_stderr_lines, cli
+from cli_helpers import assert_stderr_lines, run_cli
 
 # Max error [deg] over joints measured on this machine (2026-12-14) for the default (untuned, scaled)
 # designs on each arm's default motion, at 0 and the rated payload; the bounds sit 25 % above (the
@@ -214,18 +214,18 @@ def test_every_controller_is_stable_on_ur5_and_panda_at_zero_and_rated_payload(r
 
 def test_simulate_chain_12_runs_every_controller(tmp_path: Path) -> None:
     for name in registry.names():
-        proc = cli("simulate", "--robot", "chain-12", "--controller", name, "--ts", "1e-4", "--duration", "0.2",
-                   cwd=tmp_path)  # fmt: skip
+        proc = run_cli("simulate", "--robot", "chain-12", "--controller", name, "--ts", "1e-4", "--duration", "0.2",
+                       cwd=tmp_path)  # fmt: skip
         assert proc.returncode == 0, proc.stderr
         assert len([line for line in proc.stdout.splitlines() if line.split()[:1] == ["12"]]) == 1
     # At Ts = 1 ms the AMFC's paper rule (fixed gains from D_ii) is unstable on this generated chain:
     # ts·λ_max(M⁻¹ 2ζω D) ≈ 8 there (docs/methods.md); reported as a divergence, exit 3, one line.
-    proc = cli("simulate", "--robot", "chain-12", "--controller", "amfc", "--duration", "0.2", cwd=tmp_path)
+    proc = run_cli("simulate", "--robot", "chain-12", "--controller", "amfc", "--duration", "0.2", cwd=tmp_path)
     assert proc.returncode == 3 and "diverged" in assert_stderr_lines(proc)[0]
 
 
 def test_evaluate_robots_writes_a_folder_per_arm_and_robots_csv(tmp_path: Path) -> None:
-    proc = cli("evaluate", "--robots", "ur5", "--controllers", "pd-gravity", "--out", "ev", cwd=tmp_path)
+    proc = run_cli("evaluate", "--robots", "ur5", "--controllers", "pd-gravity", "--out", "ev", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     for name in ("evaluation.csv", "evaluation.png", "summary.csv"):
         assert (tmp_path / "ev" / "ur5" / name).stat().st_size > 0
@@ -263,7 +263,7 @@ def test_bad_robot_input_is_one_line_and_exit_2(tmp_path: Path, args: list[str],
             arg = str(urdf(tmp_path, kind, effort[0] if effort else "20"))
         resolved.append(arg)
     before = sorted(p.name for p in tmp_path.iterdir())
-    proc = cli("simulate", *resolved, "--csv", "out.csv", cwd=tmp_path)
+    proc = run_cli("simulate", *resolved, "--csv", "out.csv", cwd=tmp_path)
     assert proc.returncode == 2, (proc.stdout, proc.stderr)
     (line,) = assert_stderr_lines(proc)
     assert line.startswith("amfc-pin: error: ") and expected in line, line
@@ -286,7 +286,7 @@ def test_limits_too_narrow_for_a_motion_are_refused_before_any_folder_is_made(tm
     narrow.write_text(text)
     for args in (["evaluate", "--robots", f"{narrow},ur5", "--out", "ev"], ["tune", "--robot", str(narrow),
                  "--out", "tu"]):  # fmt: skip
-        proc = cli(*args, cwd=tmp_path)
+        proc = run_cli(*args, cwd=tmp_path)
         assert proc.returncode == 2, proc.stderr
         assert "leave no room for motions" in assert_stderr_lines(proc)[0]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["narrow.urdf"]

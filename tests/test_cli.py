@@ -1,4 +1,8 @@
-"""The CLI as users run it: reproduce, simulate, compare (issue 3)."""
+"""The CLI as users run it: reproduce, simulate, compare.
+
+reproduce runs once per session as the console script (conftest.py); the other commands run in this
+process, through the CLI's entry function (:func:`cli_helpers.run_cli`).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +13,7 @@ from amfc_pin.control import registry
 from amfc_pin.paper import TABLE_II, TABLE_III
 from amfc_pin.study.paper_study import TRACKING_COLUMNS
 
-from cli_helpers import cli
+from cli_helpers import run_cli
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -92,8 +96,8 @@ def test_figure_panels_have_units_and_load_legends() -> None:
 
 
 def test_simulate_summary_csv_and_plot(tmp_path: Path) -> None:
-    proc = cli("simulate", "--controller", "amfc", "--command", "ramp", "--payload", "2.5", "--duration", "1",
-               "--csv", "run.csv", "--plot", "run.png", cwd=tmp_path)  # fmt: skip
+    proc = run_cli("simulate", "--controller", "amfc", "--command", "ramp", "--payload", "2.5", "--duration", "1",
+                   "--csv", "run.csv", "--plot", "run.png", cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert "max |x-q| [deg]" in proc.stdout
     rows = read_csv(tmp_path / "run.csv")
@@ -102,14 +106,14 @@ def test_simulate_summary_csv_and_plot(tmp_path: Path) -> None:
 
 
 def test_simulate_runs_with_no_flags(tmp_path: Path) -> None:
-    proc = cli("simulate", "--duration", "0.5", cwd=tmp_path)
+    proc = run_cli("simulate", "--duration", "0.5", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "amfc, step command, payload 0 kg" in proc.stdout
 
 
 def test_compare_writes_tracking_columns(tmp_path: Path) -> None:
-    proc = cli("compare", "--controllers", "amfc,newton-euler", "--command", "step", "--payloads", "0,5",
-               "--duration", "1", "--out", "cmp.csv", cwd=tmp_path)  # fmt: skip
+    proc = run_cli("compare", "--controllers", "amfc,newton-euler", "--command", "step", "--payloads", "0,5",
+                   "--duration", "1", "--out", "cmp.csv", cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     rows = read_csv(tmp_path / "cmp.csv")
     assert list(rows[0].keys()) == list(TRACKING_COLUMNS)
@@ -117,16 +121,16 @@ def test_compare_writes_tracking_columns(tmp_path: Path) -> None:
     assert {r["status"] for r in rows} == {"ok"}
 
 
-ISSUE_11_CONTROLLERS = "amfc,slotine-li,pd-gravity,passivity,computed-torque,newton-euler"
+SIX_CONTROLLERS = "amfc,slotine-li,pd-gravity,passivity,computed-torque,newton-euler"
 
 
 def test_compare_runs_the_six_controllers(tmp_path: Path) -> None:
-    # Issue 11's acceptance line, as users type it (1 s runs to keep the test short).
-    proc = cli("compare", "--controllers", ISSUE_11_CONTROLLERS, "--payloads", "0,5", "--duration", "1",
-               "--out", "six.csv", cwd=tmp_path)  # fmt: skip
+    # The six shipped controllers on one command line, as users type it (1 s runs to keep the test short).
+    proc = run_cli("compare", "--controllers", SIX_CONTROLLERS, "--payloads", "0,5", "--duration", "1",
+                   "--out", "six.csv", cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     rows = read_csv(tmp_path / "six.csv")
-    assert [r["controller"] for r in rows[::6]] == ISSUE_11_CONTROLLERS.split(",")
+    assert [r["controller"] for r in rows[::6]] == SIX_CONTROLLERS.split(",")
     assert all(r["status"] == "ok" for r in rows)
     loaded = {r["controller"]: float(r["max_error_deg"]) for r in rows if r["payload_kg"] == "5" and r["joint"] == "2"}
     # With the unloaded belief the adaptive law beats its fixed twin, which beats plain PD + gravity.
@@ -136,21 +140,22 @@ def test_compare_runs_the_six_controllers(tmp_path: Path) -> None:
 def test_shared_and_own_flags_of_the_new_controllers(tmp_path: Path) -> None:
     # --kd is Slotine-Li's and passivity's K_D (same law, same unit); PD + gravity's gains are torques
     # per error and have flags of their own; a flag no selected controller takes is refused.
-    proc = cli("compare", "--controllers", "slotine-li,passivity", "--kd", "150", "--lambda", "15", "--gamma", "2",
-               "--payloads", "5", "--duration", "0.5", cwd=tmp_path)  # fmt: skip
+    proc = run_cli("compare", "--controllers", "slotine-li,passivity", "--kd", "150", "--lambda", "15", "--gamma",
+                   "2", "--payloads", "5", "--duration", "0.5", cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
-    proc = cli("simulate", "--controller", "passivity", "--gamma", "2", "--duration", "0.1", cwd=tmp_path)
+    proc = run_cli("simulate", "--controller", "passivity", "--gamma", "2", "--duration", "0.1", cwd=tmp_path)
     assert proc.returncode == 2
     assert proc.stderr.strip() == "amfc-pin: error: --gamma is an option of slotine-li only; passivity does not take it"
-    proc = cli("simulate", "--controller", "pd-gravity", "--kp", "9", "--duration", "0.1", cwd=tmp_path)
+    proc = run_cli("simulate", "--controller", "pd-gravity", "--kp", "9", "--duration", "0.1", cwd=tmp_path)
     assert proc.returncode == 2 and "--kp is an option of computed-torque, newton-euler only" in proc.stderr
-    proc = cli("simulate", "--controller", "pd-gravity", "--pd-kp", "2000", "--pd-kd", "100", "--duration", "0.5",
-               cwd=tmp_path)  # fmt: skip
+    proc = run_cli("simulate", "--controller", "pd-gravity", "--pd-kp", "2000", "--pd-kd", "100", "--duration",
+                   "0.5", cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
 
 
 def test_payload_estimate_command(tmp_path: Path) -> None:
-    proc = cli("payload-estimate", "--duration", "1", "--out", "payload.png", "--csv", "payload.csv", cwd=tmp_path)
+    proc = run_cli("payload-estimate", "--duration", "1", "--out", "payload.png", "--csv", "payload.csv",
+                   cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "payload.png").read_bytes().startswith(PNG_SIGNATURE)
     rows = read_csv(tmp_path / "payload.csv")

@@ -19,7 +19,7 @@ from amfc_pin.study.feasibility import FEASIBLE_SHARE, nominal_peak_torque
 from amfc_pin.study.spec import RunSpec, build_controller
 from amfc_pin.study.tune import TRAINING_SET, best, pareto_front, tune
 
-from cli_helpers import cli
+from cli_helpers import run_cli
 
 
 def torques(spec: RunSpec, seed: int = 11, steps: int = 30) -> np.ndarray:
@@ -46,7 +46,8 @@ def test_neither_payload_nor_drive_nor_limit_reaches_a_controller(controller: st
 
 
 def test_tune_runs_every_controller_with_one_budget() -> None:
-    base = RunSpec("amfc", torque_limit=RATED_TORQUE_NM)
+    # The procedure, not the designs it finds, is under test: 1-s training runs (a quarter of the default).
+    base = RunSpec("amfc", torque_limit=RATED_TORQUE_NM, duration=1.0)
     for name in registry.names():
         trials = tune(name, base, budget=10)
         assert len(trials) == 10, name
@@ -67,8 +68,7 @@ def test_tune_runs_every_controller_with_one_budget() -> None:
 
 
 def test_tune_cli_writes_tune_csv_pareto_and_tuned_json(tmp_path: Path) -> None:
-    proc = cli("tune", "--controller", "amfc,computed-torque", "--budget", "10", "--out", "t", cwd=tmp_path,
-               timeout=300)  # fmt: skip
+    proc = run_cli("tune", "--controller", "amfc,computed-torque", "--budget", "10", "--out", "t", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     with (tmp_path / "t" / "tune.csv").open(newline="") as handle:
         rows = list(csv.DictReader(handle))
@@ -123,8 +123,7 @@ def test_feasibility_label_against_an_independent_inverse_dynamics() -> None:
 
 
 def test_evaluate_writes_its_reports(tmp_path: Path) -> None:
-    proc = cli("evaluate", "--controllers", "amfc,newton-euler", "--drives", "ideal", "--out", "e", cwd=tmp_path,
-               timeout=600)  # fmt: skip
+    proc = run_cli("evaluate", "--controllers", "amfc,newton-euler", "--drives", "ideal", "--out", "e", cwd=tmp_path)
     assert proc.returncode in (0, 3), proc.stderr
     with (tmp_path / "e" / "evaluation.csv").open(newline="") as handle:
         rows = list(csv.DictReader(handle))

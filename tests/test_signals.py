@@ -1,4 +1,4 @@
-"""Signals are never lost (issue 9): SIGINT and SIGTERM at 200 seeded random moments of a run's first second.
+"""Signals are never lost: SIGINT and SIGTERM at 200 seeded random moments of a run's first second.
 
 Each trial starts ``amfc-pin reproduce`` over a folder of complete earlier reports (a run takes about
 5 s, so every signal arrives long before the first write) and sends SIGINT, SIGTERM, or SIGINT then
@@ -30,10 +30,10 @@ from pathlib import Path
 
 import pytest
 
-from cli_helpers import amfc_pin_executable, cli, snapshot
+from cli_helpers import amfc_pin_executable, run_cli, snapshot
 
 TRIALS = 200
-SEED = 9  # issue 9
+SEED = 9  # any fixed seed: the 200 moments are the same in every run
 PARALLEL = 3  # trials at once: on 2 cores more would slow every start-up, and the handler's installation with it
 KINDS = (("SIGINT", (signal.SIGINT,)), ("SIGTERM", (signal.SIGTERM,)), ("both", (signal.SIGINT, signal.SIGTERM)))
 # Before amfc-pin's handler exists, Python's own SIGINT handler raises KeyboardInterrupt wherever the
@@ -94,7 +94,7 @@ def run_trial(index: int, delay: float, kind: str, folder: Path, reports: Path) 
 def reports(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Complete reports of a short earlier run, which no interrupted run may change."""
     folder = tmp_path_factory.mktemp("earlier")
-    proc = cli("reproduce", "--quiet", "--duration", "0.1", "--out", "out", cwd=folder)
+    proc = run_cli("reproduce", "--quiet", "--duration", "0.1", "--out", "out", cwd=folder)
     assert proc.returncode == 0, proc.stderr
     return folder / "out"
 

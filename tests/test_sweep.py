@@ -1,4 +1,8 @@
-"""``amfc-pin sweep`` (issue 13): bad specs refused first, Dask vs in-process byte for byte, resume, shipped specs."""
+"""``amfc-pin sweep``: bad specs refused first, Dask vs in-process byte for byte, resume, shipped specs.
+
+Runs on one worker go through the CLI in this process (:func:`cli_helpers.run_cli`); a LocalCluster and
+the interrupted runs need the console script in a process of its own.
+"""
 
 from __future__ import annotations
 
@@ -14,7 +18,7 @@ import pytest
 from amfc_pin.errors import AmfcPinError
 from amfc_pin.study import sweep
 
-from cli_helpers import amfc_pin_executable, cli
+from cli_helpers import amfc_pin_executable, cli, run_cli
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = """
@@ -42,7 +46,7 @@ def _ids(path: Path) -> list[int]:
 def test_grid_runs_csv_is_byte_identical_in_process_and_on_a_local_cluster_of_2(tmp_path: Path) -> None:
     spec = tmp_path / "small.toml"
     spec.write_text(SMALL)
-    one = cli("sweep", str(spec), "--out", "one", "--workers", "1", cwd=tmp_path, timeout=300)
+    one = run_cli("sweep", str(spec), "--out", "one", "--workers", "1", cwd=tmp_path)
     assert one.returncode == 0, one.stderr
     two = cli("sweep", str(spec), "--out", "two", "--workers", "2", cwd=tmp_path, timeout=300)
     assert two.returncode == 0, two.stderr
@@ -70,7 +74,7 @@ def test_grid_runs_csv_is_byte_identical_in_process_and_on_a_local_cluster_of_2(
 def test_interrupted_sweep_resumes_to_the_uninterrupted_result(tmp_path: Path) -> None:
     spec = tmp_path / "small.toml"
     spec.write_text(SMALL.replace("duration = 0.5", "duration = 1.0").replace("[0, 2]", "[0, 1, 2]"))
-    whole = cli("sweep", str(spec), "--out", "whole", "--workers", "1", cwd=tmp_path, timeout=300)
+    whole = run_cli("sweep", str(spec), "--out", "whole", "--workers", "1", cwd=tmp_path)
     assert whole.returncode == 0, whole.stderr
     out = tmp_path / "cut"
     parts = out / "parts"
@@ -92,9 +96,9 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_result(tmp_path: Path) -
     proc.communicate(timeout=60)
     assert proc.returncode == -signal.SIGKILL
     # 3: without --resume the folder is refused; with it, only the missing runs run
-    again = cli("sweep", str(spec), "--out", "cut", "--workers", "1", cwd=tmp_path)
+    again = run_cli("sweep", str(spec), "--out", "cut", "--workers", "1", cwd=tmp_path)
     assert again.returncode == 2 and "--resume" in again.stderr
-    done = cli("sweep", str(spec), "--out", "cut", "--workers", "1", "--resume", cwd=tmp_path, timeout=300)
+    done = run_cli("sweep", str(spec), "--out", "cut", "--workers", "1", "--resume", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     ran_now = int(done.stdout.split("(")[1].split(" run now")[0])
     assert 0 < ran_now < 24
@@ -103,7 +107,7 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_result(tmp_path: Path) -
     assert ids == sorted(set(ids)) == list(range(24))  # every run once
     # a resume of another spec is refused
     spec.write_text(spec.read_text().replace("seed = 5", "seed = 6"))
-    other = cli("sweep", str(spec), "--out", "cut", "--workers", "1", "--resume", cwd=tmp_path)
+    other = run_cli("sweep", str(spec), "--out", "cut", "--workers", "1", "--resume", cwd=tmp_path)
     assert other.returncode == 2 and "another spec" in other.stderr
 
 
@@ -124,7 +128,7 @@ def test_shipped_specs_run_at_a_small_size(name: str, limit: int, tmp_path: Path
     shipped = REPO / "sweeps" / f"{name}.toml"
     packaged = Path(sweep.__file__).parent / "sweeps" / f"{name}.toml"
     assert shipped.read_bytes() == packaged.read_bytes()  # the package data is the repository's file
-    proc = cli("sweep", name, "--out", "out", "--workers", "1", "--limit", str(limit), cwd=tmp_path, timeout=300)
+    proc = run_cli("sweep", name, "--out", "out", "--workers", "1", "--limit", str(limit), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert len(_ids(tmp_path / "out" / "runs.csv")) == limit
     assert (tmp_path / "out" / "summary.png").stat().st_size > 0
@@ -163,7 +167,7 @@ def test_bad_specs_are_refused_in_one_line_before_any_work(text: str, needle: st
         sweep.parse(text)
     spec = tmp_path / "bad.toml"
     spec.write_text(text)
-    proc = cli("sweep", str(spec), "--out", "out", cwd=tmp_path)
+    proc = run_cli("sweep", str(spec), "--out", "out", cwd=tmp_path)
     assert proc.returncode == 2, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and needle in proc.stderr
     assert not (tmp_path / "out" / "parts").exists()
