@@ -12,6 +12,7 @@ import contextlib
 import io
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -69,6 +70,7 @@ def run_cli(*args: str, cwd: Path) -> CliRun:
     """
     from amfc_pin.cli.entry import main
 
+    handlers = [signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)]
     out, err = io.StringIO(), io.StringIO()
     sys.stdout.flush()
     sys.stderr.flush()
@@ -83,6 +85,7 @@ def run_cli(*args: str, cwd: Path) -> CliRun:
         except BaseException as exc:
             exc.add_note(f"amfc-pin {' '.join(args)}\nstdout: {out.getvalue()}\nstderr: {err.getvalue()}")
             raise
+    assert [signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)] == handlers  # given back
     return CliRun(tuple(args), code, out.getvalue() + "".join(native_out), err.getvalue() + "".join(native_err))
 
 

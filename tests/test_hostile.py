@@ -256,18 +256,17 @@ def test_sigint_then_sigterm_during_a_write_leaves_no_temporary(work: Path) -> N
 # --- Entry points -----------------------------------------------------------------------------------
 
 
-def test_python_dash_m_works_like_the_console_script(work: Path) -> None:
+def test_python_dash_m_and_run_cli_work_like_the_console_script(work: Path) -> None:
+    # run_cli, the in-process runner of the other tests, is held to the console script here too.
     env = dict(os.environ, PYTHONWARNINGS="error")
     module = [sys.executable, "-m", "amfc_pin"]
-    for args in (["--version"], ["simulate", "--payload", "-1"], ["compare", *SHORT]):
+    for args in (["--version"], ["simulate", "--payload", "-1"], ["frobnicate"], ["compare", *SHORT]):
         by_module = subprocess.run([*module, *args], cwd=work, capture_output=True, text=True, env=env, timeout=60)
         by_script = cli(*args, cwd=work)
+        in_process = run_cli(*args, cwd=work)
         assert amfc_pin_executable() != module  # the console script is installed, so this compares two
-        assert (by_module.returncode, by_module.stdout, by_module.stderr) == (
-            by_script.returncode,
-            by_script.stdout,
-            by_script.stderr,
-        ), args
+        answers = {(p.returncode, p.stdout, p.stderr) for p in (by_module, by_script, in_process)}
+        assert len(answers) == 1, (args, answers)
     assert by_module.returncode == 0 and "amfc" in by_module.stdout
 
 
