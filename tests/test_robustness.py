@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -146,17 +147,39 @@ def test_reproduce_records_divergence_and_writes_every_report(tmp_path: Path) ->
         assert all(r["joint1_deg"] == "" for r in csv.DictReader(handle))  # no number where there is none
 
 
-def test_reproduce_is_byte_identical_across_processes(tmp_path: Path) -> None:
+SHORT_REPRODUCE = ("reproduce", "--quiet", "--duration", "1")  # a whole study in a few seconds
+
+
+@dataclass(frozen=True)
+class CompleteRun:
+    """A complete console-script run of :data:`SHORT_REPRODUCE` with ``--out out``."""
+
+    reports: dict[str, bytes]  # by name
+    stdout: str
+    wall: float  # [s] from start to exit
+
+
+@pytest.fixture(scope="module")
+def complete_run(tmp_path_factory: pytest.TempPathFactory) -> CompleteRun:
+    """One console-script run of the short study, for the determinism and the interrupt tests."""
+    folder = tmp_path_factory.mktemp("complete")
+    started = time.monotonic()
+    proc = cli(*SHORT_REPRODUCE, "--out", "out", cwd=folder)
+    wall = time.monotonic() - started
+    assert proc.returncode == 0, proc.stderr
+    return CompleteRun({name: (folder / "out" / name).read_bytes() for name in REPORTS}, proc.stdout, wall)
+
+
+def test_reproduce_is_byte_identical_across_processes(tmp_path: Path, complete_run: CompleteRun) -> None:
     # A fresh console script, and this process (which has run other studies before): nothing of a
     # process's history or start-up reaches the reports.
-    first = cli("reproduce", "--quiet", "--duration", "1", "--out", "a", cwd=tmp_path)
-    second = run_cli("reproduce", "--quiet", "--duration", "1", "--out", "b", cwd=tmp_path)
-    assert first.returncode == second.returncode == 0, first.stderr + second.stderr
+    second = run_cli(*SHORT_REPRODUCE, "--out", "b", cwd=tmp_path)
+    assert second.returncode == 0, second.stderr
     for name in CSV_REPORTS:
-        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
-    assert first.stdout.replace("a/", "") == second.stdout.replace("b/", "")
+        assert complete_run.reports[name] == (tmp_path / "b" / name).read_bytes(), name
+    assert complete_run.stdout.replace("out/", "") == second.stdout.replace("b/", "")
     for name in ("fig2.png", "fig3.png"):  # not required of figures, but true: same bytes
-        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+        assert complete_run.reports[name] == (tmp_path / "b" / name).read_bytes(), name
 
 
 def _complete_png(data: bytes) -> bool:
@@ -164,23 +187,19 @@ def _complete_png(data: bytes) -> bool:
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
-def test_interrupted_reproduce_never_leaves_a_partial_report(sig: signal.Signals, tmp_path: Path) -> None:
+def test_interrupted_reproduce_never_leaves_a_partial_report(
+    sig: signal.Signals, tmp_path: Path, complete_run: CompleteRun
+) -> None:
     # A complete earlier report, from a different run (0.5 s), so a new file is told from the old one.
     done = run_cli("reproduce", "--quiet", "--duration", "0.5", "--out", "out", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     previous = {name: (tmp_path / "out" / name).read_bytes() for name in REPORTS}
-    # What a complete run of the interrupted command writes, and how long it takes from start to exit.
-    command = ["reproduce", "--quiet", "--duration", "1"]
-    started = time.monotonic()
-    reference = cli(*command, "--out", "ref", cwd=tmp_path)
-    whole = time.monotonic() - started
-    assert reference.returncode == 0, reference.stderr
-    new = {name: (tmp_path / "ref" / name).read_bytes() for name in REPORTS}
+    new = complete_run.reports
     # The signal at moments spread over such a run: in the start-up, during the runs, during the writes.
     for share in (0.1, 0.4, 0.7, 0.9):
-        proc = subprocess.Popen([*amfc_pin_executable(), *command, "--out", "out"], cwd=tmp_path,
+        proc = subprocess.Popen([*amfc_pin_executable(), *SHORT_REPRODUCE, "--out", "out"], cwd=tmp_path,
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
-        time.sleep(share * whole)
+        time.sleep(share * complete_run.wall)
         proc.send_signal(sig)
         _, stderr = proc.communicate(timeout=60)
         if sig == signal.SIGINT:
@@ -194,7 +213,7 @@ def test_interrupted_reproduce_never_leaves_a_partial_report(sig: signal.Signals
         if sig == signal.SIGINT:
             assert not list((tmp_path / "out").glob(".*.tmp"))  # cleaned up on the way out
     # A later run removes what SIGKILL left and writes complete files.
-    again = run_cli(*command, "--out", "out", cwd=tmp_path)
+    again = run_cli(*SHORT_REPRODUCE, "--out", "out", cwd=tmp_path)
     assert again.returncode == 0
     assert not list((tmp_path / "out").glob(".*.tmp"))
     for name in CSV_REPORTS:
