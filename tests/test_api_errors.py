@@ -1,4 +1,4 @@
-"""The Python API has one exception root (issue 9): bad arguments raise AmfcPinError naming the argument."""
+"""The Python API has one exception root: bad arguments raise AmfcPinError naming the argument."""
 
 from __future__ import annotations
 

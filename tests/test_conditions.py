@@ -1,4 +1,4 @@
-"""Plant conditions (issue 13): sensor noise, encoder quantization, delay, believed-model error; defaults unchanged."""
+"""Plant conditions: sensor noise, encoder quantization, delay, believed-model error; defaults unchanged."""
 
 from __future__ import annotations
 

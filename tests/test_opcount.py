@@ -28,7 +28,7 @@ REQUIRED = (
     "paper_additions",
 )
 # Counted and compiled code run the same lines in the same order; Pinocchio's order differs, which
-# leaves ~1e-14 of the torque (see test_dynamics). 1e-12 of ‖u‖∞ is the bound.
+# leaves ~1e-14 of the torque (see test_dynamics). 1e-12 of ‖u‖∞ is the bound asked of them.
 RTOL = 1e-12
 
 

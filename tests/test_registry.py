@@ -130,7 +130,7 @@ def test_the_toy_is_timed_in_bench(plugin, tmp_path) -> None:
     table = rows(tmp_path / "b.csv")
     kinds = {(r["benchmark"], r["robot"]) for r in table if r["controller"] == "toy-pd"}
     assert {("step", "puma600"), ("controller-step", "ur5"), ("simulator", "puma600")} <= kinds
-    # The shipped controllers of issue 11 get every kind of row at n = 3, 6, 7 (the simulator: the PUMA).
+    # Slotine-Li, passivity and PD + gravity get every kind of row at n = 3, 6, 7 (the simulator: the PUMA).
     wanted = {(b, r) for b in ("step", "controller-step") for r in ("puma600", "ur5", "xarm7")} | {
         ("simulator", "puma600")
     }

@@ -69,7 +69,7 @@ def test_free_swing_matches_solve_ivp() -> None:
 
     ref = solve_ivp(rhs, (0.0, 1.0), np.r_[FLAT, zero], method="DOP853", rtol=1e-10, atol=1e-12, t_eval=result.t)
     assert ref.success
-    assert np.max(np.abs(ref.y[:3].T - result.q)) < 1e-6  # [rad], the bound
+    assert np.max(np.abs(ref.y[:3].T - result.q)) < 1e-6  # [rad], the bound asked of the simulator
     assert np.max(np.abs(result.q[-1] - FLAT)) > 0.5  # it really swung
 
 

@@ -1,4 +1,4 @@
-"""Slotine-Li, passivity and PD + gravity (issue 11): the maths, the counted forms, the laws, the closed loop.
+"""Slotine-Li, passivity and PD + gravity: the maths, the counted forms, the laws, the closed loop.
 
 Seeded states throughout. Tolerances: the dynamics comparisons are relative to max(1, ‖·‖∞) at 1e-10
 (a few thousand roundings of 1.1e-16 in another order than Pinocchio's leave ~1e-14, seen ≤ 3e-14;
