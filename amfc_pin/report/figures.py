@@ -399,9 +399,18 @@ def sweep_figure(spec: SweepSpec, recs: Sequence[RunRecord]) -> Figure:
                 ax.set_xticks(positions, values, rotation=20, fontsize=8)
         ax.set(xlabel=axis_label(column), ylabel="max |x - q| over joints [deg]", yscale="log")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7)
-    for ax in axes[len(panels) :]:
+    # One legend (every panel counts every run, so the labels are the same): in a spare panel, else
+    # beside the last panel's axes, so that it covers no line.
+    handles, labels = axes[0].get_legend_handles_labels()
+    spare = list(axes[len(panels) :])
+    for ax in spare:
         ax.set_visible(False)
+    if spare:
+        spare[0].set_visible(True)
+        spare[0].axis("off")
+        spare[0].legend(handles, labels, loc="center", fontsize=9, title="controller")
+    else:
+        axes[len(panels) - 1].legend(handles, labels, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=7)
     fig.suptitle(f"{spec.name}: {len(recs)} runs ({spec.mode}); median solid, 95th percentile dashed")
     fig.tight_layout()
     return fig
