@@ -58,3 +58,15 @@ def pedantic(
     if benchmark.disabled:
         return result, 1
     return result, (rounds + warmup_rounds) * iterations + (1 if iterations > 1 else 0)
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    """``--commands``: also time the long whole commands (``tune``, ``evaluate``) in ``test_commands.py``."""
+    parser.addoption("--commands", action="store_true", default=False,
+                     help="also time tune and evaluate as whole commands (about two minutes)")  # fmt: skip
+
+
+@pytest.fixture(scope="session")
+def long_commands(request: pytest.FixtureRequest) -> bool:
+    """Whether ``--commands`` was given."""
+    return bool(request.config.getoption("--commands"))

@@ -1,30 +1,35 @@
-"""Sweep speed: one compiled four-second PUMA AMFC run, and batches of them on 1 and 2 workers.
+"""Sweep speed: the compiled loop alone, and batches of runs through :class:`amfc_pin.study.executor.Executor`.
 
-``compiled-loop``: :func:`amfc_pin.engine.loop.run_compiled` of the 5-kg step (metrics only), whose
-result is checked against the Pinocchio path's. ``sweep``: :data:`RUNS` four-second runs with payloads
-spread over 0 … 10 kg (:func:`amfc_pin.study.sweep.run_chunk`, so each run builds its controller and
-plant as a sweep does), in this process (1 worker) and on a ``LocalCluster`` of 2 single-threaded
-worker processes (started, and warmed up, outside the timer). Each row's ``runs_per_s`` and
-``real_time_per_core`` are the figures the README sets beside its speed targets.
+``compiled-loop``: :func:`amfc_pin.engine.loop.run_compiled` of the 5-kg step (metrics only), checked
+against the Pinocchio path's. ``sweep`` rows (each run builds its controller and plant as ``amfc-pin
+sweep`` does, through :func:`amfc_pin.study.sweep.run_rows`), told apart by their ``case``:
+
+- ``amfc-100``: 100 four-second AMFC runs, payloads 0 … 10 kg, on 1 worker and 2;
+- ``robustness``: the shipped robustness sweep (every controller, 1620 four-second runs), on 1 worker and 2,
+  the cluster started and warmed up outside the timer: the throughput per core, and what a second worker adds;
+- ``mixed-90``: 90 two-second runs (AMFC, computed torque, PD + gravity) in-process and on the default
+  executor (one worker per core), whose local cluster starts inside the timer, as a new user's command pays it.
 """
 
 from __future__ import annotations
 
-import logging
+import functools
 
 import numpy as np
 import pytest
 
 from amfc_pin.engine.loop import run_compiled
+from amfc_pin.plant.puma600 import shipped_path
 from amfc_pin.plant.simulator import DEFAULT_TS
 from amfc_pin.study.engine import compiled_problem
+from amfc_pin.study.executor import SMALL_BATCH, Executor, available_cores
 from amfc_pin.study.spec import RunSpec, joint_metrics, run
-from amfc_pin.study.sweep import parse, run_chunk
+from amfc_pin.study.sweep import SweepSpec, parse, run_rows
 
+DURATION_S = 4.0  # [s] of each amfc-100 and robustness run
 RUNS = 100
-DURATION_S = 4.0
-SPEC = f"""
-name = "bench"
+AMFC_100 = f"""
+name = "amfc-100"
 [fixed]
 controller = "amfc"
 command = "step"
@@ -32,6 +37,30 @@ duration = {DURATION_S}
 [axes]
 payload = [{", ".join(f"{10.0 * i / (RUNS - 1):.6f}" for i in range(RUNS))}]
 """
+MIXED_DURATION_S = 2.0  # [s]
+MIXED_90 = f"""
+name = "mixed-90"
+[fixed]
+command = "step"
+duration = {MIXED_DURATION_S}
+[axes]
+controller = ["amfc", "computed-torque", "pd-gravity"]
+payload = [{", ".join(f"{10.0 * i / 29:.6f}" for i in range(30))}]
+"""
+
+
+def _spec(case: str) -> SweepSpec:
+    if case == "robustness":
+        return parse(shipped_path("sweeps/robustness.toml").read_text(encoding="utf-8"))
+    return parse({"amfc-100": AMFC_100, "mixed-90": MIXED_90}[case])
+
+
+LABELS = {"amfc-100": "amfc", "robustness": "all", "mixed-90": "3 controllers"}  # the ``controller`` column
+
+
+def _simulated_s(spec: SweepSpec) -> float:
+    """The simulated time of every run of ``spec`` [s]."""
+    return sum(spec.run_spec(i).duration for i in spec.run_ids())
 
 
 def test_compiled_loop(benchmark) -> None:
@@ -45,28 +74,50 @@ def test_compiled_loop(benchmark) -> None:
     np.testing.assert_allclose(np.degrees(result.max_error), [m.max_error_deg for m in reference], rtol=1e-9)
 
 
-@pytest.mark.parametrize("workers", [1, 2])
-def test_sweep(benchmark, workers: int) -> None:
-    spec = parse(SPEC)
+def _check(spec: SweepSpec, rows: list, expected: list) -> None:
+    """Every run gave its rows, the first few those of a run in this process, and every run was compiled."""
     ids = spec.run_ids()
-    benchmark.group = "sweep-puma600"
-    benchmark.extra_info.update(benchmark="sweep", robot="puma600", n=3, controller="amfc", workers=workers,
-                                runs=len(ids), simulated_s=DURATION_S * len(ids), ts_s=DEFAULT_TS)  # fmt: skip
-    expected = run_chunk(spec, ids[:1])
-    if workers == 1:
-        rows = benchmark.pedantic(run_chunk, args=(spec, ids), rounds=3, warmup_rounds=1)
-    else:
-        from dask.distributed import Client, LocalCluster
+    assert len(rows) == len(ids)
+    assert rows[: len(expected)] == expected
+    engines = {row[-2] for part in rows for row in part}
+    assert engines == {"compiled"}, f"{spec.name}: engines {engines}"
 
-        chunks = [ids[i : i + 10] for i in range(0, len(ids), 10)]
-        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                          silence_logs=logging.ERROR) as cluster, Client(cluster) as client:  # fmt: skip
-            client.run(run_chunk, spec, ids[:2])  # every worker imports and loads its compiled code
 
-            def batch() -> list:
-                futures = client.map(run_chunk, [spec] * len(chunks), chunks, pure=False)
-                return [row for part in client.gather(futures) for row in part]
+@pytest.mark.parametrize("workers", [1, 2])
+@pytest.mark.parametrize("case", ["amfc-100", "robustness"])
+def test_sweep(benchmark, case: str, workers: int) -> None:
+    spec = _spec(case)
+    ids = spec.run_ids()
+    fn = functools.partial(run_rows, spec)
+    benchmark.group = f"sweep-{case}"
+    benchmark.extra_info.update(benchmark="sweep", robot="puma600", n=3, controller=LABELS[case], case=case,
+                                workers=workers, runs=len(ids), simulated_s=_simulated_s(spec),
+                                ts_s=DEFAULT_TS)  # fmt: skip
+    expected = [fn(i) for i in ids[:2]]
+    rounds, warmup = (3, 1) if case == "amfc-100" else (2, 0)  # robustness: about 10 s a round on 1 worker
+    with Executor(workers) as executor:
+        executor.map(fn, ids[: max(SMALL_BATCH, 2 * workers)])  # a cluster starts; its workers load the code
+        rows = benchmark.pedantic(executor.map, args=(fn, ids), rounds=rounds, warmup_rounds=warmup)
+        assert executor.used == min(workers, available_cores())
+    _check(spec, rows, expected)
 
-            rows = benchmark.pedantic(batch, rounds=3, warmup_rounds=1)
-    assert len(rows) == 3 * len(ids)
-    assert rows[:3] == expected
+
+@pytest.mark.parametrize("where", ["in-process", "default"])
+def test_sweep_cold(benchmark, where: str) -> None:
+    spec = _spec("mixed-90")
+    ids = spec.run_ids()
+    fn = functools.partial(run_rows, spec)
+    workers = 1 if where == "in-process" else available_cores()  # the CLI's default --workers
+    benchmark.group = "sweep-mixed-90"
+    benchmark.extra_info.update(benchmark="sweep", robot="puma600", n=3, controller=LABELS["mixed-90"],
+                                case=f"mixed-90 {where}", workers=workers, runs=len(ids),
+                                simulated_s=_simulated_s(spec), ts_s=DEFAULT_TS)  # fmt: skip
+    expected = [fn(i) for i in ids[:2]]
+
+    def batch() -> tuple[list, int]:
+        with Executor(workers) as executor:  # a local cluster (when one is used) starts and stops in the timer
+            return executor.map(fn, ids), executor.used
+
+    rows, used = benchmark.pedantic(batch, rounds=3, warmup_rounds=1)
+    assert used == min(workers, available_cores())
+    _check(spec, rows, expected)

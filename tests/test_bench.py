@@ -97,9 +97,10 @@ def test_bad_report_is_refused(report: dict, message: str) -> None:
         rows_from_json(report)
 
 
-def fake_run(report: dict, returncode: int = 0, output: str = ""):
-    def run_pytest(benchmarks: Path, json_path: Path, progress) -> tuple[int, str]:
+def fake_run(report: dict, returncode: int = 0, output: str = "", commands: bool = False):
+    def run_pytest(benchmarks: Path, json_path: Path, progress, long_commands: bool = False) -> tuple[int, str]:
         assert (benchmarks / "test_steps.py").is_file()
+        assert long_commands is commands
         if returncode == 0:
             json_path.write_text(json.dumps(report), encoding="utf-8")
         return returncode, output
@@ -124,7 +125,9 @@ def test_command_writes_the_csv_and_prints_the_table(monkeypatch, tmp_path, caps
         "rounds",
         "ratio_to_amfc",
     ]
-    none = ["", "", "", ""]  # workers, runs_per_s, real_time_per_core: sweep rows only; step_us: simulating rows
+    # workers, runs_per_s, real_time_per_core: sweep rows only; step_us: simulating rows; case, runs, wall_s,
+    # command_line: sweep and command rows
+    none = [""] * 8
     assert table[1] == ["step", "puma600", "3", "amfc", "0.5", "0.05", "500", "1", "200", "", "42", "33", *none]
     assert table[4] == ["step", "puma600", "3", "newton-euler", "1.2", "0.12", "500", "2.4", "200", "", "", "", *none]
     assert table[-1] == [
@@ -144,6 +147,10 @@ def test_command_writes_the_csv_and_prints_the_table(monkeypatch, tmp_path, caps
         "",
         "",
         "12.5",  # [µs] per sampling period: 12.5 ms for 1 s at Ts = 1 ms
+        "",
+        "",
+        "",
+        "",
     ]
     assert len(table) == 1 + len(EXPECTED)
     printed = capsys.readouterr()
@@ -180,7 +187,52 @@ def test_the_two_sweep_rows_are_told_apart_by_their_workers_and_give_time_per_st
     header, _, one, two = bench.format_table(rows).splitlines()
     workers = header.index("workers") + len("workers")
     assert one[:workers].split()[-1] == "1" and two[:workers].split()[-1] == "2"
-    assert one.split()[-4:-2] == ["2.00", "500.0×"] and two.split()[-4:-2] == ["1.25", "800.0×"]
+    assert one.split()[-5:-3] == ["2.00", "500.0×"] and two.split()[-5:-3] == ["1.25", "800.0×"]
+    assert one.split()[-1] == "0.800" and two.split()[-1] == "0.500"  # wall [s] of one batch
+    assert (rows[0].wall_s, rows[0].runs) == (pytest.approx(0.8), 100)
+
+
+def command_entry(case: str, median_s: float, line: str, workers: int = 1) -> dict:
+    """A ``command`` benchmark as benchmarks/test_commands.py records it."""
+    return {"name": f"test_{case}", "stats": {"median": median_s, "iqr": 0.01, "rounds": 5},
+            "extra_info": {"benchmark": "command", "robot": "puma600", "n": 3, "controller": "all", "case": case,
+                           "command_line": line, "workers": workers}}  # fmt: skip
+
+
+def sweep_entry(case: str, workers: int, median_s: float, runs: int, controller: str = "all") -> dict:
+    """A ``sweep`` benchmark of ``runs`` four-second runs, as benchmarks/test_sweep.py records it."""
+    return {"name": f"test_sweep[{case}-{workers}]", "stats": {"median": median_s, "iqr": 0.01, "rounds": 2},
+            "extra_info": {"benchmark": "sweep", "robot": "puma600", "n": 3, "controller": controller, "case": case,
+                           "workers": workers, "runs": runs, "simulated_s": 4.0 * runs, "ts_s": 1e-3}}  # fmt: skip
+
+
+def test_command_rows_give_their_command_line_wall_time_and_workers() -> None:
+    floor = 'python -c "import numpy, pinocchio, numba"'
+    report = {"benchmarks": [command_entry("simulate", 1.25, "amfc-pin simulate --duration 4 --quiet"),
+                             command_entry("tune", 61.5, "amfc-pin tune --budget 120 --workers 2", workers=2),
+                             command_entry("import-floor", 0.95, floor)]}  # fmt: skip
+    rows = rows_from_json(report)
+    assert [r.case for r in rows] == ["import-floor", "simulate", "tune"]  # sorted by case after the kind
+    first, run, tune = rows
+    assert (run.benchmark, run.wall_s, run.workers) == ("command", pytest.approx(1.25), 1)
+    assert run.command_line == "amfc-pin simulate --duration 4 --quiet"
+    assert (tune.wall_s, tune.workers, tune.real_time_factor, tune.runs) == (pytest.approx(61.5), 2, None, None)
+    fields = dict(zip(COLUMNS, first.fields(), strict=True))
+    assert fields["command_line"] == floor
+    assert fields["case"] == "import-floor" and fields["wall_s"] == pytest.approx(0.95)
+    lines = bench.format_table(rows).splitlines()
+    assert lines[3].endswith("1.250  amfc-pin simulate --duration 4 --quiet")
+    assert "command" in lines[0] and "wall [s]" in lines[0]
+
+
+def test_sweeps_of_different_cases_keep_their_own_amfc_ratio() -> None:
+    rows = rows_from_json({"benchmarks": [sweep_entry("robustness", 1, 10.0, 1620),
+                                          sweep_entry("amfc-100", 1, 0.5, 100, controller="amfc"),
+                                          sweep_entry("robustness", 2, 6.0, 1620)]})  # fmt: skip
+    assert [(r.case, r.workers) for r in rows] == [("amfc-100", 1), ("robustness", 1), ("robustness", 2)]
+    assert rows[0].ratio_to_amfc == 1.0
+    assert rows[1].ratio_to_amfc is None  # the AMFC-only batch is another case: no ratio to it
+    assert rows[2].real_time_per_core == pytest.approx(4.0 * 1620 / 6.0 / 2)
 
 
 def test_command_without_out_only_prints(monkeypatch, tmp_path, capsys) -> None:
@@ -207,6 +259,39 @@ def test_failed_benchmark_is_one_line_and_its_exit_code(monkeypatch, tmp_path, c
     assert "exit code 1" in printed.err
     assert "FAILED benchmarks/test_steps.py::test_step[ur5-amfc] - AssertionError" in printed.err
     assert not out.exists()
+
+
+def test_commands_flag_reaches_the_benchmarks(monkeypatch, tmp_path, capsys) -> None:
+    from amfc_pin.cli.main import build_parser
+
+    real_run = bench.run_pytest
+    assert build_parser().parse_args(["bench", "--commands"]).commands is True
+    assert build_parser().parse_args(["bench"]).commands is False
+    monkeypatch.setattr(bench, "run_pytest", fake_run(FIXTURE, commands=True))
+    assert bench.command(None, quiet=True, commands=True) == 0
+    monkeypatch.setattr(bench, "run_pytest", fake_run(FIXTURE, commands=False))
+    assert bench.command(None, quiet=True) == 0
+
+    seen = []
+
+    class Popen:  # pytest itself, replaced: the command line is what is checked
+        def __init__(self, cmd, **kwargs) -> None:
+            seen.append(cmd)
+            self.stdout, self.returncode = iter(["collected 0 items\n"]), 0
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc) -> None:
+            pass
+
+    from amfc_pin.report.progress import Progress
+
+    monkeypatch.setattr(bench.subprocess, "Popen", Popen)
+    for flag in (False, True):
+        real_run(tmp_path, tmp_path / "b.json", Progress("bench", quiet=True), flag)
+    assert "--commands" not in seen[0] and seen[1][-1] == "--commands"
+    assert seen[0] == seen[1][:-1]
 
 
 def test_unwritable_out_is_refused_before_running(monkeypatch, tmp_path) -> None:

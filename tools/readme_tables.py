@@ -149,40 +149,60 @@ def goal() -> str:
     return "\n".join(lines)
 
 
-def _wall_medians() -> list[float]:
-    """The median wall seconds of each farm-bench call in docs/results/farm-bench.txt, in order."""
-    text = (DOCS / "results" / "farm-bench.txt").read_text(encoding="utf-8")
-    return [float(line.split()[4]) for line in text.splitlines() if line.startswith("A wall s")]
+def _met(ok: bool) -> str:
+    return "met" if ok else "**not met**"
 
 
 def speed() -> str:
-    """The speed targets beside one bench run (docs/results/bench.csv) and farm-bench's medians."""
+    """The speed targets, one row each, beside one bench run (docs/results/bench.csv), each marked met or not met.
+
+    A target whose rows the run lacks (``tune`` and ``evaluate`` need ``amfc-pin bench --commands``)
+    reads "not measured".
+    """
     rows = read(DOCS / "results" / "bench.csv")
     sim = {r["controller"]: float(r["real_time_factor"]) for r in rows
            if r["benchmark"] == "simulator" and r["robot"] == "puma600"}  # fmt: skip
-    loop = [float(r["real_time_factor"]) for r in rows if r["benchmark"] == "compiled-loop"]
-    sweep = {int(r["workers"]): r for r in rows if r["benchmark"] == "sweep"}
-    help_s, simulate_s = _wall_medians()
-    one, two = sweep.get(1), sweep.get(2)
-
-    def met(ok: bool) -> str:
-        return "met" if ok else "**not met**"
-
+    cases = {(r["case"], r["workers"]): r for r in rows if r["benchmark"] in ("sweep", "command")}
+    command = {r["case"]: r for r in rows if r["benchmark"] == "command"}
     lines = ["| target | measured | |", "|---|---|---|"]
-    if loop and one and two:
-        per_core = max(float(one["real_time_per_core"]), float(two["real_time_per_core"]))
-        single, double = float(one["real_time_per_core"]), float(two["real_time_per_core"])
-        lines.append(f"| sweeps ≥ 700× real time per core (PUMA, AMFC) | compiled loop alone {loop[0]:.0f}×;"
-                     f" whole sweep {single:.0f}× on 1 worker, {double:.0f}× per core on 2 |"
-                     f" {met(per_core >= 700)} |")  # fmt: skip
+
+    def row(target: str, measured: str | None, ok: bool) -> None:
+        cell = _met(ok) if measured is not None else "not measured"
+        lines.append(f"| {target} | {measured or '—'} | {cell} |")
+
+    whole = (("tune", 90.0, "`tune` of all six controllers at budget 120 (PUMA, 2 workers)"),
+             ("evaluate", 30.0, "`evaluate`, every controller, both drives (PUMA, 2 workers)"))  # fmt: skip
+    for name, limit, what in whole:
+        r = command.get(name)
+        wall = None if r is None else float(r["wall_s"])
+        row(f"{what} ≤ {limit:.0f} s", None if wall is None else f"{wall:.1f} s", wall is not None and wall <= limit)
+    one, two = cases.get(("robustness", "1")), cases.get(("robustness", "2"))
+    if two is not None:
+        per_core = float(two["real_time_per_core"])
+        row("a sweep of every controller ≥ 700× real time per core on 2 workers",
+            f"{per_core:.0f}× per core (the robustness sweep, {two['runs']} runs, on 2 workers)",
+            per_core >= 700)  # fmt: skip
+    if one is not None and two is not None:
         ratio = float(two["runs_per_s"]) / float(one["runs_per_s"])
-        lines.append(f"| ≥ 400 four-second runs/s on 2 workers, 2 workers ≥ 1.7× one | {float(two['runs_per_s']):.0f}"
-                     f" runs/s on 2, {float(one['runs_per_s']):.0f} on 1 ({ratio:.2f}×) |"
-                     f" {met(float(two['runs_per_s']) >= 400 and ratio >= 1.7)} |")  # fmt: skip
-    lines.append(f"| `simulate` with Pinocchio ≥ 150× real time | {sim['amfc']:.0f}× (AMFC; {min(sim.values()):.0f}-"
-                 f"{max(sim.values()):.0f}× over the controllers) | {met(sim['amfc'] >= 150)} |")  # fmt: skip
-    lines.append(f"| `amfc-pin --help` ≤ 0.15 s | {help_s:.3f} s | {met(help_s <= 0.15)} |")
-    lines.append(f"| a 4-s `simulate` end to end ≤ 0.4 s | {simulate_s:.2f} s | {met(simulate_s <= 0.4)} |")
+        row(f"2 workers ≥ 1.7× one on a sweep of ≥ 1000 runs ({two['runs']})",
+            f"{float(two['runs_per_s']):.0f} runs/s on 2, {float(one['runs_per_s']):.0f} on 1: {ratio:.2f}×",
+            ratio >= 1.7 and int(two["runs"]) >= 1000)  # fmt: skip
+    here = next((r for (case, _), r in cases.items() if case == "mixed-90 in-process"), None)
+    default = next((r for (case, _), r in cases.items() if case == "mixed-90 default"), None)
+    if here is not None and default is not None:
+        a, b = float(default["wall_s"]), float(here["wall_s"])
+        row("a 90-run sweep (AMFC, computed torque, PD + gravity, 2 s each) no slower on the default than in-process",
+            f"{a:.2f} s on the default ({default['workers']} workers, cluster start included), {b:.2f} s in-process:"
+            f" {a / b:.2f}×", a <= b)  # fmt: skip
+    if "amfc" in sim:
+        row("`simulate` on the Pinocchio path ≥ 150× real time",
+            f"{sim['amfc']:.0f}× (AMFC; {min(sim.values()):.0f}-{max(sim.values()):.0f}× over the controllers)",
+            sim["amfc"] >= 150)  # fmt: skip
+    run, floor = command.get("simulate"), command.get("import-floor")
+    if run is not None and floor is not None:
+        a, b = float(run["wall_s"]), float(floor["wall_s"])
+        row("a 4-s `simulate` end to end within 0.15 s of the import floor (`import numpy, pinocchio, numba`)",
+            f"{a:.2f} s, the floor {b:.2f} s: +{a - b:.2f} s", a - b <= 0.15)  # fmt: skip
     return "\n".join(lines)
 
 

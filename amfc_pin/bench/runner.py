@@ -27,6 +27,7 @@ BENCHMARK_KINDS = (
     "simulator",
     "compiled-loop",
     "sweep",
+    "command",
 )  # the ``benchmark`` column, in table order
 COLUMNS = (
     "benchmark",
@@ -45,6 +46,10 @@ COLUMNS = (
     "runs_per_s",
     "real_time_per_core",
     "step_us",
+    "case",
+    "runs",
+    "wall_s",
+    "command_line",
 )
 
 
@@ -55,8 +60,9 @@ class BenchRow:
     Attributes:
         benchmark: ``step`` (the counted per-step computation), ``controller-step`` (a whole
             :meth:`Controller.step`), ``simulator`` (a closed-loop run on Pinocchio),
-            ``compiled-loop`` (the same run on :mod:`amfc_pin.engine.loop`) or ``sweep`` (a batch
-            of four-second runs, in-process or on a LocalCluster).
+            ``compiled-loop`` (the same run on :mod:`amfc_pin.engine.loop`), ``sweep`` (a batch
+            of runs through the executor, in-process or on a LocalCluster) or ``command`` (a whole
+            ``amfc-pin`` command, or the import floor, as a subprocess).
         robot: Robot name.
         n: Number of joints.
         controller: Controller name.
@@ -70,12 +76,18 @@ class BenchRow:
         multiplications: The step's counted multiplications (:mod:`amfc_pin.opcount`; ``step``
             rows only), None otherwise.
         additions: The step's counted additions and subtractions, likewise.
-        workers: Worker processes (``sweep`` rows), None otherwise.
+        workers: Worker processes (``sweep`` and ``command`` rows), None otherwise.
         runs_per_s: Runs completed per second of wall time (``sweep`` rows).
         real_time_per_core: real_time_factor / workers (``sweep`` and ``compiled-loop`` rows).
         step_us: Wall time per simulated sampling period [µs]: the median over the call's
             simulated_s / ts_s periods (``simulator``, ``compiled-loop`` and ``sweep`` rows whose
             benchmark gives its Ts), None otherwise.
+        case: What tells rows of one kind apart beyond robot, controller and workers: the sweep
+            (``amfc-100``, ``robustness``, ``mixed-90 in-process``, ``mixed-90 default``) or the
+            command (``import-floor``, ``simulate``, ``tune``, ``evaluate``); None for the others.
+        runs: Runs in the batch (``sweep`` rows), None otherwise.
+        wall_s: Median wall time of one call [s] (``sweep`` and ``command`` rows), None otherwise.
+        command_line: The timed command as a user types it (``command`` rows), None otherwise.
     """
 
     benchmark: str
@@ -94,6 +106,10 @@ class BenchRow:
     runs_per_s: float | None = None
     real_time_per_core: float | None = None
     step_us: float | None = None
+    case: str | None = None
+    runs: int | None = None
+    wall_s: float | None = None
+    command_line: str | None = None
 
     def fields(self) -> tuple[object, ...]:
         """The CSV fields in :data:`COLUMNS` order."""
@@ -106,7 +122,8 @@ def rows_from_json(report: dict) -> list[BenchRow]:
     Each benchmark must carry ``benchmark``, ``robot``, ``n`` and ``controller`` in its
     ``extra_info``; a simulator benchmark also ``simulated_s`` [s], the simulated time of one call
     (and ``ts_s`` [s], its sampling period, for the time per step), and a step benchmark
-    ``multiplications`` and ``additions``, its operation counts.
+    ``multiplications`` and ``additions``, its operation counts; a sweep ``runs``, and a sweep or a
+    command may give ``case``, ``workers`` and (a command) ``command_line``.
     The ratio of a row is its median over the ``amfc`` median of the same benchmark and robot (for
     ``step`` rows, the AMFC law's step), so every ratio compares like with like in the same run.
 
@@ -147,6 +164,10 @@ def rows_from_json(report: dict) -> list[BenchRow]:
                 runs_per_s=None if runs is None else float(runs) / median,
                 real_time_per_core=None if rtf is None or workers is None else rtf / int(workers),
                 step_us=None if not periods else median * 1e6 / periods,
+                case=None if info.get("case") is None else str(info["case"]),
+                runs=None if runs is None else int(runs),
+                wall_s=median if info["benchmark"] in ("sweep", "command") else None,
+                command_line=None if info.get("command_line") is None else str(info["command_line"]),
             )
         )
     return with_ratios(rows)
@@ -156,15 +177,19 @@ def _order(row: BenchRow) -> tuple:
     kind = BENCHMARK_KINDS.index(row.benchmark) if row.benchmark in BENCHMARK_KINDS else len(BENCHMARK_KINDS)
     steps = registry.step_names()
     ctrl = steps.index(row.controller) if row.controller in steps else len(steps)
-    return (kind, row.benchmark, row.n, row.robot, ctrl, row.controller, row.workers or 0)
+    return (kind, row.benchmark, row.n, row.robot, row.case or "", ctrl, row.controller, row.workers or 0)
 
 
 def with_ratios(rows: Sequence[BenchRow]) -> list[BenchRow]:
-    """``rows`` sorted (benchmark, n, robot, controller), each with its ratio to the AMFC's median."""
-    amfc = {(row.benchmark, row.robot, row.workers): row.median_us for row in rows if row.controller == "amfc"}
+    """``rows`` sorted (benchmark, n, robot, case, controller), each with its ratio to the AMFC's median.
+
+    The AMFC row compared with has the same benchmark, robot, case and workers.
+    """
+    amfc = {(row.benchmark, row.robot, row.case, row.workers): row.median_us for row in rows
+            if row.controller == "amfc"}  # fmt: skip
     out = []
     for row in sorted(rows, key=_order):
-        base = amfc.get((row.benchmark, row.robot, row.workers))
+        base = amfc.get((row.benchmark, row.robot, row.case, row.workers))
         ratio = row.median_us / base if base else None
         out.append(dataclasses.replace(row, ratio_to_amfc=ratio))
     return out
@@ -173,12 +198,14 @@ def with_ratios(rows: Sequence[BenchRow]) -> list[BenchRow]:
 def format_table(rows: Sequence[BenchRow]) -> str:
     """A fixed-width text table of ``rows``: one line per benchmark, a blank line between kinds.
 
-    ``median`` is per call of the benchmark (one step, one closed-loop run, one batch of runs);
-    ``µs/step`` is the wall time per simulated sampling period of the rows that simulate, and
-    ``workers`` tells the sweep rows apart.
+    ``median`` is per call of the benchmark (one step, one closed-loop run, one batch of runs, one
+    command); ``µs/step`` is the wall time per simulated sampling period of the rows that simulate;
+    ``case`` and ``workers`` tell the sweep and command rows apart, and a command row ends with its
+    wall time [s] and its command line.
     """
-    header = f"{'benchmark':<16} {'robot':<8} {'n':>2}  {'controller':<21} {'workers':>7} {'median [µs/call]':>17}"
-    header += f" {'IQR [µs]':>10} {'× amfc':>8} {'µs/step':>8} {'real time':>10} {'runs/s':>8} {'per core':>9}"
+    header = f"{'benchmark':<16} {'robot':<8} {'n':>2}  {'controller':<21} {'case':<20} {'workers':>7}"
+    header += f" {'median [µs/call]':>17} {'IQR [µs]':>10} {'× amfc':>8} {'µs/step':>8} {'real time':>10}"
+    header += f" {'runs/s':>8} {'per core':>9} {'wall [s]':>9}  command"
     lines = [header, "-" * len(header)]
     previous = None
     for row in rows:
@@ -191,9 +218,11 @@ def format_table(rows: Sequence[BenchRow]) -> str:
         rtf = "" if row.real_time_factor is None else f"{row.real_time_factor:.1f}×"
         rate = "" if row.runs_per_s is None else f"{row.runs_per_s:.1f}"
         core = "" if row.real_time_per_core is None else f"{row.real_time_per_core:.0f}×"
+        wall = "" if row.wall_s is None else f"{row.wall_s:.3f}"
         lines.append(
-            f"{row.benchmark:<16} {row.robot:<8} {row.n:>2}  {row.controller:<21} {workers:>7} {row.median_us:>17.3f}"
-            f" {row.iqr_us:>10.3f} {ratio:>8} {step:>8} {rtf:>10} {rate:>8} {core:>9}".rstrip()
+            f"{row.benchmark:<16} {row.robot:<8} {row.n:>2}  {row.controller:<21} {row.case or '':<20} {workers:>7}"
+            f" {row.median_us:>17.3f} {row.iqr_us:>10.3f} {ratio:>8} {step:>8} {rtf:>10} {rate:>8} {core:>9}"
+            f" {wall:>9}  {row.command_line or ''}".rstrip()
         )
     return "\n".join(lines)
 
@@ -243,13 +272,15 @@ _RESULT_LINE = re.compile(r"^\S+::(\S+) (PASSED|FAILED|ERROR|SKIPPED|XFAIL|XPASS
 _COLLECTED_LINE = re.compile(r"\bcollected (\d+) items?")
 
 
-def run_pytest(benchmarks: Path, json_path: Path, progress: Progress) -> tuple[int, str]:
+def run_pytest(benchmarks: Path, json_path: Path, progress: Progress, commands: bool = False) -> tuple[int, str]:
     """Run every benchmark under ``benchmarks`` in one pytest-benchmark run, its JSON to ``json_path``.
 
     Args:
         benchmarks: The benchmarks folder.
         json_path: Where pytest-benchmark writes its JSON report.
         progress: Told about each benchmark as it finishes.
+        commands: Also time the long whole commands, ``tune`` and ``evaluate`` (the benchmarks'
+            ``--commands`` option).
 
     Returns:
         pytest's exit code and its whole output (stdout and stderr).
@@ -265,6 +296,7 @@ def run_pytest(benchmarks: Path, json_path: Path, progress: Progress) -> tuple[i
         "--benchmark-enable",
         f"--benchmark-json={json_path}",
         "--benchmark-quiet",
+        *(["--commands"] if commands else []),
     ]
     output = []
     total = 0
@@ -295,15 +327,17 @@ def _failure_line(returncode: int, output: str) -> str:
     return f"benchmarks failed (pytest exit code {returncode}): {reason.strip()}"
 
 
-def command(out: Path | None = None, quiet: bool = False) -> int:
+def command(out: Path | None = None, quiet: bool = False, commands: bool = False) -> int:
     """Run all the benchmarks once and write ``bench.csv``: the ``amfc-pin bench`` command.
 
     The benchmarks run in one pytest-benchmark subprocess on the ``benchmarks/`` folder (the
-    checkout's, or the wheel's copy: :func:`benchmarks_path`; about two minutes here, with the sweep
-    rows). The CSV has one row per benchmark, columns :data:`COLUMNS`: ``benchmark, robot, n,
-    controller, median_us, iqr_us, rounds, ratio_to_amfc``, then ``iterations``, ``real_time_factor``
-    (simulator rows), ``multiplications`` and ``additions`` (the operation counts of the ``step``
-    rows), the sweep rows' ``workers``, ``runs_per_s`` and ``real_time_per_core``, and ``step_us``.
+    checkout's, or the wheel's copy: :func:`benchmarks_path`; a few minutes here, most of them the
+    sweep rows; ``commands`` adds about two more). The CSV has one row per benchmark, columns
+    :data:`COLUMNS`: ``benchmark, robot, n, controller, median_us, iqr_us, rounds, ratio_to_amfc``,
+    then ``iterations``, ``real_time_factor`` (simulator rows), ``multiplications`` and ``additions``
+    (the operation counts of the ``step`` rows), the sweep rows' ``workers``, ``runs_per_s`` and
+    ``real_time_per_core``, ``step_us``, and the sweep and command rows' ``case``, ``runs``,
+    ``wall_s`` and ``command_line``.
     A table of the same always goes to stdout; progress goes to stderr, only when stderr is a
     terminal and not ``quiet``.
 
@@ -311,6 +345,7 @@ def command(out: Path | None = None, quiet: bool = False) -> int:
         out: CSV path, written atomically; None prints the table only (as ``compare`` and the
             other commands do without ``--out``).
         quiet: No progress on stderr.
+        commands: Also time ``tune`` and ``evaluate`` as whole commands (``--commands``).
 
     Returns:
         0, or :data:`ExitCode.BENCHMARK_FAILED` (1) after a one-line message on stderr naming pytest's
@@ -327,7 +362,7 @@ def command(out: Path | None = None, quiet: bool = False) -> int:
     progress = Progress("bench", quiet=quiet)
     with tempfile.TemporaryDirectory(prefix="amfc-pin-bench-") as tmp:
         json_path = Path(tmp) / "bench.json"
-        returncode, output = run_pytest(benchmarks, json_path, progress)
+        returncode, output = run_pytest(benchmarks, json_path, progress, commands)
         if returncode != 0:
             print(f"amfc-pin bench: {_failure_line(returncode, output)}", file=sys.stderr)
             return ExitCode.BENCHMARK_FAILED

@@ -444,6 +444,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help=commands.COMMANDS["bench"])
     p.add_argument("--out", default=None, help="write the report to this CSV")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--commands", action="store_true",
+                   help="also time tune (six controllers, budget 120) and evaluate as whole commands, on 2 workers"
+                        " (about two minutes more)")  # fmt: skip
 
     p = sub.add_parser("tune", help=commands.COMMANDS["tune"])
     p.add_argument("--controller", type=_controller_list, default=None, metavar="NAME[,NAME…]",
@@ -861,7 +864,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     benchmarks_path()  # refuse a missing benchmarks folder before any output folder is made
     prepare_outputs([("--out", args.out)])
 
-    return command(args.out, args.quiet)
+    return command(args.out, args.quiet, args.commands)
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
