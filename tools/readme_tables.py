@@ -149,60 +149,75 @@ def goal() -> str:
     return "\n".join(lines)
 
 
-def _met(ok: bool) -> str:
-    return "met" if ok else "**not met**"
+SPEED_TARGETS = (
+    "`tune` of all six controllers at budget 120 (PUMA, 2 workers) ≤ 90 s",
+    "`evaluate`, every controller, both drives (PUMA, 2 workers) ≤ 30 s",
+    "a sweep of every controller ≥ 700× real time per core on 2 workers",
+    "2 workers ≥ 1.7× one on a sweep of ≥ 1000 runs",
+    "a 90-run sweep (AMFC, computed torque, PD + gravity, 2 s each) no slower on the default than in-process",
+    "`simulate` on the Pinocchio path ≥ 150× real time",
+    "a 4-s `simulate` end to end within 0.15 s of the import floor (`import numpy, pinocchio, numba`)",
+)  # one row each in the speed table, in this order
+
+
+def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool] | None]:
+    """What one bench run says of each of :data:`SPEED_TARGETS`: (measured, met), or None without its rows."""
+    sim = {r["controller"]: float(r["real_time_factor"]) for r in rows
+           if r["benchmark"] == "simulator" and r["robot"] == "puma600"}  # fmt: skip
+    # a bench.csv older than the case column has no command rows and no sweep the targets name
+    case = {(r.get("case"), r["workers"]): r for r in rows if r["benchmark"] in ("sweep", "command")}
+    command = {r.get("case"): r for r in rows if r["benchmark"] == "command"}
+    by_case = {name: r for (name, _), r in case.items()}
+    out: list[tuple[str, bool] | None] = []
+    for name, limit in (("tune", 90.0), ("evaluate", 30.0)):
+        wall = float(command[name]["wall_s"]) if name in command else None
+        out.append(None if wall is None else (f"{wall:.1f} s", wall <= limit))
+    one, two = case.get(("robustness", "1")), case.get(("robustness", "2"))
+    if two is None:
+        out.append(None)
+    else:
+        per_core = float(two["real_time_per_core"])
+        out.append((f"{per_core:.0f}× per core (the robustness sweep, {two['runs']} runs)", per_core >= 700))
+    if one is None or two is None:
+        out.append(None)
+    else:
+        ratio = float(two["runs_per_s"]) / float(one["runs_per_s"])
+        out.append((f"{float(two['runs_per_s']):.0f} runs/s on 2, {float(one['runs_per_s']):.0f} on 1: {ratio:.2f}×"
+                    f" ({two['runs']} runs)", ratio >= 1.7 and int(two["runs"]) >= 1000))  # fmt: skip
+    here, default = by_case.get("mixed-90 in-process"), by_case.get("mixed-90 default")
+    if here is None or default is None:
+        out.append(None)
+    else:
+        a, b = float(default["wall_s"]), float(here["wall_s"])
+        out.append((f"{a:.2f} s on the default ({default['workers']} workers, the cluster's start included),"
+                    f" {b:.2f} s in-process: {a / b:.2f}×", a <= b))  # fmt: skip
+    if "amfc" not in sim:
+        out.append(None)
+    else:
+        spread = f"{min(sim.values()):.0f}-{max(sim.values()):.0f}×"
+        out.append((f"{sim['amfc']:.0f}× (AMFC; {spread} over the controllers)", sim["amfc"] >= 150))
+    run, floor = command.get("simulate"), command.get("import-floor")
+    if run is None or floor is None:
+        out.append(None)
+    else:
+        a, b = float(run["wall_s"]), float(floor["wall_s"])
+        out.append((f"{a:.2f} s, the floor {b:.2f} s: +{a - b:.2f} s", a - b <= 0.15))
+    return out
 
 
 def speed() -> str:
     """The speed targets, one row each, beside one bench run (docs/results/bench.csv), each marked met or not met.
 
-    A target whose rows the run lacks (``tune`` and ``evaluate`` need ``amfc-pin bench --commands``)
-    reads "not measured".
+    A target whose rows the run lacks reads "not measured" (``tune`` and ``evaluate`` need
+    ``amfc-pin bench --commands``).
     """
-    rows = read(DOCS / "results" / "bench.csv")
-    sim = {r["controller"]: float(r["real_time_factor"]) for r in rows
-           if r["benchmark"] == "simulator" and r["robot"] == "puma600"}  # fmt: skip
-    cases = {(r["case"], r["workers"]): r for r in rows if r["benchmark"] in ("sweep", "command")}
-    command = {r["case"]: r for r in rows if r["benchmark"] == "command"}
     lines = ["| target | measured | |", "|---|---|---|"]
-
-    def row(target: str, measured: str | None, ok: bool) -> None:
-        cell = _met(ok) if measured is not None else "not measured"
-        lines.append(f"| {target} | {measured or '—'} | {cell} |")
-
-    whole = (("tune", 90.0, "`tune` of all six controllers at budget 120 (PUMA, 2 workers)"),
-             ("evaluate", 30.0, "`evaluate`, every controller, both drives (PUMA, 2 workers)"))  # fmt: skip
-    for name, limit, what in whole:
-        r = command.get(name)
-        wall = None if r is None else float(r["wall_s"])
-        row(f"{what} ≤ {limit:.0f} s", None if wall is None else f"{wall:.1f} s", wall is not None and wall <= limit)
-    one, two = cases.get(("robustness", "1")), cases.get(("robustness", "2"))
-    if two is not None:
-        per_core = float(two["real_time_per_core"])
-        row("a sweep of every controller ≥ 700× real time per core on 2 workers",
-            f"{per_core:.0f}× per core (the robustness sweep, {two['runs']} runs, on 2 workers)",
-            per_core >= 700)  # fmt: skip
-    if one is not None and two is not None:
-        ratio = float(two["runs_per_s"]) / float(one["runs_per_s"])
-        row(f"2 workers ≥ 1.7× one on a sweep of ≥ 1000 runs ({two['runs']})",
-            f"{float(two['runs_per_s']):.0f} runs/s on 2, {float(one['runs_per_s']):.0f} on 1: {ratio:.2f}×",
-            ratio >= 1.7 and int(two["runs"]) >= 1000)  # fmt: skip
-    here = next((r for (case, _), r in cases.items() if case == "mixed-90 in-process"), None)
-    default = next((r for (case, _), r in cases.items() if case == "mixed-90 default"), None)
-    if here is not None and default is not None:
-        a, b = float(default["wall_s"]), float(here["wall_s"])
-        row("a 90-run sweep (AMFC, computed torque, PD + gravity, 2 s each) no slower on the default than in-process",
-            f"{a:.2f} s on the default ({default['workers']} workers, cluster start included), {b:.2f} s in-process:"
-            f" {a / b:.2f}×", a <= b)  # fmt: skip
-    if "amfc" in sim:
-        row("`simulate` on the Pinocchio path ≥ 150× real time",
-            f"{sim['amfc']:.0f}× (AMFC; {min(sim.values()):.0f}-{max(sim.values()):.0f}× over the controllers)",
-            sim["amfc"] >= 150)  # fmt: skip
-    run, floor = command.get("simulate"), command.get("import-floor")
-    if run is not None and floor is not None:
-        a, b = float(run["wall_s"]), float(floor["wall_s"])
-        row("a 4-s `simulate` end to end within 0.15 s of the import floor (`import numpy, pinocchio, numba`)",
-            f"{a:.2f} s, the floor {b:.2f} s: +{a - b:.2f} s", a - b <= 0.15)  # fmt: skip
+    for target, measure in zip(SPEED_TARGETS, _speed_measures(read(DOCS / "results" / "bench.csv")), strict=True):
+        if measure is None:
+            lines.append(f"| {target} | — | not measured |")
+        else:
+            measured, ok = measure
+            lines.append(f"| {target} | {measured} | {'met' if ok else '**not met**'} |")
     return "\n".join(lines)
 
 
