@@ -43,10 +43,11 @@ def _run(argv: list[str], cwd: Path) -> str:
     return proc.stdout
 
 
-def _time(benchmark, case: str, argv: list[str], shown: str, workers: int, rounds: int, cwd: Path) -> str:
+def _time(benchmark, case: str, argv: list[str], shown: str, workers: int, rounds: int, cwd: Path,
+          controller: str = "all") -> str:  # fmt: skip
     """``argv`` timed ``rounds`` times (one warm-up round when rounds > 1), recorded as the ``command`` row ``case``."""
     benchmark.group = "command"
-    benchmark.extra_info.update(benchmark="command", robot="puma600", n=3, controller="all", case=case,
+    benchmark.extra_info.update(benchmark="command", robot="puma600", n=3, controller=controller, case=case,
                                 command_line=shown, workers=workers)  # fmt: skip
     warmup = 1 if rounds > 1 else 0
     return benchmark.pedantic(_run, args=(argv, cwd), rounds=rounds, warmup_rounds=warmup)
@@ -54,13 +55,14 @@ def _time(benchmark, case: str, argv: list[str], shown: str, workers: int, round
 
 def test_import_floor(benchmark, tmp_path) -> None:
     out = _time(benchmark, "import-floor", [sys.executable, "-c", f"{IMPORT_FLOOR}; print('ok')"],
-                f'python -c "{IMPORT_FLOOR}"', 1, SHORT_ROUNDS, tmp_path)  # fmt: skip
+                f'python -c "{IMPORT_FLOOR}"', 1, SHORT_ROUNDS, tmp_path, controller="none")  # fmt: skip
     assert out == "ok\n"
 
 
 def test_simulate(benchmark, tmp_path) -> None:
     argv = [console_script(), "simulate", "--duration", "4", "--quiet"]
-    out = _time(benchmark, "simulate", argv, "amfc-pin simulate --duration 4 --quiet", 1, SHORT_ROUNDS, tmp_path)
+    shown = "amfc-pin simulate --duration 4 --quiet"
+    out = _time(benchmark, "simulate", argv, shown, 1, SHORT_ROUNDS, tmp_path, controller="amfc")
     assert "amfc" in out and "max" in out.lower(), out
 
 

@@ -192,10 +192,10 @@ def test_the_two_sweep_rows_are_told_apart_by_their_workers_and_give_time_per_st
     assert (rows[0].wall_s, rows[0].runs) == (pytest.approx(0.8), 100)
 
 
-def command_entry(case: str, median_s: float, line: str, workers: int = 1) -> dict:
+def command_entry(case: str, median_s: float, line: str, workers: int = 1, controller: str = "all") -> dict:
     """A ``command`` benchmark as benchmarks/test_commands.py records it."""
     return {"name": f"test_{case}", "stats": {"median": median_s, "iqr": 0.01, "rounds": 5},
-            "extra_info": {"benchmark": "command", "robot": "puma600", "n": 3, "controller": "all", "case": case,
+            "extra_info": {"benchmark": "command", "robot": "puma600", "n": 3, "controller": controller, "case": case,
                            "command_line": line, "workers": workers}}  # fmt: skip
 
 
@@ -208,11 +208,13 @@ def sweep_entry(case: str, workers: int, median_s: float, runs: int, controller:
 
 def test_command_rows_give_their_command_line_wall_time_and_workers() -> None:
     floor = 'python -c "import numpy, pinocchio, numba"'
-    report = {"benchmarks": [command_entry("simulate", 1.25, "amfc-pin simulate --duration 4 --quiet"),
+    simulate = "amfc-pin simulate --duration 4 --quiet"
+    report = {"benchmarks": [command_entry("simulate", 1.25, simulate, controller="amfc"),
                              command_entry("tune", 61.5, "amfc-pin tune --budget 120 --workers 2", workers=2),
                              command_entry("import-floor", 0.95, floor)]}  # fmt: skip
     rows = rows_from_json(report)
     assert [r.case for r in rows] == ["import-floor", "simulate", "tune"]  # sorted by case after the kind
+    assert [r.ratio_to_amfc for r in rows] == [None] * 3  # each command is its own case
     first, run, tune = rows
     assert (run.benchmark, run.wall_s, run.workers) == ("command", pytest.approx(1.25), 1)
     assert run.command_line == "amfc-pin simulate --duration 4 --quiet"
@@ -431,3 +433,72 @@ def test_pytest_benchmarks_times_them_from_a_checkout(tmp_path) -> None:
     (entry,) = json.loads(report.read_text(encoding="utf-8"))["benchmarks"]
     assert entry["name"] == "test_simulator[amfc]"
     assert entry["stats"]["rounds"] > 1  # timed, not the single smoke call of --benchmark-disable
+
+
+# --- The README's speed table, from one bench.csv -------------------------------------------------
+
+
+def readme_tables():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "tools" / "readme_tables.py"
+    if not path.is_file():
+        pytest.skip("needs the source tree")
+    spec = importlib.util.spec_from_file_location("readme_tables", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def speed_table(monkeypatch, tmp_path, benchmarks: list[dict]) -> list[list[str]]:
+    """The speed table's rows (cells) made from the bench.csv that ``bench.command`` writes for ``benchmarks``."""
+    tables = readme_tables()
+    monkeypatch.setattr(bench, "run_pytest", fake_run({"benchmarks": benchmarks}))
+    assert bench.command(tmp_path / "results" / "bench.csv", quiet=True) == 0
+    monkeypatch.setattr(tables, "DOCS", tmp_path)
+    lines = tables.speed().splitlines()
+    assert lines[:2] == ["| target | measured | |", "|---|---|---|"]
+    rows = [[cell.strip() for cell in line.strip("|").split("|")] for line in lines[2:]]
+    assert [row[0] for row in rows] == list(tables.SPEED_TARGETS)  # one row per target, always
+    return rows
+
+
+def test_speed_table_marks_each_target_from_one_bench_run(monkeypatch, tmp_path, capsys) -> None:
+    floor = 'python -c "import numpy, pinocchio, numba"'
+    rows = speed_table(monkeypatch, tmp_path, [
+        entry("simulator", "puma600", "amfc", 1 / 160, simulated_s=1.0),  # 160× real time
+        entry("simulator", "puma600", "slotine-li", 1 / 120, simulated_s=1.0),
+        sweep_entry("robustness", 1, 10.0, 1620),  # 162 runs/s
+        sweep_entry("robustness", 2, 5.5, 1620),  # 294.5 runs/s (shown 295), 1.82×; 589× per core
+        sweep_entry("mixed-90 in-process", 1, 1.2, 90),
+        sweep_entry("mixed-90 default", 2, 0.7, 90),
+        command_entry("tune", 95.0, "amfc-pin tune …", workers=2),
+        command_entry("evaluate", 20.0, "amfc-pin evaluate …", workers=2),
+        command_entry("simulate", 1.0, "amfc-pin simulate --duration 4 --quiet"),
+        command_entry("import-floor", 0.9, floor),
+    ])  # fmt: skip
+    capsys.readouterr()
+    assert [row[2] for row in rows] == ["**not met**", "met", "**not met**", "met", "met", "met", "met"]
+    tune, evaluate, per_core, scaling, cold, simulate, end_to_end = (row[1] for row in rows)
+    assert (tune, evaluate) == ("95.0 s", "20.0 s")
+    assert per_core.startswith("589× per core") and "1620 runs" in per_core
+    assert scaling == "295 runs/s on 2, 162 on 1: 1.82× (1620 runs)"
+    assert cold.startswith("0.70 s on the default (2 workers") and cold.endswith("1.20 s in-process: 0.58×")
+    assert simulate == "160× (AMFC; 120-160× over the controllers)"
+    assert end_to_end == "1.00 s, the floor 0.90 s: +0.10 s"
+
+
+def test_speed_table_says_what_a_run_did_not_measure(monkeypatch, tmp_path, capsys) -> None:
+    rows = speed_table(monkeypatch, tmp_path, [
+        entry("simulator", "puma600", "amfc", 1 / 100, simulated_s=1.0),
+        sweep_entry("robustness", 1, 4.0, 1620),
+        sweep_entry("robustness", 2, 3.0, 1620),  # 1.33×: not met; 1080× per core: met
+        sweep_entry("mixed-90 in-process", 1, 0.5, 90),
+        sweep_entry("mixed-90 default", 2, 1.5, 90),  # the cluster's start costs more than the runs
+        command_entry("simulate", 1.2, "amfc-pin simulate --duration 4 --quiet"),
+        command_entry("import-floor", 0.9, "python -c …"),
+    ])  # fmt: skip
+    capsys.readouterr()
+    assert [row[1:] for row in rows[:2]] == [["—", "not measured"]] * 2  # tune and evaluate: bench --commands
+    assert [row[2] for row in rows[2:]] == ["met", "**not met**", "**not met**", "**not met**", "**not met**"]
+    assert rows[-1][1] == "1.20 s, the floor 0.90 s: +0.30 s"

@@ -183,14 +183,15 @@ def _order(row: BenchRow) -> tuple:
 def with_ratios(rows: Sequence[BenchRow]) -> list[BenchRow]:
     """``rows`` sorted (benchmark, n, robot, case, controller), each with its ratio to the AMFC's median.
 
-    The AMFC row compared with has the same benchmark, robot, case and workers.
+    The AMFC row compared with has the same benchmark, robot, case and workers; a ``command`` row
+    has no ratio (each command is its own case).
     """
     amfc = {(row.benchmark, row.robot, row.case, row.workers): row.median_us for row in rows
             if row.controller == "amfc"}  # fmt: skip
     out = []
     for row in sorted(rows, key=_order):
         base = amfc.get((row.benchmark, row.robot, row.case, row.workers))
-        ratio = row.median_us / base if base else None
+        ratio = row.median_us / base if base and row.benchmark != "command" else None
         out.append(dataclasses.replace(row, ratio_to_amfc=ratio))
     return out
 
