@@ -18,6 +18,7 @@ import functools
 import numpy as np
 import pytest
 
+from amfc_pin.control import registry
 from amfc_pin.engine.loop import run_compiled
 from amfc_pin.plant.puma600 import shipped_path
 from amfc_pin.plant.simulator import DEFAULT_TS
@@ -75,11 +76,14 @@ def test_compiled_loop(benchmark) -> None:
 
 
 def _check(spec: SweepSpec, rows: list, expected: list) -> None:
-    """Every run gave its rows, the first few those of a run in this process, and every run was compiled."""
+    """Every run gave its rows, the first few those of a run in this process, and every controller with a
+    compiled step (every shipped one; a plug-in may have none) ran on the compiled engine."""
     ids = spec.run_ids()
     assert len(rows) == len(ids)
     assert rows[: len(expected)] == expected
-    engines = {row[-2] for part in rows for row in part}
+    compiled = {name for name in registry.names() if registry.get(name).compiled is not None}
+    engines = {row[-2] for run_id, part in zip(ids, rows, strict=True) for row in part
+               if spec.run_spec(run_id).controller in compiled}  # fmt: skip
     assert engines == {"compiled"}, f"{spec.name}: engines {engines}"
 
 
