@@ -4,7 +4,8 @@ Run them with ``amfc-pin bench`` (one run, CSV report) or, from a checkout, with
 ``pytest benchmarks/``, ``pytest benchmarks/ --benchmark-autosave``, ``--benchmark-compare``,
 ``--benchmark-json=FILE``. ``benchmarks/pytest.ini`` makes this folder its own pytest root, so the
 project's ``--benchmark-disable`` (for ``tests/``) does not apply here. With ``--benchmark-disable``
-each benchmark calls its target once and still checks the result, a quick smoke test.
+each benchmark calls its target once and still checks the result, a quick smoke test. ``--commands`` (what
+``amfc-pin bench --commands`` passes) also times the long whole commands, ``tune`` and ``evaluate``.
 """
 
 from __future__ import annotations
