@@ -14,13 +14,13 @@ sweep`` does, through :func:`amfc_pin.study.sweep.run_rows`), told apart by thei
 from __future__ import annotations
 
 import functools
+import importlib.resources
 
 import numpy as np
 import pytest
 
 from amfc_pin.control import registry
 from amfc_pin.engine.loop import run_compiled
-from amfc_pin.plant.puma600 import shipped_path
 from amfc_pin.plant.simulator import DEFAULT_TS
 from amfc_pin.study.engine import compiled_problem
 from amfc_pin.study.executor import SMALL_BATCH, Executor, available_cores
@@ -52,7 +52,8 @@ payload = [{", ".join(f"{10.0 * i / 29:.6f}" for i in range(30))}]
 
 def _spec(case: str) -> SweepSpec:
     if case == "robustness":
-        return parse(shipped_path("sweeps/robustness.toml").read_text(encoding="utf-8"))
+        shipped = importlib.resources.files("amfc_pin.study").joinpath("sweeps", "robustness.toml")  # in a wheel too
+        return parse(shipped.read_text(encoding="utf-8"))
     return parse({"amfc-100": AMFC_100, "mixed-90": MIXED_90}[case])
 
 
