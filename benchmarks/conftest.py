@@ -4,7 +4,9 @@ Run them with ``amfc-pin bench`` (one run, CSV report) or, from a checkout, with
 ``pytest benchmarks/``, ``pytest benchmarks/ --benchmark-autosave``, ``--benchmark-compare``,
 ``--benchmark-json=FILE``. ``benchmarks/pytest.ini`` makes this folder its own pytest root, so the
 project's ``--benchmark-disable`` (for ``tests/``) does not apply here. With ``--benchmark-disable``
-each benchmark calls its target once and still checks the result, a quick smoke test.
+each benchmark calls its target once and still checks the result, a quick smoke test. ``--commands`` (what
+``amfc-pin bench --commands`` passes) also times the long ones: the whole ``tune`` and ``evaluate`` commands
+and the 1620-run robustness sweep.
 """
 
 from __future__ import annotations
@@ -58,3 +60,15 @@ def pedantic(
     if benchmark.disabled:
         return result, 1
     return result, (rounds + warmup_rounds) * iterations + (1 if iterations > 1 else 0)
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    """``--commands``: also time the long ones: ``tune`` and ``evaluate``, and the robustness sweep."""
+    parser.addoption("--commands", action="store_true", default=False,
+                     help="also time tune, evaluate and the robustness sweep (about four minutes)")  # fmt: skip
+
+
+@pytest.fixture(scope="session")
+def long_commands(request: pytest.FixtureRequest) -> bool:
+    """Whether ``--commands`` was given."""
+    return bool(request.config.getoption("--commands"))

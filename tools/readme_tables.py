@@ -149,40 +149,75 @@ def goal() -> str:
     return "\n".join(lines)
 
 
-def _wall_medians() -> list[float]:
-    """The median wall seconds of each farm-bench call in docs/results/farm-bench.txt, in order."""
-    text = (DOCS / "results" / "farm-bench.txt").read_text(encoding="utf-8")
-    return [float(line.split()[4]) for line in text.splitlines() if line.startswith("A wall s")]
+SPEED_TARGETS = (
+    "`tune` of all six controllers at budget 120 (PUMA, 2 workers) ≤ 90 s",
+    "`evaluate`, every controller, both drives (PUMA, 2 workers) ≤ 30 s",
+    "a sweep of every controller ≥ 700× real time per core on 2 workers",
+    "2 workers ≥ 1.7× one on a sweep of ≥ 1000 runs",
+    "a 90-run sweep (AMFC, computed torque, PD + gravity, 2 s each) no slower on the default than in-process",
+    "`simulate` on the Pinocchio path ≥ 150× real time",
+    "a 4-s `simulate` end to end within 0.15 s of the import floor (`import numpy, pinocchio, numba`)",
+)  # one row each in the speed table, in this order
+
+
+def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool] | None]:
+    """What one bench run says of each of :data:`SPEED_TARGETS`: (measured, met), or None without its rows."""
+    sim = {r["controller"]: float(r["real_time_factor"]) for r in rows
+           if r["benchmark"] == "simulator" and r["robot"] == "puma600"}  # fmt: skip
+    # a bench.csv older than the case column has no command rows and no sweep the targets name
+    case = {(r.get("case"), r["workers"]): r for r in rows if r["benchmark"] in ("sweep", "command")}
+    command = {r.get("case"): r for r in rows if r["benchmark"] == "command"}
+    by_case = {name: r for (name, _), r in case.items()}
+    out: list[tuple[str, bool] | None] = []
+    for name, limit in (("tune", 90.0), ("evaluate", 30.0)):
+        wall = float(command[name]["wall_s"]) if name in command else None
+        out.append(None if wall is None else (f"{wall:.1f} s", wall <= limit))
+    one, two = case.get(("robustness", "1")), case.get(("robustness", "2"))
+    if two is None:
+        out.append(None)
+    else:
+        per_core = float(two["real_time_per_core"])
+        out.append((f"{per_core:.0f}× per core (the robustness sweep, {two['runs']} runs)", per_core >= 700))
+    if one is None or two is None:
+        out.append(None)
+    else:
+        ratio = float(two["runs_per_s"]) / float(one["runs_per_s"])
+        out.append((f"{float(two['runs_per_s']):.0f} runs/s on 2, {float(one['runs_per_s']):.0f} on 1: {ratio:.2f}×"
+                    f" ({two['runs']} runs)", ratio >= 1.7 and int(two["runs"]) >= 1000))  # fmt: skip
+    here, default = by_case.get("mixed-90 in-process"), by_case.get("mixed-90 default")
+    if here is None or default is None:
+        out.append(None)
+    else:
+        a, b = float(default["wall_s"]), float(here["wall_s"])
+        out.append((f"{a:.2f} s on the default ({default['workers']} workers, the cluster's start included),"
+                    f" {b:.2f} s in-process: {a / b:.2f}×", a <= b))  # fmt: skip
+    if "amfc" not in sim:
+        out.append(None)
+    else:
+        spread = f"{min(sim.values()):.0f}-{max(sim.values()):.0f}×"
+        out.append((f"{sim['amfc']:.0f}× (AMFC; {spread} over the controllers)", sim["amfc"] >= 150))
+    run, floor = command.get("simulate"), command.get("import-floor")
+    if run is None or floor is None:
+        out.append(None)
+    else:
+        a, b = float(run["wall_s"]), float(floor["wall_s"])
+        out.append((f"{a:.2f} s, the floor {b:.2f} s: +{a - b:.2f} s", a - b <= 0.15))
+    return out
 
 
 def speed() -> str:
-    """The speed targets beside one bench run (docs/results/bench.csv) and farm-bench's medians."""
-    rows = read(DOCS / "results" / "bench.csv")
-    sim = {r["controller"]: float(r["real_time_factor"]) for r in rows
-           if r["benchmark"] == "simulator" and r["robot"] == "puma600"}  # fmt: skip
-    loop = [float(r["real_time_factor"]) for r in rows if r["benchmark"] == "compiled-loop"]
-    sweep = {int(r["workers"]): r for r in rows if r["benchmark"] == "sweep"}
-    help_s, simulate_s = _wall_medians()
-    one, two = sweep.get(1), sweep.get(2)
+    """The speed targets, one row each, beside one bench run (docs/results/bench.csv), each marked met or not met.
 
-    def met(ok: bool) -> str:
-        return "met" if ok else "**not met**"
-
+    A target whose rows the run lacks reads "not measured" (``tune``, ``evaluate`` and the robustness
+    sweep need ``amfc-pin bench --commands``).
+    """
     lines = ["| target | measured | |", "|---|---|---|"]
-    if loop and one and two:
-        per_core = max(float(one["real_time_per_core"]), float(two["real_time_per_core"]))
-        single, double = float(one["real_time_per_core"]), float(two["real_time_per_core"])
-        lines.append(f"| sweeps ≥ 700× real time per core (PUMA, AMFC) | compiled loop alone {loop[0]:.0f}×;"
-                     f" whole sweep {single:.0f}× on 1 worker, {double:.0f}× per core on 2 |"
-                     f" {met(per_core >= 700)} |")  # fmt: skip
-        ratio = float(two["runs_per_s"]) / float(one["runs_per_s"])
-        lines.append(f"| ≥ 400 four-second runs/s on 2 workers, 2 workers ≥ 1.7× one | {float(two['runs_per_s']):.0f}"
-                     f" runs/s on 2, {float(one['runs_per_s']):.0f} on 1 ({ratio:.2f}×) |"
-                     f" {met(float(two['runs_per_s']) >= 400 and ratio >= 1.7)} |")  # fmt: skip
-    lines.append(f"| `simulate` with Pinocchio ≥ 150× real time | {sim['amfc']:.0f}× (AMFC; {min(sim.values()):.0f}-"
-                 f"{max(sim.values()):.0f}× over the controllers) | {met(sim['amfc'] >= 150)} |")  # fmt: skip
-    lines.append(f"| `amfc-pin --help` ≤ 0.15 s | {help_s:.3f} s | {met(help_s <= 0.15)} |")
-    lines.append(f"| a 4-s `simulate` end to end ≤ 0.4 s | {simulate_s:.2f} s | {met(simulate_s <= 0.4)} |")
+    for target, measure in zip(SPEED_TARGETS, _speed_measures(read(DOCS / "results" / "bench.csv")), strict=True):
+        if measure is None:
+            lines.append(f"| {target} | — | not measured |")
+        else:
+            measured, ok = measure
+            lines.append(f"| {target} | {measured} | {'met' if ok else '**not met**'} |")
     return "\n".join(lines)
 
 
