@@ -171,9 +171,9 @@ def main(argv: list[str] | None = None, console: bool = False) -> int:
 
     Args:
         argv: Arguments, without the program name; None for ``sys.argv[1:]``.
-        console: Called as the console script: after the run, ignore further Ctrl-C and SIGTERM
-            so that a late signal cannot turn the exit code into a death by signal. In-process
-            callers (tests) leave it False and get their signal handlers back.
+        console: Called as the console script: after the run, a further Ctrl-C or SIGTERM is only
+            recorded (never a death by signal), for :func:`console_main` to report at the exit.
+            In-process callers (tests) leave it False and get their signal handlers back.
     """
     signals.install()
     try:
@@ -189,7 +189,7 @@ def main(argv: list[str] | None = None, console: bool = False) -> int:
             code = signals.EXIT_CODES[signum]
     finally:
         if console:
-            signals.ignore()
+            signals.hold()
         else:
             signals.uninstall()
     return int(code)
@@ -211,8 +211,36 @@ def _exit_now(code: int) -> None:
     os._exit(int(code))
 
 
+def _leave(code: int) -> None:
+    """End a finished run at once: its outputs are written, its cluster closed, stdout flushed.
+
+    The interpreter's clean-up (modules, numba's and Pinocchio's native libraries) takes 0.2-0.4 s
+    after the last output line and changes nothing on disk; a signal that came during it used to be
+    dropped, so the run exited 0 with no message. Here SIGINT and SIGTERM are blocked, a signal
+    recorded (or pending) until now decides the exit code with its one line, and the process leaves
+    with :func:`os._exit`. What is left is the few microseconds between the check and the exit.
+
+    Args:
+        code: The command's exit code.
+    """
+    signal.pthread_sigmask(signal.SIG_BLOCK, signals.HANDLED)
+    signum = signals.received()  # (the handler has run for any signal caught before the block)
+    if signum is None:
+        pending = signal.sigpending() & set(signals.HANDLED)
+        if pending:
+            signum = signal.SIGINT if signal.SIGINT in pending else signal.SIGTERM
+    if signum is not None:
+        _say(f"amfc-pin: {signals.MESSAGES[signum]}")
+        code = signals.EXIT_CODES[signum]
+    _exit_now(code)
+
+
 def console_main() -> int:
-    """The console script ``amfc-pin`` (and ``python -m amfc_pin``)."""
+    """The console script ``amfc-pin`` (and ``python -m amfc_pin``): it never returns.
+
+    It leaves with :func:`os._exit` once stdout and stderr are flushed, without the interpreter's
+    clean-up (:func:`_leave`); the in-process entry :func:`main` does not.
+    """
     stdout = None
     try:
         signals.install()  # first: a Ctrl-C from here on is one line, never a traceback
@@ -249,7 +277,8 @@ def console_main() -> int:
         if code == ExitCode.OK:
             _say(f"amfc-pin: error: cannot write to stdout ({stdout.error.strerror}); the files asked for are written")
             code = ExitCode.STDOUT_FAILED
-    return int(code)
+    _leave(int(code))
+    return int(code)  # not reached
 
 
 if __name__ == "__main__":
