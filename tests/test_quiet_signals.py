@@ -226,6 +226,7 @@ def signal_trial(command: str, index: int, anchor: str, delay: float, kind: str,
     return SignalTrial(index, anchor, delay, kind, group, proc.returncode, stderr, survivors, kept, temporaries)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", sorted(COMMANDS))
 def test_a_signal_to_a_cluster_run_leaves_one_line_no_survivor_and_the_files_as_they_were(
     command: str, tmp_path: Path
