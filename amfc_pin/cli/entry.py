@@ -215,8 +215,8 @@ def _leave(code: int) -> None:
     """End a finished run at once: its outputs are written, its cluster closed, stdout flushed.
 
     The interpreter's clean-up (modules, numba's and Pinocchio's native libraries) takes 0.2-0.4 s
-    after the last output line and changes nothing on disk; a signal that came during it used to be
-    dropped, so the run exited 0 with no message. Here SIGINT and SIGTERM are blocked, a signal
+    after the last output line and changes nothing on disk, and a signal ignored during it would end
+    the run with exit 0 and no message. Here SIGINT and SIGTERM are blocked, a signal
     recorded (or pending) until now decides the exit code with its one line, and the process leaves
     with :func:`os._exit`. What is left is the few microseconds between the check and the exit.
 
@@ -266,8 +266,8 @@ def console_main() -> int:
         _say(f"amfc-pin: {signals.MESSAGES[signum]}")
         _exit_now(signals.EXIT_CODES[signum])
     stdout.flush()
-    if signals.received() is not None:
-        _exit_now(code)
+    if signals.received() is not None:  # main() said its line, unless the signal came after its return
+        _leave(code)
     if stdout.broken:
         _quiet_stdout()
         if code == ExitCode.OK:
