@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
@@ -33,12 +32,11 @@ def ctrl():
 
 @pytest.mark.parametrize("substeps", [10**9, 2**40, MAX_SUBSTEPS + 1])
 def test_substeps_beyond_the_maximum_are_refused_at_once(substeps: int, model, ctrl) -> None:
-    start = time.perf_counter()
+    # Refused before any step: without the check, 2**40 substeps would run for hours, not fail.
     with pytest.raises(AmfcPinError, match=f"substeps must be an integer from 1 to {MAX_SUBSTEPS:,}"):
         simulate(model, ctrl, 0.01, np.zeros(3), substeps=substeps)
     with pytest.raises(AmfcPinError, match="substeps"):
         RunSpec("amfc", substeps=substeps)
-    assert time.perf_counter() - start < 1.0
 
 
 def test_samples_times_substeps_beyond_the_maximum_are_refused(model, ctrl) -> None:
@@ -100,14 +98,12 @@ REFUSED_SPECS = {
 @pytest.mark.parametrize("name", list(REFUSED_SPECS))
 def test_a_bad_sweep_value_is_refused_in_one_line_naming_the_key(name: str) -> None:
     text, needles = REFUSED_SPECS[name]
-    start = time.perf_counter()
     with pytest.raises(AmfcPinError) as caught:
         sweep.parse(text)
     message = str(caught.value)
     assert "\n" not in message
     for needle in needles:
         assert needle in message, (needle, message)
-    assert time.perf_counter() - start < 2.0
 
 
 def test_through_the_cli_the_spec_is_refused_before_anything_is_made(tmp_path: Path) -> None:

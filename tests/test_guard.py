@@ -8,7 +8,6 @@ stderr line, and that every file that existed before is byte-identical afterward
 from __future__ import annotations
 
 import os
-import time
 from pathlib import Path
 
 import pytest
@@ -241,20 +240,21 @@ def test_a_sweep_refused_for_its_folder_makes_nothing_in_it(work: Path) -> None:
     assert snapshot(work) == before
 
 
-def test_a_million_run_grid_is_answered_within_a_second() -> None:
+def test_a_million_run_grid_is_sized_from_its_axes_not_by_listing_its_runs(monkeypatch: pytest.MonkeyPatch) -> None:
     values = ", ".join(f"{i * 1e-4:g}" for i in range(100))
     axes = "".join(f"{name} = [{values}]\n" for name in ("noise_q", "noise_qd", "model_error"))
     text = f"[fixed]\nduration = 0.05\n[axes]\n{axes}"
-    start = time.perf_counter()
-    spec = sweep.parse(text)
-    elapsed = time.perf_counter() - start
+
+    def listed(self: object) -> list[int]:
+        raise AssertionError("parse listed every run id")
+
+    with monkeypatch.context() as patch:  # parse must size and check the grid without listing its runs
+        patch.setattr(sweep.SweepSpec, "run_ids", listed)
+        spec = sweep.parse(text)
+        with pytest.raises(AmfcPinError, match="2,000,000 runs; at most 1,000,000"):
+            sweep.parse(text + "payload = [0.0, 1.0]\n")
     assert spec.total == 1_000_000
     assert len(sweep.checked_run_ids(spec)) == 1 + 3 * 99  # every value of each axis, not every run
-    assert elapsed < 1.0, elapsed
-    start = time.perf_counter()
-    with pytest.raises(AmfcPinError, match="2,000,000 runs; at most 1,000,000"):
-        sweep.parse(text + "payload = [0.0, 1.0]\n")
-    assert time.perf_counter() - start < 1.0
 
 
 def test_a_refused_engine_makes_nothing(work: Path) -> None:
