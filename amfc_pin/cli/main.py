@@ -166,8 +166,15 @@ def _dest(flag: str) -> str:
     return "design_" + flag.lstrip("-").replace("-", "_")
 
 
-def _designs(args: argparse.Namespace, controllers: Sequence[str]) -> dict[str, Any]:
-    """Each controller's design with the options given; an option none of ``controllers`` takes is refused."""
+def _designs(
+    args: argparse.Namespace, controllers: Sequence[str], base: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """Each controller's design with the options given; an option none of ``controllers`` takes is refused.
+
+    ``base`` holds the designs to start from (``--designs``); a controller not in it starts from its default.
+    A controller with neither a base design nor an option given maps to None (its default).
+    """
+    base = base or {}
     given = {flag: getattr(args, _dest(flag)) for flag in _design_flags() if getattr(args, _dest(flag)) is not None}
     for flag in given:
         if not any(flag in registry.get(c).options() for c in controllers):
@@ -186,8 +193,12 @@ def _designs(args: argparse.Namespace, controllers: Sequence[str]) -> dict[str, 
                 if field.metadata.get("kind") == "choice":
                     choice(value, f"{flag}", tuple(field.metadata["choices"]))
                 changes[field.name] = value
+        start = base.get(name)
         try:
-            designs[name] = dataclasses.replace(entry.default_design(), **changes) if changes else None
+            if changes:
+                designs[name] = dataclasses.replace(start or entry.default_design(), **changes)
+            else:
+                designs[name] = start
         except AmfcPinError as exc:
             typed = {field.name: flag for flag, field in options.items() if flag in given}
             raise AmfcPinError(_as_typed(str(exc), typed)) from None
@@ -337,13 +348,48 @@ def _specs(args: argparse.Namespace, grid: list[tuple[str, str, float]]) -> list
     Every bad setting is refused here, before any folder is made or any run starts.
     """
     base = _base_spec(args)
-    designs = _designs(args, list(dict.fromkeys(controller for controller, _, _ in grid)))
+    chosen = _chosen_designs(args, base.robot)
+    designs = _designs(args, list(dict.fromkeys(controller for controller, _, _ in grid)), chosen)
     specs = [
         base.replace(controller=controller, command=command, payload=payload, design=designs[controller])
         for controller, command, payload in grid
     ]
     _check_buildable(specs)
     return specs
+
+
+def _chosen_designs(args: argparse.Namespace, robot: str) -> dict[str, Any]:
+    """The designs ``--designs`` selects on ``robot`` (none for a command without the option)."""
+    which = getattr(args, "designs", None)
+    if which is None:
+        return {}
+    from ..study.evaluate import chosen_designs
+
+    return chosen_designs(which, robot)[0]
+
+
+def _add_designs_option(p: argparse.ArgumentParser, default: str | None, what: str) -> None:
+    """``--designs default|tuned|FILE.json``: the designs the command's controllers run with."""
+    p.add_argument("--designs", default=default, metavar="default|tuned|FILE.json",
+                   help="the designs: default (each controller's own), tuned (the shipped tuned.json: what tune"
+                        " found under rated limits) or a JSON file in tuned.json's format,"
+                        ' {"designs": {controller: {field: value}}} (' + what + ")")  # fmt: skip
+
+
+def _print_gains(specs: Sequence[RunSpec]) -> None:
+    """One line per controller: the design it ran, resolved (per command where that changes it)."""
+    from ..study.paper_study import design_text
+
+    texts: dict[str, dict[str, str]] = {}
+    for spec in specs:
+        texts.setdefault(spec.controller, {}).setdefault(spec.command, design_text(spec))
+    print("gains (every design field, resolved):")
+    width = max(len(name) for name in texts)
+    for name, by_command in texts.items():
+        shown = list(dict.fromkeys(by_command.values()))
+        text = shown[0] if len(shown) == 1 else "; ".join(f"{c}: {t}" for c, t in by_command.items())
+        print(f"  {name:<{width}}  {text}")
+    print()
 
 
 def _check_buildable(specs: list[RunSpec]) -> None:
@@ -378,8 +424,8 @@ def _typed_design_flags(spec: RunSpec) -> dict[str, str]:
 def _add_executor_options(p: argparse.ArgumentParser) -> None:
     """--workers, --scheduler, --worker-timeout: where the command's runs go (:mod:`amfc_pin.study.executor`)."""
     p.add_argument("--workers", type=_count("--workers", 1, MAX_WORKERS), default=None,
-                   help="worker processes of a local Dask cluster (one per core); 1, or a batch of fewer than"
-                        f" {SMALL_BATCH} runs, runs in this process")  # fmt: skip
+                   help="worker processes of a local Dask cluster, at least 1 (one per core); 1, or a batch of"
+                        f" fewer than {SMALL_BATCH} runs, runs in this process")  # fmt: skip
     p.add_argument("--scheduler", type=_argument(parse_address), default=None, metavar="ADDRESS",
                    help="run on the existing Dask cluster at ADDRESS (tcp://HOST:PORT) instead; it must answer"
                         f" within {HANDSHAKE_TIMEOUT_S:g} s")  # fmt: skip
@@ -405,7 +451,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_options(p)
 
     p = sub.add_parser("simulate", help=commands.COMMANDS["simulate"])
-    p.add_argument("--controller", default="amfc", help=f"one of {', '.join(registry.names())} (amfc)")
+    p.add_argument("--controller", "--controllers", dest="controller", default="amfc",
+                   help=f"one of {', '.join(registry.names())} (amfc); simulate runs one")  # fmt: skip
     p.add_argument("--command", default="step", help="step|ramp (step)")
     p.add_argument("--payload", type=_number("payload [kg]", 0.0), default=0.0, help="true payload [kg] (0)")
     p.add_argument("--csv", default=None, help="write the time series to this CSV")
@@ -414,8 +461,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_robot_options(p)
 
     p = sub.add_parser("compare", help=commands.COMMANDS["compare"])
-    p.add_argument("--controllers", type=_controller_list, default=list(registry.names()),
-                   help=f"comma-separated ({','.join(registry.names())})")  # fmt: skip
+    p.add_argument("--controllers", "--controller", dest="controllers", type=_controller_list,
+                   default=list(registry.names()), help=f"comma-separated ({','.join(registry.names())})")  # fmt: skip
+    _add_designs_option(p, "default", "default: default")
     p.add_argument("--command", default="step", help="step|ramp (step)")
     p.add_argument("--payloads", type=_number_list("payload [kg]"), default=None,
                    help="comma-separated [kg] (0,2.5,5 on the PUMA; 0, half and all of another arm's rated"
@@ -446,8 +494,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     p = sub.add_parser("tune", help=commands.COMMANDS["tune"])
-    p.add_argument("--controller", type=_controller_list, default=None, metavar="NAME[,NAME…]",
-                   help="controllers to tune (every registered one)")  # fmt: skip
+    p.add_argument("--controllers", "--controller", dest="controller", type=_controller_list, default=None,
+                   metavar="NAME[,NAME…]", help="controllers to tune (every registered one)")  # fmt: skip
     p.add_argument("--out", type=_folder("--out"), default=DEFAULT_TUNE_OUT, help="output folder: tune.csv, pareto.png,"
                    " tuned.json (tune/)")  # fmt: skip
     p.add_argument("--torque-limit", type=_torque_limit, default="rated", metavar="none|rated|N1,…,Nn",
@@ -466,8 +514,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("evaluate", help=commands.COMMANDS["evaluate"])
     p.add_argument("--out", type=_folder("--out"), default=DEFAULT_EVALUATE_OUT,
                    help="output folder: evaluation.csv, evaluation.png, summary (evaluate/)")  # fmt: skip
-    p.add_argument("--controllers", type=_controller_list, default=None,
+    p.add_argument("--controllers", "--controller", dest="controllers", type=_controller_list, default=None,
                    help="comma-separated (every registered one)")  # fmt: skip
+    _add_designs_option(p, "tuned", "default: tuned; an arm without a tuned file runs the defaults, scaled")
     p.add_argument("--drives", type=_drive_list, default=None,
                    help="comma-separated (ideal,puma560; ideal with --robots)")  # fmt: skip
     p.add_argument("--robots", type=_arm_list, default=None, metavar="NAME|PATH[,…]",
@@ -483,10 +532,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output folder: runs.csv, summary.csv, summary.png")  # fmt: skip
     _add_executor_options(p)
     p.add_argument("--resume", action="store_true", help="run only the runs missing from --out, then merge")
+    _add_designs_option(p, None, "default: the spec's designs key, itself default when absent; --designs overrides it")
     p.add_argument("--limit", type=_count("--limit", 1, MAX_RUNS), default=None,
-                   help="run only this many of the run ids, spread evenly (a small-size check)")  # fmt: skip
+                   help="run only this many run ids (at least 1), spread evenly: a small-size check")  # fmt: skip
     p.add_argument("--samples", type=_count("--samples", 1, MAX_RUNS), default=None,
-                   help="monte-carlo: this many samples instead")  # fmt: skip
+                   help="monte-carlo: this many samples instead, at least 1")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     p = sub.add_parser("report", help=commands.COMMANDS["report"])
@@ -593,6 +643,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
                  out / "fig2.png")  # fmt: skip
     paper_figure(amfc_results(cells, "ramp"), "Fig. 3: AMFC, saturated ramp command, joint 2 (and ΔK_r of joint 3)",
                  out / "fig3.png")  # fmt: skip
+    _print_gains(specs)
     print(tables["table2"], end="\n\n")
     print(tables["table3"], end="\n\n")
     peaks = [
@@ -615,6 +666,12 @@ def _keeps_result(spec: RunSpec) -> bool:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    if "," in args.controller:
+        given = _controller_list(args.controller)
+        if len(given) > 1:
+            raise AmfcPinError(f"simulate runs one controller, got {len(given)}: {', '.join(given)};"
+                               " compare runs several")  # fmt: skip
+        args.controller = given[0]
     choice(args.controller, "controller", registry.names())
     choice(args.command, "command", COMMANDS)
     (spec,) = _specs(args, [(args.controller, args.command, args.payload)])
@@ -730,6 +787,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         cells = run_grid(specs, progress.update, workers=executor)
         progress.done()
     rows = tracking_rows(cells)
+    _print_gains(specs)
     print(format_tracking(rows))
     if args.out is not None:
         print(f"wrote {write_csv(args.out, TRACKING_COLUMNS, [row.fields() for row in rows])}")
@@ -750,7 +808,9 @@ def _inputs(args: argparse.Namespace) -> list[tuple[str, str | None]]:
 
     robot = getattr(args, "robot", None)
     spec = getattr(args, "spec", None)
+    designs = getattr(args, "designs", None)
     return [("--urdf", getattr(args, "urdf", None)),
+            *([("--designs", designs)] if designs is not None and designs not in ("default", "tuned") else []),
             *([("--robot", robot)] if robot and is_path(robot) else []),
             *(("--robots", name) for name in getattr(args, "robots", None) or [] if is_path(name)),
             *([("SPEC.toml", spec)] if spec is not None and os.path.isfile(spec) else [])]  # fmt: skip
@@ -926,6 +986,11 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         peak = "—" if t.peak_torque_nm is None else f"{t.peak_torque_nm:.0f}"
         print(f"{name:<16}{t.design_text():<52}{worst:>12}{peak:>16}  {t.status}")
     print(f"wrote {paths[0]}, {paths[1].name}, {paths[2].name}")
+    lost = [name for name, t in chosen.items() if t.status == "diverged"]
+    if lost:
+        print(f"amfc-pin: every design tried of {', '.join(lost)} diverged; see the status column of {paths[0]}",
+              file=sys.stderr)  # fmt: skip
+        return ExitCode.DIVERGED
     return ExitCode.OK
 
 
@@ -937,6 +1002,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from ..study.evaluate import SUMMARY_COLUMNS
 
     controllers = args.controllers or list(registry.names())
+    _chosen_designs(args, "puma600")  # a bad --designs file is refused before anything is made
     if args.robots is None:
         with _executor(args) as executor:
             return _evaluate_puma(args, controllers, executor)
@@ -1001,9 +1067,16 @@ def _evaluate_robot(args: argparse.Namespace, robot: str, controllers: list[str]
     """Run and write the held-out evaluation of one robot: evaluation.csv, evaluation.png, summary.csv."""
     from ..report.figures import evaluation_figure
     from ..report.files import save_figure
-    from ..study.evaluate import EVALUATION_COLUMNS, SUMMARY_COLUMNS, evaluate, format_summary, summarize, tuned_designs
+    from ..study.evaluate import (
+        EVALUATION_COLUMNS,
+        SUMMARY_COLUMNS,
+        chosen_designs,
+        evaluate,
+        format_summary,
+        summarize,
+    )
 
-    designs, command = tuned_designs(robot)
+    designs, source = chosen_designs(args.designs, robot)
     progress = Progress("evaluate" if robot == "puma600" else f"evaluate {robot}", quiet=args.quiet)
     rows, cells, cases = evaluate(designs, controllers, drives, executor, progress.update, robot=robot)
     progress.done()
@@ -1027,18 +1100,21 @@ def _evaluate_robot(args: argparse.Namespace, robot: str, controllers: list[str]
         from ..plant.arms import cached_robot
 
         print(f"{robot}: payloads {_payload_range(robot)} kg at {cached_robot(robot).tool_frame}, drive ideal")
-    shown = f"designs: {command}" if command else "designs: none tuned for this arm"
-    print(shown + (f"; default (untuned) designs for {', '.join(untuned)}" if untuned and command else
-                   " (the default designs, scaled by the inertia rule)" if not command else ""))  # fmt: skip
+    scaled = "" if robot == "puma600" else ", scaled by the inertia rule"
+    print(f"designs: {source}" + (f"; default (untuned) designs for {', '.join(untuned)}" if untuned and designs
+                                  else "") + scaled)  # fmt: skip
     print(format_summary(summary))
     return summary, _grid_exit_code(cells, str(paths[0]))
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from ..report.sweeps import run_sweep
+    from ..study.evaluate import DESIGN_SETS, read_design_values
     from ..study.sweep import parse
 
-    spec = parse(_sweep_text(args.spec), limit=args.limit, samples=args.samples)
+    designs = args.designs
+    override = designs if designs in (None, *DESIGN_SETS) else read_design_values(designs)
+    spec = parse(_sweep_text(args.spec), limit=args.limit, samples=args.samples, designs=override)
     source = args.spec if os.path.isfile(args.spec) else None
     with _executor(args) as executor:
         report = run_sweep(spec, args.out, executor, resume=args.resume, quiet=args.quiet, source=source)
@@ -1046,6 +1122,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     print(f"{spec.name}: {report.total} runs ({report.ran} run now, {report.diverged} diverged) on {where}"
           f" in {report.wall_s:.1f} s")  # fmt: skip
     print("wrote " + ", ".join(str(p) for p in report.outputs))
+    if report.diverged:
+        print(f"amfc-pin: {report.diverged} of {report.total} runs diverged; see the status column of"
+              f" {args.out / 'runs.csv'}", file=sys.stderr)  # fmt: skip
+        return ExitCode.DIVERGED
     return ExitCode.OK
 
 

@@ -59,6 +59,11 @@ class TrackingGains:
         """No tracking.csv columns of its own (the AMFC's columns stay empty)."""
         return {}
 
+    def resolved_values(self, omega: float, zeta: float) -> dict[str, object]:
+        """K_p [1/s²] and K_v [1/s] as they run under a reference model of ``omega`` [rad/s] and ``zeta`` [-]."""
+        return {"k_p": omega**2 if self.k_p is None else self.k_p,
+                "k_v": 2 * zeta * omega if self.k_v is None else self.k_v}  # fmt: skip
+
 
 class ModelBasedTracker:
     """Base of the model-based baselines: a believed model tracking the reference trajectory.

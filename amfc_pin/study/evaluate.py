@@ -11,6 +11,7 @@ import importlib.resources
 import json
 from collections.abc import Callable, Sequence
 from dataclasses import astuple, dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -177,6 +178,81 @@ def tuned_designs(robot: str = PUMA) -> tuple[dict[str, Any], str]:
         if name in registry.names():
             designs[name] = dataclasses.replace(registry.get(name).default_design(), **values)
     return designs, data.get("command", "")
+
+
+DESIGN_SETS = ("default", "tuned")  # --designs, besides a FILE.json in tuned.json's format
+
+
+def read_design_values(path: str) -> dict[str, dict[str, Any]]:
+    """Controller → {field: value} from ``path``, a JSON file in tuned.json's format (``{"designs": {...}}``).
+
+    Every controller must be registered and every field one of its design's; the values are checked
+    when the designs are made (:func:`designs_from`). Other top-level keys (``command``, ``status``) are
+    ignored.
+
+    Raises:
+        AmfcPinError: one line naming the file and what is wrong: unreadable, not JSON, no ``designs``
+            object, an unknown controller or field.
+    """
+    where = f"--designs {path}"
+    try:
+        text = Path(path).read_bytes().decode("utf-8")
+    except OSError as exc:
+        reason = exc.strerror or exc
+        raise AmfcPinError(f"{where}: cannot read it ({reason}); give default, tuned or a JSON file") from None
+    except UnicodeDecodeError as exc:
+        raise AmfcPinError(f"{where}: not UTF-8 text (byte {exc.start}); give a JSON file") from None
+    try:
+        data = json.loads(text)
+    except ValueError as exc:
+        raise AmfcPinError(f"{where}: not JSON ({exc})") from None
+    if not isinstance(data, dict) or not isinstance(data.get("designs"), dict):
+        raise AmfcPinError(f'{where}: needs an object {{"designs": {{controller: {{field: value}}}}}}, as tuned.json')
+    values: dict[str, dict[str, Any]] = {}
+    for name, given in data["designs"].items():
+        if name not in registry.names():
+            raise AmfcPinError(f"{where}: unknown controller {name!r}; accepted: {', '.join(registry.names())}")
+        if not isinstance(given, dict):
+            raise AmfcPinError(f"{where}: {name}'s design must be an object {{field: value}}, got {given!r}")
+        known = [f.name for f in dataclasses.fields(registry.get(name).design_type)]
+        for field_name in given:
+            if field_name not in known:
+                raise AmfcPinError(
+                    f"{where}: {name} has no design field {field_name!r}; its fields: {', '.join(known)}"
+                )
+        values[name] = {k: tuple(v) if isinstance(v, list) and k == "q_weights" else v for k, v in given.items()}
+    designs_from(values, where)  # every value checked now, before any output
+    return values
+
+
+def designs_from(values: dict[str, dict[str, Any]], where: str = "--designs") -> dict[str, Any]:
+    """The design of each controller of ``values``: its default with those fields replaced.
+
+    Raises:
+        AmfcPinError: naming ``where``, the controller and the design's own complaint.
+    """
+    designs = {}
+    for name, given in values.items():
+        try:
+            designs[name] = dataclasses.replace(registry.get(name).default_design(), **given)
+        except AmfcPinError as exc:
+            raise AmfcPinError(f"{where}: {name}: {exc}") from None
+        except (TypeError, ValueError) as exc:
+            raise AmfcPinError(f"{where}: {name}: a value has the wrong type ({exc})") from None
+    return designs
+
+
+def chosen_designs(which: str, robot: str = PUMA) -> tuple[dict[str, Any], str]:
+    """The designs of ``--designs``: ``default`` (none: every controller its own), ``tuned`` or a FILE.json.
+
+    Returns the designs by controller and a line saying where they came from.
+    """
+    if which == "default":
+        return {}, "default (untuned) designs"
+    if which == "tuned":
+        designs, command = tuned_designs(robot)
+        return designs, f"tuned designs: {command}" if command else "no tuned designs for this arm: the defaults"
+    return designs_from(read_design_values(which), f"--designs {which}"), f"designs from {which}"
 
 
 @dataclass(frozen=True)

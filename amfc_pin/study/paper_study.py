@@ -4,6 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 from dataclasses import astuple, dataclass, fields
+from typing import Any
+
+import numpy as np
 
 from ..control import registry
 from ..errors import SimulationDiverged
@@ -11,7 +14,7 @@ from ..paper import LOADS_KG, paper_max_error
 from ..plant.simulator import SimulationResult
 from .engine import run_outcome
 from .executor import Executor
-from .spec import JointMetrics, RunSpec, joint_metrics, run
+from .spec import PUMA, JointMetrics, RunSpec, inertia_ratios, joint_metrics, run
 
 AMFC = "amfc"  # the paper's method: Tables II-III and Figs 2-3 report it
 
@@ -46,6 +49,9 @@ class TrackingRow:
         saturated_fraction: Share of the run's samples in which any joint's command exceeded its
             limit [-]; 0 without a limit, None if the run diverged.
         drive: The plant's drive train, ``ideal`` or ``puma560``.
+        design: Every field of the design that ran, resolved, as ``name=value`` pairs
+            (:func:`design_text`, e.g. ``k_p=9 k_v=6``).
+        robot: The arm: ``puma600``, an example-robot-data name, ``chain-N`` or a URDF path.
     """
 
     controller: str
@@ -69,6 +75,8 @@ class TrackingRow:
     torque_limit_nm: float | None = None
     saturated_fraction: float | None = None
     drive: str = "ideal"
+    design: str = ""
+    robot: str = PUMA
 
     def fields(self) -> tuple[object, ...]:
         """The CSV fields in :data:`TRACKING_COLUMNS` order."""
@@ -182,11 +190,56 @@ def believed_model(spec: RunSpec) -> str:
     return spec.belief
 
 
+def design_values(spec: RunSpec) -> dict[str, Any]:
+    """Every field of the design that ``spec`` runs, resolved: what the controller is built from.
+
+    A field left to a default that depends on the run is resolved (the model-based K_p = ω², K_v = 2ζω;
+    the AMFC's F', M' by its form); on an arm other than the PUMA the design is the one scaled by the
+    inertia rule (:func:`amfc_pin.control.registry.scaled_design`).
+    """
+    design = spec.resolved_design
+    if spec.robot != PUMA:
+        design = registry.scaled_design(design, inertia_ratios(spec.believed(), spec.arm.typical_pose))
+    resolve = getattr(design, "resolved_values", None)
+    if callable(resolve):
+        return dict(resolve(spec.resolved_omega, float(spec.zeta)))
+    by_form = getattr(design, "resolved", None)
+    values = {}
+    for f in fields(design):
+        value = getattr(design, f.name)
+        if value is None and callable(by_form):
+            value = by_form(f.name)
+        values[f.name] = value
+    return values
+
+
+def value_text(value: object) -> str:
+    """A design value as one token: ``%.6g`` numbers, ``a,b,c`` per joint, ``a,b;c,d`` a matrix, ``none``."""
+    if value is None:
+        return "none"
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return value
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 0:
+        return f"{float(array):.6g}"
+    if array.ndim == 1:
+        return ",".join(f"{v:.6g}" for v in array)
+    return ";".join(",".join(f"{v:.6g}" for v in row) for row in array.reshape(array.shape[0], -1))
+
+
+def design_text(spec: RunSpec) -> str:
+    """The design ``spec`` runs as ``name=value`` pairs, e.g. ``k_p=9 k_v=6`` (:func:`design_values`)."""
+    return " ".join(f"{name}={value_text(value)}" for name, value in design_values(spec).items())
+
+
 def tracking_rows(cells: Iterable[Cell]) -> list[TrackingRow]:
     """Rows of tracking.csv, one per cell and joint."""
     rows = []
     for cell in cells:
         spec = cell.spec
+        design = design_text(spec)
         design_fields = spec.resolved_design.report_fields() if hasattr(spec.resolved_design, "report_fields") else {}
         paper_motion = spec.controller == AMFC and spec.robot == "puma600" and spec.start is None and spec.goal is None
         for joint, m in enumerate(cell.metrics or [None] * spec.arm.n, start=1):
@@ -211,6 +264,8 @@ def tracking_rows(cells: Iterable[Cell]) -> list[TrackingRow]:
                     torque_limit_nm=None if spec.torque_limit is None else float(spec.torque_limit[joint - 1]),
                     saturated_fraction=cell.saturated_fraction,
                     drive=spec.drive,
+                    design=design,
+                    robot=spec.robot,
                     **design_fields,
                 )
             )

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import json
 import math
 import sys
 from collections.abc import Iterable, Sequence
@@ -20,6 +21,7 @@ from ..errors import AmfcPinError
 from ..plant.drive import RATED_TORQUE_NM
 from ..plant.simulator import MAX_SAMPLES
 from .engine import ENGINES, compiled_problem, run_outcome
+from .paper_study import design_text
 from .spec import RunSpec, build_controller
 
 if sys.version_info >= (3, 11):
@@ -70,6 +72,8 @@ METRIC_COLUMNS = (
     "diverged_joint",
     "engine",
     "plant_check",
+    "design",
+    "robot",
 )
 SUMMARY_COLUMNS = (
     "controller",
@@ -97,13 +101,15 @@ class SweepSpec:
         mode: ``grid`` or ``monte-carlo``.
         seed: The sweep's seed.
         samples: Monte-carlo draws (None for a grid).
-        designs: ``default`` or ``tuned``.
+        designs: ``default``, ``tuned``, or ``file`` (then :attr:`design_values` holds them).
         engine: ``auto`` (compiled where possible), ``compiled`` or ``pinocchio``.
         fixed: Settings shared by every run, axis name → value.
         axes: Axis name → list of values (grid) or distribution (monte-carlo), in the spec's order.
         figure: ``kind``, and for a stability map ``x`` and ``y`` axis names.
         text: The spec's TOML text (what was read).
         limit: Run only this many of the run ids, spread evenly (a small-size run); None for all.
+        design_values: With ``designs = "file"``: controller → {field: value} (``--designs FILE.json``).
+        overridden: Whether ``designs`` was given by ``--designs`` rather than the spec.
     """
 
     name: str
@@ -117,6 +123,8 @@ class SweepSpec:
     figure: dict[str, str]
     text: str
     limit: int | None = None
+    design_values: dict[str, dict[str, Any]] | None = None
+    overridden: bool = False
 
     @property
     def total(self) -> int:
@@ -134,7 +142,10 @@ class SweepSpec:
 
     def digest(self) -> str:
         """A fingerprint of what the sweep computes (its text and its size), for ``--resume``."""
-        return hashlib.sha256(f"{self.text}\0{self.limit}\0{self.samples}".encode()).hexdigest()
+        key = f"{self.text}\0{self.limit}\0{self.samples}"
+        if self.overridden:  # --designs: another computation than the spec's own
+            key += f"\0{self.designs}\0{json.dumps(self.design_values, sort_keys=True)}"
+        return hashlib.sha256(key.encode()).hexdigest()
 
     def columns(self) -> tuple[str, ...]:
         """Runs.csv's columns: run id, seed, every axis, then the metrics."""
@@ -165,7 +176,8 @@ class SweepSpec:
 
     def run_spec(self, run_id: int) -> RunSpec:
         """The :class:`RunSpec` of run ``run_id``."""
-        return _run_spec({**self.fixed, **self.axis_values(run_id)}, self.run_seed(run_id), self.designs)
+        return _run_spec({**self.fixed, **self.axis_values(run_id)}, self.run_seed(run_id), self.designs,
+                         self.design_values)  # fmt: skip
 
 
 def _suffix_products(sizes: Sequence[int]) -> list[int]:
@@ -216,12 +228,20 @@ def _design_set(which: str) -> dict[str, Any]:
     return _designs_cache[which]
 
 
-def _run_spec(values: dict[str, Any], seed: int, designs: str) -> RunSpec:
+def _run_spec(values: dict[str, Any], seed: int, designs: str,
+              design_values: dict[str, dict[str, Any]] | None = None) -> RunSpec:  # fmt: skip
     controller = values.get("controller", "amfc")
     entry = registry.get(controller)
-    base = _design_set(designs).get(controller) or entry.default_design()
+    if designs == "file":
+        from .evaluate import designs_from
+
+        given = design_values or {}
+        chosen = designs_from({controller: given[controller]}) if controller in given else {}
+    else:
+        chosen = _design_set(designs)
+    base = chosen.get(controller) or entry.default_design()
     design_changes = {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("design.")}
-    design = dataclasses.replace(base, **design_changes) if design_changes else _design_set(designs).get(controller)
+    design = dataclasses.replace(base, **design_changes) if design_changes else chosen.get(controller)
     fields = {k: v for k, v in values.items() if not k.startswith("design.") and k != "controller"}
     if "torque_limit" in fields:
         fields["torque_limit"] = _torque_limit(fields["torque_limit"])
@@ -311,8 +331,16 @@ def _axis_name(key: str, name: str, design_fields: dict[str, set[str]]) -> None:
         raise _fail(key, f"unknown axis {name!r}; accepted: {', '.join(AXES)}, design.FIELD")
 
 
-def parse(text: str, limit: int | None = None, samples: int | None = None) -> SweepSpec:
+def parse(
+    text: str,
+    limit: int | None = None,
+    samples: int | None = None,
+    designs: str | dict[str, dict[str, Any]] | None = None,
+) -> SweepSpec:
     """Read and check a sweep spec's TOML ``text``; ``limit`` and ``samples`` shrink it (``--limit``, ``--samples``).
+
+    ``designs`` (``--designs``) overrides the spec's ``designs`` key: ``default``, ``tuned``, or
+    controller → {field: value} (a FILE.json read by :func:`amfc_pin.study.evaluate.read_design_values`).
 
     Every run's :class:`RunSpec` is built (and each distinct controller once), so nothing bad is
     found after the sweep started.
@@ -320,6 +348,7 @@ def parse(text: str, limit: int | None = None, samples: int | None = None) -> Sw
     Raises:
         AmfcPinError: one line naming the key, for any bad key, type, value or empty axis.
     """
+    override = designs
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -376,7 +405,13 @@ def parse(text: str, limit: int | None = None, samples: int | None = None) -> Sw
             continue
         axes[axis] = _axis(key, axis, values, mode, kinds)
     figure = _figure(data.get("figure", {}), axes)
-    spec = SweepSpec(name, mode, seed, drawn, designs, engine, fixed, axes, figure, text, limit)
+    values = None
+    if isinstance(override, dict):
+        designs, values = "file", override
+    elif override is not None:
+        designs = override
+    spec = SweepSpec(name, mode, seed, drawn, designs, engine, fixed, axes, figure, text, limit, values,
+                     override is not None)  # fmt: skip
     if spec.total > MAX_RUNS:
         raise _fail("axes", f"the grid has {spec.total:,} runs; at most {MAX_RUNS:,} are accepted")
     if limit is not None and limit < 1:
@@ -526,6 +561,7 @@ def run_rows(spec: SweepSpec, run_id: int) -> list[tuple[object, ...]]:
         shown = ", ".join(f"{k} = {v!r}" for k, v in values.items())
         raise AmfcPinError(f"sweep: run {run_id} ({shown}) cannot run: {exc}") from None
     outcome = run_outcome(run, spec.engine)
+    design = design_text(run)
     shown = [_shown(values[a]) for a in spec.axes]
     metrics = outcome.metrics or [None] * 3
     rows = []
@@ -534,7 +570,7 @@ def run_rows(spec: SweepSpec, run_id: int) -> list[tuple[object, ...]]:
             run_id, seed, *shown, joint, outcome.status,
             None if m is None else m.max_error_deg, None if m is None else m.rms_error_deg,
             None if m is None else m.max_abs_torque_nm, outcome.saturated_fraction,
-            outcome.diverged_time_s, outcome.diverged_joint, outcome.engine, outcome.plant_check,
+            outcome.diverged_time_s, outcome.diverged_joint, outcome.engine, outcome.plant_check, design, run.robot,
         ))  # fmt: skip
     return rows
 
