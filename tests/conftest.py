@@ -21,9 +21,9 @@ def rng() -> np.random.Generator:
 def reproduced(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     """``amfc-pin reproduce --out results`` run once: its folder and its stdout."""
     folder = tmp_path_factory.mktemp("reproduce")
-    proc = cli("reproduce", "--out", "results", cwd=folder)
+    proc = cli("reproduce", "--out", "results", "--quiet", cwd=folder)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stderr == ""  # not a terminal: no progress
+    assert proc.stderr == ""  # --quiet: no progress lines
     return folder / "results", proc.stdout
 
 

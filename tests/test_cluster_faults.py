@@ -244,7 +244,7 @@ def test_a_sweep_beside_another_cluster_with_a_dashboard_on_8787_prints_nothing_
             probe.bind(("127.0.0.1", 8787))  # the port is taken, by the neighbour or by someone else
         spec = tmp_path / "small.toml"
         spec.write_text(SPEC.replace("duration = 2.0", "duration = 0.5").replace("[0, 1, 2, 3]", "[0, 2]"))
-        proc = cli("sweep", str(spec), "--out", "out", "--workers", "2", cwd=tmp_path, timeout=300)
+        proc = cli("sweep", str(spec), "--out", "out", "--workers", "2", "--quiet", cwd=tmp_path, timeout=300)
     finally:
         neighbour.close()
     assert proc.returncode == 0, proc.stderr

@@ -17,7 +17,7 @@ from amfc_pin.report.files import temporary_name
 
 from cli_helpers import amfc_pin_executable, assert_kept, assert_stderr_lines, cli, snapshot
 
-SHORT = ("--duration", "0.05", "--payloads", "0", "--controllers", "amfc,newton-euler")  # a compare of ~0.1 s
+SHORT = ("--duration", "0.05", "--payloads", "0", "--controllers", "amfc,newton-euler", "--quiet")  # ~0.1 s
 
 
 def refused(proc: subprocess.CompletedProcess[str], *needles: str) -> str:

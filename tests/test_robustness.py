@@ -117,7 +117,7 @@ def test_simulate_divergence_exits_3_naming_controller_payload_time_joint(tmp_pa
 
 def test_compare_records_divergence_and_completes_the_rest(tmp_path: Path) -> None:
     proc = cli("compare", "--controllers", "amfc,newton-euler", "--payloads", "0,5", "--duration", "1",
-               "--f-prime", "1000", "--out", "cmp.csv", cwd=tmp_path)  # fmt: skip
+               "--f-prime", "1000", "--out", "cmp.csv", "--quiet", cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 3, proc.stderr
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     with (tmp_path / "cmp.csv").open() as handle:
@@ -130,7 +130,7 @@ def test_compare_records_divergence_and_completes_the_rest(tmp_path: Path) -> No
 
 
 def test_reproduce_records_divergence_and_writes_every_report(tmp_path: Path) -> None:
-    proc = cli("reproduce", "--duration", "0.5", "--f-prime", "1000", "--out", "out", cwd=tmp_path)
+    proc = cli("reproduce", "--duration", "0.5", "--f-prime", "1000", "--out", "out", "--quiet", cwd=tmp_path)
     assert proc.returncode == 3, proc.stderr
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     for name in REPORTS:
@@ -201,7 +201,7 @@ def test_sigterm_exits_143_with_one_line(tmp_path: Path) -> None:
     assert not list((tmp_path / "out").glob(".*.tmp")) if (tmp_path / "out").exists() else True
 
 
-def test_progress_only_on_a_terminal(tmp_path: Path) -> None:
+def test_progress_on_a_terminal_and_off_it(tmp_path: Path) -> None:
     import pty
 
     leader, follower = pty.openpty()
@@ -217,5 +217,7 @@ def test_progress_only_on_a_terminal(tmp_path: Path) -> None:
     os.close(leader)
     assert proc.returncode == 0
     assert b"compare: [1/%d]" % len(registry.names()) in shown  # one run per registered controller
-    quiet = cli("compare", "--duration", "0.2", "--payloads", "0", cwd=tmp_path)
+    logged = cli("compare", "--duration", "0.2", "--payloads", "0", cwd=tmp_path)  # not a terminal: lines
+    assert logged.stderr.splitlines()[-1].startswith("compare: 100 % ("), logged.stderr
+    quiet = cli("compare", "--duration", "0.2", "--payloads", "0", "--quiet", cwd=tmp_path)
     assert quiet.stderr == ""

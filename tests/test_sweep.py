@@ -43,9 +43,9 @@ def test_grid_runs_csv_is_byte_identical_in_process_and_on_a_local_cluster_of_2(
     spec = tmp_path / "small.toml"
     spec.write_text(SMALL)
     one = cli("sweep", str(spec), "--out", "one", "--workers", "1", cwd=tmp_path, timeout=300)
-    assert one.returncode == 0, one.stderr
+    assert one.returncode == 3, one.stderr  # the AMFC diverges at a delay of 2 samples: reports written, exit 3
     two = cli("sweep", str(spec), "--out", "two", "--workers", "2", cwd=tmp_path, timeout=300)
-    assert two.returncode == 0, two.stderr
+    assert two.returncode == 3, two.stderr
     assert "on 2 worker(s)" in two.stdout
     assert (tmp_path / "one" / "runs.csv").read_bytes() == (tmp_path / "two" / "runs.csv").read_bytes()
     assert _ids(tmp_path / "one" / "runs.csv") == list(range(16))
@@ -71,7 +71,7 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_result(tmp_path: Path) -
     spec = tmp_path / "small.toml"
     spec.write_text(SMALL.replace("duration = 0.5", "duration = 1.0").replace("[0, 2]", "[0, 1, 2]"))
     whole = cli("sweep", str(spec), "--out", "whole", "--workers", "1", cwd=tmp_path, timeout=300)
-    assert whole.returncode == 0, whole.stderr
+    assert whole.returncode == 3, whole.stderr  # some runs diverge (delay)
     out = tmp_path / "cut"
     parts = out / "parts"
     # 1: Ctrl-C once some chunks are written
@@ -95,7 +95,7 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_result(tmp_path: Path) -
     again = cli("sweep", str(spec), "--out", "cut", "--workers", "1", cwd=tmp_path)
     assert again.returncode == 2 and "--resume" in again.stderr
     done = cli("sweep", str(spec), "--out", "cut", "--workers", "1", "--resume", cwd=tmp_path, timeout=300)
-    assert done.returncode == 0, done.stderr
+    assert done.returncode == 3, done.stderr
     ran_now = int(done.stdout.split("(")[1].split(" run now")[0])
     assert 0 < ran_now < 24
     assert (out / "runs.csv").read_bytes() == (tmp_path / "whole" / "runs.csv").read_bytes()

@@ -667,7 +667,8 @@ def _keeps_result(spec: RunSpec) -> bool:
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     if "," in args.controller:
-        given = _controller_list(args.controller)
+        given = [choice(name, "controller", registry.names())
+                 for name in _items(args.controller, "--controller", "amfc")]  # fmt: skip
         if len(given) > 1:
             raise AmfcPinError(f"simulate runs one controller, got {len(given)}: {', '.join(given)};"
                                " compare runs several")  # fmt: skip
