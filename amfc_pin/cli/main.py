@@ -1101,9 +1101,15 @@ def _evaluate_robot(args: argparse.Namespace, robot: str, controllers: list[str]
         from ..plant.arms import cached_robot
 
         print(f"{robot}: payloads {_payload_range(robot)} kg at {cached_robot(robot).tool_frame}, drive ideal")
-    scaled = "" if robot == "puma600" else ", scaled by the inertia rule"
-    print(f"designs: {source}" + (f"; default (untuned) designs for {', '.join(untuned)}" if untuned and designs
-                                  else "") + scaled)  # fmt: skip
+    if args.designs == "tuned":  # the line names the command that tuned them (the report page reads it)
+        shown = f"designs: {source}" if source else "designs: none tuned for this arm"
+        print(shown + (f"; default (untuned) designs for {', '.join(untuned)}" if untuned and source else
+                       " (the default designs, scaled by the inertia rule)" if not source else ""))  # fmt: skip
+    else:
+        scaled = "" if robot == "puma600" else ", scaled by the inertia rule"
+        shown = "default (untuned) designs" if args.designs == "default" else f"--designs {source}"
+        print(f"designs: {shown}" + (f"; default (untuned) designs for {', '.join(untuned)}" if untuned and designs
+                                     else "") + scaled)  # fmt: skip
     print(format_summary(summary))
     return summary, _grid_exit_code(cells, str(paths[0]))
 

@@ -245,14 +245,14 @@ def designs_from(values: dict[str, dict[str, Any]], where: str = "--designs") ->
 def chosen_designs(which: str, robot: str = PUMA) -> tuple[dict[str, Any], str]:
     """The designs of ``--designs``: ``default`` (none: every controller its own), ``tuned`` or a FILE.json.
 
-    Returns the designs by controller and a line saying where they came from.
+    Returns the designs by controller and where they came from: for ``tuned`` the command that made them
+    (empty for an arm without a tuned file), else ``which`` itself.
     """
     if which == "default":
-        return {}, "default (untuned) designs"
+        return {}, which
     if which == "tuned":
-        designs, command = tuned_designs(robot)
-        return designs, f"tuned designs: {command}" if command else "no tuned designs for this arm: the defaults"
-    return designs_from(read_design_values(which), f"--designs {which}"), f"designs from {which}"
+        return tuned_designs(robot)
+    return designs_from(read_design_values(which), f"--designs {which}"), which
 
 
 @dataclass(frozen=True)
