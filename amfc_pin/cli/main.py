@@ -507,7 +507,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--budget", type=_count("--budget", MIN_BUDGET, MAX_BUDGET), default=None,
                    help=f"designs per controller, each on the 6 training runs, at least {MIN_BUDGET}"
                         " (one generation) (120)")  # fmt: skip
-    p.add_argument("--seed", type=_count("--seed", 0, MAX_SEED), default=None, help="optimizer seed (1983)")
+    p.add_argument("--seed", type=_count("--seed", 0, MAX_SEED), default=None,
+                   help=f"optimizer seed, a whole number from 0 to {MAX_SEED:,} (1983)")  # fmt: skip
     _add_executor_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
