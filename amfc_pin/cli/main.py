@@ -952,11 +952,11 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     results = {}
     with _executor(args) as executor:
         prepare_outputs([(f"--out {name}", path) for name, path in zip(names, paths, strict=True)], _inputs(args))
-        progress = Progress("tune", quiet=args.quiet)
         for name in controllers:
+            progress = Progress(f"tune {name}", quiet=args.quiet)
             results[name] = tune(name, base, budget, seed, executor,
-                                 lambda i, total, text: progress.update(i - 1, total, text))  # fmt: skip
-        progress.done()
+                                 lambda i, total, text, shown=progress: shown.update(i - 1, total, text))  # fmt: skip
+            progress.done()
     rows = [t.fields(base) for trials in results.values() for t in trials]
     write_csv(paths[0], TUNE_COLUMNS, rows)
     limit = "none" if base.torque_limit is None else ",".join(f"{v:g}" for v in base.torque_limit)

@@ -46,7 +46,7 @@ class Progress:
             sys.stderr.write(f"\r{self.label}: [{i + 1}/{total}] {desc} ({elapsed:.0f} s)\x1b[K")
             sys.stderr.flush()
             return
-        if i < self._done or total != self._total:  # a new batch (tune's next controller): count it afresh
+        if i < self._done:  # a new batch (tune's next controller): count it afresh
             self._last_step = 0
         self._total, self._done = total, i
         step = STEPS * self._done // total if total > 0 else 0
