@@ -197,3 +197,24 @@ def test_sweep_designs_override_the_spec_and_progress_lines_come_at_every_tenth(
     assert set(range(10, 101, 10)) <= set(percents)  # a line every 10 s may come between, never fewer
     quiet = run("sweep", "g.toml", "--out", "quiet", "--workers", "1", "--quiet", cwd=tmp_path)
     assert quiet.returncode == 0 and quiet.stderr == ""
+
+
+def test_progress_off_a_terminal_counts_each_batch_afresh_and_is_silent_when_quiet() -> None:
+    import contextlib
+    import io
+
+    from amfc_pin.report.progress import Progress
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        shown = Progress("t")
+        for _ in range(2):  # tune's controllers: one batch after the other
+            for i in range(7):
+                shown.update(i, 7, "x")
+        shown.done()
+        silent = Progress("q", quiet=True)
+        silent.update(3, 7, "x")
+        silent.done()
+    percents = [int(line.split()[1]) for line in err.getvalue().splitlines()]
+    # 7 items: each start passes another tenth; the second batch starts again from its first item.
+    assert percents[:6] == percents[6:12] == [14, 28, 42, 57, 71, 85] and percents[12:] == [100]
