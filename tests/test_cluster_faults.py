@@ -146,7 +146,7 @@ def test_a_lost_worker_or_scheduler_stops_the_sweep_in_one_line_and_resume_goes_
     worker = _worker(address)
     try:
         command = [*amfc_pin_executable(), "sweep", str(spec), "--out", "out", "--scheduler", address,
-                   "--worker-timeout", "2"]  # fmt: skip
+                   "--worker-timeout", "2", "--quiet"]  # fmt: skip
         proc = subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 env=dict(os.environ, PYTHONWARNINGS="error"))  # fmt: skip
         _wait_for_parts(tmp_path / "out" / "parts", proc)
@@ -165,10 +165,10 @@ def test_a_lost_worker_or_scheduler_stops_the_sweep_in_one_line_and_resume_goes_
     kept = sorted((tmp_path / "out" / "parts").glob("part-*.csv"))
     assert kept
     done = cli("sweep", str(spec), "--out", "out", "--workers", "1", "--resume", cwd=tmp_path, timeout=300)
-    assert done.returncode == 0, done.stderr
+    assert done.returncode == 3, done.stderr  # the AMFC diverges with a delay: reports written, exit 3
     assert f"({32 - 8 * len(kept)} run now" in done.stdout  # one worker: chunks of 8 runs
     whole = cli("sweep", str(spec), "--out", "whole", "--workers", "1", cwd=tmp_path, timeout=300)
-    assert whole.returncode == 0, whole.stderr
+    assert whole.returncode == 3, whole.stderr
     assert (tmp_path / "out" / "runs.csv").read_bytes() == (tmp_path / "whole" / "runs.csv").read_bytes()
 
 
@@ -247,6 +247,8 @@ def test_a_sweep_beside_another_cluster_with_a_dashboard_on_8787_prints_nothing_
         proc = cli("sweep", str(spec), "--out", "out", "--workers", "2", "--quiet", cwd=tmp_path, timeout=300)
     finally:
         neighbour.close()
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stderr == ""
+    assert proc.returncode == 3, proc.stderr  # the AMFC diverges at a delay of 2 samples
+    assert proc.stderr.strip().splitlines() == [
+        "amfc-pin: 4 of 16 runs diverged; see the status column of out/runs.csv"
+    ]
     assert "on 2 worker(s)" in proc.stdout
