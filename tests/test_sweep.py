@@ -125,7 +125,7 @@ def test_shipped_specs_run_at_a_small_size(name: str, limit: int, tmp_path: Path
     packaged = Path(sweep.__file__).parent / "sweeps" / f"{name}.toml"
     assert shipped.read_bytes() == packaged.read_bytes()  # the package data is the repository's file
     proc = cli("sweep", name, "--out", "out", "--workers", "1", "--limit", str(limit), cwd=tmp_path, timeout=300)
-    assert proc.returncode == 0, proc.stderr
+    assert proc.returncode == (3 if name == "stability-map" else 0), proc.stderr  # the map crosses the boundary
     assert len(_ids(tmp_path / "out" / "runs.csv")) == limit
     assert (tmp_path / "out" / "summary.png").stat().st_size > 0
     if name == "stability-map":
