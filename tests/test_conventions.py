@@ -218,3 +218,10 @@ def test_progress_off_a_terminal_counts_each_batch_afresh_and_is_silent_when_qui
     percents = [int(line.split()[1]) for line in err.getvalue().splitlines()]
     # 7 items: each start passes another tenth; the second batch starts again from its first item.
     assert percents[:6] == percents[6:12] == [14, 28, 42, 57, 71, 85] and percents[12:] == [100]
+
+
+def test_each_commands_designs_default_is_the_one_its_help_states() -> None:
+    parser = build_parser()
+    given = (("compare", []), ("evaluate", []), ("sweep", ["s.toml", "--out", "o"]))
+    defaults = {command: parser.parse_args([command, *extra]).designs for command, extra in given}
+    assert defaults == {"compare": "default", "evaluate": "tuned", "sweep": None}  # sweep: the spec's key
