@@ -329,8 +329,13 @@ def test_the_model_and_the_benchmarks_are_at_the_top_of_a_checkout() -> None:
         pytest.skip("needs the source tree")
     from amfc_pin import puma600_urdf_path
 
-    assert puma600_urdf_path().resolve() == (root / "models" / "puma600.urdf").resolve()
-    assert bench.benchmarks_path().resolve() == (root / "benchmarks").resolve()
+    # From an editable install the package reads the checkout's copies; from a wheel (CI's install) its
+    # own, which must be the same bytes.
+    urdf, folder = puma600_urdf_path().resolve(), bench.benchmarks_path().resolve()
+    assert urdf.read_bytes() == (root / "models" / "puma600.urdf").read_bytes()
+    assert sorted(p.name for p in folder.glob("*.py")) == sorted(p.name for p in (root / "benchmarks").glob("*.py"))
+    for path in folder.glob("*.py"):
+        assert path.read_bytes() == (root / "benchmarks" / path.name).read_bytes(), path.name
     package = root / "amfc_pin"
     assert not list(package.rglob("*.urdf")) and not (package / "bench" / "benchmarks").exists()
 
