@@ -83,7 +83,8 @@ def _check(spec: SweepSpec, rows: list, expected: list) -> None:
     assert len(rows) == len(ids)
     assert rows[: len(expected)] == expected
     compiled = {name for name in registry.names() if registry.get(name).compiled is not None}
-    engines = {row[-2] for run_id, part in zip(ids, rows, strict=True) for row in part
+    at = list(spec.columns()).index("engine")
+    engines = {row[at] for run_id, part in zip(ids, rows, strict=True) for row in part
                if spec.run_spec(run_id).controller in compiled}  # fmt: skip
     assert engines == {"compiled"}, f"{spec.name}: engines {engines}"
 
