@@ -160,15 +160,18 @@ SPEED_TARGETS = (
 )  # one row each in the speed table, in this order
 
 
-def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool] | None]:
-    """What one bench run says of each of :data:`SPEED_TARGETS`: (measured, met), or None without its rows."""
+def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None] | None]:
+    """What one bench run says of each of :data:`SPEED_TARGETS`, or None without its rows.
+
+    Each is (measured, met), met None when the run's rounds disagree too much to judge.
+    """
     sim = {r["controller"]: float(r["real_time_factor"]) for r in rows
            if r["benchmark"] == "simulator" and r["robot"] == "puma600"}  # fmt: skip
     # a bench.csv older than the case column has no command rows and no sweep the targets name
     case = {(r.get("case"), r["workers"]): r for r in rows if r["benchmark"] in ("sweep", "command")}
     command = {r.get("case"): r for r in rows if r["benchmark"] == "command"}
     by_case = {name: r for (name, _), r in case.items()}
-    out: list[tuple[str, bool] | None] = []
+    out: list[tuple[str, bool | None] | None] = []
     for name, limit in (("tune", 90.0), ("evaluate", 30.0)):
         wall = float(command[name]["wall_s"]) if name in command else None
         out.append(None if wall is None else (f"{wall:.1f} s", wall <= limit))
@@ -182,8 +185,12 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool] | None]
         out.append(None)
     else:
         ratio = float(two["runs_per_s"]) / float(one["runs_per_s"])
-        out.append((f"{float(two['runs_per_s']):.0f} runs/s on 2, {float(one['runs_per_s']):.0f} on 1: {ratio:.2f}×"
-                    f" ({two['runs']} runs)", ratio >= 1.7 and int(two["runs"]) >= 1000))  # fmt: skip
+        text = f"{float(two['runs_per_s']):.0f} runs/s on 2, {float(one['runs_per_s']):.0f} on 1: {ratio:.2f}×"
+        spread = max(float(r["iqr_us"]) / float(r["median_us"]) for r in (one, two))
+        if spread > 0.25:  # the rounds disagree (e.g. one paid the per-process caches): no verdict from them
+            out.append((f"{text}, but one setting's rounds differ by {100 * spread:.0f} % of their median", None))
+        else:
+            out.append((f"{text} ({two['runs']} runs)", ratio >= 1.7 and int(two["runs"]) >= 1000))
     here, default = by_case.get("mixed-90 in-process"), by_case.get("mixed-90 default")
     if here is None or default is None:
         out.append(None)
@@ -217,7 +224,8 @@ def speed() -> str:
             lines.append(f"| {target} | — | not measured |")
         else:
             measured, ok = measure
-            lines.append(f"| {target} | {measured} | {'met' if ok else '**not met**'} |")
+            verdict = "not judged" if ok is None else "met" if ok else "**not met**"
+            lines.append(f"| {target} | {measured} | {verdict} |")
     return "\n".join(lines)
 
 
