@@ -176,10 +176,10 @@ def test_a_late_monte_carlo_draw_a_run_refuses_stops_the_sweep_in_one_line_its_p
     draws = [spec.axis_values(i)["payload"] for i in range(40)]
     first_bad = next(i for i, d in enumerate(draws) if d < 0)
     assert first_bad == 25  # seed 7: draw 25 is the first negative payload
-    refused(run("sweep", "mc.toml", "--out", "s", "--workers", "1", cwd=tmp_path), "run 25", "payload [kg]")
+    refused(run("sweep", "mc.toml", "--out", "s", "--workers", "1", "--quiet", cwd=tmp_path), "run 25", "payload [kg]")
     parts = sorted((tmp_path / "s" / "parts").glob("part-*.csv"))
     assert [p.name for p in parts] == ["part-00000000-00000009.csv", "part-00000010-00000019.csv"]  # chunks of 10
-    resumed = run("sweep", "mc.toml", "--out", "s", "--workers", "1", "--resume", cwd=tmp_path)
+    resumed = run("sweep", "mc.toml", "--out", "s", "--workers", "1", "--resume", "--quiet", cwd=tmp_path)
     refused(resumed, "run 25")  # the same run refused again, the kept parts not run twice
 
 

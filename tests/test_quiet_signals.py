@@ -140,8 +140,9 @@ noise_q = [0.0, 1e-4, 1e-3]
 delay = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
 """  # 300 short runs: a sweep that is still under way when the signal comes
 COMMANDS = {
-    "sweep": ("sweep", "spec.toml", "--workers", "2", "--out", "out"),
-    "tune": ("tune", "--budget", "10", "--controller", "amfc", "--workers", "2", "--out", "out"),
+    # --quiet: no progress lines, so that stderr is the signal's one line and whatever else a process printed
+    "sweep": ("sweep", "spec.toml", "--workers", "2", "--out", "out", "--quiet"),
+    "tune": ("tune", "--budget", "10", "--controller", "amfc", "--workers", "2", "--out", "out", "--quiet"),
 }
 SIGNAL_TRIALS = 40  # of each command
 SIGNAL_SEED = 5
