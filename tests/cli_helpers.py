@@ -170,3 +170,28 @@ def write_bad_urdfs(folder: Path) -> None:
     )
     assert moved != good
     (folder / "wrist_on_link1.urdf").write_text(moved)
+
+
+def handler_installed(pid: int) -> bool:
+    """SIGTERM is caught by process ``pid``: amfc-pin's handler is in place (it installs SIGINT's first)."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return False
+    caught = next(int(line.split()[1], 16) for line in status.splitlines() if line.startswith("SigCgt:"))
+    return bool(caught & (1 << (signal.SIGTERM - 1)))
+
+
+def session_members(sid: int) -> list[int]:
+    """The live (not zombie) processes of session ``sid``."""
+    members = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == sid and fields[0] not in ("Z", "X"):
+            members.append(int(entry.name))
+    return members

@@ -24,7 +24,7 @@ import pytest
 
 from amfc_pin.cli.entry import main
 
-from cli_helpers import amfc_pin_executable, snapshot
+from cli_helpers import amfc_pin_executable, handler_installed, session_members, snapshot
 
 EXPECTED = {signal.SIGINT: (130, "amfc-pin: interrupted"), signal.SIGTERM: (143, "amfc-pin: terminated")}
 PF_EXITING = 0x4  # the kernel's flag of a task inside exit() (/proc/PID/stat, field 9)
@@ -153,31 +153,6 @@ LATEST_SIGNAL = 1.0  # [s] after the moment a trial waits for (ANCHORS)
 ANCHORS = ("handler", "workers", "workers", "workers")
 KINDS = (("SIGINT", False), ("SIGTERM", False), ("SIGINT", True), ("SIGTERM", True))  # True: to the process group
 SURVIVOR_WAIT = 5.0  # [s] for every process of the run to end after the main one did
-
-
-def handler_installed(pid: int) -> bool:
-    """SIGTERM is caught by amfc-pin's handler (it installs SIGINT's first)."""
-    try:
-        status = Path(f"/proc/{pid}/status").read_text()
-    except OSError:
-        return False
-    caught = next(int(line.split()[1], 16) for line in status.splitlines() if line.startswith("SigCgt:"))
-    return bool(caught & (1 << (signal.SIGTERM - 1)))
-
-
-def session_members(sid: int) -> list[int]:
-    """The live (not zombie) processes of session ``sid``."""
-    members = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[3]) == sid and fields[0] not in ("Z", "X"):
-            members.append(int(entry.name))
-    return members
 
 
 @dataclass(frozen=True)

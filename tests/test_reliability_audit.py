@@ -22,24 +22,9 @@ import pytest
 from amfc_pin.study import executor
 from amfc_pin.study.executor import Executor
 
-from cli_helpers import amfc_pin_executable
+from cli_helpers import amfc_pin_executable, session_members
 
 SURVIVOR_WAIT = 5.0  # [s] for every process of the run to end after its main process was killed
-
-
-def session_members(sid: int) -> list[int]:
-    """The live (not zombie) processes of session ``sid``."""
-    members = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[3]) == sid and fields[0] not in ("Z", "X"):
-            members.append(int(entry.name))
-    return members
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")

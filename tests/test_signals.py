@@ -30,7 +30,7 @@ from pathlib import Path
 
 import pytest
 
-from cli_helpers import amfc_pin_executable, run_cli, snapshot
+from cli_helpers import amfc_pin_executable, handler_installed, run_cli, snapshot
 
 TRIALS = 200
 SEED = 9  # any fixed seed: the 200 moments are the same in every run
@@ -60,16 +60,6 @@ class Trial:
     stderr: str
     files_kept: bool
     extra_files: tuple[str, ...]
-
-
-def handler_installed(pid: int) -> bool:
-    """SIGTERM is caught: amfc-pin's handler is in place (it installs SIGINT's first, then SIGTERM's)."""
-    try:
-        status = Path(f"/proc/{pid}/status").read_text()
-    except OSError:
-        return False
-    caught = next(int(line.split()[1], 16) for line in status.splitlines() if line.startswith("SigCgt:"))
-    return bool(caught & (1 << (signal.SIGTERM - 1)))
 
 
 def run_trial(index: int, delay: float, kind: str, folder: Path, reports: Path) -> Trial:
