@@ -73,7 +73,9 @@ def test_grid_runs_csv_is_byte_identical_in_process_and_on_a_local_cluster_of_2(
 
 def test_interrupted_sweep_resumes_to_the_uninterrupted_result(tmp_path: Path) -> None:
     spec = tmp_path / "small.toml"
-    spec.write_text(SMALL.replace("duration = 0.5", "duration = 1.0").replace("[0, 2]", "[0, 1, 2]"))
+    # 60-s runs (~0.14 s each here): a chunk takes ~0.4 s, so a signal sent once the first part is seen
+    # lands with ~2 s of the sweep still to run, on a machine several times faster than this one too
+    spec.write_text(SMALL.replace("duration = 0.5", "duration = 60.0").replace("[0, 2]", "[0, 1, 2]"))
     whole = run_cli("sweep", str(spec), "--out", "whole", "--workers", "1", cwd=tmp_path)
     assert whole.returncode == 3, whole.stderr  # some runs diverge (delay)
     out = tmp_path / "cut"
