@@ -62,10 +62,10 @@ def compiled_run_with_state(spec: RunSpec) -> tuple[np.ndarray, np.ndarray]:
     state, rows = s.state.copy(), problem.steps + 1
     u = np.zeros((rows, n))
     loop._loop()(s.kernel, problem.plant, problem.drive, s.constants, state, s.chain,
-                 np.zeros(max(int(s.work_size), 1)), problem.ref_coefficients, problem.commands, problem.q0,
-                 problem.qd0, problem.ts, problem.substeps, problem.q_bound, problem.noise, problem.quantum,
-                 problem.delay, True, np.zeros((rows, n)), np.zeros((rows, n)), u, np.zeros((rows, 2 * n)),
-                 np.zeros((3, n)))  # fmt: skip
+                 np.zeros(max(int(s.work_size), 1)), problem.ref_coefficients, problem.commands, np.zeros((0, 2 * n)),
+                 problem.q0, problem.qd0, problem.ts, problem.substeps, problem.q_bound, problem.noise,
+                 problem.quantum, problem.delay, True, np.zeros((rows, n)), np.zeros((rows, n)), u,
+                 np.zeros((rows, 2 * n)), np.zeros((3, n)))  # fmt: skip
     return u, state
 
 

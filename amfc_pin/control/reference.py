@@ -60,6 +60,20 @@ class ReferenceModel:
         """State one sampling period later [rad, rad/s] for r going linearly from r_now to r_next [rad]."""
         return self.a_d @ x + self.b_d0 @ r_now + self.b_d1 @ r_next
 
+    def command_for(self, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray) -> np.ndarray:
+        """The command r [rad] under which eq. (3) holds for the motion x, ẋ, ẍ: r = x + (ẍ + 2ζω ẋ)/ω².
+
+        Args:
+            x: Positions [rad], shape (..., n).
+            xd: Velocities [rad/s], the same shape.
+            xdd: Accelerations [rad/s²], the same shape.
+
+        Every controller reads the reference's acceleration as ẍ = ω²(r - x) - 2ζω ẋ (eq. 3) from the
+        state (x, ẋ) and r it is given; this r gives back ẍ at every sample, to rounding.
+        """
+        w2 = self.omega**2
+        return x + (xdd + 2.0 * self.zeta * self.omega * xd) / w2
+
     def per_joint_coefficients(self) -> np.ndarray:
         """Coefficients of the decoupled update, shape (8, n) — rows: a_pp, a_pv, a_vp, a_vv, b0_p, b1_p, b0_v, b1_v.
 
@@ -139,3 +153,57 @@ class ReferenceTrajectory:
         self._update(self.x, self.r, r_next, self._coefficients, self._x_next)
         self.x, self._x_next = self._x_next, self.x
         self.r = r_next
+
+
+class SampledReference(ReferenceTrajectory):
+    """A desired motion given as samples: the state x_k is read, not integrated; r_k comes with it.
+
+    Every controller reads (x_k, r_k) as from :class:`ReferenceTrajectory`, so each tracks the given
+    samples as it tracks the reference model's output. The model stays the controllers' design model
+    (the AMFC's A_m, B_m, the baselines' default gains ω², 2ζω).
+
+    Args:
+        model: The discretized reference model the controllers are designed with.
+        states: x_k = [positions [rad]; velocities [rad/s]], k = 0 … N, shape (N+1, 2n).
+        commands: r_k [rad], shape (N+1, n) (e.g. :meth:`ReferenceModel.command_for` of the motion).
+    """
+
+    def __init__(self, model: ReferenceModel, states: np.ndarray, commands: np.ndarray) -> None:
+        if not isinstance(model, ReferenceModel):
+            raise AmfcPinError(f"model must be a ReferenceModel, got {type(model).__name__}")
+        states = np.ascontiguousarray(states, dtype=np.float64)
+        commands = np.ascontiguousarray(commands, dtype=np.float64)
+        n = model.n
+        if states.ndim != 2 or states.shape[1] != 2 * n or states.shape[0] < 2:
+            raise AmfcPinError(f"states must have shape (N+1, {2 * n}) with N ≥ 1 for {n} joints, got {states.shape}")
+        if commands.shape != (states.shape[0], n):
+            raise AmfcPinError(f"commands must have shape ({states.shape[0]}, {n}), got {commands.shape}")
+        if not (np.all(np.isfinite(states)) and np.all(np.isfinite(commands))):
+            raise AmfcPinError("states and commands must be finite")
+        self.states = states
+        """x_k [rad, rad/s], (N+1, 2n): what the controllers track."""
+        self.commands = commands
+        """r_k [rad], (N+1, n)."""
+        super().__init__(model, self._command_at)
+
+    def _command_at(self, t: float) -> np.ndarray:
+        """The command at the sample nearest ``t`` [s], the last one past the end."""
+        k = min(max(round(t / self.model.ts), 0), self.commands.shape[0] - 1)
+        return self.commands[k].copy()
+
+    def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
+        """Start at the first sample, x_0 (the run starts the plant there); ``q0``, ``qd0`` are only checked."""
+        given = np.concatenate([np.asarray(q0, dtype=float).ravel(), np.asarray(qd0, dtype=float).ravel()])
+        if given.shape != (2 * self.model.n,):
+            raise AmfcPinError(f"the initial state needs {self.model.n} positions and velocities, got {given.size}")
+        self._k = 0
+        self.x = self.states[0].copy()
+        self.r = self.commands[0].copy()
+
+    def advance(self) -> None:
+        """Move to the next sample (the last one is held past the end, where no controller reads it)."""
+        self._k += 1
+        k = min(self._k, self.states.shape[0] - 1)
+        self._x_next[:] = self.states[k]
+        self.x, self._x_next = self._x_next, self.x
+        self.r = self.commands[k].copy()

@@ -21,7 +21,7 @@ import pinocchio
 from numba.core.dispatcher import Dispatcher
 
 from ..control.kernels import reference_update
-from ..control.reference import ReferenceTrajectory
+from ..control.reference import ReferenceTrajectory, SampledReference
 from ..control.registry import STEP_TYPES, CompiledStep
 from ..dynamics.chain import P_WIDTH, V_ROWS, V_TAU, W_WIDTH, _forward_dynamics
 from ..errors import AmfcPinError
@@ -66,16 +66,18 @@ def _fd(p: np.ndarray, d: np.ndarray, w: np.ndarray, mm: np.ndarray, v: np.ndarr
 @njit
 def _closed_loop(
     kernel: Any, plant: np.ndarray, drive: np.ndarray, constants: np.ndarray, state: np.ndarray, chain: np.ndarray,
-    work: np.ndarray, ref_coef: np.ndarray, r_all: np.ndarray, q0: np.ndarray, qd0: np.ndarray, ts: float,
+    work: np.ndarray, ref_coef: np.ndarray, r_all: np.ndarray, states: np.ndarray, q0: np.ndarray, qd0: np.ndarray,
+    ts: float,
     substeps: int, q_bound: float, noise: np.ndarray, quantum: float, delay: int, record: bool, q_out: np.ndarray,
     qd_out: np.ndarray, u_out: np.ndarray, x_out: np.ndarray, metrics: np.ndarray,
 ) -> tuple:  # fmt: skip
     """The whole run; returns (status, step, joint, saturated samples), status :data:`STATUS_OK` … ``STATUS_TORQUE``.
 
     Per sample k = 0 … N, as ``simulate``: record (q, q̇); measure (noise, quantization, delay);
-    u = kernel(measurement, x_k, r_k); stop if u is not finite; x_{k+1} = reference update; hold
-    sat(u) over ``substeps`` RK4 steps. metrics (3, n): max |x_p - q| [rad], rms (x_p - q) [rad],
-    max |u| [N·m] over the samples (true q).
+    u = kernel(measurement, x_k, r_k); stop if u is not finite; x_{k+1} = reference update (or
+    ``states[k+1]``, when ``states`` holds the N+1 reference states of a sampled reference; (0, 2n) for
+    the model's own); hold sat(u) over ``substeps`` RK4 steps. metrics (3, n): max |x_p - q| [rad],
+    rms (x_p - q) [rad], max |u| [N·m] over the samples (true q).
     """
     n = q0.shape[0]
     steps = r_all.shape[0] - 1
@@ -84,9 +86,10 @@ def _closed_loop(
     qd = qd0.copy()
     x = np.empty(2 * n)
     x_next = np.empty(2 * n)
+    sampled = states.shape[0] > 0
     for i in range(n):
-        x[i] = q0[i]
-        x[n + i] = qd0[i]
+        x[i] = states[0, i] if sampled else q0[i]
+        x[n + i] = states[0, n + i] if sampled else qd0[i]
     u = np.empty(n)
     applied = np.empty(n)
     ring = np.empty((delay + 1, 2, n))
@@ -120,7 +123,11 @@ def _closed_loop(
             saturated += 1
         if k == steps:
             break
-        reference_update(x, r, r_all[k + 1], ref_coef, x_next)
+        if sampled:
+            for i in range(2 * n):
+                x_next[i] = states[k + 1, i]
+        else:
+            reference_update(x, r, r_all[k + 1], ref_coef, x_next)
         x, x_next = x_next, x
         for _ in range(substeps):
             # the simulator's stages: (q, q̇), then the half, half and full steps of the stage before
@@ -143,7 +150,7 @@ def _closed_loop(
 def _loop() -> Callable[..., tuple]:
     """The loop's entry point for its one signature, compiled (or loaded from numba's cache) on first use."""
     f64, i64 = numba.float64, numba.int64
-    return entry_point(_closed_loop, KERNEL, MAT, MAT, MAT, MAT, MAT, VEC, MAT, MAT, VEC, VEC, f64, i64, f64,
+    return entry_point(_closed_loop, KERNEL, MAT, MAT, MAT, MAT, MAT, VEC, MAT, MAT, MAT, VEC, VEC, f64, i64, f64,
                        TENSOR, f64, i64, numba.boolean, MAT, MAT, MAT, MAT, MAT)  # fmt: skip
 
 
@@ -162,7 +169,7 @@ class LoopProblem:
         step: The controller's compiled step (its chain checked against the believed model).
         ref_coefficients: (8, n) of :meth:`ReferenceModel.per_joint_coefficients`.
         commands: r_k = r(k·Ts), k = 0 … N, shape (N+1, n) [rad].
-        q0: Initial positions [rad]; the reference model starts at [q0; q̇0].
+        q0: Initial positions [rad]; the reference model starts at [q0; q̇0] (unless ``states`` is given).
         qd0: Initial velocities [rad/s].
         ts: Sampling period [s].
         substeps: RK4 steps per sampling period.
@@ -171,6 +178,8 @@ class LoopProblem:
         delay: Measurement delay [samples].
         checks: The checks of the plant and believed chains against ``pinocchio.aba``.
         q_bound: |q| above this [rad] is a divergence.
+        states: A sampled reference's states x_k [rad, rad/s], shape (N+1, 2n), read instead of the
+            model's update (:class:`~amfc_pin.control.reference.SampledReference`); (0, 2n) for none.
     """
 
     plant: np.ndarray
@@ -187,6 +196,7 @@ class LoopProblem:
     delay: int = 0
     checks: tuple[PlantCheck, ...] = field(default=())
     q_bound: float = DEFAULT_Q_BOUND
+    states: np.ndarray | None = None
 
     @property
     def steps(self) -> int:
@@ -242,10 +252,11 @@ def run_compiled(problem: LoopProblem, record: bool = True) -> CompiledResult:
     rows = p.steps + 1 if record else 1
     q_out, qd_out, u_out, x_out = np.zeros((rows, n)), np.zeros((rows, n)), np.zeros((rows, n)), np.zeros((rows, 2 * n))
     metrics = np.zeros((3, n))
+    states = np.zeros((0, 2 * n)) if p.states is None else p.states
     status, step, joint, saturated = _loop()(
         s.kernel, p.plant, p.drive, s.constants, s.state.copy(), s.chain, np.zeros(max(int(s.work_size), 1)),
-        p.ref_coefficients, p.commands, p.q0, p.qd0, p.ts, p.substeps, p.q_bound, p.noise, p.quantum, p.delay,
-        record, q_out, qd_out, u_out, x_out, metrics,
+        p.ref_coefficients, p.commands, states, p.q0, p.qd0, p.ts, p.substeps, p.q_bound, p.noise, p.quantum,
+        p.delay, record, q_out, qd_out, u_out, x_out, metrics,
     )  # fmt: skip
     extra: dict[str, Any] = {}
     if record:
@@ -295,6 +306,7 @@ def loop_problem(
     believed: pinocchio.Model | None = None,
     name: str = "?",
     commands: np.ndarray | None = None,
+    qd0: np.ndarray | None = None,
 ) -> LoopProblem:
     """The arrays of ``simulate(model, controller, duration, q0, ts=ts, ...)`` for a controller's compiled step.
 
@@ -306,7 +318,8 @@ def loop_problem(
         step: The controller's compiled step (its registry entry's ``compiled(controller)``).
         trajectory: The reference model and command the controller was built with.
         duration: Simulated time [s].
-        q0: Initial positions [rad]; the run starts at rest.
+        q0: Initial positions [rad].
+        qd0: Initial velocities [rad/s]; None for rest.
         ts: Sampling period [s].
         substeps: RK4 steps per sampling period.
         torque_limit: Per-joint saturation [N·m]; None for none.
@@ -316,6 +329,8 @@ def loop_problem(
         name: The controller's name, for messages.
         commands: :func:`command_samples` of ``trajectory`` for this run, if the caller keeps them.
 
+    A :class:`~amfc_pin.control.reference.SampledReference` trajectory gives the loop its states too.
+
     Raises:
         AmfcPinError: if a chain fails its check, for a malformed step, or for arguments ``simulate`` would refuse.
     """
@@ -324,6 +339,9 @@ def loop_problem(
     q0 = np.ascontiguousarray(q0, dtype=np.float64).reshape(-1)
     if q0.shape != (n,):
         raise AmfcPinError(f"q0 must have {n} entries for this {n}-joint model")
+    qd0 = np.zeros(n) if qd0 is None else np.ascontiguousarray(qd0, dtype=np.float64).reshape(-1)
+    if qd0.shape != (n,):
+        raise AmfcPinError(f"qd0 must have {n} entries for this {n}-joint model")
     if drive is not None and drive.has_friction and not np.array_equal(np.asarray(model.armature), drive.armature):
         raise AmfcPinError(f"the model's armature is not drive {drive.name!r}'s; apply the drive to the model")
     plant, plant_check = checked_chain(model)
@@ -336,6 +354,11 @@ def loop_problem(
     commands = command_samples(trajectory, steps) if commands is None else commands
     if commands.shape != (steps + 1, n):
         raise AmfcPinError(f"the commands have shape {commands.shape}; this run needs ({steps + 1}, {n})")
+    states = None
+    if isinstance(trajectory, SampledReference):
+        states = trajectory.states
+        if states.shape != (steps + 1, 2 * n):
+            raise AmfcPinError(f"the sampled reference has shape {states.shape}; this run needs ({steps + 1}, {2 * n})")
     noise = np.zeros((2, steps + 1, n)) if sensor is None else np.ascontiguousarray(sensor.noise, dtype=np.float64)
     if noise.shape != (2, steps + 1, n):
         raise AmfcPinError(f"the sensor's noise has shape {noise.shape}; this run needs (2, {steps + 1}, {n})")
@@ -346,11 +369,12 @@ def loop_problem(
         ref_coefficients=np.ascontiguousarray(trajectory.model.per_joint_coefficients()),
         commands=commands,
         q0=q0,
-        qd0=np.zeros(n),
+        qd0=qd0,
         ts=float(ts),
         substeps=int(substeps),
         noise=noise,
         quantum=0.0 if sensor is None else float(sensor.quantum),
         delay=0 if sensor is None else int(sensor.delay),
         checks=checks,
+        states=states,
     )

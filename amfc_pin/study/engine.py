@@ -61,7 +61,7 @@ def compiled_step(spec: RunSpec) -> registry.CompiledStep | None:
     key = entry, repr((spec.controller, spec.command, spec.ts, spec.belief, spec.omega, spec.zeta, spec.design,
                        spec.urdf, spec.start, spec.goal, spec.model_error, spec.seed if spec.model_error else None,
                        spec.payload if spec.belief == "true" else None, spec.robot,
-                       spec.payload_frame if spec.belief == "true" else None))  # fmt: skip
+                       spec.payload_frame if spec.belief == "true" else None, repr(spec.reference)))  # fmt: skip
     if key not in _STEPS:
         if len(_STEPS) >= _STEP_CACHE:
             _STEPS.clear()
@@ -84,14 +84,16 @@ def compiled_problem(spec: RunSpec) -> LoopProblem | None:
     limit = None if spec.torque_limit is None else np.array(spec.torque_limit, dtype=float)
     believed = spec.believed() if np.shape(step.chain)[0] else None
     trajectory = spec.reference_trajectory()
-    key = repr((spec.robot, spec.command, spec.start, spec.goal, spec.ts, spec.steps))
+    key = repr((spec.robot, spec.command, spec.start, spec.goal, spec.ts, spec.steps, spec.reference, spec.omega,
+                spec.zeta))  # fmt: skip
     if key not in _COMMANDS:
         if len(_COMMANDS) >= _STEP_CACHE:
             _COMMANDS.clear()
         _COMMANDS[key] = command_samples(trajectory, spec.steps)
-    return loop_problem(plant, step, trajectory, spec.duration, spec.motion().start, spec.ts,
-                        spec.resolved_substeps(plant, drive), limit, drive, spec.sensor(plant.nv), believed,
-                        spec.controller, _COMMANDS[key])  # fmt: skip
+    q0, qd0 = spec.initial_state()
+    return loop_problem(plant, step, trajectory, spec.duration, q0, spec.ts, spec.resolved_substeps(plant, drive),
+                        limit, drive, spec.sensor(plant.nv), believed, spec.controller, _COMMANDS[key],
+                        qd0)  # fmt: skip
 
 
 def _from_compiled(result: CompiledResult, ts: float) -> Outcome:

@@ -19,6 +19,7 @@ from .engine import ENGINES, compiled_problem
 from .paper_study import Cell, TrackingRow, tracking_rows
 from .spec import JointMetrics, RunSpec, joint_metrics
 from .spec import run as run_pinocchio
+from .trajectory import Trajectory
 
 if TYPE_CHECKING:
     import pandas
@@ -41,8 +42,9 @@ class RunResult:
         t: Sample times, shape (N+1,) [s].
         q: Joint positions, shape (N+1, n) [rad].
         qd: Joint velocities, shape (N+1, n) [rad/s].
-        x: The reference model's positions, shape (N+1, n) [rad].
-        xd: The reference model's velocities, shape (N+1, n) [rad/s].
+        x: The reference model's positions, shape (N+1, n) [rad]; with ``spec.reference``, its samples.
+        xd: The reference model's velocities, shape (N+1, n) [rad/s]; with ``spec.reference``, its
+            (given or derived) velocities.
         u: The commanded torque, shape (N+1, n) [N·m].
         u_applied: The torque applied to the plant (``u`` saturated at the spec's torque limit),
             shape (N+1, n) [N·m].
@@ -274,6 +276,28 @@ class RunResult:
         if self.diverged:
             frame.attrs.update(diverged_time_s=self.diverged_time, diverged_joint=self.diverged_joint)
         return frame
+
+    def trajectory(self) -> Trajectory:
+        """The motion this run tracked, as a :class:`~amfc_pin.study.trajectory.Trajectory` of t, x, ẋ and ẍ.
+
+        ẍ [rad/s²] is the reference's own: for a run with a ``reference``, its (given or derived) ẍ;
+        otherwise the reference model's at each sample, ẍ = ω²(r - x) - 2ζω ẋ (eq. 3) from the logged
+        command r. ``spec.replace(reference=result.trajectory())`` runs it again as a user's trajectory.
+
+        Raises:
+            AmfcPinError: if the run diverged (its samples stop short) or logs no command r.
+        """
+        if self.diverged:
+            raise AmfcPinError("a diverged run's reference stops at the divergence; trajectory() needs a finished run")
+        if self.spec.reference is not None:
+            _, xdd = self.spec.reference.derivatives(float(self.spec.ts))
+        else:
+            command = self.logs.get("r")
+            if not isinstance(command, np.ndarray) or command.shape != self.x.shape:
+                raise AmfcPinError(f"controller {self.spec.controller!r} logs no command r; trajectory() needs it")
+            model = self.spec.reference_trajectory().model
+            xdd = model.omega**2 * (command - self.x) - 2.0 * model.zeta * model.omega * self.xd
+        return Trajectory(self.t, self.x, self.xd, xdd, name=self.spec.motion_label)
 
     def plot(self, joints: list[int] | None = None) -> Figure:
         """A figure of the run (:func:`amfc_pin.study.run_plot.plot_run`): angles, error, torques.

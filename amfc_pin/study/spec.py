@@ -18,7 +18,7 @@ import pinocchio
 from ..control import registry
 from ..control.base import Controller
 from ..control.motion import Command, paper_command
-from ..control.reference import ReferenceModel, ReferenceTrajectory
+from ..control.reference import ReferenceModel, ReferenceTrajectory, SampledReference
 from ..errors import AmfcPinError
 from ..paper import COMMANDS, OMEGA, TYPICAL_POSE_DEG, ZETA
 from ..plant.arms import DEFAULT_MOTION_SEED, Robot, cached_robot, check_frame, point_to_point, with_payload
@@ -28,7 +28,8 @@ from ..plant.drive import DRIVES, Drive
 from ..plant.drive import drive as make_drive
 from ..plant.puma600 import load_puma600
 from ..plant.simulator import DEFAULT_TS, MAX_RK4_STEPS, MAX_SAMPLES, MAX_SUBSTEPS, SimulationResult, simulate
-from ..validate import choice, finite_number, integer, whole_periods
+from ..validate import choice, finite_number, integer, short, whole_periods
+from .trajectory import Trajectory
 
 DEFAULT_DURATION = 4.0  # [s] run length per command (our choice; the paper leaves it open)
 BELIEFS = ("unloaded", "true")
@@ -45,7 +46,8 @@ class RunSpec:
         command: The motion: ``step`` or ``ramp``, the paper's command between its poses.
         payload: True payload at the wrist centre [kg]; only the plant knows it.
         ts: Sampling period [s].
-        duration: Run length [s], a whole number of sampling periods.
+        duration: Run length [s], a whole number of sampling periods; None for 4 s, or with a
+            ``reference`` for its length (N·Ts), the only one accepted then.
         belief: The model the controller is given: ``unloaded`` (default) or ``true`` (payload included).
         omega: Reference-model ω [rad/s]; None for the paper's (3 step, 5 ramp).
         zeta: Reference-model ζ [-].
@@ -77,13 +79,22 @@ class RunSpec:
         delay: Measurement delay [samples], ≥ 0: the law at sample k gets the sample k - delay.
         model_error: Relative error ε [-] of the believed model's inertial parameters (each link's
             mass, first moments and inertia), 0 ≤ ε ≤ 0.9; 0 for none.
+        reference: A user's trajectory (:class:`~amfc_pin.study.trajectory.Trajectory`) in place of the
+            command: sampled at this run's ``ts`` from t = 0, one column per joint of ``robot``, inside
+            its joint limits. The run lasts as long, starts the plant on the reference at (x_0, ẋ_0), and
+            every controller tracks x_k: it is given the state (x_k, ẋ_k) and the command
+            r_k = x_k + (ẍ_k + 2ζω ẋ_k)/ω² (:meth:`~amfc_pin.control.reference.ReferenceModel.command_for`),
+            under which eq. (3) holds at every sample. ẋ and ẍ not given are derived by second-order
+            differences (:meth:`~amfc_pin.study.trajectory.Trajectory.derivatives`). ``command`` stays
+            ``step`` and ``start``, ``goal`` None; ``omega`` and ``zeta`` set the reference model the
+            controllers are designed with (the step's ω = 3 rad/s by default). None for the command.
     """
 
     controller: str
     command: str = "step"
     payload: float = 0.0
     ts: float = DEFAULT_TS
-    duration: float = DEFAULT_DURATION
+    duration: float | None = None
     belief: str = "unloaded"
     omega: float | None = None
     zeta: float = ZETA
@@ -102,12 +113,14 @@ class RunSpec:
     delay: int = 0
     model_error: float = 0.0
     payload_frame: str | None = None
+    reference: Trajectory | None = None
 
     def __post_init__(self) -> None:
         entry = registry.get(self.controller)
         choice(self.command, "command", COMMANDS)
         choice(self.belief, "belief (believed model)", BELIEFS)
         arm = self.arm
+        self._check_reference(arm)
         if self.robot != PUMA:
             if self.urdf is not None:
                 raise AmfcPinError("urdf is another PUMA 600 URDF; give another arm's URDF as the robot instead")
@@ -164,10 +177,50 @@ class RunSpec:
         if self.substeps is not None and steps * self.substeps > MAX_RK4_STEPS:
             raise AmfcPinError(f"substeps {self.substeps} × {steps:,} samples is more than {MAX_RK4_STEPS:,} RK4 steps")
 
+    def _check_reference(self, arm: Robot) -> None:
+        """Check ``reference`` against the run (Ts, joints, limits) and resolve ``duration`` from it."""
+        reference = self.reference
+        if reference is None:
+            if self.duration is None:
+                object.__setattr__(self, "duration", DEFAULT_DURATION)
+            return
+        if not isinstance(reference, Trajectory):
+            raise AmfcPinError(f"reference must be an amfc_pin.Trajectory(t, x, xd=None, xdd=None) or None, got"
+                               f" {type(reference).__name__}")  # fmt: skip
+        if self.command != "step":
+            raise AmfcPinError(f"command {self.command!r}: a reference replaces the command; leave command 'step'")
+        for name in ("start", "goal"):
+            if getattr(self, name) is not None:
+                raise AmfcPinError(f"{name}: a reference starts and ends where its samples do; leave {name} None")
+        if reference.n != arm.n:
+            raise AmfcPinError(f"reference: {reference.n} joints; robot {self.robot!r} has {arm.n}: one column per"
+                               " joint is accepted")  # fmt: skip
+        finite_number(self.ts, "Ts [s]", minimum=0.0, strict=True, exact=True)
+        reference.check_sampling(float(self.ts))
+        reference.check_limits(*arm.limits, arm.name)
+        length = (reference.samples - 1) * float(self.ts)
+        if self.duration is None:
+            object.__setattr__(self, "duration", length)
+        elif abs(finite_number(self.duration, "duration [s]") - length) > 1e-9 * length:
+            raise AmfcPinError(f"duration {short(self.duration)}: the run lasts as long as its reference,"
+                               f" {length:g} s ({reference.samples - 1:,} periods); leave duration None")  # fmt: skip
+
     @property
     def arm(self) -> Robot:
         """The robot (loaded once per process and name)."""
         return cached_robot(self.robot)
+
+    @property
+    def motion_label(self) -> str:
+        """What the run tracks, as tables name it: ``step``, ``ramp`` or ``trajectory:NAME``."""
+        return self.command if self.reference is None else self.reference.label
+
+    def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The plant's state at t = 0 [rad, rad/s]: at rest at the motion's start, or on the reference (x_0, ẋ_0)."""
+        if self.reference is None:
+            return self.motion().start, np.zeros(self.arm.n)
+        xd, _ = self.reference.derivatives(float(self.ts))
+        return self.reference.x[0].copy(), xd[0].copy()
 
     @property
     def resolved_design(self) -> Any:
@@ -180,7 +233,13 @@ class RunSpec:
         return OMEGA[self.command] if self.omega is None else float(self.omega)
 
     def motion(self) -> Command:
-        """The command r(t) of this run: ``command`` from ``start`` to ``goal`` (the paper's poses by default)."""
+        """The command r(t) of this run: ``command`` from ``start`` to ``goal`` (the paper's poses by default).
+
+        Raises:
+            AmfcPinError: for a run with a ``reference``, which has no such command.
+        """
+        if self.reference is not None:
+            raise AmfcPinError("a run with a reference has no step or ramp command; see initial_state()")
         if self.robot == PUMA:
             paper = paper_command(self.command)
             default_start, default_goal = paper.start, paper.goal
@@ -191,9 +250,17 @@ class RunSpec:
         return Command(self.command, start, goal)
 
     def reference_trajectory(self) -> ReferenceTrajectory:
-        """The run's desired motion: its reference model (built once per process and settings) and command."""
-        return ReferenceTrajectory(_reference_model(float(self.zeta), self.resolved_omega, float(self.ts), self.arm.n),
-                                   self.motion())  # fmt: skip
+        """The run's desired motion: its reference model (built once per process and settings) and command.
+
+        With a ``reference``, a :class:`~amfc_pin.control.reference.SampledReference`: the state
+        (x_k, ẋ_k) as given or derived, the command r_k under which eq. (3) gives ẍ_k.
+        """
+        model = _reference_model(float(self.zeta), self.resolved_omega, float(self.ts), self.arm.n)
+        if self.reference is None:
+            return ReferenceTrajectory(model, self.motion())
+        x = self.reference.x
+        xd, xdd = self.reference.derivatives(float(self.ts))
+        return SampledReference(model, np.hstack([x, xd]), model.command_for(x, xd, xdd))
 
     def plant(self) -> tuple[pinocchio.Model, Drive]:
         """The true plant: the arm with its payload and the drive's rotor inertia, and the drive."""
@@ -222,7 +289,7 @@ class RunSpec:
         slope = np.asarray(drive.viscous) + np.maximum(drive.coulomb_positive, drive.coulomb_negative) / (
             drive.velocity_scale
         )
-        inertia = np.diag(pinocchio.crba(plant, plant.createData(), self.motion().start))
+        inertia = np.diag(pinocchio.crba(plant, plant.createData(), self.initial_state()[0]))
         rate = float(np.max(slope / inertia))
         return max(1, math.ceil(self.ts * rate / FRICTION_STEP_BOUND))
 
@@ -237,7 +304,9 @@ class RunSpec:
                       int(self.delay), int(self.seed))  # fmt: skip
 
     def replace(self, **changes: Any) -> RunSpec:
-        """A copy with ``changes``, checked again."""
+        """A copy with ``changes``, checked again (a new ``reference`` brings its own duration)."""
+        if "reference" in changes and "duration" not in changes:
+            changes["duration"] = None
         return dataclasses.replace(self, **changes)
 
 
@@ -332,12 +401,13 @@ def inertia_ratios(believed: pinocchio.Model, pose: np.ndarray) -> np.ndarray:
 
 
 def run(spec: RunSpec) -> SimulationResult:
-    """Simulate ``spec`` on its arm carrying ``spec.payload``, from the motion's start at rest."""
+    """Simulate ``spec`` on its arm carrying ``spec.payload``, from :meth:`RunSpec.initial_state`."""
     _require_spec(spec)
     controller = build_controller(spec)
     plant, drive = spec.plant()
     limit = None if spec.torque_limit is None else np.array(spec.torque_limit)
-    return simulate(plant, controller, spec.duration, spec.motion().start, ts=spec.ts,
+    q0, qd0 = spec.initial_state()
+    return simulate(plant, controller, spec.duration, q0, qd0, ts=spec.ts,
                     substeps=spec.resolved_substeps(plant, drive), torque_limit=limit, drive=drive,
                     sensor=spec.sensor(plant.nv))  # fmt: skip
 
