@@ -27,6 +27,7 @@ __all__ = [
     "SlotineLiController",
     "SweepResult",
     "TrackingGains",
+    "Trajectory",
     "compare",
     "controllers",
     "evaluate",
@@ -59,6 +60,7 @@ _WHERE = {
     "puma600_urdf_path": "plant.puma600",
     "RunSpec": "study.spec",
     "RunResult": "study.result",
+    "Trajectory": "study.trajectory",
     "run": "study.result",
     "ControllerInfo": "study.api",
     "Evaluation": "study.api",
@@ -98,6 +100,7 @@ if TYPE_CHECKING:
     )
     from .study.result import RunResult, run
     from .study.spec import RunSpec
+    from .study.trajectory import Trajectory
 
 
 def __dir__() -> list[str]:

@@ -18,7 +18,7 @@ import numpy as np
 from .. import signals
 from ..control import registry
 from ..errors import AmfcPinError, ExitCode, SimulationDiverged
-from ..paper import COMMANDS, LOADS_KG
+from ..paper import COMMANDS, LOADS_KG, OMEGA, ZETA
 from ..plant.simulator import DEFAULT_TS
 from ..report.files import SERIES_FLOAT_FORMAT, prepare_outputs, protected, write_csv
 from ..report.progress import Progress
@@ -299,6 +299,52 @@ def _add_robot_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--goal", type=_pose, default=None, metavar="DEG,…", help="goal pose [deg], one per joint")
 
 
+TRAJECTORY_CONFLICTS = (("command", "--command"), ("omega", "--omega"), ("zeta", "--zeta"), ("start", "--start"),
+                        ("goal", "--goal"), ("duration", "--duration"))  # fmt: skip
+"""(dest, flag) of the options a --trajectory replaces: it is the motion, and its length is the run's."""
+
+
+def _add_trajectory_option(p: argparse.ArgumentParser) -> None:
+    """--trajectory FILE.csv (simulate, compare): a user's trajectory instead of the step or ramp command."""
+    from ..study.trajectory import MAX_TRAJECTORY_SAMPLES, MIN_SAMPLES, TIME_TOLERANCE
+
+    replaced = ", ".join(flag for _, flag in TRAJECTORY_CONFLICTS)
+    p.add_argument("--trajectory", default=None, metavar="FILE.csv",
+                   help="track this trajectory instead of a command: a CSV with the header t,q1,…,qn [s, rad] and"
+                        " optionally qd1,…,qdn [rad/s] and qdd1,…,qddn [rad/s²] (derived by second-order differences"
+                        f" when absent), one row per sample at t = k·Ts from 0 (to {TIME_TOLERANCE:g} Ts),"
+                        f" {MIN_SAMPLES} to {MAX_TRAJECTORY_SAMPLES:,} rows, finite, inside the joint limits"
+                        f" (docs/csv.md). The run lasts as long, from the first sample; its reference model is the"
+                        f" step's (ω = {OMEGA['step']:g} rad/s, ζ = {ZETA:g}). Not with {replaced}")  # fmt: skip
+    p.set_defaults(duration=None, zeta=None)  # not given: the trajectory's length, the paper's ζ (refused with it)
+
+
+def _read_trajectory(args: argparse.Namespace) -> None:
+    """``args.reference`` from --trajectory (None without it), refusing the options it replaces."""
+    path = getattr(args, "trajectory", None)
+    args.reference = None
+    if path is None:
+        args.command = "step" if args.command is None else args.command
+        return
+    given = [flag for dest, flag in TRAJECTORY_CONFLICTS if getattr(args, dest, None) is not None]
+    if given:
+        model = f"ω = {OMEGA['step']:g} rad/s, ζ = {ZETA:g}"
+        raise AmfcPinError(f"--trajectory is the motion and sets the run's length; drop {', '.join(given)} (with a"
+                           f" trajectory the reference model is the step's, {model})")  # fmt: skip
+    from ..study.trajectory import Trajectory
+
+    args.command = "step"
+    try:
+        args.reference = Trajectory.from_csv(path)
+    except AmfcPinError as exc:
+        raise AmfcPinError(_trajectory_message(str(exc), path)) from None
+
+
+def _trajectory_message(message: str, path: str) -> str:
+    """A reference's message as the CLI names it: ``--trajectory FILE: ...``."""
+    return f"--trajectory {path}: {message.removeprefix('reference: ')}"
+
+
 def _base_spec(args: argparse.Namespace) -> RunSpec:
     """The settings every run of the command shares, checked (controller and motion are placeholders)."""
     choice(args.belief, "believed model (--belief)", BELIEFS)
@@ -320,10 +366,17 @@ def _base_spec(args: argparse.Namespace) -> RunSpec:
         if pose is not None and len(pose) != n:
             raise AmfcPinError(f"--{flag} takes one angle per joint [deg], {n} for {robot}; got {len(pose)}")
     limit = _resolve_torque_limit(getattr(args, "torque_limit", None), robot)
-    return RunSpec(registry.names()[0], ts=args.ts, duration=args.duration, belief=args.belief, omega=args.omega,
-                   zeta=args.zeta, urdf=args.urdf, torque_limit=limit, drive=drive, robot=robot,
-                   payload_frame=getattr(args, "payload_frame", None), start=getattr(args, "start", None),
-                   goal=getattr(args, "goal", None))  # fmt: skip
+    reference = getattr(args, "reference", None)
+    try:
+        return RunSpec(registry.names()[0], ts=args.ts, duration=args.duration, belief=args.belief, omega=args.omega,
+                       zeta=ZETA if args.zeta is None else args.zeta, urdf=args.urdf, torque_limit=limit, drive=drive,
+                       robot=robot, payload_frame=getattr(args, "payload_frame", None),
+                       start=getattr(args, "start", None), goal=getattr(args, "goal", None),
+                       reference=reference)  # fmt: skip
+    except AmfcPinError as exc:
+        if reference is None or not str(exc).startswith("reference: "):
+            raise
+        raise AmfcPinError(_trajectory_message(str(exc), args.trajectory)) from None
 
 
 def _arm_joints(robot: str) -> int:
@@ -453,18 +506,19 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help=commands.COMMANDS["simulate"])
     p.add_argument("--controller", "--controllers", dest="controller", default="amfc",
                    help=f"one of {', '.join(registry.names())} (amfc); simulate runs one")  # fmt: skip
-    p.add_argument("--command", default="step", help="step|ramp (step)")
+    p.add_argument("--command", default=None, help="step|ramp (step)")
     p.add_argument("--payload", type=_number("payload [kg]", 0.0), default=0.0, help="true payload [kg] (0)")
     p.add_argument("--csv", default=None, help="write the time series to this CSV")
     p.add_argument("--plot", default=None, help="write a PNG of the run")
     _add_run_options(p)
     _add_robot_options(p)
+    _add_trajectory_option(p)
 
     p = sub.add_parser("compare", help=commands.COMMANDS["compare"])
     p.add_argument("--controllers", "--controller", dest="controllers", type=_controller_list,
                    default=list(registry.names()), help=f"comma-separated ({','.join(registry.names())})")  # fmt: skip
     _add_designs_option(p, "default", "default: default")
-    p.add_argument("--command", default="step", help="step|ramp (step)")
+    p.add_argument("--command", default=None, help="step|ramp (step)")
     p.add_argument("--payloads", type=_number_list("payload [kg]"), default=None,
                    help="comma-separated [kg] (0,2.5,5 on the PUMA; 0, half and all of another arm's rated"
                         " payload, or 0)")  # fmt: skip
@@ -472,6 +526,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_executor_options(p)
     _add_run_options(p)
     _add_robot_options(p)
+    _add_trajectory_option(p)
 
     p = sub.add_parser("opcount", help=commands.COMMANDS["opcount"])
     p.add_argument("--robots", type=_robot_list, default=None,
@@ -678,6 +733,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                                " compare runs several")  # fmt: skip
         args.controller = given[0]
     choice(args.controller, "controller", registry.names())
+    _read_trajectory(args)
     choice(args.command, "command", COMMANDS)
     (spec,) = _specs(args, [(args.controller, args.command, args.payload)])
     prepare_outputs([("--csv", args.csv), ("--plot", args.plot)], _inputs(args))
@@ -691,7 +747,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             print(f"amfc-pin: {spec.controller} at payload {spec.payload:g} kg: {exc}", file=sys.stderr)
             return ExitCode.DIVERGED
     limit_text = _limit_text(spec, getattr(args, "torque_limit", None))
-    print(f"{spec.controller}, {spec.command} command, payload {spec.payload:g} kg (unknown to the controller"
+    print(f"{spec.controller}, {_motion_text(spec)}, payload {spec.payload:g} kg (unknown to the controller"
           f"{'' if spec.belief == 'unloaded' else '; controller told the true model'}),"
           f" Ts = {spec.ts * 1e3:g} ms, {spec.duration:g} s" + _arm_text(spec))  # fmt: skip
     _print_saturation(spec, result, limit_text)
@@ -703,17 +759,31 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if args.plot is not None:
         from ..report.figures import run_figure
 
-        title = f"{spec.controller}, {spec.command}, payload {spec.payload:g} kg"
+        motion = spec.command if spec.reference is None else f"trajectory {spec.reference.name}"
+        title = f"{spec.controller}, {motion}, payload {spec.payload:g} kg"
         if spec.robot != "puma600":
             title += f", {spec.robot}"
         title += f"; drive {spec.drive}, torque limit {limit_text}"
         limit = None if spec.torque_limit is None else np.asarray(spec.torque_limit, dtype=float)
         mark = None if diverged is None else (diverged.time, diverged.joint)
-        print(f"wrote {run_figure(result, title, args.plot, torque_limit=limit, diverged=mark)}")
+        what = "reference model x" if spec.reference is None else f"trajectory x ({spec.reference.name})"
+        print(f"wrote {run_figure(result, title, args.plot, torque_limit=limit, diverged=mark, reference=what)}")
     if diverged is not None:
         print(f"amfc-pin: {spec.controller} at payload {spec.payload:g} kg: {diverged}", file=sys.stderr)
         return ExitCode.DIVERGED
     return 0
+
+
+def _motion_text(spec: RunSpec) -> str:
+    """The motion as the summary names it: ``step command``, or the trajectory, its samples and what was derived."""
+    reference = spec.reference
+    if reference is None:
+        return f"{spec.command} command"
+    derived = {"xd": "q̇", "xdd": "q̈"}
+    text = f"trajectory {reference.name} ({reference.samples:,} samples"
+    if reference.derived:
+        text += f"; {' and '.join(derived[d] for d in reference.derived)} derived by second-order differences"
+    return text + ")"
 
 
 def _limit_text(spec: RunSpec, given: object) -> str:
@@ -771,6 +841,8 @@ def _arm_text(spec: RunSpec) -> str:
     """On another arm than the PUMA: its name and the motion [deg] (the PUMA's line stays the paper's)."""
     if spec.robot == "puma600":
         return ""
+    if spec.reference is not None:
+        return f", on {spec.robot} ({spec.arm.n} joints)"
     import numpy as np
 
     motion = spec.motion()
@@ -782,6 +854,7 @@ def _arm_text(spec: RunSpec) -> str:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
+    _read_trajectory(args)
     choice(args.command, "command", COMMANDS)
     _check_robot(args.robot)
     payloads = _default_payloads(args.robot) if args.payloads is None else args.payloads
@@ -814,7 +887,7 @@ def _inputs(args: argparse.Namespace) -> list[tuple[str, str | None]]:
     robot = getattr(args, "robot", None)
     spec = getattr(args, "spec", None)
     designs = getattr(args, "designs", None)
-    return [("--urdf", getattr(args, "urdf", None)),
+    return [("--urdf", getattr(args, "urdf", None)), ("--trajectory", getattr(args, "trajectory", None)),
             *([("--designs", designs)] if designs is not None and designs not in ("default", "tuned") else []),
             *([("--robot", robot)] if robot and is_path(robot) else []),
             *(("--robots", name) for name in getattr(args, "robots", None) or [] if is_path(name)),

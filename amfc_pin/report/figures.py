@@ -84,6 +84,7 @@ def build_run_figure(
     title: str,
     torque_limit: np.ndarray | None = None,
     diverged: tuple[float, int] | None = None,
+    reference: str = "reference model x",
 ) -> Figure:
     """One run, every joint: reference and response [deg], error [deg], commanded and applied torque [N·m].
 
@@ -97,6 +98,7 @@ def build_run_figure(
         title: The figure's title (the run's conditions: controller, payload, drive, limit).
         torque_limit: Per-joint limit [N·m], shape (n,); None for none.
         diverged: (time [s], 1-based joint) of the divergence; None for a run that finished.
+        reference: What x is, for the legend and the panel's title (e.g. ``trajectory x (walk.csv)``).
     """
     from matplotlib.lines import Line2D
 
@@ -119,10 +121,10 @@ def build_run_figure(
             for ax in axes[2:]:
                 for sign in (1.0, -1.0):
                     ax.axhline(sign * float(torque_limit[i]), color=color, lw=0.9, ls="-.", alpha=0.8)
-    styles = [Line2D([], [], color="black", lw=1.6, ls=(0, (5, 3)), label="reference model x"),
+    styles = [Line2D([], [], color="black", lw=1.6, ls=(0, (5, 3)), label=reference),
               Line2D([], [], color="black", lw=1.0, label="response q")]  # fmt: skip
     axes[0].legend(handles=joints + styles, **outside)
-    axes[0].set(ylabel="angle [deg]", title="reference model x (dashed) and response q (solid)")
+    axes[0].set(ylabel="angle [deg]", title=f"{reference} (dashed) and response q (solid)")
     axes[1].set(ylabel="error x - q [deg]")
     axes[1].legend(handles=joints, **outside)
     limit_line = [Line2D([], [], color="black", lw=0.9, ls="-.", label="limit ±τ_max")]
@@ -156,9 +158,10 @@ def run_figure(
     path: str | Path,
     torque_limit: np.ndarray | None = None,
     diverged: tuple[float, int] | None = None,
+    reference: str = "reference model x",
 ) -> Path:
     """Write :func:`build_run_figure` as a PNG, atomically; returns its path."""
-    return save_figure(build_run_figure(result, title, torque_limit, diverged), path)
+    return save_figure(build_run_figure(result, title, torque_limit, diverged, reference), path)
 
 
 def build_payload_figure(estimates: dict[float, PayloadEstimate], title: str) -> Figure:

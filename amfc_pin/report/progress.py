@@ -39,7 +39,8 @@ class Progress:
             return
         desc = what
         if hasattr(what, "controller"):
-            desc = f"{what.controller} {what.command} {what.payload:g} kg"  # type: ignore[attr-defined]
+            motion = getattr(what, "motion_label", getattr(what, "command", ""))
+            desc = f"{what.controller} {motion} {what.payload:g} kg"  # type: ignore[attr-defined]
         now = time.perf_counter()
         elapsed = now - self.start
         if self.tty:

@@ -27,7 +27,7 @@ class TrackingRow:
 
     Attributes:
         controller: Registered controller name.
-        command: ``step`` or ``ramp``.
+        command: ``step`` or ``ramp``; a user's trajectory is ``trajectory:NAME``.
         payload_kg: True payload [kg], never told to the controller.
         joint: 1-based joint index.
         max_error_deg: max_k |x_i - q_i| [deg]; None if the run diverged.
@@ -241,13 +241,14 @@ def tracking_rows(cells: Iterable[Cell]) -> list[TrackingRow]:
         spec = cell.spec
         design = design_text(spec)
         design_fields = spec.resolved_design.report_fields() if hasattr(spec.resolved_design, "report_fields") else {}
-        paper_motion = spec.controller == AMFC and spec.robot == "puma600" and spec.start is None and spec.goal is None
+        paper_motion = (spec.controller == AMFC and spec.robot == "puma600" and spec.start is None and spec.goal is None
+                        and spec.reference is None)  # fmt: skip
         for joint, m in enumerate(cell.metrics or [None] * spec.arm.n, start=1):
             paper = paper_max_error(spec.command, spec.payload, joint) if paper_motion else None
             rows.append(
                 TrackingRow(
                     controller=spec.controller,
-                    command=spec.command,
+                    command=spec.motion_label,
                     payload_kg=float(spec.payload),
                     joint=joint,
                     max_error_deg=None if m is None else m.max_error_deg,
@@ -318,10 +319,11 @@ def format_paper_table(title: str, rows: list[tuple[object, ...]]) -> str:
 
 
 def format_tracking(rows: list[TrackingRow]) -> str:
-    """tracking.csv rows as an aligned text table."""
-    header = f"{'controller':<16}{'command':<8}{'model':<10}{'load':>6}{'joint':>6}{'max err':>10}{'rms err':>10}"
+    """tracking.csv rows as an aligned text table (the command column as wide as its longest, a trajectory's name)."""
+    cw = max([8] + [len(r.command) + 2 for r in rows])
+    header = f"{'controller':<16}{'command':<{cw}}{'model':<10}{'load':>6}{'joint':>6}{'max err':>10}{'rms err':>10}"
     header += f"{'max |u|':>10}{'paper':>8}  status"
-    units = f"{'':<16}{'':<8}{'':<10}{'[kg]':>6}{'':>6}{'[deg]':>10}{'[deg]':>10}{'[N·m]':>10}{'[deg]':>8}"
+    units = f"{'':<16}{'':<{cw}}{'':<10}{'[kg]':>6}{'':>6}{'[deg]':>10}{'[deg]':>10}{'[N·m]':>10}{'[deg]':>8}"
     lines = [header, units]
 
     def num(v: object, width: int, digits: int) -> str:
@@ -329,7 +331,7 @@ def format_tracking(rows: list[TrackingRow]) -> str:
 
     for r in rows:
         lines.append(
-            f"{r.controller:<16}{r.command:<8}{r.believed_model:<10}{r.payload_kg:>6g}{r.joint:>6}"
+            f"{r.controller:<16}{r.command:<{cw}}{r.believed_model:<10}{r.payload_kg:>6g}{r.joint:>6}"
             f"{num(r.max_error_deg, 10, 4)}{num(r.rms_error_deg, 10, 4)}{num(r.max_abs_torque_nm, 10, 1)}"
             f"{num(r.paper_max_error_deg, 8, 3)}  {r.status}"
         )

@@ -19,7 +19,8 @@ if TYPE_CHECKING:
 def plot_run(result: Any, joints: list[int] | None = None) -> Figure:
     """Three panels of ``result`` against time [s], one colour per joint.
 
-    (1) reference model x (thick, pale) and response q (thin) [deg]; (2) error x - q [deg];
+    (1) reference model x (a user's trajectory: its samples) (thick, pale) and response q (thin) [deg];
+    (2) error x - q [deg];
     (3) commanded u (dashed) and applied torque (solid) [N·m], with the torque limits as dotted lines.
     The title names the controller, robot, drive, limit and engine; a divergence is marked by a
     vertical line at its time and named in the title.
@@ -55,7 +56,8 @@ def plot_run(result: Any, joints: list[int] | None = None) -> Figure:
         if limit is not None:
             for sign in (1.0, -1.0):
                 torque.axhline(sign * limit[i], color=color, lw=0.8, ls=":")
-    angle.set(ylabel="angle [deg]", title="reference model x (thick) and response q (thin)")
+    what = "reference model x" if spec.reference is None else f"trajectory x ({spec.reference.name or 'given'})"
+    angle.set(ylabel="angle [deg]", title=f"{what} (thick) and response q (thin)")
     error.set(ylabel="error x - q [deg]")
     shown = "commanded u (dashed), applied (solid)" + (", limits (dotted)" if limit is not None else "")
     torque.set(ylabel="torque [N·m]", xlabel="time [s]", title=shown)
@@ -65,7 +67,8 @@ def plot_run(result: Any, joints: list[int] | None = None) -> Figure:
         if result.diverged and result.diverged_time is not None:
             ax.axvline(result.diverged_time, color="black", lw=1.0, ls="-.")
     limit_text = "no limit" if limit is None else "limit " + ", ".join(f"{v:g}" for v in limit) + " N·m"
-    title = f"{spec.controller} on {spec.robot}, {spec.command}, {spec.payload:g} kg, drive {spec.drive}, {limit_text}"
+    title = f"{spec.controller} on {spec.robot}, {spec.motion_label}, {spec.payload:g} kg, drive {spec.drive}"
+    title += f", {limit_text}"
     title += f" ({result.engine})"
     if result.diverged:
         title += f"\ndiverged at t = {result.diverged_time:.4f} s, joint {result.diverged_joint}"
