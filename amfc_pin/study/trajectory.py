@@ -24,8 +24,8 @@ from ..validate import short
 TIME_TOLERANCE = 1e-6
 """|t_k - k·Ts| above this share of Ts is refused [-]: 1 ns at 1 ms. Times k·Ts written to full precision
 (``repr``, ``%.17g``) or as exact decimals pass; a jittered or dropped sample, or another period, does not."""
-MIN_SAMPLES = 3
-"""The fewest samples accepted: the second-order differences that derive ẋ and ẍ need three."""
+MIN_SAMPLES = 4
+"""The fewest samples accepted: the second-order one-sided second difference at each end needs four."""
 MAX_TRAJECTORY_SAMPLES = MAX_SAMPLES + 1
 """The most samples accepted: a run of at most :data:`~amfc_pin.plant.simulator.MAX_SAMPLES` periods."""
 GROUPS = (("q", "x", "position [rad]"), ("qd", "xd", "velocity [rad/s]"), ("qdd", "xdd", "acceleration [rad/s²]"))
@@ -37,10 +37,25 @@ def derivative(values: np.ndarray, ts: float) -> np.ndarray:
     """d/dt of samples at spacing ``ts`` [s], along the first axis: numpy's ``gradient(values, ts, edge_order=2)``.
 
     Central differences (v_{k+1} - v_{k-1}) / (2 Ts) inside, the second-order one-sided
-    (∓3 v_0 ± 4 v_1 ∓ v_2) / (2 Ts) at the two ends: exact for a quadratic, an error of O(Ts²) for a
-    smooth motion.
+    (-3 v_0 + 4 v_1 - v_2) / (2 Ts) and its mirror at the ends: exact for a quadratic, an error of at
+    most Ts²/3 · max|v‴| for a smooth motion (Ts²/6 inside).
     """
     return np.gradient(values, ts, axis=0, edge_order=2)
+
+
+def second_derivative(values: np.ndarray, ts: float) -> np.ndarray:
+    """d²/dt² of samples at spacing ``ts`` [s], along the first axis, by second-order differences.
+
+    (v_{k+1} - 2 v_k + v_{k-1}) / Ts² inside, the one-sided (2 v_0 - 5 v_1 + 4 v_2 - v_3) / Ts² and its
+    mirror at the ends: exact for a cubic, an error of at most 11/12 Ts² · max|v⁗| (Ts²/12 inside).
+    (:func:`derivative` applied twice would lose an order at the ends.)
+    """
+    v = np.asarray(values, dtype=float)
+    out = np.empty_like(v)
+    out[1:-1] = (v[2:] - 2.0 * v[1:-1] + v[:-2]) / ts**2
+    out[0] = (2.0 * v[0] - 5.0 * v[1] + 4.0 * v[2] - v[3]) / ts**2
+    out[-1] = (2.0 * v[-1] - 5.0 * v[-2] + 4.0 * v[-3] - v[-4]) / ts**2
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,7 +67,7 @@ class Trajectory:
     from the samples (:meth:`derivatives`).
 
     Attributes:
-        t: Sample times [s], shape (N+1,), N + 1 from 3 to 200,001.
+        t: Sample times [s], shape (N+1,), N + 1 from 4 to 200,001.
         x: Positions [rad], shape (N+1, n).
         xd: Velocities [rad/s], shape (N+1, n); None to derive them from ``x``.
         xdd: Accelerations [rad/s²], shape (N+1, n); None to derive them from the velocities.
@@ -141,12 +156,13 @@ class Trajectory:
     def derivatives(self, ts: float) -> tuple[np.ndarray, np.ndarray]:
         """ẋ [rad/s] and ẍ [rad/s²] at the samples, each (N+1, n): as given, or derived at spacing ``ts`` [s].
 
-        The rule (:func:`derivative`, second-order differences): ẋ = d/dt x when ẋ is not given;
-        ẍ = d/dt ẋ (of the given or the derived ẋ) when ẍ is not given.
+        The rule, second-order differences throughout: ẋ not given is :func:`derivative` of x; ẍ not
+        given is :func:`derivative` of ẋ when ẋ is given, else :func:`second_derivative` of x.
         """
         xd = derivative(self.x, ts) if self.xd is None else self.xd
-        xdd = derivative(xd, ts) if self.xdd is None else self.xdd
-        return xd, xdd
+        if self.xdd is not None:
+            return xd, self.xdd
+        return xd, derivative(self.xd, ts) if self.xd is not None else second_derivative(self.x, ts)
 
     def check_sampling(self, ts: float) -> None:
         """Refuse times that are not t_k = k·``ts`` [s] to :data:`TIME_TOLERANCE` of ``ts``, saying which and why."""
@@ -286,4 +302,4 @@ def _parse(reader: object, name: str) -> Trajectory:
     return Trajectory(table[:, t_column], groups["x"], groups["xd"], groups["xdd"], name=name)
 
 
-__all__ = ["MAX_TRAJECTORY_SAMPLES", "MIN_SAMPLES", "TIME_TOLERANCE", "Trajectory", "derivative"]
+__all__ = ["MAX_TRAJECTORY_SAMPLES", "MIN_SAMPLES", "TIME_TOLERANCE", "Trajectory", "derivative", "second_derivative"]
