@@ -285,3 +285,26 @@ def test_a_run_with_a_reference_has_no_command_motion() -> None:
     assert repr(sine(exact=True)) != repr(spec.reference)
     assert spec.replace(reference=sine(samples=1001)).duration == pytest.approx(1.0)  # a new reference's length
     assert spec.replace(reference=None).duration == 4.0  # back to the command, and its default length
+
+
+def test_the_api_pages_trajectory_example_runs_as_written() -> None:
+    from pathlib import Path
+
+    text = (Path(__file__).parents[1] / "docs" / "api.md").read_text(encoding="utf-8")
+    section = text.split("### A trajectory of one's own")[1]
+    snippet = section.split("```python\n")[1].split("```")[0]
+    scope: dict[str, object] = {}
+    exec(compile(snippet, "docs/api.md", "exec"), scope)
+    results = scope["results"]
+    assert list(results) == ["amfc", "computed-torque"]
+    assert all(r.status == "ok" and r.spec.reference is scope["wave"] for r in results.values())
+
+
+def test_a_trajectory_run_pickles_for_the_workers_and_its_figure_names_it() -> None:
+    import pickle
+
+    spec = pickle.loads(pickle.dumps(RunSpec("amfc", reference=sine())))  # as the executor sends it
+    assert repr(spec.reference) == repr(sine()) and spec.duration == pytest.approx(2.0)
+    fig = run(spec).plot()
+    assert fig.axes[0].get_title().startswith("trajectory x (sine)")
+    assert "trajectory:sine" in fig._suptitle.get_text()

@@ -260,7 +260,8 @@ def _header(row: list[str]) -> tuple[dict[str, list[int]], int]:
             missing = sorted(set(joints) - set(given))
             extra = sorted(set(given) - set(joints))
             what_is = f"{prefix}{missing[0]} is missing" if missing else f"{prefix}{extra[0]} has no q{extra[0]}"
-            raise AmfcPinError(f"reference: {what_is}: the {what} columns are {prefix}1 … {prefix}{n}, all or none")
+            raise AmfcPinError(f"reference: {what_is}: the {what} columns {prefix}1 … {prefix}{n}, all or none, are"
+                               " accepted")  # fmt: skip
     order = {prefix: [found[prefix][j] for j in joints] if found[prefix] else [] for prefix, _, _ in GROUPS}
     return order, names.index("t")
 
@@ -279,7 +280,8 @@ def _parse(reader: object, name: str) -> Trajectory:
             continue
         line = reader.line_num  # type: ignore[attr-defined]
         if len(row) != len(names):
-            raise AmfcPinError(f"reference: line {line} has {len(row)} fields; the header has {len(names)}")
+            raise AmfcPinError(f"reference: line {line} has {len(row)} fields; the header has {len(names)}, and one"
+                               " number per column is accepted")  # fmt: skip
         if len(values) == MAX_TRAJECTORY_SAMPLES:
             raise AmfcPinError(f"reference: more than {MAX_TRAJECTORY_SAMPLES:,} samples; at most that many (a run of"
                                f" {MAX_SAMPLES:,} periods) are accepted")  # fmt: skip
