@@ -308,3 +308,25 @@ def test_a_trajectory_run_pickles_for_the_workers_and_its_figure_names_it() -> N
     fig = run(spec).plot()
     assert fig.axes[0].get_title().startswith("trajectory x (sine)")
     assert "trajectory:sine" in fig._suptitle.get_text()
+
+
+@pytest.fixture
+def restored_registry():
+    """The registry as it was, after a test that registers a controller of its own."""
+    saved = dict(registry._REGISTRY)
+    yield
+    registry._REGISTRY.clear()
+    registry._REGISTRY.update(saved)
+
+
+def test_a_controller_without_a_compiled_step_runs_a_trajectory_on_pinocchio(restored_registry) -> None:
+    import dataclasses
+
+    registry.register(dataclasses.replace(registry.get("pd-gravity"), name="pd-plain", compiled=None))
+    spec = RunSpec("pd-plain", reference=sine())
+    result = amfc_pin.run(spec)
+    assert result.engine == "pinocchio" and result.status == "ok"
+    np.testing.assert_array_equal(result.x, spec.reference.x)
+    np.testing.assert_allclose(result.q, amfc_pin.run(spec.replace(controller="pd-gravity")).q, rtol=0, atol=1e-9)
+    with pytest.raises(AmfcPinError, match="has no compiled step"):
+        amfc_pin.run(spec, "compiled")
