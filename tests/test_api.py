@@ -295,7 +295,8 @@ def test_evaluate_runs_the_held_out_scenarios_with_the_tuned_designs(monkeypatch
 
     motion = RunSpec("amfc").motion()  # two scenarios on the paper's motion, for time; one labelled infeasible
     held = evaluate_module.Motion("m01", tuple(motion.start), tuple(motion.goal), 3.0)
-    cases = [evaluate_module.Scenario(held, payload, "ideal", (1.0, 2.0, 3.0), payload < 4.0) for payload in (1.0, 4.0)]
+    needs = {1.0: (1.0, 2.0, 3.0), 4.0: (1.0, 2.0, 1.2 * evaluate_module.rated_torque("puma600")[2])}  # [N·m]
+    cases = [evaluate_module.Scenario(held, payload, "ideal", needs[payload], payload < 4.0) for payload in (1.0, 4.0)]
     monkeypatch.setattr(evaluate_module, "scenarios", lambda drives, robot: cases)
     result = amfc_pin.evaluate(["amfc", "pd-gravity"])
     assert [(row.tracking.controller, row.scenario, row.tracking.joint) for row in result.rows][:4] == [
@@ -306,8 +307,10 @@ def test_evaluate_runs_the_held_out_scenarios_with_the_tuned_designs(monkeypatch
     assert result.rows[0].tracking.torque_limit_nm == evaluate_module.rated_torque("puma600")[0]
     tuned = amfc_pin.load_tuned()["amfc"].report_fields()
     assert result.rows[0].tracking.amfc_design == tuned["amfc_design"]
-    groups = {(s.controller, s.drive, s.feasible): s.scenarios for s in result.summary}
-    assert groups == {(c, "ideal", f): 1 for c in ("amfc", "pd-gravity") for f in (True, False)}
+    groups = {(s.controller, s.drive, s.delay, s.scenario_class): s.runs for s in result.summary}
+    assert groups == {(c, "ideal", 0, k): 1 for c in ("amfc", "pd-gravity") for k in ("feasible", "infeasible")}
+    assert [(p.controller, p.scenario_class, p.pairs) for p in result.paired] == [
+        ("pd-gravity", "feasible", 1), ("pd-gravity", "infeasible", 1)]  # fmt: skip
 
 
 def test_dir_lists_the_public_names_and_each_resolves() -> None:

@@ -128,13 +128,17 @@ def test_evaluate_writes_its_reports(tmp_path: Path) -> None:
     assert proc.returncode in (0, 3), proc.stderr
     with (tmp_path / "e" / "evaluation.csv").open(newline="") as handle:
         rows = list(csv.DictReader(handle))
-    assert len(rows) == 2 * len(motions()) * len(PAYLOADS_KG) * 3
-    assert {r["scenario"].split("-")[-1] for r in rows} == {"ideal"}
+    assert len(rows) == 2 * len(motions()) * len(PAYLOADS_KG) * 3 * 2  # two controllers, three joints, delays 0, 1
+    assert {r["drive"] for r in rows} == {"ideal"} and {r["delay"] for r in rows} == {"0", "1"}
+    assert {r["scenario"].removesuffix("-delay1").split("-")[-1] for r in rows} == {"ideal"}
     assert {r["torque_limit_nm"] for r in rows} == {f"{v:g}" for v in RATED_TORQUE_NM}
     assert {r["feasible"] for r in rows} == {"true", "false"}
     assert all(r["believed_model"] == "unloaded" for r in rows)
     assert (tmp_path / "e" / "evaluation.png").read_bytes().startswith(b"\x89PNG")
+    assert {r["scenario_class"] for r in rows} == {"feasible", "marginal", "infeasible"}
+    assert all(r["scenario_class"] == "feasible" for r in rows if r["feasible"] == "true")
     assert "feasible" in proc.stdout and "infeasible" in proc.stdout
+    assert (tmp_path / "e" / "paired.csv").read_text(encoding="utf-8").startswith("controller,drive,delay,")
 
 
 def test_shipped_tuned_designs_cover_every_controller_with_their_command() -> None:

@@ -50,6 +50,7 @@ T = TypeVar("T")
 DEFAULT_OUT = Path("results")
 DEFAULT_TUNE_OUT = Path("tune")
 DEFAULT_EVALUATE_OUT = Path("evaluate")
+EVALUATE_FILES = ("evaluation.csv", "evaluation.png", "summary.csv", "paired.csv")  # what evaluate writes per arm
 MIN_BUDGET = 10  # tune's smallest budget: one generation of study.tune.POPULATION designs
 MAX_BUDGET = 100_000  # tune's largest: 600,000 closed-loop runs per controller
 MAX_SEED = 2**32 - 1  # scipy's differential_evolution takes seeds below 2**32
@@ -517,7 +518,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("evaluate", help=commands.COMMANDS["evaluate"])
     p.add_argument("--out", type=_folder("--out"), default=DEFAULT_EVALUATE_OUT,
-                   help="output folder: evaluation.csv, evaluation.png, summary (evaluate/)")  # fmt: skip
+                   help="output folder: evaluation.csv, evaluation.png, summary.csv, paired.csv"
+                        " (evaluate/)")  # fmt: skip
     p.add_argument("--controllers", "--controller", dest="controllers", type=_controller_list, default=None,
                    help="comma-separated (every registered one)")  # fmt: skip
     _add_designs_option(p, "tuned", "default: tuned; an arm without a tuned file runs the defaults, scaled")
@@ -526,6 +528,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robots", type=_arm_list, default=None, metavar="NAME|PATH[,…]",
                    help="evaluate on each of these arms, one folder each in --out, and robots.csv (the PUMA alone,"
                         " its files in --out)")  # fmt: skip
+    p.add_argument("--delays", type=_delay_list, default="0,1", metavar="D[,D…]",
+                   help="computation delays [samples]: the law at sample k acts on the measurement of k - D"
+                        " (0,1: off and one sample)")  # fmt: skip
     _add_executor_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -606,6 +611,19 @@ def _count(flag: str, minimum: int = 1, maximum: int | None = None) -> Callable[
         return value
 
     return _argument(parse)
+
+
+@_argument
+def _delay_list(text: str) -> list[int]:
+    from ..study.evaluate import check_delays
+
+    values = []
+    for part in _items(text, "--delays", "0,1"):
+        try:
+            values.append(int(part) if len(part) <= 40 else None)
+        except ValueError:
+            values.append(part)
+    return list(check_delays(values, "--delays"))
 
 
 @_argument
@@ -1028,7 +1046,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         raise AmfcPinError(f"--robots {','.join(robots)}: two of them would share the folder of one name in --out"
                            " (a URDF's folder is its file name); rename one of the URDFs")  # fmt: skip
     outputs = [(f"--out {folder}/{name}", args.out / folder / name) for folder in folders.values()
-               for name in ("evaluation.csv", "evaluation.png", "summary.csv")]  # fmt: skip
+               for name in EVALUATE_FILES]  # fmt: skip
     outputs.append(("--out robots.csv", args.out / "robots.csv"))
     combined, code = [], ExitCode.OK
     with _executor(args) as executor:
@@ -1036,14 +1054,14 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         for robot in robots:
             folder = args.out / folders[robot]
             folder.mkdir(parents=True, exist_ok=True)
-            paths = [folder / name for name in ("evaluation.csv", "evaluation.png", "summary.csv")]
+            paths = [folder / name for name in EVALUATE_FILES]
             summary, robot_code = _evaluate_robot(args, robot, controllers, drives, paths, executor)
             code = code or robot_code
             payloads = _payload_range(robot)
             combined.extend((robot, payloads, *dataclasses.astuple(s)) for s in summary)
     write_csv(args.out / "robots.csv", ("robot", "payloads_kg", *SUMMARY_COLUMNS), combined)
-    print(f"wrote {', '.join(str(args.out / f) for f in folders.values())} (evaluation.csv, evaluation.png,"
-          f" summary.csv each) and {args.out / 'robots.csv'}")  # fmt: skip
+    print(f"wrote {', '.join(str(args.out / f) for f in folders.values())} ({', '.join(EVALUATE_FILES)} each) and"
+          f" {args.out / 'robots.csv'}")  # fmt: skip
     return code
 
 
@@ -1052,11 +1070,11 @@ def _evaluate_puma(args: argparse.Namespace, controllers: list[str], executor: E
     from ..plant.drive import DRIVES
 
     drives = args.drives or list(DRIVES)
-    names = ("evaluation.csv", "evaluation.png", "summary.csv")
-    paths = [args.out / name for name in names]
-    prepare_outputs([(f"--out {name}", path) for name, path in zip(names, paths, strict=True)], _inputs(args))
+    paths = [args.out / name for name in EVALUATE_FILES]
+    prepare_outputs([(f"--out {name}", path) for name, path in zip(EVALUATE_FILES, paths, strict=True)],
+                    _inputs(args))  # fmt: skip
     _, code = _evaluate_robot(args, "puma600", controllers, drives, paths, executor)
-    print(f"wrote {paths[0]}, {paths[1].name}, {paths[2].name}")
+    print(f"wrote {paths[0]}, {', '.join(path.name for path in paths[1:])}")
     return code
 
 
@@ -1069,37 +1087,47 @@ def _payload_range(robot: str) -> str:
 
 def _evaluate_robot(args: argparse.Namespace, robot: str, controllers: list[str], drives: list[str],
                     paths: list[Path], executor: Executor) -> tuple[list[Any], int]:  # fmt: skip
-    """Run and write the held-out evaluation of one robot: evaluation.csv, evaluation.png, summary.csv."""
+    """Run and write the held-out evaluation of one robot: the files of :data:`EVALUATE_FILES`, in that order."""
     from ..report.figures import evaluation_figure
     from ..report.files import save_figure
     from ..study.evaluate import (
         EVALUATION_COLUMNS,
+        PAIRED_COLUMNS,
         SUMMARY_COLUMNS,
+        cell_failed,
         chosen_designs,
         evaluate,
+        format_paired,
         format_summary,
+        max_error,
+        paired,
         summarize,
     )
 
     designs, source = chosen_designs(args.designs, robot)
     progress = Progress("evaluate" if robot == "puma600" else f"evaluate {robot}", quiet=args.quiet)
-    rows, cells, cases = evaluate(designs, controllers, drives, executor, progress.update, robot=robot)
+    rows, cells, cases = evaluate(designs, controllers, drives, executor, progress.update, robot=robot,
+                                  delays=args.delays)  # fmt: skip
     progress.done()
     write_csv(paths[0], EVALUATION_COLUMNS, [row.fields() for row in rows])
     summary = summarize(cells, cases, controllers)
     write_csv(paths[2], SUMMARY_COLUMNS, [dataclasses.astuple(s) for s in summary])
-    errors: dict[tuple[str, str, bool], list[float]] = {}
+    pairs = paired(cells, cases, controllers)
+    write_csv(paths[3], PAIRED_COLUMNS, [dataclasses.astuple(p) for p in pairs])
+    errors: dict[tuple[str, str, int, str], list[float]] = {}
+    failed: dict[tuple[str, str, int, str], int] = {}
     per = len(cases)
     for i, name in enumerate(controllers):
         for cell, case in zip(cells[i * per : (i + 1) * per], cases, strict=True):
-            if cell.metrics is not None:
-                errors.setdefault((name, case.drive, case.feasible), []).append(
-                    max(m.max_error_deg for m in cell.metrics)
-                )
+            key = (name, case.drive, case.delay, case.scenario_class)
+            if cell_failed(cell):
+                failed[key] = failed.get(key, 0) + 1
+            else:
+                errors.setdefault(key, []).append(max_error(cell))
     title = "held-out scenarios, rated torque limits, every controller believing the unloaded model"
     if robot != "puma600":
         title = f"{robot}: held-out scenarios (payloads {_payload_range(robot)} kg), rated limits, unloaded belief"
-    save_figure(evaluation_figure(errors, controllers, drives, title), paths[1])
+    save_figure(evaluation_figure(errors, failed, controllers, drives, args.delays, title), paths[1])
     untuned = [name for name in controllers if name not in designs]
     if robot != "puma600":
         from ..plant.arms import cached_robot
@@ -1115,6 +1143,8 @@ def _evaluate_robot(args: argparse.Namespace, robot: str, controllers: list[str]
         print(f"designs: {shown}" + (f"; default (untuned) designs for {', '.join(untuned)}" if untuned and designs
                                      else "") + scaled)  # fmt: skip
     print(format_summary(summary))
+    if pairs:
+        print(format_paired(pairs))
     return summary, _grid_exit_code(cells, str(paths[0]))
 
 

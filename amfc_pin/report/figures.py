@@ -14,6 +14,7 @@ from ..opcount.table import REFERENCES, CountRow
 from ..paper import LOADS_KG, TABLE_IV
 from ..plant.arms import CHAIN_SIZES
 from ..plant.simulator import SimulationResult
+from ..study.feasibility import FAILURE_ERROR_DEG, FAILURE_TORQUE_FACTOR
 from ..study.payload import PayloadEstimate
 from .files import save_figure
 
@@ -314,38 +315,71 @@ def pareto_figure(
     return fig
 
 
-def evaluation_figure(errors: dict[tuple[str, str, bool], list[float]], controllers: Sequence[str],
-                      drives: Sequence[str], title: str) -> Figure:  # fmt: skip
-    """The distribution of max error [deg] per controller and drive, feasible and infeasible scenarios apart.
+CLASS_TITLES = {
+    "feasible": "feasible scenarios (need ≤ 80 % of rated)",
+    "marginal": "marginal scenarios (need 80-100 % of rated)",
+    "infeasible": "infeasible scenarios (need > 100 % of rated)",
+}  # the scenario classes of amfc_pin.study.feasibility.scenario_class
+
+
+GroupKey = tuple[str, str, int, str]  # (controller, drive, delay [samples], scenario class)
+
+
+def evaluation_figure(errors: dict[GroupKey, list[float]], failed: dict[GroupKey, int], controllers: Sequence[str],
+                      drives: Sequence[str], delays: Sequence[int],
+                      title: str) -> Figure:  # fmt: skip
+    """The distribution of max error [deg] per controller and drive: one panel per delay and scenario class.
 
     Args:
-        errors: (controller, drive, feasible) → the max errors over joints of each scenario [deg];
-            a diverged run is absent here and counted in the tick label.
+        errors: (controller, drive, delay, class) → the max error over joints of each run that did not
+            fail [deg].
+        failed: The same keys → how many runs failed; each group's count is drawn as a red cross in a
+            band above the data, labelled with the count, so no failed run is dropped from view.
         controllers: Controller names, in order.
         drives: Drive names, in order.
+        delays: Computation delays [samples], one row of panels each.
         title: The figure's title.
     """
-    fig = _figure((11, 5.5))
-    axes = fig.subplots(1, 2, sharey=True)
+    classes = [c for c in CLASS_TITLES if any(k[3] == c for k in (*errors, *failed))] or ["feasible"]
+    fig = _figure((4.6 * len(classes) + 1.0, 3.9 * len(delays) + 1.2))
+    axes = np.atleast_2d(fig.subplots(len(delays), len(classes), sharey=True, squeeze=False))
     width = 0.8 / max(1, len(drives))
-    for ax, feasible in zip(axes, (True, False), strict=True):
-        for j, drive in enumerate(drives):
-            data = [errors.get((c, drive, feasible), []) for c in controllers]
-            positions = [i + (j - (len(drives) - 1) / 2) * width for i in range(len(controllers))]
-            kept = [(d, pos) for d, pos in zip(data, positions, strict=True) if d]
-            if kept:
-                parts = ax.boxplot([d for d, _ in kept], positions=[pos for _, pos in kept], widths=width * 0.9,
-                                   patch_artist=True, showfliers=True)  # fmt: skip
-                for box in parts["boxes"]:
-                    box.set(facecolor=f"C{j}", alpha=0.5)
-            ax.plot([], [], color=f"C{j}", lw=6, alpha=0.5, label=f"drive {drive}")
-        ax.set_xticks(range(len(controllers)), controllers, rotation=30, ha="right")
-        ax.set(yscale="log", title="feasible scenarios" if feasible else "infeasible scenarios (need > 80 % rated)")
-        ax.grid(True, which="both", axis="y", alpha=0.3)
-        ax.legend(fontsize=8)
-    axes[0].set_ylabel("max tracking error over joints, per scenario [deg]")
+    finite = [v for values in errors.values() for v in values if v > 0.0]
+    low, high = (min(finite), max(finite)) if finite else (0.1, 10.0)
+    band = high * 4.0  # [deg] the row of failed runs, above every scored run
+    for row, delay in enumerate(delays):
+        for col, label in enumerate(classes):
+            ax = axes[row, col]
+            for j, drive in enumerate(drives):
+                offset = (j - (len(drives) - 1) / 2) * width
+                for i, name in enumerate(controllers):
+                    key = (name, drive, delay, label)
+                    data = errors.get(key, [])
+                    if data:
+                        parts = ax.boxplot([data], positions=[i + offset], widths=width * 0.9, patch_artist=True,
+                                           showfliers=True)  # fmt: skip
+                        parts["boxes"][0].set(facecolor=f"C{j}", alpha=0.5)
+                    count = failed.get(key, 0)
+                    if count:
+                        ax.scatter([i + offset], [band], marker="x", color="tab:red", s=40, zorder=3)
+                        ax.annotate(str(count), (i + offset, band), xytext=(0, 5), textcoords="offset points",
+                                    ha="center", fontsize=7, color="tab:red")  # fmt: skip
+            ax.axhline(high * 2.0, color="tab:red", lw=0.6, ls=":")
+            ax.text(0.01, band, "failed", transform=ax.get_yaxis_transform(), color="tab:red", fontsize=7,
+                    va="center")  # fmt: skip
+            ax.set_xticks(range(len(controllers)), controllers, rotation=30, ha="right", fontsize=8)
+            ax.set(yscale="log", ylim=(low / 2.0, band * 3.0))
+            ax.set_title(f"{CLASS_TITLES[label]}, delay {delay}", fontsize=9)
+            ax.grid(True, which="both", axis="y", alpha=0.3)
+        axes[row, 0].set_ylabel(f"delay {delay} [samples]\nmax error over joints, per run [deg]", fontsize=8)
+    handles = [ax.plot([], [], color=f"C{j}", lw=6, alpha=0.5, label=f"drive {drive}")[0]
+               for j, drive in enumerate(drives)]  # fmt: skip
+    bounds = f"diverged, max error > {FAILURE_ERROR_DEG:g}° or commanded |u| > {FAILURE_TORQUE_FACTOR:g}× rated"
+    handles.append(ax.scatter([], [], marker="x", color="tab:red",
+                              label=f"failed runs, their count above the dotted line: {bounds}"))  # fmt: skip
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.05, 1.0, 1.0))
     return fig
 
 

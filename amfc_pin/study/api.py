@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import importlib.resources
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +16,7 @@ from ..control import registry
 from ..errors import AmfcPinError
 from ..plant.arms import CHAIN_SIZES, NAMED_ROBOTS
 from .engine import ENGINES
-from .evaluate import EvaluationRow, Scenario, Summary, summarize, tuned_designs
+from .evaluate import EvaluationRow, Paired, Scenario, Summary, paired, summarize, tuned_designs
 from .evaluate import evaluate as evaluate_study
 from .result import RunResult, run
 from .spec import PUMA, RunSpec
@@ -156,14 +156,16 @@ class Evaluation:
     """What :func:`evaluate` found.
 
     Attributes:
-        rows: evaluation.csv's rows: each joint's tracking.csv fields, its scenario and feasibility.
-        summary: The held-out table (summary.csv): per controller, drive and feasibility.
-        scenarios: The held-out scenarios (motion, payload, drive, feasibility).
+        rows: evaluation.csv's rows: each joint's tracking.csv fields, its scenario, class and failure.
+        summary: The held-out table (summary.csv): per controller, drive, delay and scenario class.
+        scenarios: The held-out scenarios (motion, payload, drive, delay, feasibility).
+        paired: The AMFC against each other controller (paired.csv); empty without the AMFC.
     """
 
     rows: list[EvaluationRow]
     summary: list[Summary]
     scenarios: list[Scenario]
+    paired: list[Paired] = field(default_factory=list)
 
 
 def evaluate(
@@ -172,8 +174,9 @@ def evaluate(
     drives: Sequence[str] = ("ideal",),
     robot: str = PUMA,
     workers: int = 1,
+    delays: Sequence[int] = (0,),
 ) -> Evaluation:
-    """The held-out evaluation (``amfc-pin evaluate``), by default small: the AMFC on the ideal drive.
+    """The held-out evaluation (``amfc-pin evaluate``), by default small: the AMFC on the ideal drive, no delay.
 
     Every controller runs on scenarios the tuner never saw (the seeded held-out motions × the held-out
     payloads × ``drives``, under rated torque limits): on the PUMA 24 motions × 3 payloads per drive.
@@ -185,14 +188,15 @@ def evaluate(
         drives: ``ideal`` and/or ``puma560`` (the PUMA's drive; other arms take ``ideal``).
         robot: The arm (:func:`robots`).
         workers: Processes to run on (1: in this one).
+        delays: Computation delays [samples] (``amfc-pin evaluate`` runs 0 and 1).
 
     Raises:
-        AmfcPinError: for an unknown controller, drive, robot or design set.
+        AmfcPinError: for an unknown controller, drive, robot or design set, or a bad delay.
     """
     controllers = list(controllers)
     rows, cells, cases = evaluate_study(_designs(designs, robot), controllers, drives=list(drives), workers=workers,
-                                        robot=robot)  # fmt: skip
-    return Evaluation(rows, summarize(cells, cases, controllers), cases)
+                                        robot=robot, delays=list(delays))  # fmt: skip
+    return Evaluation(rows, summarize(cells, cases, controllers), cases, paired(cells, cases, controllers))
 
 
 @dataclass(frozen=True)

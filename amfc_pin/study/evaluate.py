@@ -1,6 +1,8 @@
 """Held-out evaluation: every registered controller, with its tuned design, on scenarios the tuner never saw.
 
-Held-out payloads, seeded motions, two drives, rated limits, feasibility labelled (docs/architecture.md).
+Held-out payloads, seeded motions, two drives, a computation delay off and on, rated limits, scenario classes
+and failed runs labelled; the summary's medians and worst cases with bootstrap intervals, and the AMFC paired
+with each baseline (docs/architecture.md, docs/methods.md).
 """
 
 from __future__ import annotations
@@ -21,9 +23,11 @@ from ..errors import AmfcPinError
 from ..plant.arms import cached_robot, point_to_point
 from ..plant.drive import DRIVES
 from .executor import Executor
-from .feasibility import feasible, nominal_peak_torque
-from .paper_study import TRACKING_COLUMNS, Cell, TrackingRow, run_grid, tracking_rows
+from .feasibility import SCENARIO_CLASSES, feasible, nominal_peak_torque, run_failed
+from .feasibility import scenario_class as classify
+from .paper_study import AMFC, TRACKING_COLUMNS, Cell, TrackingRow, run_grid, tracking_rows
 from .spec import PUMA, RunSpec
+from .statistics import bootstrap_interval, paired_test
 
 PAYLOADS_KG = (1.0, 4.0, 7.5)  # [kg] the held-out payloads (none is a training one)
 ARM_PAYLOAD_FRACTIONS = (0.25, 0.75, 1.5)  # [-] of the rated payload, other arms: none is a training one
@@ -35,7 +39,9 @@ MIN_DISTANCE_DEG = 20.0  # [deg] goal - start on at least one joint
 OMEGA_CANDIDATES = (3.0, 2.5, 2.0, 1.5)  # [rad/s] the paper's step ω first, then slower
 DURATION = 4.0  # [s] as the paper's cells
 TUNED_DESIGNS = "tuned.json"  # package data: the designs `tune` found under rated limits
-EVALUATION_COLUMNS = (*TRACKING_COLUMNS, "scenario", "nominal_peak_torque_nm", "feasible", "engine")
+DELAYS = (0, 1)  # [samples] a choice: no computation delay, and the one sample a real controller computes in
+EVALUATION_COLUMNS = (*TRACKING_COLUMNS, "scenario", "nominal_peak_torque_nm", "feasible", "engine", "delay",
+                      "scenario_class", "failed")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -57,7 +63,7 @@ class Motion:
 
 @dataclass(frozen=True)
 class Scenario:
-    """One held-out scenario: a motion, a payload and a drive, under rated limits.
+    """One held-out scenario: a motion, a payload, a drive and a computation delay, under rated limits.
 
     Attributes:
         motion: The motion.
@@ -65,6 +71,8 @@ class Scenario:
         drive: ``ideal`` or ``puma560``.
         nominal_peak_torque_nm: What the true model needs along the reference, per joint [N·m].
         feasible: Whether that need is ≤ 80 % of rated on every joint.
+        robot: The arm.
+        delay: Computation delay [samples]: the law at sample k acts on the measurement of sample k - delay.
     """
 
     motion: Motion
@@ -73,15 +81,22 @@ class Scenario:
     nominal_peak_torque_nm: tuple[float, ...]
     feasible: bool
     robot: str = PUMA
+    delay: int = 0
 
     @property
     def name(self) -> str:
-        """e.g. ``m07-4kg-puma560``."""
-        return f"{self.motion.name}-{self.payload:g}kg-{self.drive}"
+        """e.g. ``m07-4kg-puma560``, and ``m07-4kg-puma560-delay1`` with a delay."""
+        name = f"{self.motion.name}-{self.payload:g}kg-{self.drive}"
+        return name if self.delay == 0 else f"{name}-delay{self.delay}"
+
+    @property
+    def scenario_class(self) -> str:
+        """``feasible``, ``marginal`` or ``infeasible``: the need against the rated torque (:func:`classify`)."""
+        return classify(np.asarray(self.nominal_peak_torque_nm), rated_torque(self.robot))
 
     def spec(self, controller: str, design: Any = None) -> RunSpec:
         """The run of ``controller`` on this scenario."""
-        return scenario_spec(self.motion, self.payload, self.drive, controller, design, self.robot)
+        return scenario_spec(self.motion, self.payload, self.drive, controller, design, self.robot, self.delay)
 
 
 def rated_torque(robot: str) -> tuple[float, ...]:
@@ -105,11 +120,11 @@ def held_out_payloads(robot: str) -> tuple[float, ...]:
 
 
 def scenario_spec(motion: Motion, payload: float, drive: str, controller: str = "amfc", design: Any = None,
-                  robot: str = PUMA) -> RunSpec:  # fmt: skip
+                  robot: str = PUMA, delay: int = 0) -> RunSpec:  # fmt: skip
     """A held-out run: a step from ``motion.start`` to ``motion.goal``, rated limits, unloaded belief."""
     return RunSpec(controller, "step", payload, duration=DURATION, omega=motion.omega, design=design,
                    start=motion.start, goal=motion.goal, torque_limit=rated_torque(robot), drive=drive,
-                   robot=robot)  # fmt: skip
+                   robot=robot, delay=delay)  # fmt: skip
 
 
 def _with_omega(name: str, start: np.ndarray, goal: np.ndarray, robot: str, drive: str) -> Motion:
@@ -265,6 +280,10 @@ class EvaluationRow:
         nominal_peak_torque_nm: What the true model needs on this joint along the reference [N·m].
         feasible: Whether the scenario is feasible (every joint's need ≤ 80 % of rated).
         engine: The closed loop that ran it: ``compiled`` or ``pinocchio``.
+        delay: Computation delay [samples].
+        scenario_class: ``feasible``, ``marginal`` or ``infeasible``
+            (:func:`~amfc_pin.study.feasibility.scenario_class`).
+        failed: Whether the run failed (:func:`cell_failed`): the same on every joint's row of a run.
     """
 
     tracking: TrackingRow
@@ -272,11 +291,42 @@ class EvaluationRow:
     nominal_peak_torque_nm: float
     feasible: bool
     engine: str = "pinocchio"
+    delay: int = 0
+    scenario_class: str = "feasible"
+    failed: bool = False
 
     def fields(self) -> tuple[object, ...]:
         """The CSV fields (:data:`EVALUATION_COLUMNS`)."""
         return (*astuple(self.tracking), self.scenario, self.nominal_peak_torque_nm, str(self.feasible).lower(),
-                self.engine)  # fmt: skip
+                self.engine, self.delay, self.scenario_class, str(self.failed).lower())  # fmt: skip
+
+
+def max_error(cell: Cell) -> float | None:
+    """The run's max tracking error over joints and samples [deg]; None if it diverged."""
+    return None if cell.metrics is None else max(m.max_error_deg for m in cell.metrics)
+
+
+def cell_failed(cell: Cell) -> bool:
+    """Whether the run failed: it diverged, or passed the error or torque bound (:func:`run_failed`)."""
+    peak = None if cell.metrics is None else np.array([m.max_abs_torque_nm for m in cell.metrics])
+    return run_failed(cell.metrics is None, max_error(cell), peak, cell.spec.torque_limit)
+
+
+def check_delays(delays: Sequence[int], flag: str = "delays") -> tuple[int, ...]:
+    """The delays [samples], each a whole number from 0 to below a held-out run's samples, none twice.
+
+    Raises:
+        AmfcPinError: one line naming the value and what is accepted.
+    """
+    steps = round(DURATION / 1e-3)  # a held-out run's samples at the default Ts = 1 ms
+    out = []
+    for d in delays:
+        if isinstance(d, bool) or not isinstance(d, (int, np.integer)) or not 0 <= d < steps:
+            raise AmfcPinError(f"{flag} takes whole numbers of samples from 0 to {steps - 1:,}, e.g. 0,1; got {d!r}")
+        out.append(int(d))
+    if not out or len(set(out)) != len(out):
+        raise AmfcPinError(f"{flag} takes at least one delay and none twice, e.g. 0,1; got {list(delays)!r}")
+    return tuple(out)
 
 
 def evaluate(
@@ -286,98 +336,233 @@ def evaluate(
     workers: int | Executor = 1,
     progress: Callable[[int, int, RunSpec], None] | None = None,
     robot: str = PUMA,
+    delays: Sequence[int] = (0,),
 ) -> tuple[list[EvaluationRow], list[Cell], list[Scenario]]:
     """Run every controller on every held-out scenario; the rows, the cells and the scenarios.
 
-    The runs are one batch on ``workers`` (an :class:`~amfc_pin.study.executor.Executor`, or a worker
-    count for a new one).
+    The scenarios are :func:`scenarios` at each of ``delays`` [samples] (delay-major). The runs are one
+    batch on ``workers`` (an :class:`~amfc_pin.study.executor.Executor`, or a worker count for a new one).
 
     Raises:
-        AmfcPinError: for an unknown controller or drive.
+        AmfcPinError: for an unknown controller or drive, or a bad delay.
     """
     for name in controllers:
         registry.get(name)
     for drive in drives:
         if drive not in DRIVES:
             raise AmfcPinError(f"unknown drive {drive!r}; accepted: {', '.join(DRIVES)}")
-    cases = scenarios(drives, robot)
+    delays = check_delays(delays)
+    drawn = scenarios(drives, robot)
+    cases = [case if delay == case.delay else dataclasses.replace(case, delay=delay)
+             for delay in delays for case in drawn]  # fmt: skip
     specs = [case.spec(name, designs.get(name)) for name in controllers for case in cases]
     owners = [case for _ in controllers for case in cases]
     cells = run_grid(specs, progress, workers=workers, engine="auto")
     rows = []
     for cell, case in zip(cells, owners, strict=True):
+        failed, label = cell_failed(cell), case.scenario_class
         for row in tracking_rows([cell]):
             need = case.nominal_peak_torque_nm[row.joint - 1]
-            rows.append(EvaluationRow(row, case.name, need, case.feasible, cell.engine))
+            rows.append(EvaluationRow(row, case.name, need, case.feasible, cell.engine, case.delay, label, failed))
     return rows, cells, cases
 
 
 @dataclass(frozen=True)
 class Summary:
-    """One line of the held-out table: a controller on one drive, feasible or infeasible scenarios.
+    """One line of the held-out table: a controller on one drive and delay, on one class of scenarios.
+
+    The error and torque statistics cover the runs that did not fail (``scored`` of them); the failed
+    ones are counted beside them, never averaged in (docs/methods.md, "Held-out verdict").
 
     Attributes:
         controller: Controller name.
         drive: Drive name.
-        feasible: Which scenarios.
-        scenarios: How many.
-        diverged: How many of them diverged.
-        worst_max_error_deg: Worst, over the scenarios that completed, of the max error over joints [deg].
-        median_max_error_deg: Its median [deg].
-        peak_torque_nm: Largest commanded |u| [N·m].
-        median_saturated_fraction: Median share of samples saturated [-].
+        delay: Computation delay [samples].
+        scenario_class: ``feasible``, ``marginal`` or ``infeasible``.
+        runs: How many runs (one per scenario).
+        failed: How many failed (:func:`cell_failed`): diverged, or past the error or torque bound.
+        diverged: How many of the failed ones diverged.
+        scored: How many the statistics cover: ``runs - failed``.
+        median_max_error_deg: Median over the scored runs of the max error over joints [deg].
+        median_ci_low: Lower end of its bootstrap 95 % interval over scenarios [deg].
+        median_ci_high: Upper end [deg].
+        worst_max_error_deg: Worst over the scored runs of the max error over joints [deg].
+        worst_ci_low: Lower end of its bootstrap 95 % interval [deg].
+        worst_ci_high: Upper end [deg] (never beyond the worst observed).
+        peak_torque_nm: Largest commanded |u| of the scored runs [N·m].
+        saturating_share: Share of the scored runs with at least one saturated sample [-].
+        mean_saturated_fraction: Mean over the scored runs of the share of samples saturated [-].
     """
 
     controller: str
     drive: str
-    feasible: bool
-    scenarios: int
+    delay: int
+    scenario_class: str
+    runs: int
+    failed: int
     diverged: int
-    worst_max_error_deg: float | None
+    scored: int
     median_max_error_deg: float | None
+    median_ci_low: float | None
+    median_ci_high: float | None
+    worst_max_error_deg: float | None
+    worst_ci_low: float | None
+    worst_ci_high: float | None
     peak_torque_nm: float | None
-    median_saturated_fraction: float | None
+    saturating_share: float | None
+    mean_saturated_fraction: float | None
 
 
 SUMMARY_COLUMNS = tuple(f.name for f in dataclasses.fields(Summary))
 
 
-def summarize(cells: list[Cell], cases: list[Scenario], controllers: Sequence[str]) -> list[Summary]:
-    """The held-out table from :func:`evaluate`'s cells (in its order: controller-major)."""
+def _groups(cases: list[Scenario]) -> list[tuple[str, int, str, list[int]]]:
+    """(drive, delay, class, indices into ``cases``) of every non-empty group, in drive, delay, class order."""
+    keys = [(c.drive, c.delay, c.scenario_class) for c in cases]
     out = []
-    per = len(cases)
-    for i, name in enumerate(controllers):
-        mine = list(zip(cells[i * per : (i + 1) * per], cases, strict=True))
-        for drive in dict.fromkeys(case.drive for case in cases):
-            for flag in (True, False):
-                group = [c for c, case in mine if case.drive == drive and case.feasible == flag]
-                done = [c for c in group if c.metrics is not None]
-                errors = [max(m.max_error_deg for m in c.metrics) for c in done]
-                torques = [max(m.max_abs_torque_nm for m in c.metrics) for c in done]
-                saturation = [c.saturated_fraction for c in done]
-                out.append(Summary(name, drive, flag, len(group), len(group) - len(done),
-                                   max(errors) if errors else None,
-                                   float(np.median(errors)) if errors else None,
-                                   max(torques) if torques else None,
-                                   float(np.median(saturation)) if saturation else None))  # fmt: skip
+    for drive in dict.fromkeys(case.drive for case in cases):
+        for delay in dict.fromkeys(case.delay for case in cases):
+            for label in SCENARIO_CLASSES:
+                index = [i for i, key in enumerate(keys) if key == (drive, delay, label)]
+                if index:
+                    out.append((drive, delay, label, index))
     return out
 
 
+def summarize(cells: list[Cell], cases: list[Scenario], controllers: Sequence[str]) -> list[Summary]:
+    """The held-out table from :func:`evaluate`'s cells (in its order: controller-major).
+
+    One row per controller × drive × delay × scenario class that holds a scenario.
+    """
+    out = []
+    per = len(cases)
+    groups = _groups(cases)
+    for i, name in enumerate(controllers):
+        mine = cells[i * per : (i + 1) * per]
+        for drive, delay, label, index in groups:
+            group = [mine[k] for k in index]
+            scored = [c for c in group if not cell_failed(c)]
+            errors = [max_error(c) for c in scored]
+            torques = [max(m.max_abs_torque_nm for m in c.metrics) for c in scored]
+            saturation = [float(c.saturated_fraction or 0.0) for c in scored]
+            median = bootstrap_interval(errors, "median") if errors else None
+            worst = bootstrap_interval(errors, "worst") if errors else None
+            out.append(Summary(
+                name, drive, delay, label, len(group), len(group) - len(scored),
+                sum(c.metrics is None for c in group), len(scored),
+                *((median.estimate, median.low, median.high) if median else (None,) * 3),
+                *((worst.estimate, worst.low, worst.high) if worst else (None,) * 3),
+                max(torques) if torques else None,
+                float(np.mean([f > 0.0 for f in saturation])) if saturation else None,
+                float(np.mean(saturation)) if saturation else None,
+            ))  # fmt: skip
+    return out
+
+
+@dataclass(frozen=True)
+class Paired:
+    """The AMFC against one baseline on the same scenarios of one drive, delay and class (paired.csv).
+
+    Attributes:
+        controller: The baseline.
+        drive: Drive name.
+        delay: Computation delay [samples].
+        scenario_class: ``feasible``, ``marginal`` or ``infeasible``.
+        scenarios: Scenarios in the group.
+        pairs: Scenarios on which neither failed: what the test covers.
+        amfc_only_failed: Scenarios on which the AMFC failed and the baseline did not.
+        baseline_only_failed: Scenarios on which the baseline failed and the AMFC did not.
+        both_failed: Scenarios on which both failed.
+        amfc_better: Pairs on which the AMFC's max error is the smaller.
+        median_difference_deg: Median over the pairs of the AMFC's max error minus the baseline's [deg]
+            (negative: the AMFC tracks closer); None without a pair.
+        p_value: Two-sided p-value of the Wilcoxon signed-rank test on those differences [-]; None
+            without a pair.
+    """
+
+    controller: str
+    drive: str
+    delay: int
+    scenario_class: str
+    scenarios: int
+    pairs: int
+    amfc_only_failed: int
+    baseline_only_failed: int
+    both_failed: int
+    amfc_better: int
+    median_difference_deg: float | None
+    p_value: float | None
+
+
+PAIRED_COLUMNS = tuple(f.name for f in dataclasses.fields(Paired))
+
+
+def paired(cells: list[Cell], cases: list[Scenario], controllers: Sequence[str]) -> list[Paired]:
+    """The AMFC paired with every other controller (:func:`~amfc_pin.study.statistics.paired_test`).
+
+    Empty when the AMFC is not among ``controllers``. Cells in :func:`evaluate`'s order.
+    """
+    if AMFC not in controllers:
+        return []
+    per = len(cases)
+    by_name = {name: cells[i * per : (i + 1) * per] for i, name in enumerate(controllers)}
+    out = []
+    for name in controllers:
+        if name == AMFC:
+            continue
+        for drive, delay, label, index in _groups(cases):
+            a = [by_name[AMFC][k] for k in index]
+            b = [by_name[name][k] for k in index]
+            fail_a, fail_b = [cell_failed(c) for c in a], [cell_failed(c) for c in b]
+            kept = [k for k in range(len(index)) if not (fail_a[k] or fail_b[k])]
+            test = paired_test([max_error(a[k]) for k in kept], [max_error(b[k]) for k in kept]) if kept else None
+            out.append(Paired(
+                name, drive, delay, label, len(index), len(kept),
+                sum(x and not y for x, y in zip(fail_a, fail_b, strict=True)),
+                sum(y and not x for x, y in zip(fail_a, fail_b, strict=True)),
+                sum(x and y for x, y in zip(fail_a, fail_b, strict=True)),
+                test.first_better if test else 0,
+                test.median_difference if test else None,
+                test.p_value if test else None,
+            ))  # fmt: skip
+    return out
+
+
+def _num(v: float | None, digits: int) -> str:
+    return "—" if v is None else f"{v:.{digits}f}"
+
+
 def format_summary(rows: list[Summary]) -> str:
-    """The held-out table as text."""
-    head = (f"{'controller':<16}{'drive':<9}{'scenarios':<12}{'n':>4}{'diverged':>9}{'worst [deg]':>13}"
-            f"{'median [deg]':>14}{'peak |u| [N·m]':>16}{'median sat.':>13}")  # fmt: skip
+    """The held-out table as text: counts, median and worst [deg] with their 95 % intervals, saturation."""
+    head = (f"{'controller':<16}{'drive':<9}{'delay':>5}  {'class':<11}{'runs':>5}{'failed':>7}"
+            f"{'median [deg] (95 % CI)':>28}{'worst [deg] (95 % CI)':>28}{'peak |u| [N·m]':>16}"
+            f"{'saturating':>12}{'mean sat.':>11}")  # fmt: skip
     lines = [head, "-" * len(head)]
 
-    def num(v: float | None, digits: int) -> str:
-        return "—" if v is None else f"{v:.{digits}f}"
+    def ci(estimate: float | None, low: float | None, high: float | None) -> str:
+        return "—" if estimate is None else f"{estimate:.3f} ({low:.3f}-{high:.3f})"
 
     for r in rows:
-        if not r.scenarios:
-            continue
         lines.append(
-            f"{r.controller:<16}{r.drive:<9}{'feasible' if r.feasible else 'infeasible':<12}{r.scenarios:>4}"
-            f"{r.diverged:>9}{num(r.worst_max_error_deg, 3):>13}{num(r.median_max_error_deg, 3):>14}"
-            f"{num(r.peak_torque_nm, 0):>16}{num(r.median_saturated_fraction, 3):>13}"
+            f"{r.controller:<16}{r.drive:<9}{r.delay:>5}  {r.scenario_class:<11}{r.runs:>5}{r.failed:>7}"
+            f"{ci(r.median_max_error_deg, r.median_ci_low, r.median_ci_high):>28}"
+            f"{ci(r.worst_max_error_deg, r.worst_ci_low, r.worst_ci_high):>28}{_num(r.peak_torque_nm, 0):>16}"
+            f"{_num(r.saturating_share, 3):>12}{_num(r.mean_saturated_fraction, 3):>11}"
+        )
+    return "\n".join(lines)
+
+
+def format_paired(rows: list[Paired]) -> str:
+    """The paired tests as text: the AMFC minus each baseline, per drive, delay and class."""
+    head = (f"{'AMFC against':<16}{'drive':<9}{'delay':>5}  {'class':<11}{'pairs':>6}{'AMFC better':>12}"
+            f"{'median diff. [deg]':>20}{'p':>10}{'failed: AMFC only':>19}{'baseline only':>15}"
+            f"{'both':>6}")  # fmt: skip
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        p = "—" if r.p_value is None else f"{r.p_value:.2g}"
+        lines.append(
+            f"{r.controller:<16}{r.drive:<9}{r.delay:>5}  {r.scenario_class:<11}{r.pairs:>6}{r.amfc_better:>12}"
+            f"{_num(r.median_difference_deg, 3):>20}{p:>10}{r.amfc_only_failed:>19}{r.baseline_only_failed:>15}"
+            f"{r.both_failed:>6}"
         )
     return "\n".join(lines)
