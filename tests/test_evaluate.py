@@ -161,3 +161,13 @@ def test_the_delay_reaches_the_run() -> None:
     case = dataclasses.replace(held(1.0, (10.0, 20.0, 30.0)), delay=1)
     assert case.spec("amfc").delay == 1 and case.name == "m01-1kg-ideal-delay1"
     assert held(1.0, (10.0, 20.0, 30.0)).name == "m01-1kg-ideal"
+
+
+def test_the_amfc_at_delay_1_diverges_or_not_by_its_gains() -> None:
+    # The delay-gains map's setting (the paper's step, 5 kg, no limit, delay 1): the shipped tuned
+    # design is stable; the same design with F = 10^4, or with F' = 40, diverges.
+    tuned = ev.tuned_designs()[0]["amfc"]
+    for changes, diverged in (({}, False), ({"f": 1e4}, True), ({"f_prime": 40.0}, True)):
+        spec = RunSpec("amfc", "step", 5.0, design=dataclasses.replace(tuned, **changes), delay=1)
+        assert (run_outcome(spec).metrics is None) == diverged, changes
+        assert run_outcome(spec.replace(delay=0)).metrics is not None, changes  # stable without the delay

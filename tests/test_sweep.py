@@ -125,16 +125,16 @@ def _wait_for_parts(parts: Path, count: int, proc: subprocess.Popen, timeout: fl
     pytest.fail(f"no {count} parts after {timeout} s")
 
 
-@pytest.mark.parametrize(("name", "limit"), [("robustness", 6), ("stability-map", 5)])
+@pytest.mark.parametrize(("name", "limit"), [("robustness", 6), ("stability-map", 5), ("delay-gains", 5)])
 def test_shipped_specs_run_at_a_small_size(name: str, limit: int, tmp_path: Path) -> None:
     shipped = REPO / "sweeps" / f"{name}.toml"
     packaged = Path(sweep.__file__).parent / "sweeps" / f"{name}.toml"
     assert shipped.read_bytes() == packaged.read_bytes()  # the package data is the repository's file
     proc = run_cli("sweep", name, "--out", "out", "--workers", "1", "--limit", str(limit), cwd=tmp_path)
-    assert proc.returncode == (3 if name == "stability-map" else 0), proc.stderr  # the map crosses the boundary
+    assert proc.returncode == (0 if name == "robustness" else 3), proc.stderr  # the maps cross the boundary
     assert len(_ids(tmp_path / "out" / "runs.csv")) == limit
     assert (tmp_path / "out" / "summary.png").stat().st_size > 0
-    if name == "stability-map":
+    if name != "robustness":
         assert (tmp_path / "out" / "stability.png").stat().st_size > 0
     spec = sweep.parse(shipped.read_text())
     if name == "robustness":
