@@ -364,12 +364,16 @@ def evaluation_figure(errors: dict[GroupKey, list[float]], failed: dict[GroupKey
                         ax.scatter([i + offset], [band], marker="x", color="tab:red", s=40, zorder=3)
                         ax.annotate(str(count), (i + offset, band), xytext=(0, 5), textcoords="offset points",
                                     ha="center", fontsize=7, color="tab:red")  # fmt: skip
+            keys = [(name, drive, delay, label) for name in controllers for drive in drives]
+            none = not any(failed.get(key, 0) for key in keys)
             ax.axhline(high * 2.0, color="tab:red", lw=0.6, ls=":")
-            ax.text(0.01, band, "failed", transform=ax.get_yaxis_transform(), color="tab:red", fontsize=7,
-                    va="center")  # fmt: skip
+            ax.text(0.01, band, "failed: none" if none else "failed", transform=ax.get_yaxis_transform(),
+                    color="tab:red", fontsize=7, va="center")  # fmt: skip
             ax.set_xticks(range(len(controllers)), controllers, rotation=30, ha="right", fontsize=8)
             ax.set(yscale="log", ylim=(low / 2.0, band * 3.0))
-            ax.set_title(f"{CLASS_TITLES[label]}, delay {delay}", fontsize=9)
+            first = [(controllers[0], drive, delay, label) for drive in drives]
+            runs = ", ".join(f"{key[1]} {len(errors.get(key, [])) + failed.get(key, 0)}" for key in first)
+            ax.set_title(f"{CLASS_TITLES[label]}, delay {delay}\nruns per box: {runs}", fontsize=9)
             ax.grid(True, which="both", axis="y", alpha=0.3)
         axes[row, 0].set_ylabel(f"delay {delay} [samples]\nmax error over joints, per run [deg]", fontsize=8)
     handles = [ax.plot([], [], color=f"C{j}", lw=6, alpha=0.5, label=f"drive {drive}")[0]
@@ -377,9 +381,12 @@ def evaluation_figure(errors: dict[GroupKey, list[float]], failed: dict[GroupKey
     bounds = f"diverged, max error > {FAILURE_ERROR_DEG:g}° or commanded |u| > {FAILURE_TORQUE_FACTOR:g}× rated"
     handles.append(ax.scatter([], [], marker="x", color="tab:red",
                               label=f"failed runs, their count above the dotted line: {bounds}"))  # fmt: skip
-    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+    fig.text(0.5, 0.005, "boxes: quartiles and median of the runs that did not fail; whiskers to 1.5 × the"
+             " interquartile range; circles beyond", ha="center", va="bottom", fontsize=7)  # fmt: skip
+    fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False,
+               bbox_to_anchor=(0.5, 0.02))  # fmt: skip
     fig.suptitle(title)
-    fig.tight_layout(rect=(0.0, 0.05, 1.0, 1.0))
+    fig.tight_layout(rect=(0.0, 0.06, 1.0, 1.0))
     return fig
 
 
