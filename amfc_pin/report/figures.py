@@ -325,6 +325,20 @@ CLASS_TITLES = {
 GroupKey = tuple[str, str, int, str]  # (controller, drive, delay [samples], scenario class)
 
 
+def _failed_band_ticks(ax: object, bottom: float, top: float, band: float) -> None:
+    """Log ticks from ``bottom`` to ``top`` [deg] only, and one tick labelled ``failed`` at ``band``."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter
+
+    first, last = math.floor(math.log10(bottom)), math.ceil(math.log10(top))
+    decades = [10.0**k for k in range(first, last + 1) if bottom <= 10.0**k <= top]
+    minor = [m * 10.0**k for k in range(first, last + 1) for m in range(2, 10) if bottom <= m * 10.0**k <= top]
+    ax.yaxis.set_major_locator(FixedLocator([*decades, band]))
+    ax.yaxis.set_minor_locator(FixedLocator(minor))
+    ax.yaxis.set_major_formatter(FuncFormatter(
+        lambda v, _: "failed" if v == band else f"$10^{{{round(math.log10(v))}}}$"))  # fmt: skip
+    ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
+
+
 def evaluation_figure(errors: dict[GroupKey, list[float]], failed: dict[GroupKey, int], controllers: Sequence[str],
                       drives: Sequence[str], delays: Sequence[int],
                       title: str) -> Figure:  # fmt: skip
@@ -365,12 +379,13 @@ def evaluation_figure(errors: dict[GroupKey, list[float]], failed: dict[GroupKey
                         ax.annotate(str(count), (i + offset, band), xytext=(0, 5), textcoords="offset points",
                                     ha="center", fontsize=7, color="tab:red")  # fmt: skip
             keys = [(name, drive, delay, label) for name in controllers for drive in drives]
-            none = not any(failed.get(key, 0) for key in keys)
+            if not any(failed.get(key, 0) for key in keys):
+                ax.text(0.5, band, "none", transform=ax.get_yaxis_transform(), color="tab:red", fontsize=7,
+                        ha="center", va="center")  # fmt: skip
             ax.axhline(high * 2.0, color="tab:red", lw=0.6, ls=":")
-            ax.text(0.01, band, "failed: none" if none else "failed", transform=ax.get_yaxis_transform(),
-                    color="tab:red", fontsize=7, va="center")  # fmt: skip
             ax.set_xticks(range(len(controllers)), controllers, rotation=30, ha="right", fontsize=8)
             ax.set(yscale="log", ylim=(low / 2.0, band * 3.0))
+            _failed_band_ticks(ax, low / 2.0, high * 2.0, band)
             first = [(controllers[0], drive, delay, label) for drive in drives]
             runs = ", ".join(f"{key[1]} {len(errors.get(key, [])) + failed.get(key, 0)}" for key in first)
             ax.set_title(f"{CLASS_TITLES[label]}, delay {delay}\nruns per box: {runs}", fontsize=9)
@@ -380,7 +395,7 @@ def evaluation_figure(errors: dict[GroupKey, list[float]], failed: dict[GroupKey
                for j, drive in enumerate(drives)]  # fmt: skip
     bounds = f"diverged, max error > {FAILURE_ERROR_DEG:g}° or commanded |u| > {FAILURE_TORQUE_FACTOR:g}× rated"
     handles.append(ax.scatter([], [], marker="x", color="tab:red",
-                              label=f"failed runs, their count above the dotted line: {bounds}"))  # fmt: skip
+                              label=f"failed runs (counted, above the dotted line): {bounds}"))  # fmt: skip
     fig.text(0.5, 0.005, "boxes: quartiles and median of the runs that did not fail; whiskers to 1.5 × the"
              " interquartile range; circles beyond", ha="center", va="bottom", fontsize=7)  # fmt: skip
     fig.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize=8, frameon=False,
