@@ -227,10 +227,10 @@ def test_simulate_chain_12_runs_every_controller(tmp_path: Path) -> None:
 def test_evaluate_robots_writes_a_folder_per_arm_and_robots_csv(tmp_path: Path) -> None:
     proc = run_cli("evaluate", "--robots", "ur5", "--controllers", "pd-gravity", "--out", "ev", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
-    for name in ("evaluation.csv", "evaluation.png", "summary.csv"):
+    for name in ("evaluation.csv", "evaluation.png", "summary.csv", "paired.csv"):
         assert (tmp_path / "ev" / "ur5" / name).stat().st_size > 0
     lines = (tmp_path / "ev" / "robots.csv").read_text().splitlines()
-    assert lines[0].startswith("robot,payloads_kg,controller,drive,feasible,scenarios,diverged,worst_max_error_deg")
+    assert lines[0].startswith("robot,payloads_kg,controller,drive,delay,scenario_class,runs,failed,diverged,scored,")
     assert lines[1].startswith("ur5,1.25 3.75 7.5,pd-gravity,ideal,")
     assert "ur5: payloads 1.25 3.75 7.5 kg at tool0" in proc.stdout
 

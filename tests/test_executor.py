@@ -97,7 +97,7 @@ def test_a_local_cluster_gives_the_in_process_results_in_run_id_order() -> None:
     ("args", "files"),
     [
         (["tune", "--controller", "amfc", "--budget", "14"], ["tune.csv", "tuned.json"]),  # 12 designs, then 2 more
-        (["evaluate", "--controllers", "amfc", "--drives", "ideal"], ["evaluation.csv", "summary.csv"]),
+        (["evaluate", "--controllers", "amfc", "--drives", "ideal"], ["evaluation.csv", "summary.csv", "paired.csv"]),
     ],
 )
 def test_tune_and_evaluate_write_the_same_bytes_on_1_and_2_workers(args: list[str], files: list[str],

@@ -35,12 +35,13 @@ def test_ci_runs_the_readme_test_command(readme: str) -> None:
 
 
 def test_docs_name_every_column(readme: str) -> None:
-    from amfc_pin.study.evaluate import EVALUATION_COLUMNS, SUMMARY_COLUMNS
+    from amfc_pin.study.evaluate import EVALUATION_COLUMNS, PAIRED_COLUMNS, SUMMARY_COLUMNS
     from amfc_pin.study.tune import TUNE_COLUMNS
 
     columns = (ROOT / "docs" / "csv.md").read_text(encoding="utf-8")
     assert "docs/csv.md" in readme
-    for column in (*TRACKING_COLUMNS, *TABLE_COLUMNS, *TUNE_COLUMNS, *EVALUATION_COLUMNS, *SUMMARY_COLUMNS):
+    for column in (*TRACKING_COLUMNS, *TABLE_COLUMNS, *TUNE_COLUMNS, *EVALUATION_COLUMNS, *SUMMARY_COLUMNS,
+                   *PAIRED_COLUMNS):  # fmt: skip
         assert f"`{column}`" in columns, column
     assert "PLACEHOLDER" not in readme
 
@@ -52,7 +53,7 @@ def test_readme_tables_are_the_committed_reports(readme: str) -> None:
     proc = subprocess.run([sys.executable, str(ROOT / "tools" / "readme_tables.py"), "--check"], capture_output=True,
                           text=True, timeout=120)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
-    for block in ("controllers", "paper-tables", "baselines", "tuned", "held-out"):
+    for block in ("controllers", "paper-tables", "baselines", "tuned", "ranking"):
         assert f"<!-- generated:{block} -->" in readme, block
 
 

@@ -38,11 +38,11 @@ def controllers() -> str:
     counts = {(r["robot"], r["controller"]): r for r in read(DOCS / "results" / "table4.csv")}
     bench = {(r["robot"], r["controller"]): r for r in read(DOCS / "results" / "bench.csv") if r["benchmark"] == "step"}
     held = {r["controller"]: r for r in read(DOCS / "evaluate" / "summary.csv")
-            if r["drive"] == "ideal" and r["feasible"] == "True"}  # fmt: skip
+            if (r["drive"], r["delay"], r["scenario_class"]) == ("ideal", "0", "feasible")}  # fmt: skip
     robots = ("puma600", "ur5", "xarm7")
     lines = ["| controller | what it computes | model structure | inertial parameters | gravity | acceleration |"
              " mult. / add. per step, n = 3 · 6 · 7 | step time × AMFC's, n = 3 · 6 · 7 |"
-             " held-out median max error, feasible, ideal drive [deg] |",
+             " held-out median max error, feasible, ideal drive, no delay [deg] |",
              "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for name in registry.names():
         entry = registry.get(name)
@@ -113,39 +113,92 @@ def tuned() -> str:
     return "\n".join(lines)
 
 
-def held_out() -> str:
-    """The held-out summary."""
+CLASSES = ("feasible", "marginal", "infeasible")  # the scenario classes, in the tables' order
+
+
+def sig(value: str | float, signed: bool = False) -> str:
+    """Three significant digits, trailing zeros kept: ``5.30``, ``0.843``, ``28.1``; ``+`` on request."""
+    text = f"{float(value):{'+' if signed else ''}#.3g}"
+    return text.rstrip(".")
+
+
+def _ci(row: dict[str, str], statistic: str) -> str:
+    """``4.06 [3.52, 4.72]``: a summary.csv statistic and its 95 % interval [deg]; an em dash without one."""
+    value = row[f"{statistic}_max_error_deg"]
+    if not value:
+        return "—"
+    low, high = row[f"{statistic}_ci_low"], row[f"{statistic}_ci_high"]
+    return f"{sig(value)} [{sig(low)}, {sig(high)}]"
+
+
+def _rank_key(row: dict[str, str]) -> tuple[int, float]:
+    """Fewest failed runs first, then the smallest median over the runs that did not fail."""
+    median = row["median_max_error_deg"]
+    return int(row["failed"]), float(median) if median else float("inf")
+
+
+def ranking() -> str:
+    """The held-out verdict: per scenario class, drive and delay, every controller ranked, with the paired tests.
+
+    From docs/evaluate/summary.csv and paired.csv. Rank: fewest failed runs, then the smallest median;
+    equal keys share a rank.
+    """
     rows = read(DOCS / "evaluate" / "summary.csv")
-    head = ("| controller | drive | scenarios | n | diverged | worst max error [deg] | median [deg] |"
-            " peak commanded torque [N·m] | median saturated share |")  # fmt: skip
-    lines = [head, "|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        if r["scenarios"] == "0":
-            continue
-        kind = "feasible" if r["feasible"] == "True" else "infeasible"
-        lines.append(f"| `{r['controller']}` | {r['drive']} | {kind} | {r['scenarios']} | {r['diverged']} |"
-                     f" {num(r['worst_max_error_deg'])} | {num(r['median_max_error_deg'])} |"
-                     f" {num(r['peak_torque_nm'], 0)} | {num(r['median_saturated_fraction'])} |")  # fmt: skip
+    pairs = {(r["controller"], r["drive"], r["delay"], r["scenario_class"]): r
+             for r in read(DOCS / "evaluate" / "paired.csv")}  # fmt: skip
+    lines = ["| class | drive, delay | rank | controller | runs | failed | median [deg] [95 % CI] |"
+             " worst [deg] [95 % CI] | AMFC − it, median [deg] (AMFC closer in) | p |",
+             "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    groups = list(dict.fromkeys((r["scenario_class"], r["drive"], r["delay"]) for r in rows))
+    groups.sort(key=lambda g: (CLASSES.index(g[0]), g[1], int(g[2])))
+    for label, drive, delay in groups:
+        group = sorted((r for r in rows if (r["scenario_class"], r["drive"], r["delay"]) == (label, drive, delay)),
+                       key=_rank_key)  # fmt: skip
+        rank = 0
+        for i, r in enumerate(group):
+            if i == 0 or _rank_key(r) != _rank_key(group[i - 1]):
+                rank = i + 1
+            pair = pairs.get((r["controller"], drive, delay, label))
+            if pair is None or not pair["median_difference_deg"]:
+                difference, p = "—", "—"
+            else:
+                difference = f"{sig(pair['median_difference_deg'], True)} ({pair['amfc_better']} of {pair['pairs']})"
+                p = f"{float(pair['p_value']):.2g}"
+            lines.append(f"| {label} | {drive}, {delay} | {rank} | `{r['controller']}` | {r['runs']} | {r['failed']} |"
+                         f" {_ci(r, 'median')} | {_ci(r, 'worst')} | {difference} | {p} |")  # fmt: skip
     return "\n".join(lines)
 
 
 def goal() -> str:
-    """The held-out goal, read off the held-out summary: the AMFC's worst error against the best baseline's."""
-    rows = [r for r in read(DOCS / "evaluate" / "summary.csv") if r["scenarios"] != "0"]
+    """The held-out goal, read off the held-out summary: the AMFC's worst error against the best baseline's.
+
+    A controller with a failed run in the group has no worst error to compare: it counts as beaten by
+    every controller without one.
+    """
+    rows = read(DOCS / "evaluate" / "summary.csv")
     lines = []
-    for drive in dict.fromkeys(r["drive"] for r in rows):
-        for flag, kind in (("True", "feasible"), ("False", "infeasible")):
-            group = {r["controller"]: r for r in rows if r["drive"] == drive and r["feasible"] == flag}
-            if "amfc" not in group:
-                continue
-            amfc = float(group["amfc"]["worst_max_error_deg"])
-            others = {n: float(r["worst_max_error_deg"]) for n, r in group.items() if n != "amfc"}
-            best = min(others, key=others.get)
-            beaten = sorted(n for n, v in others.items() if v < amfc)
-            verdict = ("met: no baseline's worst is smaller" if not beaten
-                       else f"not met: {', '.join(f'`{n}` ({others[n]:.2f}°)' for n in beaten)} beat it")  # fmt: skip
-            lines.append(f"- {drive} drive, {kind} scenarios: the AMFC's worst max error is {amfc:.2f}°, the best"
-                         f" baseline's (`{best}`) {others[best]:.2f}°; {verdict}.")  # fmt: skip
+
+    def worst(r: dict[str, str]) -> float:
+        return float("inf") if r["failed"] != "0" or not r["worst_max_error_deg"] else float(r["worst_max_error_deg"])
+
+    def shown(v: float) -> str:
+        return "a failed run" if v == float("inf") else f"{v:.2f}°"
+
+    groups = list(dict.fromkeys((r["scenario_class"], r["drive"], r["delay"]) for r in rows))
+    groups.sort(key=lambda g: (CLASSES.index(g[0]), g[1], int(g[2])))
+    for label, drive, delay in groups:
+        key = (label, drive, delay)
+        group = {r["controller"]: r for r in rows if (r["scenario_class"], r["drive"], r["delay"]) == key}
+        if "amfc" not in group:
+            continue
+        amfc = worst(group["amfc"])
+        others = {n: worst(r) for n, r in group.items() if n != "amfc"}
+        best = min(others, key=others.get)
+        beaten = sorted(n for n, v in others.items() if v < amfc)
+        verdict = ("met: no baseline's worst is smaller" if not beaten
+                   else f"not met: {', '.join(f'`{n}` ({shown(others[n])})' for n in beaten)} beat it")  # fmt: skip
+        lines.append(f"- {label} scenarios, {drive} drive, delay {delay}: the AMFC's worst max error is {shown(amfc)},"
+                     f" the best baseline's (`{best}`) {shown(others[best])}; {verdict}.")  # fmt: skip
     return "\n".join(lines)
 
 
@@ -230,28 +283,25 @@ def speed() -> str:
 
 
 def robots() -> str:
-    """The held-out table on each arm (docs/evaluate/robots/robots.csv), ideal drive, rated limits."""
+    """The held-out table on each arm (docs/evaluate/robots/robots.csv), ideal drive, rated limits, each delay."""
     rows = read(DOCS / "evaluate" / "robots" / "robots.csv")
-    head = ("| robot | held-out payloads [kg] | controller | feasible: n | worst [deg] | median [deg] | peak |u| [N·m]"
-            " | infeasible: n | worst [deg] | median [deg] | peak |u| [N·m] |")  # fmt: skip
-    lines = [head, "|---|---|---|---|---|---|---|---|---|---|---|"]
-    groups: dict[tuple[str, str], dict[str, dict[str, str]]] = {}
+    parts = " | ".join(f"{label}: runs (failed) | median [deg] | worst [deg]" for label in CLASSES)
+    lines = [f"| robot | held-out payloads [kg] | controller | delay | {parts} |", "|---|---|---|---|" + "---|" * 9]
+    groups: dict[tuple[str, str, str], dict[str, dict[str, str]]] = {}
     for r in rows:
         if r["drive"] == "ideal":
-            groups.setdefault((r["robot"], r["controller"]), {})[r["feasible"]] = r | {"payloads": r["payloads_kg"]}
+            groups.setdefault((r["robot"], r["controller"], r["delay"]), {})[r["scenario_class"]] = r
 
     def part(r: dict[str, str] | None) -> str:
-        if r is None or r["scenarios"] == "0":
-            return "0 | — | — | —"
-        diverged = f" ({r['diverged']} diverged)" if r["diverged"] != "0" else ""
-        peak = float(r["peak_torque_nm"])
-        shown = num(peak, 0) if peak < 1e5 else f"{peak:.1e}"  # a run whose commanded torque ran away
-        return (f"{r['scenarios']}{diverged} | {num(r['worst_max_error_deg'])} | {num(r['median_max_error_deg'])}"
-                f" | {shown}")  # fmt: skip
+        if r is None:
+            return "0 | — | —"
+        failed = f" ({r['failed']})" if r["failed"] != "0" else ""
+        return f"{r['runs']}{failed} | {num(r['median_max_error_deg'])} | {num(r['worst_max_error_deg'])}"
 
-    for (robot, controller), by in groups.items():
-        payloads = next(iter(by.values()))["payloads"].replace(" ", ", ")
-        lines.append(f"| {robot} | {payloads} | `{controller}` | {part(by.get('True'))} | {part(by.get('False'))} |")
+    payloads = {r["robot"]: r["payloads_kg"].replace(" ", ", ") for r in rows}
+    for (robot, controller, delay), by in groups.items():
+        cells = " | ".join(part(by.get(label)) for label in CLASSES)
+        lines.append(f"| {robot} | {payloads[robot]} | `{controller}` | {delay} | {cells} |")
     return "\n".join(lines)
 
 
@@ -279,7 +329,7 @@ TABLES = {
     "paper-tables": paper_tables,
     "baselines": baselines,
     "tuned": tuned,
-    "held-out": held_out,
+    "ranking": ranking,
     "goal": goal,
     "speed": speed,
 }
