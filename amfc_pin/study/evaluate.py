@@ -22,6 +22,7 @@ from ..control import registry
 from ..errors import AmfcPinError
 from ..plant.arms import cached_robot, point_to_point
 from ..plant.drive import DRIVES
+from ..plant.simulator import DEFAULT_TS
 from .executor import Executor
 from .feasibility import SCENARIO_CLASSES, feasible, nominal_peak_torque, run_failed
 from .feasibility import scenario_class as classify
@@ -318,7 +319,7 @@ def check_delays(delays: Sequence[int], flag: str = "delays") -> tuple[int, ...]
     Raises:
         AmfcPinError: one line naming the value and what is accepted.
     """
-    steps = round(DURATION / 1e-3)  # a held-out run's samples at the default Ts = 1 ms
+    steps = round(DURATION / DEFAULT_TS)  # a held-out run's samples (it runs at the default Ts)
     out = []
     for d in delays:
         if isinstance(d, bool) or not isinstance(d, (int, np.integer)) or not 0 <= d < steps:
