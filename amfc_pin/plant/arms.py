@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,8 +16,8 @@ import numpy as np
 import pinocchio
 
 from ..errors import AmfcPinError
-from ..paper import LOADS_KG, TYPICAL_POSE_DEG
-from .drive import RATED_TORQUE_NM
+from ..paper import GOAL_POSE_DEG, LOADS_KG, START_POSE_DEG, TYPICAL_POSE_DEG, paper_max_error
+from .drive import DRIVES, RATED_TORQUE_NM
 from .puma600 import GRAVITY, REVOLUTE_JOINT_TYPES, WRIST_CENTRE_FRAME, load_puma600, load_urdf
 
 __all__ = ["CHAIN_SIZES", "NAMED_ROBOTS", "RATED_PAYLOAD_KG", "ROBOTS", "Robot", "build_chain", "load_robot",
@@ -63,6 +64,24 @@ class Robot:
         rated_torque: Rated torque per joint [N·m], or None when the model gives none.
         rated_payload: Rated payload [kg] (:data:`RATED_PAYLOAD_KG`), or None when unknown.
         locked: Names of the joints locked out of the arm (a gripper's).
+        drives: The drive trains it takes (:data:`~amfc_pin.plant.drive.DRIVES`): ``ideal``, and the
+            PUMA's ``puma560`` on the PUMA.
+        design_reference: Whether the controllers' designs are set for this arm (the PUMA): its runs
+            use a design as given, every other arm's scale its inertia-unit gains per joint.
+        replaceable_urdf: Whether a run may give another URDF of this arm (``RunSpec.urdf``: the PUMA's,
+            with the same joints and wrist-centre frame).
+        movable_payload: Whether the payload may hang at a frame other than :attr:`tool_frame`.
+        motion_poses: The default motion's start and goal [rad]; None for the first seeded
+            point-to-point motion inside its limits (:meth:`default_motion`).
+        payloads: The payloads [kg] a comparison runs by default; None for 0, ½ and 1 × the rated
+            payload (0 alone without one) (:attr:`default_payloads`).
+        published_max_error: ``published_max_error(command, payload [kg], joint)``: a published max
+            tracking error [deg] of the AMFC on the default motion (the paper's Tables II-III on the
+            PUMA), None where there is none; None for an arm without any.
+        source: What tracking.csv's ``urdf`` column says of the shipped model (``shipped`` on the
+            PUMA); empty for the arm's name.
+        in_titles: Whether figure titles and summary lines name the arm and its motion (not on the
+            PUMA, the default arm, whose lines stay the paper's).
     """
 
     name: str
@@ -73,6 +92,15 @@ class Robot:
     rated_torque: tuple[float, ...] | None = None
     rated_payload: float | None = None
     locked: tuple[str, ...] = ()
+    drives: tuple[str, ...] = ("ideal",)
+    design_reference: bool = False
+    replaceable_urdf: bool = False
+    movable_payload: bool = True
+    motion_poses: tuple[np.ndarray, np.ndarray] | None = None
+    payloads: tuple[float, ...] | None = None
+    published_max_error: Callable[[str, float, int], float | None] | None = None
+    source: str = ""
+    in_titles: bool = True
 
     def __post_init__(self) -> None:
         if self.model.nv != self.n or self.typical_pose.shape != (self.n,):
@@ -87,6 +115,30 @@ class Robot:
     def joint_names(self) -> tuple[str, ...]:
         """The arm's joints, base to tool."""
         return tuple(self.model.names[1:])
+
+    @property
+    def default_payloads(self) -> tuple[float, ...]:
+        """The payloads [kg] a comparison runs by default (:attr:`payloads`, or 0, ½ and 1 × rated, or 0)."""
+        if self.payloads is not None:
+            return self.payloads
+        rated = self.rated_payload
+        return (0.0,) if rated is None else (0.0, rated / 2, rated)
+
+    @property
+    def urdf_text(self) -> str:
+        """tracking.csv's ``urdf`` value for the shipped model: :attr:`source`, or the arm's name."""
+        return self.source or self.name
+
+    def default_motion(self) -> tuple[np.ndarray, np.ndarray]:
+        """Start and goal [rad] of the arm's default motion: :attr:`motion_poses`, else a seeded one.
+
+        Raises:
+            AmfcPinError: if the joint limits leave no room for a motion (:func:`point_to_point`).
+        """
+        if self.motion_poses is not None:
+            start, goal = self.motion_poses
+            return start.copy(), goal.copy()
+        return point_to_point(self, 1, DEFAULT_MOTION_SEED)[0]
 
 
 def _chain_link(k: int) -> tuple[pinocchio.JointModel, float, float, float, np.ndarray]:
@@ -195,9 +247,7 @@ def load_robot(name: str) -> Robot:
     if not isinstance(name, str) or not name:
         raise AmfcPinError(f"unknown robot {name!r}; accepted: {_accepted()}")
     if name == "puma600":
-        model = load_puma600(0.0)
-        return Robot(name, model, np.radians(TYPICAL_POSE_DEG).astype(float), model.nv, WRIST_CENTRE_FRAME,
-                     tuple(RATED_TORQUE_NM), RATED_PAYLOAD_KG["puma600"])  # fmt: skip
+        return puma600_robot()
     if name.startswith("chain-") and name in ROBOTS:
         model = build_chain(int(name.removeprefix("chain-")))
         return _arm(name, model, rated=False)
@@ -213,6 +263,16 @@ def load_robot(name: str) -> Robot:
 
     loaded = example_robot_data.load(name)
     return _arm(name, loaded.model, rated=True)
+
+
+def puma600_robot() -> Robot:
+    """The paper's arm and its defaults: Kim & Shin's motion, loads and Tables II-III, the PUMA 560's drive."""
+    model = load_puma600(0.0)
+    return Robot("puma600", model, np.radians(TYPICAL_POSE_DEG).astype(float), model.nv, WRIST_CENTRE_FRAME,
+                 tuple(RATED_TORQUE_NM), RATED_PAYLOAD_KG["puma600"], drives=DRIVES, design_reference=True,
+                 replaceable_urdf=True, movable_payload=False,
+                 motion_poses=(np.radians(START_POSE_DEG), np.radians(GOAL_POSE_DEG)), payloads=LOADS_KG,
+                 published_max_error=paper_max_error, source="shipped", in_titles=False)  # fmt: skip
 
 
 @functools.lru_cache(maxsize=16)

@@ -17,11 +17,11 @@ import pinocchio
 
 from ..control import registry
 from ..control.base import Controller
-from ..control.motion import Command, paper_command
+from ..control.motion import Command
 from ..control.reference import ReferenceModel, ReferenceTrajectory
 from ..errors import AmfcPinError
 from ..paper import COMMANDS, OMEGA, TYPICAL_POSE_DEG, ZETA
-from ..plant.arms import DEFAULT_MOTION_SEED, Robot, cached_robot, check_frame, point_to_point, with_payload
+from ..plant.arms import Robot, cached_robot, check_frame, with_payload
 from ..plant.conditions import MAX_MODEL_ERROR, Sensor, perturbed_model
 from ..plant.conditions import sensor as make_sensor
 from ..plant.drive import DRIVES, Drive
@@ -32,7 +32,8 @@ from ..validate import choice, finite_number, integer, whole_periods
 
 DEFAULT_DURATION = 4.0  # [s] run length per command (our choice; the paper leaves it open)
 BELIEFS = ("unloaded", "true")
-PUMA = "puma600"  # the paper's arm, the default robot
+DEFAULT_ROBOT = "puma600"  # the paper's arm, RunSpec's default
+PUMA = DEFAULT_ROBOT
 FRICTION_STEP_BOUND = 0.5  # h·slope/inertia: RK4's real stability bound is 2.785; 0.5 keeps it accurate too
 
 
@@ -89,7 +90,7 @@ class RunSpec:
     zeta: float = ZETA
     design: Any = None
     substeps: int | None = None
-    robot: str = "puma600"
+    robot: str = DEFAULT_ROBOT
     urdf: str | None = None
     start: tuple[float, ...] | None = None
     goal: tuple[float, ...] | None = None
@@ -108,15 +109,15 @@ class RunSpec:
         choice(self.command, "command", COMMANDS)
         choice(self.belief, "belief (believed model)", BELIEFS)
         arm = self.arm
-        if self.robot != PUMA:
-            if self.urdf is not None:
-                raise AmfcPinError("urdf is another PUMA 600 URDF; give another arm's URDF as the robot instead")
-            if self.drive != "ideal":
-                raise AmfcPinError(f"drive {self.drive!r} is the PUMA's; robot {self.robot!r} takes drive 'ideal'")
+        if self.urdf is not None and not arm.replaceable_urdf:
+            raise AmfcPinError("urdf is another PUMA 600 URDF; give another arm's URDF as the robot instead")
+        if self.drive in DRIVES and self.drive not in arm.drives:
+            raise AmfcPinError(f"drive {self.drive!r} is the PUMA's; robot {self.robot!r} takes drive"
+                               f" {', '.join(map(repr, arm.drives))}")  # fmt: skip
         if self.payload_frame is not None:
             if not isinstance(self.payload_frame, str):
                 raise AmfcPinError(f"payload_frame must be a frame's name (str) or None, got {self.payload_frame!r}")
-            if self.robot == PUMA and self.payload_frame != arm.tool_frame:
+            if not arm.movable_payload and self.payload_frame != arm.tool_frame:
                 raise AmfcPinError(f"--payload-frame: the PUMA's payload sits at {arm.tool_frame!r}; a payload frame"
                                    " is for other arms")  # fmt: skip
             _check_payload_frame(arm, self.payload_frame)
@@ -180,12 +181,8 @@ class RunSpec:
         return OMEGA[self.command] if self.omega is None else float(self.omega)
 
     def motion(self) -> Command:
-        """The command r(t) of this run: ``command`` from ``start`` to ``goal`` (the paper's poses by default)."""
-        if self.robot == PUMA:
-            paper = paper_command(self.command)
-            default_start, default_goal = paper.start, paper.goal
-        else:
-            default_start, default_goal = point_to_point(self.arm, 1, DEFAULT_MOTION_SEED)[0]
+        """The command r(t) of this run: ``command`` from ``start`` to ``goal`` (the arm's default motion's poses)."""
+        default_start, default_goal = self.arm.default_motion()
         start = default_start if self.start is None else np.array(self.start, dtype=float)
         goal = default_goal if self.goal is None else np.array(self.goal, dtype=float)
         return Command(self.command, start, goal)
@@ -197,20 +194,19 @@ class RunSpec:
 
     def plant(self) -> tuple[pinocchio.Model, Drive]:
         """The true plant: the arm with its payload and the drive's rotor inertia, and the drive."""
-        if self.robot != PUMA:
-            drive = make_drive(self.drive, self.arm.n)
-            return drive.apply(with_payload(self.arm, float(self.payload), self.payload_frame)), drive
-        drive = make_drive(self.drive)
-        return drive.apply(puma600(self.payload, self.urdf)), drive
+        drive = make_drive(self.drive, self.arm.n)
+        return drive.apply(self._loaded(float(self.payload))), drive
 
     def believed(self) -> pinocchio.Model:
         """The model the controller is given: the unloaded arm (``belief = "true"``: the payload too), perturbed."""
         payload = float(self.payload) if self.belief == "true" else 0.0
-        if self.robot == PUMA:
-            model = puma600(payload, self.urdf)
-        else:
-            model = with_payload(self.arm, payload, self.payload_frame)
-        return perturbed_model(model, float(self.model_error), int(self.seed))
+        return perturbed_model(self._loaded(payload), float(self.model_error), int(self.seed))
+
+    def _loaded(self, payload: float) -> pinocchio.Model:
+        """The arm (or the other URDF of it, :attr:`urdf`) carrying ``payload`` [kg] at the payload frame."""
+        if self.urdf is not None:
+            return puma600(payload, self.urdf)
+        return with_payload(self.arm, payload, self.payload_frame)
 
     def resolved_substeps(self, plant: pinocchio.Model, drive: Drive) -> int:
         """:attr:`substeps`, or the number that keeps RK4 well inside its stability region with friction."""
@@ -298,11 +294,9 @@ def build_controller(spec: RunSpec) -> Controller:
     design = spec.resolved_design
     told = getattr(design, "anti_windup", "off") != "off" and spec.torque_limit is not None
     limit = np.array(spec.torque_limit, dtype=float) if told else None
-    if spec.robot == PUMA:
-        setup = registry.Setup(trajectory, believed, np.radians(TYPICAL_POSE_DEG), torque_limit=limit)
-        return registry.get(spec.controller).build(setup, design)
-    pose = spec.arm.typical_pose
-    design = registry.scaled_design(design, inertia_ratios(believed, pose))
+    pose = spec.arm.typical_pose.copy()
+    if not spec.arm.design_reference:
+        design = registry.scaled_design(design, inertia_ratios(believed, pose))
     return registry.get(spec.controller).build(registry.Setup(trajectory, believed, pose, torque_limit=limit), design)
 
 
