@@ -17,7 +17,8 @@ from amfc_pin.engine import loop
 from amfc_pin.errors import AmfcPinError
 from amfc_pin.paper import TYPICAL_POSE_DEG
 from amfc_pin.plant.drive import RATED_TORQUE_NM
-from amfc_pin.study.engine import compiled_problem, run_outcome
+from amfc_pin.study.engine import compiled_problem
+from amfc_pin.study.result import run as run_result
 from amfc_pin.study.spec import RunSpec, build_controller, run
 
 from cli_helpers import cli
@@ -132,11 +133,11 @@ def test_conditional_runs_alike_on_both_engines_where_the_limit_binds(controller
 @pytest.mark.parametrize("case", list(LAWS))
 def test_conditional_integration_stops_the_windup_of_the_5_kg_step(case: str) -> None:
     """Rated limits, 4 s: the paper design's AMFC commands ~20 800 N·m off; conditional stays near the limit."""
-    off = run_outcome(saturating(case, "off", duration=4.0), "compiled")
-    on = run_outcome(saturating(case, "conditional", duration=4.0), "compiled")
+    off = run_result(saturating(case, "off", duration=4.0), "compiled", arrays=False)
+    on = run_result(saturating(case, "conditional", duration=4.0), "compiled", arrays=False)
     assert off.status == on.status == "ok"
-    peak_off = max(m.max_abs_torque_nm for m in off.metrics)
-    peak_on = max(m.max_abs_torque_nm for m in on.metrics)
+    peak_off = max(m.max_abs_torque_nm for m in off.per_joint_metrics())
+    peak_on = max(m.max_abs_torque_nm for m in on.per_joint_metrics())
     assert peak_on < peak_off
     if case.startswith("amfc"):  # the AMFC's integral gains wind up by two decades; held, the peak is ~2× rated
         assert peak_off > 50 * max(RATED_TORQUE_NM)

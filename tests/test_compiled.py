@@ -23,7 +23,8 @@ from amfc_pin.plant.conditions import Sensor
 from amfc_pin.plant.drive import puma560
 from amfc_pin.plant.puma600 import load_puma600
 from amfc_pin.plant.simulator import SimulationResult, simulate
-from amfc_pin.study.engine import compiled_problem, run_outcome
+from amfc_pin.study.engine import compiled_problem
+from amfc_pin.study.result import run as run_result
 from amfc_pin.study.spec import RunSpec, build_controller, joint_metrics, run
 
 # Whole-trajectory agreement with the Pinocchio path: the two plants differ only in rounding (RNEA + CRBA
@@ -124,9 +125,9 @@ def assert_same_run(spec: RunSpec) -> int:
     else:
         assert fast.status == loop.STATUS_OK
         assert fast.saturated_fraction == ref.saturated_fraction
-        outcome = run_outcome(spec)
+        outcome = run_result(spec, arrays=False)
         assert outcome.engine == "compiled" and "1000 states" in outcome.plant_check
-        for ours, theirs in zip(outcome.metrics, joint_metrics(ref), strict=True):
+        for ours, theirs in zip(outcome.per_joint_metrics(), joint_metrics(ref), strict=True):
             assert ours.max_error_deg == pytest.approx(theirs.max_error_deg, rel=1e-6, abs=1e-9)
             assert ours.max_abs_torque_nm == pytest.approx(theirs.max_abs_torque_nm, rel=1e-6)
     np.testing.assert_allclose(fast.q[:rows], ref.q, rtol=0, atol=TRAJECTORY_ATOL)
@@ -150,15 +151,15 @@ def test_whole_trajectories_match_the_pinocchio_path(controller: str, design: ob
     assert assert_same_run(limited) > 0  # the limit bound: the saturation path was compared too
 
 
-def test_divergence_is_an_outcome_at_the_pinocchio_paths_time_and_joint() -> None:
+def test_divergence_is_a_result_at_the_pinocchio_paths_time_and_joint() -> None:
     spec = RunSpec("amfc", "step", 5.0, duration=1.0, design=AmfcDesign(f_prime=200.0, m_prime=200.0))
     with pytest.raises(SimulationDiverged) as caught:
         run(spec)
-    fast = run_outcome(spec, "compiled")
-    slow = run_outcome(spec, "pinocchio")
-    assert fast.status == slow.status == "diverged" and fast.metrics is None
-    assert (fast.diverged_time_s, fast.diverged_joint) == pytest.approx((caught.value.time, caught.value.joint))
-    assert (slow.diverged_time_s, slow.diverged_joint) == (caught.value.time, caught.value.joint)
+    fast = run_result(spec, "compiled", arrays=False)
+    slow = run_result(spec, "pinocchio", arrays=False)
+    assert fast.status == slow.status == "diverged" and fast.per_joint_metrics() is None
+    assert (fast.diverged_time, fast.diverged_joint) == pytest.approx((caught.value.time, caught.value.joint))
+    assert (slow.diverged_time, slow.diverged_joint) == (caught.value.time, caught.value.joint)
 
 
 # --- A controller defined only here ---------------------------------------------------------------
@@ -227,7 +228,7 @@ def test_a_plug_in_with_a_compiled_step_runs_compiled() -> None:
     problem = compiled_problem(spec)
     assert problem is not None and problem.step.kernel is toy_kernel
     assert assert_same_run(spec) > 0
-    assert run_outcome(spec).engine == "compiled"
+    assert run_result(spec, arrays=False).engine == "compiled"
     state = problem.step.state
     loop.run_compiled(problem)
     assert not state.any()  # the loop ran on a copy of the initial state
@@ -238,9 +239,9 @@ def test_a_controller_without_a_compiled_step_runs_on_pinocchio() -> None:
     register_toy(None)
     spec = RunSpec("toy-pd", "step", 0.0, duration=0.2)
     assert compiled_problem(spec) is None
-    assert run_outcome(spec).engine == "pinocchio"
-    with pytest.raises(AmfcPinError, match="'toy-pd' has no compiled step"):
-        run_outcome(spec, "compiled")
+    assert run_result(spec, arrays=False).engine == "pinocchio"
+    with pytest.raises(AmfcPinError, match="'toy-pd' .*has no compiled step"):
+        run_result(spec, "compiled", arrays=False)
 
 
 @pytest.mark.usefixtures("restored_registry")

@@ -223,10 +223,10 @@ def test_a_sweep_that_fails_before_its_first_run_ends_makes_no_folder(
 ) -> None:
     import amfc_pin.report.sweeps as sweeps
 
-    def failing(spec: object, run_id: object) -> list:
+    def failing(*args: object, **kwargs: object) -> list:
         raise AmfcPinError("the first run could not start")
 
-    monkeypatch.setattr(sweeps, "run_rows", failing)
+    monkeypatch.setattr(sweeps, "run_many", failing)
     before = snapshot(work)
     refused(run("sweep", "spec.toml", "--out", "s", "--workers", "1", cwd=work), "could not start")
     assert snapshot(work) == before  # no s/, no spec.toml, sweep.json or parts/

@@ -193,7 +193,7 @@ def test_a_bad_mplbackend_does_not_matter(work: Path) -> None:
 
 SWALLOWED_SIGINT = """
 import os, signal, sys
-import amfc_pin.study.paper_study as study
+import amfc_pin.study.batch as study
 
 class Swallows:
     def __del__(self):  # as a library's callback does: the exception raised in it is "ignored"
@@ -201,11 +201,11 @@ class Swallows:
         for _ in range(1000):
             pass
 
-real = study.run_cell
-def run_cell(*args, **kwargs):
+real = study.run_one
+def run_one(*args, **kwargs):
     Swallows()  # the signal's exception is raised and swallowed inside __del__
     return real(*args, **kwargs)
-study.run_cell = run_cell
+study.run_one = run_one
 
 from amfc_pin.cli.entry import console_main
 sys.argv = ["amfc-pin", *sys.argv[1:]]

@@ -15,6 +15,7 @@ from amfc_pin.cli.main import run_cli
 from amfc_pin.errors import SimulationDiverged
 from amfc_pin.plant.simulator import simulate
 from amfc_pin.report.figures import build_run_figure
+from amfc_pin.study.result import RunResult
 from amfc_pin.study.spec import RunSpec, run
 
 RATED = (97.6, 186.4, 89.4)  # [N·m] the PUMA 560's rated torques (Armstrong, Khatib & Burdick 1986, Table 7)
@@ -96,7 +97,7 @@ def test_the_figure_marks_the_divergence() -> None:
     with pytest.raises(SimulationDiverged) as caught:
         run(spec)
     exc = caught.value
-    fig = build_run_figure(exc.partial, "diverged", diverged=(exc.time, exc.joint))
+    fig = build_run_figure(RunResult.from_diverged(spec, exc), "diverged", diverged=(exc.time, exc.joint))
     for ax in fig.axes[:3]:
         assert any(list(line.get_xdata()) == [exc.time, exc.time] for line in ax.lines), "no vertical line"
     assert any("diverged at t = 0.028 s (joint 1)" in text.get_text() for text in fig.axes[0].texts)
@@ -141,7 +142,7 @@ def test_summary_without_a_limit_says_so(capsys) -> None:
 
 def test_plot_draws_applied_torque_limits_and_distinct_line_styles() -> None:
     spec = RunSpec("amfc", "step", 5.0, duration=0.3, torque_limit=RATED, drive="puma560")
-    result = run(spec)
+    result = RunResult.from_simulation(spec, run(spec))
     fig = build_run_figure(result, "amfc; drive puma560, torque limit rated", torque_limit=np.array(RATED))
     angle, _, commanded, applied = fig.axes[:4]
     styles = {line.get_linestyle() for line in angle.lines}

@@ -13,8 +13,8 @@ import numpy as np
 from ..opcount.table import REFERENCES, CountRow
 from ..paper import LOADS_KG, TABLE_IV
 from ..plant.arms import CHAIN_SIZES
-from ..plant.simulator import SimulationResult
 from ..study.payload import PayloadEstimate
+from ..study.result import RunResult
 from .files import save_figure
 
 if TYPE_CHECKING:
@@ -35,7 +35,7 @@ def _figure(figsize: tuple[float, float]) -> Figure:
     return Figure(figsize=figsize)
 
 
-def build_paper_figure(results: dict[float, SimulationResult], title: str) -> Figure:
+def build_paper_figure(results: dict[float, RunResult], title: str) -> Figure:
     """The paper's four panels for one command, AMFC at each load.
 
     (a) joint-2 command, reference model and response [deg]; (b) joint-2 position error x - q,
@@ -74,13 +74,13 @@ def build_paper_figure(results: dict[float, SimulationResult], title: str) -> Fi
     return fig
 
 
-def paper_figure(results: dict[float, SimulationResult], title: str, path: str | Path) -> Path:
+def paper_figure(results: dict[float, RunResult], title: str, path: str | Path) -> Path:
     """Write :func:`build_paper_figure` as a PNG, atomically."""
     return save_figure(build_paper_figure(results, title), path)
 
 
 def build_run_figure(
-    result: SimulationResult,
+    result: RunResult,
     title: str,
     torque_limit: np.ndarray | None = None,
     diverged: tuple[float, int] | None = None,
@@ -93,20 +93,20 @@ def build_run_figure(
     vertical line on every panel.
 
     Args:
-        result: The run (or its part up to a divergence).
+        result: The run (or its part up to a divergence), with its time series.
         title: The figure's title (the run's conditions: controller, payload, drive, limit).
         torque_limit: Per-joint limit [N·m], shape (n,); None for none.
         diverged: (time [s], 1-based joint) of the divergence; None for a run that finished.
     """
     from matplotlib.lines import Line2D
 
-    n = result.q.shape[1]
+    n = result.n
     limited = torque_limit is not None
     fig = _figure((11, 10.5 if limited else 8.5))
     outside = {"loc": "center left", "bbox_to_anchor": (1.01, 0.5), "fontsize": 8}  # legends beside: nothing covered
     axes = fig.subplots(4 if limited else 3, 1, sharex=True)
-    x = result.logs["x"]
-    applied = result.u if result.applied is None else result.applied
+    x = result.x
+    applied = result.u_applied
     joints = [Line2D([], [], color=f"C{i}", lw=2, label=f"joint {i + 1}") for i in range(n)]
     for i in range(n):
         color = f"C{i}"
@@ -151,7 +151,7 @@ def build_run_figure(
 
 
 def run_figure(
-    result: SimulationResult,
+    result: RunResult,
     title: str,
     path: str | Path,
     torque_limit: np.ndarray | None = None,

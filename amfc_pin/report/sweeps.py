@@ -7,6 +7,7 @@ execution: docs/architecture.md; the command: docs/sweeps.md.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import functools
 import io
 import json
@@ -18,8 +19,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import AmfcPinError
+from ..study.batch import run_many
 from ..study.executor import ClusterError, Executor
-from ..study.sweep import SUMMARY_COLUMNS, SweepSpec, records, run_rows, summarize
+from ..study.result import RunResult
+from ..study.sweep import SUMMARY_COLUMNS, SweepSpec, records, result_rows, run_spec_of, summarize
 from .files import (
     atomic_write,
     csv_text,
@@ -46,6 +49,7 @@ class SweepReport:
         wall_s: Wall time of this call [s].
         workers: Worker processes used (1 in-process).
         outputs: Files written.
+        simulated_s: The simulated time of the runs computed by this call [s] (their durations).
     """
 
     total: int
@@ -54,6 +58,7 @@ class SweepReport:
     wall_s: float
     workers: int
     outputs: tuple[Path, ...]
+    simulated_s: float = 0.0
 
 
 def _parts_dir(out: Path) -> Path:
@@ -235,12 +240,16 @@ def run_sweep(
     initial = len(ids) - len(missing)
 
     begun = []
+    simulated = [0.0]
 
-    def write(chunk: list[int], rows: list[list[tuple[object, ...]]]) -> None:
+    def write(positions: list[int], results: list[RunResult]) -> None:
         if not begun:  # the first chunk is computed: now the folder is made
             begin()
             begun.append(True)
-        _write_part(out, spec, [row for run in rows for row in run])
+        simulated[0] += sum(float(result.spec.duration) for result in results)
+        rows = [row for k, result in zip(positions, results, strict=True)
+                for row in result_rows(spec, missing[k], result)]  # fmt: skip
+        _write_part(out, spec, rows)
 
     def shown(i: int, total: int, run_id: int) -> None:
         progress.update(initial + i, len(ids), f"run {run_id}")
@@ -248,7 +257,8 @@ def run_sweep(
     used = 1
     if missing:
         try:
-            executor.map(functools.partial(run_rows, spec), missing, shown, write, keep=False)
+            run_many(missing, executor, spec.engine, progress=shown, on_chunk=write, keep=False,
+                     spec_of=functools.partial(run_spec_of, spec))  # fmt: skip
         except ClusterError as exc:
             progress.done()
             if not begun:
@@ -259,7 +269,8 @@ def run_sweep(
     if not begun:
         begin()
     progress.done()
-    return _merge(spec, out, ids, len(missing), used, start)
+    report = _merge(spec, out, ids, len(missing), used, start)
+    return dataclasses.replace(report, simulated_s=simulated[0])
 
 
 def _merge(spec: SweepSpec, out: Path, ids: list[int], ran: int, workers: int, start: float) -> SweepReport:

@@ -1,46 +1,18 @@
-"""One run reduced to its metrics: on the compiled closed loop when its controller has a compiled step, else Pinocchio.
+"""A run's compiled closed loop: its controller's compiled step (built once per process) and the loop's arrays.
 
-:func:`run_outcome` runs a :class:`~amfc_pin.study.spec.RunSpec` on :mod:`amfc_pin.engine.loop` when the
-controller's registry entry gives a compiled step, and on :func:`~amfc_pin.study.spec.run` otherwise; its
-``engine`` says which. Both are the same run to rounding (docs/methods.md).
+:func:`compiled_problem` is None for a controller without a compiled step; such a run takes the
+Pinocchio path (:func:`amfc_pin.study.result.run`). Both are the same run to rounding (docs/methods.md).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..control import registry
-from ..engine.loop import STATUS_OK, CompiledResult, LoopProblem, command_samples, loop_problem, run_compiled
-from ..errors import AmfcPinError, SimulationDiverged
-from .spec import JointMetrics, RunSpec, build_controller, joint_metrics, run
+from ..engine.loop import LoopProblem, command_samples, loop_problem
+from .spec import RunSpec, build_controller
 
 ENGINES = ("auto", "compiled", "pinocchio")
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """What a sweep keeps of a run.
-
-    Attributes:
-        metrics: Per-joint metrics, or None if the run diverged.
-        status: ``ok`` or ``diverged``.
-        saturated_fraction: Share of samples with a command beyond a limit [-]; None if diverged.
-        diverged_time_s: When the run diverged [s]; None if it did not.
-        diverged_joint: The 1-based joint that diverged; None if none.
-        engine: ``compiled`` or ``pinocchio``.
-        plant_check: The compiled chains' checks against ``pinocchio.aba`` (states, seed, tolerance,
-            worst error), one text; empty on Pinocchio.
-    """
-
-    metrics: list[JointMetrics] | None
-    status: str
-    saturated_fraction: float | None
-    diverged_time_s: float | None
-    diverged_joint: int | None
-    engine: str
-    plant_check: str = ""
 
 
 _STEPS: dict[tuple[registry.ControllerType, str], registry.CompiledStep] = {}
@@ -94,42 +66,4 @@ def compiled_problem(spec: RunSpec) -> LoopProblem | None:
                         spec.controller, _COMMANDS[key])  # fmt: skip
 
 
-def _from_compiled(result: CompiledResult, ts: float) -> Outcome:
-    checks = "; ".join(check.summary() for check in result.checks)
-    if result.status != STATUS_OK:
-        time = result.step * ts
-        joint = result.joint + 1
-        return Outcome(None, "diverged", None, time, joint, "compiled", checks)
-    metrics = [JointMetrics(float(np.degrees(e)), float(np.degrees(r)), float(u))
-               for e, r, u in zip(result.max_error, result.rms_error, result.max_torque, strict=True)]  # fmt: skip
-    return Outcome(metrics, "ok", result.saturated_fraction, None, None, "compiled", checks)
-
-
-def run_outcome(spec: RunSpec, engine: str = "auto") -> Outcome:
-    """Run ``spec`` and keep its metrics; a divergence is an outcome, not an exception.
-
-    Args:
-        spec: The run.
-        engine: ``auto`` (compiled where the controller has a compiled step), ``compiled`` (refuse
-            a controller without one) or ``pinocchio``.
-
-    Raises:
-        AmfcPinError: for an unknown engine, ``compiled`` for a controller without a compiled
-            step, or a compiled plant that fails its check against ``pinocchio.aba``.
-    """
-    if engine not in ENGINES:
-        raise AmfcPinError(f"unknown engine {engine!r}; accepted: {', '.join(ENGINES)}")
-    if engine != "pinocchio":
-        problem = compiled_problem(spec)
-        if problem is not None:
-            return _from_compiled(run_compiled(problem, record=False), spec.ts)
-        if engine == "compiled":
-            raise AmfcPinError(f"controller {spec.controller!r} has no compiled step; use engine auto or pinocchio")
-    try:
-        result = run(spec)
-    except SimulationDiverged as exc:
-        return Outcome(None, "diverged", None, exc.time, exc.joint, "pinocchio")
-    return Outcome(joint_metrics(result), "ok", result.saturated_fraction, None, None, "pinocchio")
-
-
-__all__ = ["ENGINES", "Outcome", "compiled_problem", "compiled_step", "run_outcome"]
+__all__ = ["ENGINES", "compiled_problem", "compiled_step"]

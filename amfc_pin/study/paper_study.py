@@ -1,161 +1,20 @@
-"""The paper's study as a grid of runs, and its results: tracking.csv rows, Tables II and III."""
+"""The paper's study as a batch of runs, and its results: tracking.csv rows, Tables II and III, Figs 2-3's runs."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
-from dataclasses import astuple, dataclass, fields
-from typing import Any
-
-import numpy as np
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 
 from ..control import registry
-from ..errors import SimulationDiverged
 from ..paper import LOADS_KG, paper_max_error
-from ..plant.simulator import SimulationResult
-from .engine import run_outcome
+from .batch import any_diverged, run_many
 from .executor import Executor
-from .spec import PUMA, JointMetrics, RunSpec, inertia_ratios, joint_metrics, run
+from .result import RunResult
+from .rows import TRACKING_COLUMNS, TrackingRow, design_text, design_values, value_text
+from .rows import tracking_rows as run_rows
+from .spec import JointMetrics, RunSpec
 
 AMFC = "amfc"  # the paper's method: Tables II-III and Figs 2-3 report it
-
-
-@dataclass(frozen=True)
-class TrackingRow:
-    """One row of tracking.csv (and of ``compare --out``): one run's metrics for one joint.
-
-    The field names are the CSV's columns, in order (:data:`TRACKING_COLUMNS`).
-
-    Attributes:
-        controller: Registered controller name.
-        command: ``step`` or ``ramp``.
-        payload_kg: True payload [kg], never told to the controller.
-        joint: 1-based joint index.
-        max_error_deg: max_k |x_i - q_i| [deg]; None if the run diverged.
-        rms_error_deg: RMS of x_i - q_i [deg]; None if diverged.
-        max_abs_torque_nm: max_k |u_i| [N·m]; None if diverged.
-        paper_max_error_deg: The paper's Table II/III value for the AMFC, None where it has none.
-        status: ``ok`` or ``diverged: <message>``.
-        believed_model: What the controller was told of the plant.
-        ts_s: Sampling period [s].
-        omega_rad_s: Reference-model ω [rad/s].
-        zeta: Reference-model ζ [-].
-        duration_s: Run length [s].
-        amfc_form: AMFC rows: ``decoupled`` or ``full``; None for the others.
-        amfc_design: AMFC rows: the design matrices used.
-        q_weights: AMFC rows: Q's position and velocity weights.
-        urdf: ``shipped``, or the plant's URDF path; on an arm other than the PUMA, ``--robot``'s value
-            (an example-robot-data name, ``chain-N`` or a URDF path).
-        torque_limit_nm: This joint's torque limit [N·m]; None (empty) for none.
-        saturated_fraction: Share of the run's samples in which any joint's command exceeded its
-            limit [-]; 0 without a limit, None if the run diverged.
-        drive: The plant's drive train, ``ideal`` or ``puma560``.
-        design: Every field of the design that ran, resolved, as ``name=value`` pairs
-            (:func:`design_text`, e.g. ``k_p=9 k_v=6``).
-        robot: The arm: ``puma600``, an example-robot-data name, ``chain-N`` or a URDF path.
-    """
-
-    controller: str
-    command: str
-    payload_kg: float
-    joint: int
-    max_error_deg: float | None
-    rms_error_deg: float | None
-    max_abs_torque_nm: float | None
-    paper_max_error_deg: float | None
-    status: str
-    believed_model: str
-    ts_s: float
-    omega_rad_s: float
-    zeta: float
-    duration_s: float
-    amfc_form: str | None = None
-    amfc_design: str | None = None
-    q_weights: str | None = None
-    urdf: str = "shipped"
-    torque_limit_nm: float | None = None
-    saturated_fraction: float | None = None
-    drive: str = "ideal"
-    design: str = ""
-    robot: str = PUMA
-
-    def fields(self) -> tuple[object, ...]:
-        """The CSV fields in :data:`TRACKING_COLUMNS` order."""
-        return astuple(self)
-
-
-TRACKING_COLUMNS = tuple(f.name for f in fields(TrackingRow))
-
-
-@dataclass(frozen=True)
-class Cell:
-    """One run of the study and its outcome.
-
-    Attributes:
-        spec: What was run.
-        metrics: Per-joint metrics, or None if the run diverged.
-        status: ``ok`` or ``diverged: <message>``.
-        result: The time series, kept only where a figure needs it (None otherwise, and if diverged).
-        saturated_fraction: Share of samples with a command beyond a limit [-]; None if diverged.
-        engine: ``pinocchio`` or ``compiled``: which closed loop ran it.
-    """
-
-    spec: RunSpec
-    metrics: list[JointMetrics] | None
-    status: str
-    result: SimulationResult | None = None
-    saturated_fraction: float | None = None
-    engine: str = "pinocchio"
-
-
-def run_cell(spec: RunSpec, keep_result: bool = False, engine: str = "pinocchio") -> Cell:
-    """Run one cell; a divergence is recorded in its status instead of stopping the study.
-
-    Args:
-        spec: The run.
-        keep_result: Keep its time series (on Pinocchio's loop, whatever ``engine`` says).
-        engine: ``pinocchio``, or ``auto`` for the compiled loop where the controller has a compiled
-            step (:func:`amfc_pin.study.engine.run_outcome`; the same run to about 1e-9 rad).
-    """
-    if engine != "pinocchio" and not keep_result:
-        outcome = run_outcome(spec, engine)
-        if outcome.metrics is None:
-            status = (f"diverged: simulation diverged at t = {outcome.diverged_time_s:.4f} s:"
-                      f" joint {outcome.diverged_joint} ({outcome.engine} loop)")  # fmt: skip
-            return Cell(spec, None, status, engine=outcome.engine)
-        return Cell(spec, outcome.metrics, "ok", None, outcome.saturated_fraction, outcome.engine)
-    try:
-        result = run(spec)
-    except SimulationDiverged as exc:
-        return Cell(spec, None, f"diverged: {exc}")
-    return Cell(spec, joint_metrics(result), "ok", result if keep_result else None, result.saturated_fraction)
-
-
-def run_grid(
-    specs: Iterable[RunSpec],
-    progress: Callable[[int, int, RunSpec], None] | None = None,
-    keep_result: Callable[[RunSpec], bool] = lambda spec: False,
-    workers: int | Executor = 1,
-    engine: str = "pinocchio",
-) -> list[Cell]:
-    """Run every spec, calling ``progress(i, total, spec)`` as each starts (in-process) or ends (on a cluster).
-
-    Only the time series that ``keep_result(spec)`` asks for are kept (the figures' runs): the rest
-    are reduced to their metrics at once, so a long study's memory stays that of a few runs. The
-    runs go to ``workers``, an :class:`~amfc_pin.study.executor.Executor` (or a worker count for a
-    new one); each run is a pure function of its spec, so the cells (returned in ``specs`` order)
-    are the same for any worker count.
-    """
-    items = [(spec, bool(keep_result(spec)), engine) for spec in specs]
-    shown = None if progress is None else (lambda i, total, item: progress(i, total, item[0]))
-    if isinstance(workers, Executor):
-        return workers.map(_run_item, items, shown)
-    with Executor(workers) as executor:
-        return executor.map(_run_item, items, shown)
-
-
-def _run_item(item: tuple[RunSpec, bool, str]) -> Cell:
-    """:func:`run_cell` of one (spec, keep the time series, engine) item of a batch."""
-    return run_cell(*item)
 
 
 def paper_study(base: RunSpec | None = None, designs: dict[str, object] | None = None) -> list[RunSpec]:
@@ -181,97 +40,6 @@ def paper_study(base: RunSpec | None = None, designs: dict[str, object] | None =
     return specs
 
 
-def believed_model(spec: RunSpec) -> str:
-    """What the controller was told of the plant: ``unloaded`` or ``true`` (the payload included).
-
-    The AMFC is told the believed model's inertia D at the typical pose only (for K_y, K_r); the
-    model-based controllers the whole believed model.
-    """
-    return spec.belief
-
-
-def design_values(spec: RunSpec) -> dict[str, Any]:
-    """Every field of the design that ``spec`` runs, resolved: what the controller is built from.
-
-    A field left to a default that depends on the run is resolved (the model-based K_p = ω², K_v = 2ζω;
-    the AMFC's F', M' by its form); on an arm other than the PUMA the design is the one scaled by the
-    inertia rule (:func:`amfc_pin.control.registry.scaled_design`).
-    """
-    design = spec.resolved_design
-    if spec.robot != PUMA:
-        design = registry.scaled_design(design, inertia_ratios(spec.believed(), spec.arm.typical_pose))
-    resolve = getattr(design, "resolved_values", None)
-    if callable(resolve):
-        return dict(resolve(spec.resolved_omega, float(spec.zeta)))
-    by_form = getattr(design, "resolved", None)
-    values = {}
-    for f in fields(design):
-        value = getattr(design, f.name)
-        if value is None and callable(by_form):
-            value = by_form(f.name)
-        values[f.name] = value
-    return values
-
-
-def value_text(value: object) -> str:
-    """A design value as one token: ``%.6g`` numbers, ``a,b,c`` per joint, ``a,b;c,d`` a matrix, ``none``."""
-    if value is None:
-        return "none"
-    if isinstance(value, (bool, np.bool_)):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return value
-    array = np.asarray(value, dtype=float)
-    if array.ndim == 0:
-        return f"{float(array):.6g}"
-    if array.ndim == 1:
-        return ",".join(f"{v:.6g}" for v in array)
-    return ";".join(",".join(f"{v:.6g}" for v in row) for row in array.reshape(array.shape[0], -1))
-
-
-def design_text(spec: RunSpec) -> str:
-    """The design ``spec`` runs as ``name=value`` pairs, e.g. ``k_p=9 k_v=6`` (:func:`design_values`)."""
-    return " ".join(f"{name}={value_text(value)}" for name, value in design_values(spec).items())
-
-
-def tracking_rows(cells: Iterable[Cell]) -> list[TrackingRow]:
-    """Rows of tracking.csv, one per cell and joint."""
-    rows = []
-    for cell in cells:
-        spec = cell.spec
-        design = design_text(spec)
-        design_fields = spec.resolved_design.report_fields() if hasattr(spec.resolved_design, "report_fields") else {}
-        paper_motion = spec.controller == AMFC and spec.robot == "puma600" and spec.start is None and spec.goal is None
-        for joint, m in enumerate(cell.metrics or [None] * spec.arm.n, start=1):
-            paper = paper_max_error(spec.command, spec.payload, joint) if paper_motion else None
-            rows.append(
-                TrackingRow(
-                    controller=spec.controller,
-                    command=spec.command,
-                    payload_kg=float(spec.payload),
-                    joint=joint,
-                    max_error_deg=None if m is None else m.max_error_deg,
-                    rms_error_deg=None if m is None else m.rms_error_deg,
-                    max_abs_torque_nm=None if m is None else m.max_abs_torque_nm,
-                    paper_max_error_deg=paper,
-                    status=cell.status,
-                    believed_model=believed_model(spec),
-                    ts_s=float(spec.ts),
-                    omega_rad_s=spec.resolved_omega,
-                    zeta=float(spec.zeta),
-                    duration_s=float(spec.duration),
-                    urdf=spec.urdf or ("shipped" if spec.robot == "puma600" else spec.robot),
-                    torque_limit_nm=None if spec.torque_limit is None else float(spec.torque_limit[joint - 1]),
-                    saturated_fraction=cell.saturated_fraction,
-                    drive=spec.drive,
-                    design=design,
-                    robot=spec.robot,
-                    **design_fields,
-                )
-            )
-    return rows
-
-
 TABLE_COLUMNS = (
     "load_kg",
     "joint1_deg",
@@ -283,14 +51,14 @@ TABLE_COLUMNS = (
 )
 
 
-def paper_table_rows(cells: Iterable[Cell], command: str) -> list[tuple[object, ...]]:
+def paper_table_rows(results: Iterable[RunResult], command: str) -> list[tuple[object, ...]]:
     """Table II (step) or III (ramp) in the paper's layout: AMFC max error [deg] beside the paper's."""
     rows = []
-    for cell in cells:
-        spec = cell.spec
+    for result in results:
+        spec = result.spec
         if spec.controller != AMFC or spec.command != command:
             continue
-        metrics = cell.metrics
+        metrics = result.per_joint_metrics()
         row: list[object] = [float(spec.payload)]
         for joint in (1, 2, 3):
             row += [None if metrics is None else metrics[joint - 1].max_error_deg,
@@ -336,15 +104,139 @@ def format_tracking(rows: list[TrackingRow]) -> str:
     return "\n".join(lines)
 
 
-def any_diverged(cells: Iterable[Cell]) -> bool:
-    """True if a cell of the grid diverged."""
-    return any(c.metrics is None for c in cells)
-
-
-def amfc_results(cells: Iterable[Cell], command: str) -> dict[float, SimulationResult]:
-    """The AMFC runs of ``command`` that completed, by payload [kg]."""
+def amfc_results(results: Iterable[RunResult], command: str) -> dict[float, RunResult]:
+    """The AMFC runs of ``command`` that completed with their time series, by payload [kg] (Figs 2-3)."""
     return {
-        float(c.spec.payload): c.result
-        for c in cells
-        if c.spec.controller == AMFC and c.spec.command == command and c.result is not None
+        float(r.spec.payload): r
+        for r in results
+        if r.spec.controller == AMFC and r.spec.command == command and r.has_arrays and not r.diverged
     }
+
+
+def keeps_arrays(spec: RunSpec) -> bool:
+    """The reproduction keeps the AMFC's time series (Figs 2-3)."""
+    return spec.controller == AMFC
+
+
+@dataclass(frozen=True)
+class Reproduction:
+    """The paper's study, run: every spec and its result, in order.
+
+    Attributes:
+        specs: The runs (:func:`paper_study`).
+        results: One result per spec; the AMFC's keep their time series (Figs 2-3).
+    """
+
+    specs: list[RunSpec]
+    results: list[RunResult]
+
+    @property
+    def diverged(self) -> bool:
+        """Whether a run diverged."""
+        return any_diverged(self.results)
+
+    def tracking(self) -> list[TrackingRow]:
+        """tracking.csv: every run's rows, in order."""
+        return [row for result in self.results for row in result.metrics()]
+
+    def table(self, command: str) -> list[tuple[object, ...]]:
+        """Table II (``step``) or III (``ramp``): :func:`paper_table_rows`."""
+        return paper_table_rows(self.results, command)
+
+    def figure_runs(self, command: str) -> dict[float, RunResult]:
+        """Fig. 2 (``step``) or 3 (``ramp``): the AMFC's runs by payload [kg]."""
+        return amfc_results(self.results, command)
+
+    def amfc_peaks(self) -> list[tuple[str, float, float]]:
+        """(command, payload [kg], max over joints of max |u| [N·m]) of each AMFC run that finished."""
+        return [(r.spec.command, float(r.spec.payload), max(m.max_abs_torque_nm for m in r.per_joint_metrics()))
+                for r in self.results if r.spec.controller == AMFC and not r.diverged]  # fmt: skip
+
+
+def reproduce(
+    specs: Sequence[RunSpec], executor: Executor | int = 1, progress: Callable[[int, int, RunSpec], None] | None = None
+) -> Reproduction:
+    """Run the paper's study (:func:`paper_study`'s specs) on Pinocchio, the reference engine, as one batch.
+
+    Args:
+        specs: The runs.
+        executor: An :class:`~amfc_pin.study.executor.Executor`, or a worker count.
+        progress: ``progress(i, total, spec)`` (:func:`~amfc_pin.study.batch.run_many`).
+    """
+    specs = list(specs)
+    results = run_many(specs, executor, engine="pinocchio", keep_arrays=keeps_arrays, progress=progress)
+    return Reproduction(specs, results)
+
+
+# --------------------------------------------------------------------------------------------------
+# Cell, run_grid and tracking_rows of cells: what tune.py and evaluate.py read of a batch until they
+# take RunResults from run_many; nothing else uses them.
+# --------------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Cell:
+    """A run's metrics as tune.py and evaluate.py read them (:func:`run_grid`): a RunResult, reduced.
+
+    Attributes:
+        spec: What was run.
+        metrics: Per-joint metrics, or None if the run diverged.
+        status: ``ok`` or ``diverged: <message>``.
+        saturated_fraction: Share of samples with a command beyond a limit [-]; None if diverged.
+        engine: ``pinocchio`` or ``compiled``: which closed loop ran it.
+    """
+
+    spec: RunSpec
+    metrics: list[JointMetrics] | None
+    status: str
+    saturated_fraction: float | None = None
+    engine: str = "pinocchio"
+
+
+def _cell(spec: RunSpec, result: RunResult) -> Cell:
+    if not result.diverged:
+        return Cell(spec, result.per_joint_metrics(), "ok", result.saturated_fraction, result.engine)
+    if result.engine == "compiled":
+        status = (f"diverged: simulation diverged at t = {result.diverged_time:.4f} s:"
+                  f" joint {result.diverged_joint} (compiled loop)")  # fmt: skip
+    else:
+        status = f"diverged: {result.message}"
+    return Cell(spec, None, status, None, result.engine)
+
+
+def run_grid(
+    specs: Iterable[RunSpec],
+    progress: Callable[[int, int, RunSpec], None] | None = None,
+    workers: int | Executor = 1,
+    engine: str = "pinocchio",
+) -> list[Cell]:
+    """:func:`~amfc_pin.study.batch.run_many` of ``specs``, each result reduced to a :class:`Cell`."""
+    specs = list(specs)
+    results = run_many(specs, workers, engine, progress=progress)
+    return [_cell(spec, result) for spec, result in zip(specs, results, strict=True)]
+
+
+def tracking_rows(cells: Iterable[Cell]) -> list[TrackingRow]:
+    """Rows of tracking.csv, one per cell and joint."""
+    return [row for c in cells for row in run_rows(c.spec, c.metrics, c.status, c.saturated_fraction)]
+
+
+__all__ = [
+    "AMFC",
+    "TABLE_COLUMNS",
+    "TRACKING_COLUMNS",
+    "Cell",
+    "Reproduction",
+    "TrackingRow",
+    "amfc_results",
+    "design_text",
+    "design_values",
+    "format_paper_table",
+    "format_tracking",
+    "paper_study",
+    "paper_table_rows",
+    "reproduce",
+    "run_grid",
+    "tracking_rows",
+    "value_text",
+]

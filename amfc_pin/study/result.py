@@ -2,11 +2,13 @@
 
 :func:`run` runs a :class:`~amfc_pin.study.spec.RunSpec` on the compiled loop where its controller has
 a compiled step (else on Pinocchio) and returns a :class:`RunResult`; a diverged run returns its
-samples up to the divergence instead of raising.
+samples up to the divergence instead of raising. ``run(spec, arrays=False)`` keeps the metrics only,
+as a batch does (:mod:`amfc_pin.study.batch`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -16,7 +18,7 @@ from ..engine.loop import STATUS_OK, STATUS_TORQUE, CompiledResult, LoopProblem,
 from ..errors import AmfcPinError, SimulationDiverged
 from ..plant.simulator import SimulationResult
 from .engine import ENGINES, compiled_problem
-from .paper_study import Cell, TrackingRow, tracking_rows
+from .rows import TrackingRow, tracking_rows
 from .spec import JointMetrics, RunSpec, joint_metrics
 from .spec import run as run_pinocchio
 
@@ -32,7 +34,8 @@ class RunResult:
     """One closed-loop run: what was run, on which engine, and its time series, sampled at t_k = k·Ts.
 
     With N + 1 samples recorded (fewer when the run diverged: the samples up to the divergence) and
-    n joints:
+    n joints. A result that kept its metrics only (``run(spec, arrays=False)``, a batch's) has every
+    array None and empty ``logs`` (:attr:`has_arrays` is False); its metrics are the same.
 
     Attributes:
         spec: What was run, its ``design`` resolved (the registry's default where none was given).
@@ -56,20 +59,23 @@ class RunResult:
         message: What diverged, as :class:`~amfc_pin.errors.SimulationDiverged` says it; empty if ok.
         plant_check: The compiled chains' checks against ``pinocchio.aba``; empty on Pinocchio.
         engine_metrics: Per-joint metrics as the engine computed them (the compiled loop's own, as a
-            sweep's); None to compute them from the arrays (:meth:`per_joint_metrics`).
+            sweep's, or those of a result that kept no arrays); None to compute them from the arrays
+            (:meth:`per_joint_metrics`).
+        engine_saturation: The share of saturated samples as the engine counted it [-]; None to
+            compute it from ``saturated`` (:attr:`saturated_fraction`).
     """
 
     spec: RunSpec
     engine: str
     status: str
-    t: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    x: np.ndarray
-    xd: np.ndarray
-    u: np.ndarray
-    u_applied: np.ndarray
-    saturated: np.ndarray
+    t: np.ndarray | None
+    q: np.ndarray | None
+    qd: np.ndarray | None
+    x: np.ndarray | None
+    xd: np.ndarray | None
+    u: np.ndarray | None
+    u_applied: np.ndarray | None
+    saturated: np.ndarray | None
     joint_names: tuple[str, ...]
     logs: dict[str, np.ndarray] = field(default_factory=dict)
     diverged_time: float | None = None
@@ -77,10 +83,14 @@ class RunResult:
     message: str = ""
     plant_check: str = ""
     engine_metrics: tuple[JointMetrics, ...] | None = field(default=None, repr=False)
+    engine_saturation: float | None = field(default=None, repr=False)
+    _rows: list[TrackingRow] | None = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.status not in STATUSES:
             raise AmfcPinError(f"status must be one of {', '.join(STATUSES)}, got {self.status!r}")
+        if self.t is None and (self.engine_metrics is None and self.status == "ok"):
+            raise AmfcPinError("a RunResult without arrays needs its engine_metrics")
 
     # ---------------------------------------------------------------------------------------------
     # Constructors
@@ -153,11 +163,7 @@ class RunResult:
                             zip(result.max_error, result.rms_error, result.max_torque, strict=True))  # fmt: skip
         else:
             time, joint = result.step * problem.ts, result.joint + 1
-            if result.status == STATUS_TORQUE:
-                what = f"torque from {spec.controller} is not finite"
-            else:
-                what = f"state is not finite or past the bound ±{problem.q_bound:.3g} rad"
-            message = f"simulation diverged at t = {time:.4f} s: joint {joint} {what}"
+            message = _compiled_divergence(spec, result, problem)
         return cls(
             spec=_resolved(spec),
             engine="compiled",
@@ -179,6 +185,34 @@ class RunResult:
             engine_metrics=metrics,
         )
 
+    @classmethod
+    def from_compiled_metrics(cls, spec: RunSpec, result: CompiledResult, problem: LoopProblem) -> RunResult:
+        """A compiled run that kept its metrics only (``run_compiled(problem, record=False)``): no arrays."""
+        ok = result.status == STATUS_OK
+        time = joint = None
+        message = ""
+        metrics = None
+        if ok:
+            metrics = tuple(JointMetrics(float(np.degrees(e)), float(np.degrees(r)), float(m)) for e, r, m in
+                            zip(result.max_error, result.rms_error, result.max_torque, strict=True))  # fmt: skip
+        else:
+            time, joint = result.step * problem.ts, result.joint + 1
+            message = _compiled_divergence(spec, result, problem)
+        return cls(spec=_resolved(spec), engine="compiled", status="ok" if ok else "diverged", t=None, q=None,
+                   qd=None, x=None, xd=None, u=None, u_applied=None, saturated=None, joint_names=spec.arm.joint_names,
+                   diverged_time=time, diverged_joint=joint, message=message,
+                   plant_check="; ".join(check.summary() for check in result.checks), engine_metrics=metrics,
+                   engine_saturation=result.saturated_fraction if ok else None)  # fmt: skip
+
+    def without_arrays(self) -> RunResult:
+        """This result with its metrics only: every array and log dropped, the metrics kept (computed first)."""
+        if not self.has_arrays:
+            return self
+        metrics = self.per_joint_metrics()
+        return dataclasses.replace(self, t=None, q=None, qd=None, x=None, xd=None, u=None, u_applied=None,
+                                   saturated=None, logs={}, engine_metrics=None if metrics is None else tuple(metrics),
+                                   engine_saturation=self.saturated_fraction)  # fmt: skip
+
     # ---------------------------------------------------------------------------------------------
     # Views
     # ---------------------------------------------------------------------------------------------
@@ -195,7 +229,12 @@ class RunResult:
     @property
     def n(self) -> int:
         """Number of joints."""
-        return self.q.shape[1]
+        return len(self.joint_names)
+
+    @property
+    def has_arrays(self) -> bool:
+        """Whether the result holds its time series (False for a batch's metrics-only result)."""
+        return self.t is not None
 
     @property
     def diverged(self) -> bool:
@@ -207,6 +246,8 @@ class RunResult:
         """Share of the samples in which any joint's command exceeded its limit [-]; None if diverged."""
         if self.diverged:
             return None
+        if self.engine_saturation is not None or self.saturated is None:
+            return self.engine_saturation
         return float(np.mean(self.saturated)) if self.saturated.size else 0.0
 
     def raise_if_diverged(self) -> RunResult:
@@ -220,27 +261,43 @@ class RunResult:
                                      self)  # fmt: skip
         return self
 
-    def per_joint_metrics(self) -> list[JointMetrics] | None:
+    def per_joint_metrics(self, partial: bool = False) -> list[JointMetrics] | None:
         """Max and RMS error x - q [deg] and max |u| [N·m] per joint; None if the run diverged.
 
         On Pinocchio, :func:`amfc_pin.study.spec.joint_metrics` of the run (as tracking.csv); on the
         compiled loop, the loop's own (as a sweep's runs.csv); the two agree to rounding.
+
+        Args:
+            partial: For a diverged run that kept its samples, the metrics of the samples up to the
+                divergence (``simulate``'s summary) instead of None.
         """
         if self.diverged:
-            return None
-        if self.engine_metrics is not None:
-            return list(self.engine_metrics)
+            if not (partial and self.has_arrays and self.t.size):
+                return None
+            logs = {"x": np.hstack([self.x, self.xd])}
+            return joint_metrics(SimulationResult(self.t, self.q, self.qd, self.u, logs))
+        if self.engine_metrics is not None or not self.has_arrays:
+            return list(self.engine_metrics or ())
         logs = {"x": np.hstack([self.x, self.xd])}
         return joint_metrics(SimulationResult(self.t, self.q, self.qd, self.u, logs))
 
     def metrics(self) -> list[TrackingRow]:
-        """This run's rows of tracking.csv, one per joint (:class:`~amfc_pin.study.paper_study.TrackingRow`).
+        """This run's rows of tracking.csv, one per joint (:class:`~amfc_pin.study.rows.TrackingRow`).
 
         The very rows ``reproduce`` and ``compare`` write for the same spec: the same fields, the
-        metrics empty (None) and ``status`` ``diverged: <message>`` when the run diverged.
+        metrics empty (None) and ``status`` ``diverged: <message>`` when the run diverged. Computed
+        once, then kept (a batch computes them where the run ran).
         """
-        status = f"diverged: {self.message}" if self.diverged else "ok"
-        return tracking_rows([Cell(self.spec, self.per_joint_metrics(), status, None, self.saturated_fraction)])
+        if self._rows is None:
+            status = f"diverged: {self.message}" if self.diverged else "ok"
+            rows = tracking_rows(self.spec, self.per_joint_metrics(), status, self.saturated_fraction)
+            object.__setattr__(self, "_rows", rows)
+        return list(self._rows)
+
+    def _require_arrays(self, what: str) -> None:
+        if not self.has_arrays:
+            raise AmfcPinError(f"RunResult.{what} needs the time series, and this result kept its metrics only;"
+                               " run it with amfc_pin.run(result.spec)")  # fmt: skip
 
     def to_pandas(self) -> pandas.DataFrame:
         """The time series as a DataFrame, one row per sample, columns named with their units.
@@ -252,8 +309,10 @@ class RunResult:
         and, when diverged, ``diverged_time_s`` and ``diverged_joint``.
 
         Raises:
-            AmfcPinError: if pandas is not installed (``pip install pandas``).
+            AmfcPinError: if pandas is not installed (``pip install pandas``), or the result kept its
+                metrics only.
         """
+        self._require_arrays("to_pandas()")
         try:
             import pandas
         except ImportError:
@@ -280,10 +339,24 @@ class RunResult:
 
         Args:
             joints: 1-based joints to draw; None for all.
+
+        Raises:
+            AmfcPinError: for a result that kept its metrics only, or a joint outside 1 … n.
         """
+        self._require_arrays("plot()")
         from .run_plot import plot_run
 
         return plot_run(self, joints)
+
+
+def _compiled_divergence(spec: RunSpec, result: CompiledResult, problem: LoopProblem) -> str:
+    """What diverged in a compiled run, worded as :class:`~amfc_pin.errors.SimulationDiverged` words it."""
+    time, joint = result.step * problem.ts, result.joint + 1
+    if result.status == STATUS_TORQUE:
+        what = f"torque from {spec.controller} is not finite"
+    else:
+        what = f"state is not finite or past the bound ±{problem.q_bound:.3g} rad"
+    return f"simulation diverged at t = {time:.4f} s: joint {joint} {what}"
 
 
 def _resolved(spec: RunSpec) -> RunSpec:
@@ -291,7 +364,7 @@ def _resolved(spec: RunSpec) -> RunSpec:
     return spec if spec.design is not None else spec.replace(design=spec.resolved_design)
 
 
-def run(spec: RunSpec, engine: str = "auto") -> RunResult:
+def run(spec: RunSpec, engine: str = "auto", arrays: bool = True) -> RunResult:
     """Run ``spec`` and return its :class:`RunResult`; a divergence is a result (``status`` ``diverged``).
 
     Args:
@@ -299,6 +372,8 @@ def run(spec: RunSpec, engine: str = "auto") -> RunResult:
         engine: ``auto`` (the compiled loop where the controller has a compiled step, else
             Pinocchio), ``compiled`` (refuse a controller without one) or ``pinocchio``. Both
             engines give the same trajectory to rounding.
+        arrays: Keep the time series; False keeps the metrics only (the compiled loop then records
+            nothing), as a batch's runs do.
 
     Raises:
         AmfcPinError: for a spec that is not a RunSpec, an unknown engine, ``compiled`` for a controller
@@ -311,14 +386,16 @@ def run(spec: RunSpec, engine: str = "auto") -> RunResult:
     if engine != "pinocchio":
         problem = compiled_problem(spec)
         if problem is not None:
+            if not arrays:
+                return RunResult.from_compiled_metrics(spec, run_compiled(problem, record=False), problem)
             return RunResult.from_compiled(spec, run_compiled(problem, record=True), problem)
         if engine == "compiled":
             raise AmfcPinError(f"controller {spec.controller!r} (this design) has no compiled step; use engine auto")
     try:
-        result = run_pinocchio(spec)
+        result = RunResult.from_simulation(spec, run_pinocchio(spec))
     except SimulationDiverged as exc:
-        return RunResult.from_diverged(spec, exc)
-    return RunResult.from_simulation(spec, result)
+        result = RunResult.from_diverged(spec, exc)
+    return result if arrays else result.without_arrays()
 
 
 __all__ = ["STATUSES", "RunResult", "run"]

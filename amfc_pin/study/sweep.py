@@ -7,22 +7,25 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import importlib.resources
 import json
 import math
 import sys
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..control import registry
 from ..errors import AmfcPinError
-from ..plant.drive import RATED_TORQUE_NM
+from ..plant.arms import cached_robot
 from ..plant.simulator import MAX_SAMPLES
-from .engine import ENGINES, compiled_problem, run_outcome
-from .paper_study import design_text
-from .spec import RunSpec, build_controller
+from .batch import run_one
+from .engine import ENGINES, compiled_problem
+from .result import RunResult
+from .spec import DEFAULT_ROBOT, RunSpec, build_controller
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -206,11 +209,11 @@ def column_name(axis: str) -> str:
     return axis.replace(".", "_")
 
 
-def _torque_limit(value: Any) -> tuple[float, ...] | None:
+def _torque_limit(value: Any, robot: str) -> tuple[float, ...] | None:
     if value == "none":
         return None
     if value == "rated":
-        return RATED_TORQUE_NM
+        return cached_robot(robot).rated_torque
     return tuple(float(v) for v in value)
 
 
@@ -244,13 +247,40 @@ def _run_spec(values: dict[str, Any], seed: int, designs: str,
     design = dataclasses.replace(base, **design_changes) if design_changes else chosen.get(controller)
     fields = {k: v for k, v in values.items() if not k.startswith("design.") and k != "controller"}
     if "torque_limit" in fields:
-        fields["torque_limit"] = _torque_limit(fields["torque_limit"])
+        fields["torque_limit"] = _torque_limit(fields["torque_limit"], fields.get("robot", DEFAULT_ROBOT))
     return RunSpec(controller, design=design, seed=seed, **fields)
 
 
 # --------------------------------------------------------------------------------------------------
 # Reading and checking a spec
 # --------------------------------------------------------------------------------------------------
+
+
+def shipped_specs() -> list[str]:
+    """Names of the sweep specs shipped as package data (``amfc_pin/study/sweeps/*.toml``)."""
+    folder = importlib.resources.files("amfc_pin.study").joinpath("sweeps")
+    return sorted(p.name.removesuffix(".toml") for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def read_spec(spec: str) -> str:
+    """The TOML text of ``spec``: a file, or a shipped spec by name (with or without ``.toml``).
+
+    Raises:
+        AmfcPinError: for a file that cannot be read or is not UTF-8, or a name that is neither.
+    """
+    path = Path(spec)
+    if path.is_file():  # read as bytes: the copy in --out keeps them, CRLF line ends included
+        try:
+            return path.read_bytes().decode("utf-8")
+        except OSError as exc:
+            raise AmfcPinError(f"cannot read sweep spec {spec!r}: {exc.strerror or exc}") from None
+        except UnicodeDecodeError as exc:
+            raise AmfcPinError(f"sweep spec {spec!r} is not UTF-8 text (byte {exc.start}); give a TOML file") from None
+    name = path.name.removesuffix(".toml")
+    if path.parent == Path(".") and name in shipped_specs():
+        shipped = importlib.resources.files("amfc_pin.study").joinpath("sweeps", f"{name}.toml")
+        return shipped.read_bytes().decode("utf-8")
+    raise AmfcPinError(f"no sweep spec file {spec!r}; give a TOML file or a shipped spec: {', '.join(shipped_specs())}")
 
 
 def _check_value(key: str, axis: str, value: Any, design_kinds: dict[str, str] | None = None) -> Any:
@@ -551,33 +581,32 @@ def _check_runs(spec: SweepSpec) -> None:
 # --------------------------------------------------------------------------------------------------
 
 
-def run_rows(spec: SweepSpec, run_id: int) -> list[tuple[object, ...]]:
-    """The runs.csv rows of run ``run_id`` (one per joint): a pure function of (spec, run id)."""
-    values = spec.axis_values(run_id)
-    seed = spec.run_seed(run_id)
+def run_spec_of(spec: SweepSpec, run_id: int) -> RunSpec:
+    """The :class:`RunSpec` of run ``run_id``, made where it runs; a draw that cannot run is named.
+
+    Raises:
+        AmfcPinError: for a monte-carlo draw beyond those checked when the spec was read that no
+            RunSpec accepts, naming the run and its values.
+    """
     try:
-        run = spec.run_spec(run_id)
-    except AmfcPinError as exc:  # a monte-carlo draw beyond those checked when the spec was read
-        shown = ", ".join(f"{k} = {v!r}" for k, v in values.items())
+        return spec.run_spec(run_id)
+    except AmfcPinError as exc:
+        shown = ", ".join(f"{k} = {v!r}" for k, v in spec.axis_values(run_id).items())
         raise AmfcPinError(f"sweep: run {run_id} ({shown}) cannot run: {exc}") from None
-    outcome = run_outcome(run, spec.engine)
-    design = design_text(run)
-    shown = [_shown(values[a]) for a in spec.axes]
-    metrics = outcome.metrics or [None] * 3
-    rows = []
-    for joint, m in enumerate(metrics, start=1):
-        rows.append((
-            run_id, seed, *shown, joint, outcome.status,
-            None if m is None else m.max_error_deg, None if m is None else m.rms_error_deg,
-            None if m is None else m.max_abs_torque_nm, outcome.saturated_fraction,
-            outcome.diverged_time_s, outcome.diverged_joint, outcome.engine, outcome.plant_check, design, run.robot,
-        ))  # fmt: skip
-    return rows
 
 
-def run_chunk(spec: SweepSpec, run_ids: Sequence[int]) -> list[tuple[object, ...]]:
-    """The rows of several runs (a unit of work on a worker)."""
-    return [row for run_id in run_ids for row in run_rows(spec, run_id)]
+def result_rows(spec: SweepSpec, run_id: int, result: RunResult) -> list[tuple[object, ...]]:
+    """The runs.csv rows of run ``run_id`` (one per joint), from its result's tracking rows."""
+    values = spec.axis_values(run_id)
+    head = (run_id, spec.run_seed(run_id), *(_shown(values[a]) for a in spec.axes))
+    return [(*head, row.joint, result.status, row.max_error_deg, row.rms_error_deg, row.max_abs_torque_nm,
+             row.saturated_fraction, result.diverged_time, result.diverged_joint, result.engine, result.plant_check,
+             row.design, row.robot) for row in result.metrics()]  # fmt: skip
+
+
+def run_rows(spec: SweepSpec, run_id: int) -> list[tuple[object, ...]]:
+    """The runs.csv rows of run ``run_id`` run here: a pure function of (spec, run id)."""
+    return result_rows(spec, run_id, run_one(run_spec_of(spec, run_id), spec.engine))
 
 
 def _shown(value: Any) -> object:
@@ -692,4 +721,17 @@ def _summary_row(controller: str, axis: str, value: str, group: Sequence[RunReco
                       float(np.percentile(errors, 95)), float(errors.max()), float(max(torques)))  # fmt: skip
 
 
-__all__ = ["AXES", "SUMMARY_COLUMNS", "SummaryRow", "SweepSpec", "parse", "records", "run_chunk", "summarize"]
+__all__ = [
+    "AXES",
+    "SUMMARY_COLUMNS",
+    "SummaryRow",
+    "SweepSpec",
+    "parse",
+    "read_spec",
+    "records",
+    "result_rows",
+    "run_rows",
+    "run_spec_of",
+    "shipped_specs",
+    "summarize",
+]
