@@ -240,7 +240,7 @@ def test_a_controller_without_a_compiled_step_runs_on_pinocchio() -> None:
     spec = RunSpec("toy-pd", "step", 0.0, duration=0.2)
     assert compiled_problem(spec) is None
     assert run_result(spec, arrays=False).engine == "pinocchio"
-    with pytest.raises(AmfcPinError, match="'toy-pd' .*has no compiled step"):
+    with pytest.raises(AmfcPinError, match=r"'toy-pd' .*has no compiled step"):
         run_result(spec, "compiled", arrays=False)
 
 

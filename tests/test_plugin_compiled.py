@@ -1,4 +1,4 @@
-"""A controller defined only here, with a compiled step, runs compiled in ``sweep`` and ``tune``, as the shipped ones do.
+"""A controller defined only here, with a compiled step, runs compiled in ``sweep`` and ``tune``, as shipped ones do.
 
 It is registered through :func:`amfc_pin.control.registry.register` alone, as a user's module would
 register it; nothing in the package names it.
@@ -14,7 +14,6 @@ from pathlib import Path
 import numba
 import numpy as np
 import pytest
-from cli_helpers import run_cli
 
 from amfc_pin.control import registry
 from amfc_pin.control.reference import ReferenceTrajectory
@@ -22,6 +21,8 @@ from amfc_pin.dynamics.chain import P_WIDTH
 from amfc_pin.study.result import run
 from amfc_pin.study.spec import RunSpec
 from amfc_pin.study.tune import tune
+
+from cli_helpers import run_cli
 
 NAME = "test-plugin-pd"  # a name no shipped controller has
 TRAJECTORY_ATOL = 1e-9  # [rad]: the two plants differ in rounding only (RNEA + CRBA + Cholesky against ABA)

@@ -1,0 +1,61 @@
+"""Every check runs before any output exists: a refused command leaves its --out folder absent.
+
+Each case runs ``amfc-pin`` in this process (:mod:`inprocess`) with outputs under a folder ``o`` that
+does not exist, and is refused by a check the command makes after parsing its arguments (a spec, a
+design, a robot, a scheduler, a URDF); ``o`` must still not exist, and nothing else may appear.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from inprocess import refused, run
+
+GOOD_SWEEP = 'name = "good"\n[fixed]\nduration = 0.05\n[axes]\ndelay = [0, 10]\n'
+BAD_SWEEP = GOOD_SWEEP.replace("10]", "100]")  # a delay of 100 samples in a run of 50
+NO_SCHEDULER = "tcp://127.0.0.1:9"  # the discard port: nobody listens on loopback
+
+REFUSED = {
+    "reproduce: no scheduler": (["reproduce", "--out", "o", "--scheduler", NO_SCHEDULER], "cannot reach"),
+    "reproduce: a design that cannot be built": (
+        ["reproduce", "--out", "o", "--workers", "1", "--omega", "2000", "--ts", "0.01"],
+        "too coarse",
+    ),
+    "simulate: a pose of the wrong length": (
+        ["simulate", "--csv", "o/r.csv", "--plot", "o/r.png", "--robot", "ur5", "--start", "1,2,3"],
+        "6 for ur5",
+    ),
+    "simulate: rated limits on an arm without any": (
+        ["simulate", "--csv", "o/r.csv", "--robot", "chain-3", "--torque-limit", "rated"],
+        "no effort limits",
+    ),
+    "compare: another arm given a PUMA URDF": (
+        ["compare", "--out", "o/c.csv", "--robot", "ur5", "--urdf", "x.urdf"],
+        "--urdf gives another PUMA 600 URDF",
+    ),
+    "compare: an option no controller takes": (
+        ["compare", "--out", "o/c.csv", "--controllers", "amfc", "--kp", "5"],
+        "--kp is an option of",
+    ),
+    "compare: no scheduler": (["compare", "--out", "o/c.csv", "--scheduler", NO_SCHEDULER], "cannot reach"),
+    "sweep: a run the spec cannot make": (["sweep", "bad.toml", "--out", "o", "--workers", "1"], "run 1 (delay = 100)"),
+    "sweep: no scheduler": (["sweep", "good.toml", "--out", "o", "--scheduler", NO_SCHEDULER], "cannot reach"),
+    "payload-estimate: a missing URDF": (
+        ["payload-estimate", "--out", "o/p.png", "--csv", "o/p.csv", "--urdf", "missing.urdf"],
+        "does not exist",
+    ),
+    "opcount: one file named twice": (["opcount", "--out", "o/x.csv", "--plot", "o/x.csv"], "the same file"),
+    "report: a missing folder": (["report", "missing", "--out", "o/page.html"], "'missing' does not exist"),
+}
+
+
+@pytest.mark.parametrize(("args", "needle"), REFUSED.values(), ids=list(REFUSED))
+def test_a_refused_command_leaves_its_out_folder_absent(args: list[str], needle: str, tmp_path: Path) -> None:
+    (tmp_path / "good.toml").write_text(GOOD_SWEEP, encoding="utf-8")
+    (tmp_path / "bad.toml").write_text(BAD_SWEEP, encoding="utf-8")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    refused(run(*args, cwd=tmp_path), needle)
+    assert not (tmp_path / "o").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
