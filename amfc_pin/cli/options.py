@@ -1,6 +1,6 @@
 """The CLI's shared options: argument types, option groups, and the checked specs and executor they build.
 
-Every check a command makes of its arguments is here, so that each runs before any output exists.
+A command runs these checks before any output exists (before :func:`~amfc_pin.report.files.prepare_outputs`).
 """
 
 from __future__ import annotations
@@ -255,7 +255,7 @@ def _pose(text: str) -> tuple[float, ...]:
 
 def _add_robot_options(p: argparse.ArgumentParser) -> None:
     """--robot, --payload-frame, --start, --goal: the arm and its motion."""
-    p.add_argument("--robot", default="puma600", metavar="NAME|PATH",
+    p.add_argument("--robot", default=DEFAULT_ROBOT, metavar="NAME|PATH",
                    help="the arm: puma600, an example-robot-data arm (ur5, panda, xarm7, …), chain-N (2 … 30)"
                         " or a URDF of revolute joints (puma600)")  # fmt: skip
     p.add_argument(
