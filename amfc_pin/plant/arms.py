@@ -36,8 +36,8 @@ CHAIN_LIMIT = np.pi  # [rad] joint limits ±π, our choice
 # Point-to-point motions on any arm (our choices): start and goal drawn uniformly in a box of
 # ±MOTION_HALF_SPAN_DEG about the typical pose, kept MOTION_MARGIN_DEG inside each joint's limits,
 # and at least MOTION_MIN_DISTANCE_DEG apart on some joint (the PUMA's held-out rule).
-MOTION_SEED = 1986  # the held-out motions' seed (any fixed seed would do)
-DEFAULT_MOTION_SEED = 1983  # the default run's (and the tuner's) motion: another seed, so never a held-out one
+MOTION_SEED = 1986  # the held-out motions' seed (any fixed seed would do); study.evaluate.SPLIT_SEEDS draws the rest
+DEFAULT_MOTION_SEED = 1983  # the default run's motion: another seed, so never a held-out one
 MOTION_HALF_SPAN_DEG = 45.0  # [deg]
 MOTION_MARGIN_DEG = 10.0  # [deg]
 MOTION_MIN_DISTANCE_DEG = 20.0  # [deg]

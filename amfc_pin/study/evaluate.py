@@ -28,8 +28,16 @@ from .spec import PUMA, RunSpec
 PAYLOADS_KG = (1.0, 4.0, 7.5)  # [kg] the held-out payloads (none is a training one)
 ARM_PAYLOAD_FRACTIONS = (0.25, 0.75, 1.5)  # [-] of the rated payload, other arms: none is a training one
 ARM_MOTION_COUNT = 12  # motions per other arm (a choice: half the PUMA's, to bound the run time)
-MOTION_SEED = 1986  # a choice: the seed of the held-out motions (any fixed seed would do)
+MOTION_SEED = 1986  # a choice: the seed of the held-out (test) motions (any fixed seed would do)
 MOTION_COUNT = 24  # motions (a choice: at least 20, with at least 20 feasible)
+SPLITS = ("train", "validation", "test")
+"""The scenario sets, drawn by one rule from disjoint seeds: ``tune`` trains on the first, picks each controller's
+design on the second, and only ``evaluate`` runs the third."""
+SPLIT_SEEDS = {"train": 1987, "validation": 1988, "test": MOTION_SEED}  # a choice: any distinct fixed seeds would do
+SPLIT_MOTION_COUNTS = {"train": 5, "validation": 8}  # a choice: × 3 payloads, 15 runs per design keep `tune` of six
+# controllers at budget 120 near a minute on 2 workers; choosing between two designs per controller is cheap, so the
+# validation set is larger. The test split keeps MOTION_COUNT (ARM_MOTION_COUNT on another arm).
+SPLIT_PREFIXES = {"train": "t", "validation": "v", "test": "m"}  # motion names: t01 …, v01 …, m01 …
 MOTION_BOX_DEG = ((-150.0, -30.0), (-200.0, -110.0), (60.0, 160.0))  # [deg] joints 1-3, our choice
 MIN_DISTANCE_DEG = 20.0  # [deg] goal - start on at least one joint
 OMEGA_CANDIDATES = (3.0, 2.5, 2.0, 1.5)  # [rad/s] the paper's step ω first, then slower
@@ -124,37 +132,62 @@ def _with_omega(name: str, start: np.ndarray, goal: np.ndarray, robot: str, driv
     return Motion(name, tuple(map(float, start)), tuple(map(float, goal)), chosen)
 
 
-@functools.lru_cache(maxsize=8)
-def _motions(robot: str) -> tuple[Motion, ...]:
-    return tuple(_draw_motions(robot))
+@functools.lru_cache(maxsize=16)
+def _motions(robot: str, split: str) -> tuple[Motion, ...]:
+    return tuple(_draw_motions(robot, split))
 
 
-def motions(robot: str = PUMA) -> list[Motion]:
-    """The seeded held-out motions of ``robot`` (see the module docstring), drawn once per process."""
-    return list(_motions(robot))
+def check_split(split: object) -> str:
+    """``split`` if it is one of :data:`SPLITS`.
+
+    Raises:
+        AmfcPinError: naming the value and the accepted ones.
+    """
+    if not isinstance(split, str) or split not in SPLITS:
+        raise AmfcPinError(f"unknown scenario split {split!r}; accepted: {', '.join(SPLITS)}")
+    return split
 
 
-def _draw_motions(robot: str) -> list[Motion]:
+def motions(robot: str = PUMA, split: str = "test") -> list[Motion]:
+    """The seeded motions of ``robot`` in ``split`` (see the module docstring), drawn once per process.
+
+    Every split is drawn by the same rule (box, distance, ω) from its own seed (:data:`SPLIT_SEEDS`); ``test``
+    is the held-out set :func:`evaluate` runs.
+    """
+    return list(_motions(robot, check_split(split)))
+
+
+def _motion_count(robot: str, split: str) -> int:
+    if split == "test":
+        return MOTION_COUNT if robot == PUMA else ARM_MOTION_COUNT
+    return SPLIT_MOTION_COUNTS[split]
+
+
+def _draw_motions(robot: str, split: str = "test") -> list[Motion]:
+    seed, count, prefix = SPLIT_SEEDS[split], _motion_count(robot, split), SPLIT_PREFIXES[split]
     if robot != PUMA:
-        pairs = point_to_point(cached_robot(robot), ARM_MOTION_COUNT, MOTION_SEED)
-        return [_with_omega(f"m{i + 1:02d}", start, goal, robot, "ideal") for i, (start, goal) in enumerate(pairs)]
-    rng = np.random.default_rng(MOTION_SEED)
+        pairs = point_to_point(cached_robot(robot), count, seed)
+        return [
+            _with_omega(f"{prefix}{i + 1:02d}", start, goal, robot, "ideal") for i, (start, goal) in enumerate(pairs)
+        ]
+    rng = np.random.default_rng(seed)
     low, high = np.radians(np.array(MOTION_BOX_DEG)).T
     out: list[Motion] = []
-    while len(out) < MOTION_COUNT:
+    while len(out) < count:
         start, goal = rng.uniform(low, high), rng.uniform(low, high)
         if np.degrees(np.max(np.abs(goal - start))) < MIN_DISTANCE_DEG:
             continue
-        out.append(_with_omega(f"m{len(out) + 1:02d}", start, goal, PUMA, "puma560"))
+        out.append(_with_omega(f"{prefix}{len(out) + 1:02d}", start, goal, PUMA, "puma560"))
     return out
 
 
-def scenarios(drives: Sequence[str] = DRIVES, robot: str = PUMA) -> list[Scenario]:
-    """Every held-out scenario: motions × payloads × ``drives``, with its feasibility label."""
+def scenarios(drives: Sequence[str] = DRIVES, robot: str = PUMA, split: str = "test") -> list[Scenario]:
+    """Every scenario of ``split``: motions × payloads × ``drives``, with its feasibility label (``test``: held out)."""
     out = []
     limit = rated_torque(robot)
+    cases = motions(robot, split)
     for drive in drives:
-        for motion in motions(robot):
+        for motion in cases:
             for payload in held_out_payloads(robot):
                 need = nominal_peak_torque(scenario_spec(motion, payload, drive, robot=robot))
                 out.append(Scenario(motion, payload, drive, tuple(map(float, need)), feasible(need, limit), robot))
