@@ -26,7 +26,8 @@ def _gain_flag(flag: str, label: str, default: str, tune: tuple[float, float]) -
 
 
 # Search boxes of ``tune``: closed-loop ω_c = √K_p from 1 to 300 rad/s, and K_v from 1 to 1000 1/s
-# (ζ_c = K_v / (2ω_c) from far under- to far over-damped); Ts = 1 ms bounds what is stable.
+# (ζ_c = K_v / (2ω_c) from far under- to far over-damped); Ts = 1 ms bounds what is stable: K_v's top is cut
+# at the sampled loop's bound (metadata ``sampled = "rate"``; study.tune), K_v Ts ≤ 1 at Ts = 1 ms.
 _KP_RANGE = (1.0, 9.0e4)  # [1/s²]
 _KV_RANGE = (1.0, 1.0e3)  # [1/s]
 
@@ -41,7 +42,8 @@ class TrackingGains:
     """
 
     k_p: Gain | None = field(default=None, metadata=_gain_flag("--kp", "K_p [1/s²]", "ω²", _KP_RANGE))
-    k_v: Gain | None = field(default=None, metadata=_gain_flag("--kv", "K_v [1/s]", "2ζω", _KV_RANGE))
+    k_v: Gain | None = field(default=None, metadata={**_gain_flag("--kv", "K_v [1/s]", "2ζω", _KV_RANGE),
+                                                     "sampled": "rate"})  # fmt: skip
 
     def __post_init__(self) -> None:
         for name in ("k_p", "k_v"):

@@ -21,6 +21,7 @@ from . import registry
 from .kernels import pd_gravity, pd_gravity_call, pd_gravity_step
 from .reference import ReferenceModel, ReferenceTrajectory
 from .sliding import (
+    DAMPING,
     DEFAULT_K_D,
     DEFAULT_LAMBDA,
     INERTIA_SCALED,
@@ -51,7 +52,7 @@ class PdGravityGains:
     k_p: Gain = field(default=DEFAULT_K_P, metadata={
         **flag("--pd-kp", "PD+gravity K_p [N·m/rad]", "4000", K_P_RANGE), **INERTIA_SCALED})  # fmt: skip
     k_d: Gain = field(default=DEFAULT_K_V, metadata={
-        **flag("--pd-kd", "PD+gravity K_d [N·m·s/rad]", "200", K_D_RANGE), **INERTIA_SCALED})  # fmt: skip
+        **flag("--pd-kd", "PD+gravity K_d [N·m·s/rad]", "200", K_D_RANGE), **INERTIA_SCALED, **DAMPING})  # fmt: skip
 
     def __post_init__(self) -> None:
         check_gain(self.k_p, "K_p [N·m/rad]")

@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import importlib.metadata
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -229,13 +229,40 @@ class ControllerType:
         """The shipped design."""
         return self.design_type()
 
-    def tunables(self) -> dict[str, tuple[float, float]]:
-        """The design fields ``tune`` searches: field name → (low, high) bounds, searched on a log scale."""
-        return {f.name: tuple(f.metadata["tune"]) for f in dataclasses.fields(self.design_type) if "tune" in f.metadata}
+    def tunables(self, tops: Mapping[str, float] | None = None) -> dict[str, tuple[float, float]]:
+        """The design fields ``tune`` searches: field name → (low, high) bounds, searched on a log scale.
+
+        Args:
+            tops: The largest value the sampled loop allows, per kind of :data:`SAMPLED_KINDS`: a field whose
+                metadata says ``sampled = KIND`` has its box's top cut at ``tops[KIND]`` (in the field's unit,
+                as the gain rule reads it). None: the declared boxes.
+
+        Raises:
+            AmfcPinError: when a cut leaves a field no box (the top below the declared low).
+        """
+        out = {}
+        for f in dataclasses.fields(self.design_type):
+            if "tune" not in f.metadata:
+                continue
+            low, high = (float(v) for v in f.metadata["tune"])
+            kind = f.metadata.get("sampled")
+            if tops is not None and kind in tops:
+                high = min(high, float(tops[kind]))
+                if high <= low:
+                    raise AmfcPinError(f"controller {self.name!r}: at this sampling period {f.name} is stable only"
+                                       f" up to {high:.4g}, below its search box's low {low:.4g}")  # fmt: skip
+            out[f.name] = (low, high)
+        return out
 
     def options(self) -> dict[str, dataclasses.Field]:
         """Its command-line options: flag → design field."""
         return {f.metadata["flag"]: f for f in dataclasses.fields(self.design_type) if "flag" in f.metadata}
+
+
+SAMPLED_KINDS = ("damping", "rate")
+"""Kinds of velocity feedback gain whose sampled loop bounds ``tune``'s box (field metadata ``sampled``):
+``damping``, a gain K [N·m·s/rad] acting through the inertia (the loop's rate is Ts·λ(M⁻¹K)); ``rate``, a gain
+[1/s] that the controller multiplies by its own inertia estimate (the loop's rate is Ts·K)."""
 
 
 def scaled_design(design: Any, ratios: np.ndarray) -> Any:

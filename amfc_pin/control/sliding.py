@@ -24,9 +24,12 @@ DEFAULT_LAMBDA = 20.0  # [1/s] sliding surface: e → 0 as e^{-Λt} on s = 0; Λ
 DEFAULT_K_D = 200.0  # [N·m·s/rad] s-loop rate K_D/M: 33-280 1/s on the PUMA; K_D Ts / M_min = 0.28 < 1
 
 # Search boxes of ``tune`` (log scale): Λ from well below the reference's ω to Λ Ts = 0.1; K_D from a
-# soft s-loop (K_D/M₂₂ ≈ 2 1/s) to K_D Ts / M₃₃ ≈ 2.8, past the zero-order hold's limit.
+# soft s-loop (K_D/M₂₂ ≈ 2 1/s) up; its top is cut where the sampled s-loop leaves its stated bound on each
+# arm (metadata ``sampled``; study.tune's sampling bound), below this declared 2000.
 LAMBDA_RANGE = (2.0, 100.0)  # [1/s]
 K_D_RANGE = (10.0, 2000.0)  # [N·m·s/rad]
+DAMPING = {"sampled": "damping"}
+"""Field metadata of a velocity gain in N·m·s/rad: its sampled loop bounds ``tune``'s box (registry.SAMPLED_KINDS)."""
 
 
 INERTIA_SCALED = {"scale": "inertia"}
@@ -48,7 +51,8 @@ def flag(flag: str, label: str, default: str, tune: tuple[float, float] | None =
 
 
 LAMBDA_FLAG = flag("--lambda", "sliding-surface Λ [1/s]", f"{DEFAULT_LAMBDA:g}", LAMBDA_RANGE)
-K_D_FLAG = {**flag("--kd", "damping on s, K_D [N·m·s/rad]", f"{DEFAULT_K_D:g}", K_D_RANGE), **INERTIA_SCALED}
+K_D_FLAG = {**flag("--kd", "damping on s, K_D [N·m·s/rad]", f"{DEFAULT_K_D:g}", K_D_RANGE), **INERTIA_SCALED,
+            **DAMPING}  # fmt: skip
 """Shared by ``slotine-li`` and ``passivity``: the same Λ and K_D in the same law, so one flag sets both."""
 
 
