@@ -24,7 +24,7 @@ from amfc_pin.plant.arms import (
 )
 from amfc_pin.study.evaluate import held_out_payloads, motions
 from amfc_pin.study.spec import RunSpec, build_controller, inertia_ratios, joint_metrics, run
-from amfc_pin.study.tune import training_set, training_specs
+from amfc_pin.study.tune import cases
 
 from cli_helpers import assert_stderr_lines, run_cli
 
@@ -158,18 +158,20 @@ def test_motions_lie_inside_the_limits_with_the_stated_margin_and_distance() -> 
             for pose in (start, goal):
                 assert np.all(pose >= low + margin - 1e-12) and np.all(pose <= high - margin + 1e-12)
             assert np.degrees(np.max(np.abs(goal - start))) >= MOTION_MIN_DISTANCE_DEG
-        # The tuner's motion (the default one) is none of the held-out motions.
+        # The default run's motion is none of the held-out motions.
         default = RunSpec("amfc", robot=name).motion()
         assert all(not np.allclose(default.start, m.start) for m in motions(name))
 
 
-def test_tuner_and_held_out_payloads_are_apart() -> None:
-    assert training_set("ur5") == (("step", 0.0), ("step", 2.5), ("step", 5.0), ("ramp", 0.0), ("ramp", 2.5),
-                                   ("ramp", 5.0))  # fmt: skip
-    assert held_out_payloads("ur5") == (1.25, 3.75, 7.5)
-    assert not set(held_out_payloads("panda")) & {p for _, p in training_set("panda")}
-    specs = training_specs(RunSpec("amfc", robot="panda"), "amfc", None)
-    assert {s.robot for s in specs} == {"panda"}
+def test_tuner_scenarios_are_the_arm_s_own_and_none_is_held_out() -> None:
+    assert held_out_payloads("ur5") == (1.25, 3.75, 7.5)  # [kg] 0.25, 0.75, 1.5 × the rated 5 kg
+    base = RunSpec("amfc", robot="panda", torque_limit=cached_robot("panda").rated_torque)
+    held_out = {m.start for m in motions("panda")}
+    for split in ("train", "validation"):
+        found = cases(base, split)
+        specs = [c.spec(base, "amfc") for c in found]
+        assert {s.robot for s in specs} == {"panda"} and {c.payload for c in found} == set(held_out_payloads("panda"))
+        assert not {c.motion.start for c in found} & held_out
 
 
 def test_gain_rule_scales_inertia_gains_per_joint_and_leaves_the_puma_alone() -> None:

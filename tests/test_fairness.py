@@ -18,7 +18,7 @@ from amfc_pin.plant.drive import RATED_TORQUE_NM
 from amfc_pin.study.evaluate import PAYLOADS_KG, motions, scenario_spec, scenarios
 from amfc_pin.study.feasibility import FEASIBLE_SHARE, nominal_peak_torque
 from amfc_pin.study.spec import RunSpec, build_controller
-from amfc_pin.study.tune import TRAINING_SET, best, pareto_front, tune
+from amfc_pin.study.tune import best, pareto_front, tune
 
 from cli_helpers import run_cli
 
@@ -56,16 +56,14 @@ def test_tune_runs_every_controller_with_one_budget() -> None:
         bounds = registry.get(name).tunables()
         for t in trials:
             assert all(bounds[k][0] <= v <= bounds[k][1] for k, v in t.values.items())
-            assert t.status in ("ok", "saturated", "diverged")
+            assert t.score.status in ("ok", "failed", "diverged") and t.score.runs == 15
         chosen = best(trials)
         assert chosen.objective == min(t.objective for t in trials)
         front = pareto_front(trials)
-        for a in front:  # no feasible design beats a front point in both error and torque
-            assert not any(
-                b.worst_max_error_deg < a.worst_max_error_deg and b.peak_torque_nm < a.peak_torque_nm
-                for b in trials
-                if b.feasible
-            )
+        for a in front:  # no design without a failed run beats a front point in both error and torque
+            error, torque = a.score.mean_max_error_deg, a.score.peak_torque_nm
+            assert not any(b.score.mean_max_error_deg < error and b.score.peak_torque_nm < torque
+                           for b in trials if b.feasible)  # fmt: skip
 
 
 def test_tune_cli_writes_tune_csv_pareto_and_tuned_json(tmp_path: Path) -> None:
@@ -77,13 +75,14 @@ def test_tune_cli_writes_tune_csv_pareto_and_tuned_json(tmp_path: Path) -> None:
     assert all(r["torque_limit_nm"] == "97.6 186.4 89.4" and r["drive"] == "ideal" for r in rows)
     assert (tmp_path / "t" / "pareto.png").read_bytes().startswith(b"\x89PNG")
     tuned = json.loads((tmp_path / "t" / "tuned.json").read_text())
-    assert set(tuned["designs"]) == {"amfc", "computed-torque"}
+    assert set(tuned["designs"]) == set(tuned["chosen"]) == {"amfc", "computed-torque"}
     assert tuned["command"].startswith("amfc-pin tune --controller amfc,computed-torque --torque-limit rated")
+    with (tmp_path / "t" / "validation.csv").open(newline="") as handle:
+        assert [r["candidate"] for r in csv.DictReader(handle)] == ["default", "tuned"] * 2
 
 
 def test_held_out_scenarios_do_not_overlap_the_training_set() -> None:
-    assert not set(PAYLOADS_KG) & set(LOADS_KG)
-    assert {c for c, _ in TRAINING_SET} == {"step", "ramp"} and {p for _, p in TRAINING_SET} == set(LOADS_KG)
+    assert not set(PAYLOADS_KG) & set(LOADS_KG)  # the paper's cells (0, 2.5, 5 kg) are reproduce's, none held out
     paper = {tuple(np.round(START_POSE_DEG, 6)), tuple(np.round(GOAL_POSE_DEG, 6))}
     found = motions()
     assert len(found) >= 20
@@ -143,9 +142,14 @@ def test_shipped_tuned_designs_cover_every_controller_with_their_command() -> No
     designs, command = tuned_designs()
     assert command.startswith("amfc-pin tune --controller ") and "--torque-limit rated" in command
     assert set(designs) == set(registry.names())
+    import importlib.resources
+
+    shipped = json.loads(importlib.resources.files("amfc_pin.study").joinpath("tuned.json").read_text("utf-8"))
     for name, design in designs.items():
         assert isinstance(design, registry.get(name).design_type)
-        assert design != registry.get(name).default_design()  # tuned, not the old default
+        # The validation set's choice ships: the default design, or the tuned one (then not the default).
+        tuned = dataclasses.replace(registry.get(name).default_design(), **shipped["tuned_design"][name])
+        assert design == (registry.get(name).default_design() if shipped["chosen"][name] == "default" else tuned)
 
 
 @pytest.mark.parametrize("controller", ["amfc", "slotine-li"])

@@ -930,77 +930,50 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    import json
-
     from ..plant.drive import DRIVES
     from ..report.figures import pareto_figure
-    from ..report.files import save_figure
-    from ..study.tune import DEFAULT_BUDGET, DEFAULT_SEED, POPULATION, TUNE_COLUMNS, best, pareto_front, tune
+    from ..report.files import atomic_write, save_figure
+    from ..study.tune import DEFAULT_BUDGET, DEFAULT_SEED, TUNE_COLUMNS, VALIDATION_COLUMNS, plan
 
     choice(args.drive, "drive (--drive)", DRIVES)
     controllers = args.controller or list(registry.names())
-    for name in controllers:
-        if not registry.get(name).tunables():
-            raise AmfcPinError(f"controller {name!r} declares no tunable gains; tune takes {_tunable_names()}")
     budget = args.budget or DEFAULT_BUDGET
-    if budget < POPULATION:  # study.tune refuses it too, but only once the outputs are prepared
-        raise AmfcPinError(f"--budget takes a whole number ≥ {POPULATION} (one generation), got {budget}")
     seed = DEFAULT_SEED if args.seed is None else args.seed
     _check_robot(args.robot)
     limit = _resolve_torque_limit(args.torque_limit, args.robot)
     base = RunSpec(controllers[0], torque_limit=limit, drive=args.drive, robot=args.robot)
-    base.motion()  # the training motion: refuses limits too narrow for it before anything is made
-    names = ("tune.csv", "pareto.png", "tuned.json")
+    study = plan(controllers, base, budget, seed)  # scenarios and boxes: every refusal before any output
+    limit_flag = "rated" if args.torque_limit == "rated" else ",".join(f"{v:g}" for v in limit or ()) or "none"
+    names = ("tune.csv", "pareto.png", "tuned.json", "validation.csv")
     paths = [args.out / name for name in names]
-    results = {}
+    shown: list[tuple[str, Progress]] = []  # one bar per controller, then the validation runs'
+
+    def progress(label: str, i: int, total: int, what: object) -> None:
+        if not shown or shown[-1][0] != label:
+            if shown:
+                shown[-1][1].done()
+            shown.append((label, Progress(f"tune {label}", quiet=args.quiet)))
+        shown[-1][1].update(i, total, what)
+
     with _executor(args) as executor:
         prepare_outputs([(f"--out {name}", path) for name, path in zip(names, paths, strict=True)], _inputs(args))
-        for name in controllers:
-            progress = Progress(f"tune {name}", quiet=args.quiet)
-            results[name] = tune(name, base, budget, seed, executor,
-                                 lambda i, total, text, shown=progress: shown.update(i - 1, total, text))  # fmt: skip
-            progress.done()
-    rows = [t.fields(base) for trials in results.values() for t in trials]
-    write_csv(paths[0], TUNE_COLUMNS, rows)
-    limit = "none" if base.torque_limit is None else ",".join(f"{v:g}" for v in base.torque_limit)
-    fronts = {n: [(t.peak_torque_nm, t.worst_max_error_deg) for t in pareto_front(ts)] for n, ts in results.items()}
-    clouds = {n: [(t.peak_torque_nm, t.worst_max_error_deg) for t in ts if t.feasible] for n, ts in results.items()}
-    on = "" if base.robot == "puma600" else f"{base.robot}, "
-    title = f"tune: {on}torque limit {limit} N·m, drive {base.drive}, {budget} designs × 6 runs each, seed {seed}"
-    saturating = {n: [(t.peak_torque_nm, t.worst_max_error_deg) for t in ts if t.status == "saturated"]
-                  for n, ts in results.items()}  # fmt: skip
-    save_figure(pareto_figure(fronts, clouds, title, saturating), paths[1])
-    limit_flag = "rated" if args.torque_limit == "rated" else limit
-    robot_flag = "" if base.robot == "puma600" else f" --robot {base.robot}"
-    command = (f"amfc-pin tune{robot_flag} --controller {','.join(controllers)} --torque-limit {limit_flag}"
-               f" --drive {base.drive} --budget {budget} --seed {seed}")  # fmt: skip
-    chosen = {name: best(trials) for name, trials in results.items()}
-    payload = {
-        "command": command,
-        "designs": {name: t.values for name, t in chosen.items()},
-        "status": {name: t.status for name, t in chosen.items()},
-        "worst_max_error_deg": {name: t.worst_max_error_deg for name, t in chosen.items()},
-    }
-    text = (json.dumps(payload, indent=2, sort_keys=True) + "\n").encode("utf-8")
-    from ..report.files import atomic_write
-
+        result = study.run(executor, progress)
+        if shown:
+            shown[-1][1].done()
+    write_csv(paths[0], TUNE_COLUMNS, result.tune_rows())
+    fronts, clouds, failing = result.pareto()
+    save_figure(pareto_figure(fronts, clouds, study.title(), failing), paths[1])
+    text = result.tuned_json(study.command(limit_flag))
     atomic_write(paths[2], lambda handle: handle.write(text))
-    print(f"{'controller':<16}{'best design':<52}{'worst [deg]':>12}{'peak |u| [N·m]':>16}  status")
-    for name, t in chosen.items():
-        worst = "—" if t.worst_max_error_deg is None else f"{t.worst_max_error_deg:.3f}"
-        peak = "—" if t.peak_torque_nm is None else f"{t.peak_torque_nm:.0f}"
-        print(f"{name:<16}{t.design_text():<52}{worst:>12}{peak:>16}  {t.status}")
-    print(f"wrote {paths[0]}, {paths[1].name}, {paths[2].name}")
-    lost = [name for name, t in chosen.items() if t.status == "diverged"]
+    write_csv(paths[3], VALIDATION_COLUMNS, result.validation_rows())
+    print(result.report())
+    print(f"wrote {paths[0]}, {paths[1].name}, {paths[2].name}, {paths[3].name}")
+    lost = result.all_diverged()
     if lost:
         print(f"amfc-pin: every design tried of {', '.join(lost)} diverged; see the status column of {paths[0]}",
               file=sys.stderr)  # fmt: skip
         return ExitCode.DIVERGED
     return ExitCode.OK
-
-
-def _tunable_names() -> str:
-    return ", ".join(n for n in registry.names() if registry.get(n).tunables())
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:

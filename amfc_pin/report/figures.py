@@ -277,14 +277,14 @@ def pareto_figure(
     title: str,
     infeasible: dict[str, list[tuple[float, float]]] | None = None,
 ) -> Figure:
-    """Worst max error [deg] against peak torque [N·m]: every controller's feasible designs and its front.
+    """Mean max error [deg] against peak torque [N·m]: every controller's designs without a failed run, and its front.
 
     Args:
-        fronts: Per controller, the non-dominated (peak torque [N·m], worst max error [deg]) points.
-        clouds: Per controller, every feasible design's point (drawn faint).
-        title: The figure's title (the conditions: torque limit, drive, budget).
-        infeasible: Per controller, its designs that saturate too often; drawn (as crosses) for a
-            controller with no feasible design, so that it is on the figure at all.
+        fronts: Per controller, the non-dominated (peak torque [N·m], mean max error [deg]) points.
+        clouds: Per controller, every point of a design none of whose training runs failed (drawn faint).
+        title: The figure's title (the conditions: torque limit, drive, budget, training set).
+        infeasible: Per controller, its designs some training run of which failed; drawn (as crosses) for a
+            controller with no design free of failures, so that it is on the figure at all.
     """
     fig = _figure((8.5, 6))
     ax = fig.subplots()
@@ -297,16 +297,16 @@ def pareto_figure(
             ax.scatter(*zip(*cloud, strict=True), s=10, color=color, alpha=0.25, linewidths=0)
         if front:
             ax.step(*zip(*front, strict=True), where="post", color=color, ls=style, lw=1.8, marker=marker, ms=4,
-                    label=f"{name} ({len(cloud)} feasible)")  # fmt: skip
+                    label=f"{name} ({len(cloud)} without a failed run)")  # fmt: skip
             continue
         crosses = (infeasible or {}).get(name, [])
-        label = f"{name}: no feasible design" + (f" (× its {len(crosses)} saturating ones)" if crosses else "")
+        label = f"{name}: every design failed a run" + (f" (× {len(crosses)} of them)" if crosses else "")
         if crosses:
             ax.scatter(*zip(*crosses, strict=True), s=18, color=color, marker="x", alpha=0.6, label=label)
         else:
             ax.plot([], [], color=color, label=label)
-    ax.set(xscale="log", yscale="log", xlabel="peak commanded torque, max over joints and runs [N·m]",
-           ylabel="worst max tracking error over the training runs [deg]",
+    ax.set(xscale="log", yscale="log", xlabel="peak commanded torque, max over joints and training runs [N·m]",
+           ylabel="mean max tracking error, feasible training scenarios [deg]",
            title=textwrap.fill(title, TITLE_WIDTH, break_on_hyphens=False))  # fmt: skip
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)

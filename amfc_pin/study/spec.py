@@ -331,6 +331,17 @@ def inertia_ratios(believed: pinocchio.Model, pose: np.ndarray) -> np.ndarray:
     return effective_inertia(believed, pose) / puma_reference_inertia()
 
 
+def gain_ratios(spec: RunSpec) -> np.ndarray:
+    """The factors [-] the gain rule multiplies a gain in an inertia unit by on ``spec``'s arm, per joint.
+
+    Ones on the PUMA (its gains are read as given); :func:`inertia_ratios` of the believed model at the
+    typical pose on another arm, as :func:`build_controller` applies them.
+    """
+    if spec.robot == PUMA:
+        return np.ones(spec.arm.n)
+    return inertia_ratios(spec.believed(), spec.arm.typical_pose)
+
+
 def run(spec: RunSpec) -> SimulationResult:
     """Simulate ``spec`` on its arm carrying ``spec.payload``, from the motion's start at rest."""
     _require_spec(spec)

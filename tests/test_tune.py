@@ -1,0 +1,228 @@
+"""The tuning protocol: disjoint scenario splits, a robust objective, sampled-loop boxes, the validation choice."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pinocchio
+import pytest
+
+from amfc_pin.control import registry
+from amfc_pin.errors import AmfcPinError
+from amfc_pin.plant.drive import RATED_TORQUE_NM
+from amfc_pin.study import evaluate, tune
+from amfc_pin.study.feasibility import FAILURE_ERROR_DEG
+from amfc_pin.study.paper_study import Cell, run_cell
+from amfc_pin.study.spec import JointMetrics, RunSpec, build_controller
+
+from cli_helpers import run_cli
+
+
+def keys(robot: str, split: str) -> set[tuple[tuple[float, ...], tuple[float, ...], float]]:
+    """(start [rad], goal [rad], payload [kg]) of every scenario of ``split``."""
+    return {(m.start, m.goal, p) for m in evaluate.motions(robot, split) for p in evaluate.held_out_payloads(robot)}
+
+
+@pytest.mark.parametrize("robot", ["puma600", "ur5"])
+def test_train_validation_and_test_splits_share_no_scenario(robot: str) -> None:
+    found = {split: keys(robot, split) for split in evaluate.SPLITS}
+    for a, b in (("train", "validation"), ("train", "test"), ("validation", "test")):
+        assert not found[a] & found[b], (a, b)
+    poses = {split: {pose for m in evaluate.motions(robot, split) for pose in (m.start, m.goal)} for split in found}
+    assert not poses["train"] & poses["test"] and not poses["validation"] & poses["test"]
+    sizes = {split: len(evaluate.motions(robot, split)) for split in found}
+    assert sizes["train"] == 5 and sizes["validation"] == 8
+    assert sizes["test"] == (evaluate.MOTION_COUNT if robot == "puma600" else evaluate.ARM_MOTION_COUNT)
+
+
+def test_the_test_split_is_the_held_out_set_and_one_seed_would_overlap(monkeypatch: pytest.MonkeyPatch) -> None:
+    test = evaluate.motions()
+    assert [m.name for m in test] == [f"m{i:02d}" for i in range(1, evaluate.MOTION_COUNT + 1)]
+    assert evaluate.SPLIT_SEEDS["test"] == evaluate.MOTION_SEED == 1986
+    assert evaluate.scenarios() == evaluate.scenarios(split="test")
+    # The disjointness check can fail: the training split drawn from the test's seed shares its scenarios.
+    monkeypatch.setitem(evaluate.SPLIT_SEEDS, "train", evaluate.MOTION_SEED)
+    evaluate._motions.cache_clear()
+    try:
+        assert keys("puma600", "train") <= keys("puma600", "test")
+    finally:
+        monkeypatch.undo()
+        evaluate._motions.cache_clear()
+    assert not keys("puma600", "train") & keys("puma600", "test")
+
+
+def test_a_split_that_is_not_one_is_refused_and_tune_never_draws_the_test_split() -> None:
+    with pytest.raises(AmfcPinError, match="unknown scenario split 'holdout'; accepted: train, validation, test"):
+        evaluate.motions(split="holdout")
+    with pytest.raises(AmfcPinError, match="test split is held out"):
+        tune.cases(RunSpec("amfc"), "test")
+
+
+def test_tune_runs_no_test_scenario(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Spy on the batch runner: every run tune asks for is a training or validation scenario."""
+    seen = []
+    real = tune.run_grid
+
+    def spy(specs, *args, **kwargs):  # type: ignore[no-untyped-def]
+        specs = list(specs)
+        seen.extend(specs)
+        return real(specs, *args, **kwargs)
+
+    monkeypatch.setattr(tune, "run_grid", spy)
+    base = RunSpec("amfc", torque_limit=RATED_TORQUE_NM, duration=0.5)  # the protocol is under test: short runs
+    study = tune.plan(["pd-gravity", "computed-torque"], base, budget=10).run(workers=1)
+    assert len(seen) == 2 * 10 * len(study.plan.training) + 2 * 2 * len(study.plan.validation)
+    ran = {(tuple(s.start), tuple(s.goal), s.payload) for s in seen}
+    assert ran == keys("puma600", "train") | keys("puma600", "validation")
+    assert not ran & keys("puma600", "test")
+
+
+def cell(error_deg: float | None, saturated: float = 0.0, torque_nm: float = 50.0) -> Cell:
+    """A made-up run: three joints, the first with ``error_deg`` (None: diverged)."""
+    spec = RunSpec("amfc")
+    if error_deg is None:
+        return Cell(spec, None, "diverged: planted")
+    metrics = [JointMetrics(error_deg, 0.0, torque_nm), JointMetrics(0.01, 0.0, 1.0), JointMetrics(0.01, 0.0, 1.0)]
+    return Cell(spec, metrics, "ok", saturated_fraction=saturated)
+
+
+def case(label: str, need: float = 0.0) -> tune.Case:
+    return tune.Case(evaluate.Motion("t01", (0.0,) * 3, (1.0,) * 3, 3.0), 1.0, label, need)
+
+
+def test_objective_is_the_mean_over_feasible_scenarios_with_graded_penalties() -> None:
+    limit = RATED_TORQUE_NM
+    cases = [case("feasible"), case("feasible"), case("marginal"), case("infeasible", need=0.03)]
+    # Saturation beyond the reference's own need only: the infeasible one needs 3 % and saturates 5 %.
+    got = tune.score([cell(1.0), cell(3.0, 0.01), cell(40.0), cell(50.0, 0.05)], cases, limit)
+    assert got.mean_max_error_deg == pytest.approx(2.0)  # the feasible two; the others are not tracking questions
+    assert got.excess_saturation == pytest.approx((0.01 + 0.02) / 4)
+    assert got.objective == pytest.approx(2.0 + tune.SATURATION_WEIGHT * 0.03 / 4)
+    assert (got.failed_runs, got.diverged_runs, got.runs, got.status) == (0, 0, 4, "ok")
+    # Saturating less than the reference needs earns nothing.
+    assert tune.score([cell(1.0), cell(3.0), cell(40.0), cell(50.0, 0.01)], cases, limit).excess_saturation == 0.0
+    # One scenario cannot dominate: a 500° run counts at the failure bound, plus its share of the failure weight.
+    wild = tune.score([cell(1.0), cell(500.0), cell(40.0), cell(50.0)], cases, limit)
+    assert wild.mean_max_error_deg == pytest.approx((1.0 + FAILURE_ERROR_DEG) / 2)
+    assert wild.objective == pytest.approx((1.0 + FAILURE_ERROR_DEG) / 2 + tune.FAILED_WEIGHT / 4)
+    assert wild.status == "failed" and wild.worst_max_error_deg == FAILURE_ERROR_DEG
+    # A commanded torque past 10× rated fails the run, even on an infeasible scenario.
+    windup = tune.score([cell(1.0), cell(3.0), cell(40.0), cell(5.0, torque_nm=11 * limit[0])], cases, limit)
+    assert windup.failed_runs == 1 and windup.mean_max_error_deg == pytest.approx(2.0)
+    # Divergence: large and finite, and ranked by how many runs diverged.
+    one = tune.score([cell(1.0), cell(None), cell(40.0), cell(50.0)], cases, limit)
+    two = tune.score([cell(None), cell(None), cell(40.0), cell(50.0)], cases, limit)
+    assert math.isfinite(two.objective) and one.objective > 1e5 > wild.objective and two.objective > one.objective
+    assert one.status == "diverged" and one.peak_torque_nm == 50.0
+
+
+def test_a_tuning_without_a_feasible_training_scenario_is_refused() -> None:
+    base = RunSpec("amfc", torque_limit=(5.0, 5.0, 5.0))
+    with pytest.raises(AmfcPinError, match=r"none of the 15 training scenarios is feasible under torque limit 5 5 5"):
+        tune.plan(["pd-gravity"], base, budget=10)
+    with pytest.raises(AmfcPinError, match="unknown controller 'nope'; accepted: amfc"):
+        tune.plan(["amfc", "nope"], RunSpec("amfc"), budget=10)
+    with pytest.raises(AmfcPinError, match="budget must be an integer ≥ 10 designs, got 9"):
+        tune.plan(["amfc"], RunSpec("amfc"), budget=9)
+
+
+def worst_sampled_rate(spec: RunSpec, paths: list[evaluate.Motion]) -> float:
+    """max Ts·|λ(M(q)⁻¹ K_D)| along ``paths``, K_D as the built controller holds it (non-symmetric eigvals)."""
+    gains = np.asarray(build_controller(spec).law.constants)[1]  # [N·m·s/rad] per joint, after the gain rule
+    plant = spec.replace(payload=0.0).plant()[0]
+    data = plant.createData()
+    worst = 0.0
+    for m in paths:
+        for share in np.linspace(0.0, 1.0, tune.PATH_POINTS):
+            q = np.asarray(m.start) + share * (np.asarray(m.goal) - np.asarray(m.start))
+            mass = pinocchio.crba(plant, data, q)
+            mass = np.triu(mass) + np.triu(mass, 1).T
+            worst = max(worst, float(np.max(np.abs(np.linalg.eigvals(np.linalg.solve(mass, np.diag(gains)))))))
+    return spec.ts * worst
+
+
+@pytest.mark.parametrize("robot", ["puma600", "ur5", "panda"])
+def test_the_box_top_puts_the_sampled_loop_at_the_stated_bound(robot: str) -> None:
+    base = RunSpec("pd-gravity", robot=robot)
+    paths = tune.paths(base)
+    box = tune.search_box("pd-gravity", base, paths)
+    top = box["k_d"][1]
+    assert top < registry.get("pd-gravity").tunables()["k_d"][1]  # the cut binds on every arm
+    # The PD+gravity law holds (K_p, K_d) per joint, scaled by the gain rule: an independent path to the same b.
+    design = dataclasses.replace(registry.get("pd-gravity").default_design(), k_d=top)
+    assert worst_sampled_rate(base.replace(design=design), paths) == pytest.approx(tune.SAMPLING_BOUND, rel=1e-9)
+    assert tune.search_box("computed-torque", base, paths)["k_v"][1] == pytest.approx(tune.SAMPLING_BOUND / base.ts)
+
+
+def test_the_box_keeps_slotine_li_stable_on_panda() -> None:
+    """Every Slotine-Li gain at its box top runs on panda at Ts = 1 ms; the declared K_D top diverges within 32 ms."""
+    base = RunSpec("slotine-li", robot="panda", duration=0.3)  # no torque limit: the sampled loop alone
+    plan = tune.plan(["slotine-li"], base, budget=10)
+    box = plan.boxes["slotine-li"]
+    default = registry.get("slotine-li").default_design()
+    tops = dataclasses.replace(default, **{name: high for name, (_, high) in box.items()})
+    declared = dataclasses.replace(tops, k_d=registry.get("slotine-li").tunables()["k_d"][1])
+    for scenario in (plan.training[0], plan.training[-1]):
+        ran = run_cell(scenario.spec(base, "slotine-li", tops), engine="auto")
+        assert ran.metrics is not None, ran.status
+        assert max(m.max_error_deg for m in ran.metrics) < 1.0  # [deg] tracking, not merely bounded
+        # The check can fail: with the declared top (K_D = 2000), the same run diverges at once.
+        lost = run_cell(scenario.spec(base, "slotine-li", declared), engine="auto")
+        assert lost.metrics is None and float(lost.status.split("t = ")[1].split(" s")[0]) < 0.032
+
+
+def test_box_edges_name_the_gains_within_one_percent_of_a_bound() -> None:
+    box = {"a": (1.0, 100.0), "b": (10.0, 1000.0), "c": (0.1, 10.0)}
+    assert tune.box_edges({"a": 1.0, "b": 100.0, "c": 9.9}, box) == ("a:low", "c:high")  # 9.9: 0.2 % of the width
+    assert tune.box_edges({"a": 1.1, "b": 10.0 * 1.04, "c": 1.0}, box) == ("b:low",)  # 1.1 is 2 % in, 1.04 0.85 %
+    assert tune.box_edges({"a": 10.0, "b": 100.0, "c": 1.0}, box) == ()
+
+
+def read(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+@pytest.mark.slow
+def test_tune_writes_the_same_bytes_on_one_and_two_workers_and_ships_the_validated_choice(tmp_path: Path) -> None:
+    args = ("tune", "--controller", "pd-gravity,slotine-li", "--budget", "10", "--quiet")
+    one = run_cli(*args, "--workers", "1", "--out", "one", cwd=tmp_path)
+    two = run_cli(*args, "--workers", "2", "--out", "two", cwd=tmp_path)
+    assert one.returncode == two.returncode == 0, one.stderr + two.stderr
+    for name in ("tune.csv", "validation.csv", "tuned.json"):
+        assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes(), name
+    rows = read(tmp_path / "one" / "validation.csv")
+    assert [(r["controller"], r["candidate"]) for r in rows] == [
+        ("pd-gravity", "default"),
+        ("pd-gravity", "tuned"),
+        ("slotine-li", "default"),
+        ("slotine-li", "tuned"),
+    ]
+    assert all(r["runs"] == "24" for r in rows)
+    tuned = json.loads((tmp_path / "one" / "tuned.json").read_text())
+    trials = read(tmp_path / "one" / "tune.csv")
+    for r in trials:  # NAME:low or NAME:high, NAME a gain of the controller's box
+        tunable = registry.get(r["controller"]).tunables()
+        assert all(e.split(":")[0] in tunable and e.split(":")[1] in ("low", "high") for e in r["at_box_edge"].split())
+    for name in ("pd-gravity", "slotine-li"):
+        default, tuned_row = (r for r in rows if r["controller"] == name)
+        ships = "tuned" if float(tuned_row["objective"]) < float(default["objective"]) else "default"
+        assert tuned["chosen"][name] == ships
+        assert [r["chosen"] for r in (default, tuned_row)] == (
+            ["false", "true"] if ships == "tuned" else ["true", "false"]
+        )
+        assert f"{name:<16}" in one.stdout and one.stdout.count(ships) >= 1
+        best = min(
+            (r for r in trials if r["controller"] == name), key=lambda r: (float(r["objective"]), int(r["trial"]))
+        )
+        assert tuned_row["design"] == best["design"]
+        design = tuned["designs"][name]
+        expected = (tuned["tuned_design"][name] if ships == "tuned"
+                    else {k: getattr(registry.get(name).default_design(), k) for k in design})  # fmt: skip
+        assert design == expected
+    assert "validation" in one.stdout and "15 scenarios (5 motions, seed 1987" in one.stdout
