@@ -36,11 +36,12 @@ def test_ci_runs_the_readme_test_command(readme: str) -> None:
 
 def test_docs_name_every_column(readme: str) -> None:
     from amfc_pin.study.evaluate import EVALUATION_COLUMNS, SUMMARY_COLUMNS
-    from amfc_pin.study.tune import TUNE_COLUMNS
+    from amfc_pin.study.tune import TUNE_COLUMNS, VALIDATION_COLUMNS
 
     columns = (ROOT / "docs" / "csv.md").read_text(encoding="utf-8")
     assert "docs/csv.md" in readme
-    for column in (*TRACKING_COLUMNS, *TABLE_COLUMNS, *TUNE_COLUMNS, *EVALUATION_COLUMNS, *SUMMARY_COLUMNS):
+    tune_columns = (*TUNE_COLUMNS, *VALIDATION_COLUMNS)
+    for column in (*TRACKING_COLUMNS, *TABLE_COLUMNS, *tune_columns, *EVALUATION_COLUMNS, *SUMMARY_COLUMNS):
         assert f"`{column}`" in columns, column
     assert "PLACEHOLDER" not in readme
 

@@ -7,7 +7,6 @@ report makes which table: docs/architecture.md. ``--check`` exits 1 if README.md
 from __future__ import annotations
 
 import csv
-import dataclasses
 import json
 import re
 import sys
@@ -90,26 +89,19 @@ def baselines() -> str:
 
 
 def tuned() -> str:
-    """The tuned designs beside the old defaults."""
-    from amfc_pin.control import registry
-
+    """Each controller's default and tuned design, their validation objective, and which ships."""
     data = json.loads((DOCS / "tune" / "tuned.json").read_text(encoding="utf-8"))
-    lines = [f"`{data['command']}`:", "", "| controller | old default | tuned (rated limits) | worst training error"
-             " [deg] | status |", "|---|---|---|---|---|"]  # fmt: skip
-    for name in registry.names():
-        if name not in data["designs"]:
-            continue
-        default = registry.get(name).default_design()
-        order = [f.name for f in dataclasses.fields(default) if f.name in data["designs"][name]]
-
-        def shown(field: str, design: object = default) -> str:
-            value = design.resolved(field) if hasattr(design, "resolved") else getattr(design, field)
-            return {"k_p": "ω² (9)", "k_v": "2ζω (6)"}.get(field, "?") if value is None else f"{value:.4g}"
-
-        old = " ".join(f"{k}={shown(k)}" for k in order)
-        new = " ".join(f"{k}={data['designs'][name][k]:.4g}" for k in order)
-        worst = data["worst_max_error_deg"][name]
-        lines.append(f"| `{name}` | {old} | {new} | {num(worst)} | {data['status'][name]} |")
+    rows = {(r["controller"], r["candidate"]): r for r in read(DOCS / "tune" / "validation.csv")}
+    lines = [f"`{data['command']}`:", "", "| controller | default design | tuned design | tuned at box edge |"
+             " validation objective, default / tuned [deg] | failed validation runs, default / tuned | ships |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for name in data["chosen"]:
+        default, tuned_row = rows[(name, "default")], rows[(name, "tuned")]
+        edge = " ".join(data["at_box_edge"][name]) or "—"
+        lines.append(f"| `{name}` | {default['design']} | {tuned_row['design']} | {edge} |"
+                     f" {num(default['objective'])} / {num(tuned_row['objective'])} |"
+                     f" {default['failed_runs']} / {tuned_row['failed_runs']} of {default['runs']} |"
+                     f" {data['chosen'][name]} |")  # fmt: skip
     return "\n".join(lines)
 
 

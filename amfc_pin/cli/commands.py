@@ -21,7 +21,7 @@ COMMANDS = {
     "opcount": "Table IV: operations per control step, counted by execution",
     "payload-estimate": "Slotine-Li's inferred payload (link 3's Δm̂, Δĥ) at 0, 2.5, 5 kg",
     "bench": "pytest-benchmark step timings, as a CSV report",
-    "tune": "one tuning procedure for every controller, on the paper's six cells",
+    "tune": "one tuning procedure for every controller: seeded training scenarios, default or tuned by validation",
     "evaluate": "held-out scenarios under rated limits, every controller tuned",
     "sweep": "many runs from a TOML spec (grid or monte-carlo) on Dask: runs.csv, summary.csv, figures",
     "report": "one static HTML page of the tables, figures, designs and commands found in a folder",

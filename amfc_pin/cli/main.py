@@ -22,6 +22,7 @@ from ..paper import COMMANDS, LOADS_KG
 from ..plant.simulator import DEFAULT_TS
 from ..report.files import SERIES_FLOAT_FORMAT, prepare_outputs, protected, write_csv
 from ..report.progress import Progress
+from ..study.evaluate import PAYLOADS_KG, SPLIT_MOTION_COUNTS
 from ..study.executor import (
     DEFAULT_WORKER_TIMEOUT_S,
     HANDSHAKE_TIMEOUT_S,
@@ -50,6 +51,7 @@ T = TypeVar("T")
 DEFAULT_OUT = Path("results")
 DEFAULT_TUNE_OUT = Path("tune")
 DEFAULT_EVALUATE_OUT = Path("evaluate")
+TRAINING_RUNS = SPLIT_MOTION_COUNTS["train"] * len(PAYLOADS_KG)  # tune's runs per design (motions × payloads)
 MIN_BUDGET = 10  # tune's smallest budget: one generation of study.tune.POPULATION designs
 MAX_BUDGET = 100_000  # tune's largest: 600,000 closed-loop runs per controller
 MAX_SEED = 2**32 - 1  # scipy's differential_evolution takes seeds below 2**32
@@ -500,7 +502,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controllers", "--controller", dest="controller", type=_controller_list, default=None,
                    metavar="NAME[,NAME…]", help="controllers to tune (every registered one)")  # fmt: skip
     p.add_argument("--out", type=_folder("--out"), default=DEFAULT_TUNE_OUT, help="output folder: tune.csv, pareto.png,"
-                   " tuned.json (tune/)")  # fmt: skip
+                   " tuned.json, validation.csv (tune/)")  # fmt: skip
     p.add_argument("--torque-limit", type=_torque_limit, default="rated", metavar="none|rated|N1,…,Nn",
                    help="applied-torque saturation during tuning (rated: the PUMA's 97.6,186.4,89.4 N·m, another"
                         " arm's URDF effort limits)")  # fmt: skip
@@ -508,7 +510,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the arm to tune on (puma600; see simulate --help)")  # fmt: skip
     p.add_argument("--drive", default="ideal", help="drive train: ideal|puma560 (ideal)")
     p.add_argument("--budget", type=_count("--budget", MIN_BUDGET, MAX_BUDGET), default=None,
-                   help=f"designs per controller, each on the 6 training runs, at least {MIN_BUDGET}"
+                   help=f"designs per controller, each on the {TRAINING_RUNS} training scenarios, at least {MIN_BUDGET}"
                         " (one generation) (120)")  # fmt: skip
     p.add_argument("--seed", type=_count("--seed", 0, MAX_SEED), default=None,
                    help=f"optimizer seed, a whole number from 0 to {MAX_SEED:,} (1983)")  # fmt: skip
