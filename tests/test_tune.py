@@ -226,3 +226,16 @@ def test_tune_writes_the_same_bytes_on_one_and_two_workers_and_ships_the_validat
                     else {k: getattr(registry.get(name).default_design(), k) for k in design})  # fmt: skip
         assert design == expected
     assert "validation" in one.stdout and "15 scenarios (5 motions, seed 1987" in one.stdout
+
+
+def test_the_results_page_shows_which_design_ships(tmp_path: Path) -> None:
+    from amfc_pin.report.page import build_page, collect
+
+    shipped = Path(__file__).resolve().parents[1] / "docs" / "tune" / "tuned.json"
+    (tmp_path / "tune").mkdir()
+    (tmp_path / "tune" / "tuned.json").write_bytes(shipped.read_bytes())
+    page = build_page(collect(tmp_path), "results", {})
+    data = json.loads(shipped.read_text(encoding="utf-8"))
+    assert "validation objective [deg]" in page and "ships" in page
+    for name, ships in data["chosen"].items():
+        assert f"{data['validation_objective'][name][ships]:.3f}" in page, name

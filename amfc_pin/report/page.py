@@ -246,12 +246,22 @@ def _designs(name: str, content: dict) -> str:
     status = content.get("status", {}) if isinstance(content.get("status"), dict) else {}
     worst = content.get("worst_max_error_deg", {})
     worst = worst if isinstance(worst, dict) else {}
+    chosen = content.get("chosen") if isinstance(content.get("chosen"), dict) else None
+    scores = content.get("validation_objective") if isinstance(content.get("validation_objective"), dict) else {}
     rows = []
     for controller, values in content["designs"].items():
         design = " ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in sorted(values.items()))
+        if chosen is not None:  # tune's choice between the default and the tuned design, on the validation set
+            ships = chosen.get(controller, "")
+            score = scores.get(controller, {}).get(ships) if isinstance(scores.get(controller), dict) else None
+            score_text = f"{score:.3f}" if isinstance(score, (int, float)) else ""
+            rows.append([str(controller), design, str(ships), score_text, str(status.get(controller, ""))])
+            continue
         error = worst.get(controller)
         error_text = f"{error:.3f}" if isinstance(error, (int, float)) else ""
         rows.append([str(controller), design, error_text, str(status.get(controller, ""))])
+    if chosen is not None:
+        return _table(name, ["controller", "design", "ships", "validation objective [deg]", "status"], rows)
     return _table(name, ["controller", "design", "worst training error [deg]", "status"], rows)
 
 
