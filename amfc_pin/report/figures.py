@@ -286,7 +286,7 @@ def pareto_figure(
         infeasible: Per controller, its designs some training run of which failed; drawn (as crosses) for a
             controller with no design free of failures, so that it is on the figure at all.
     """
-    fig = _figure((8.5, 6))
+    fig = _figure((8.5, 6.8))
     ax = fig.subplots()
     styles = ("-", "--", "-.", ":")
     markers = ("o", "s", "^", "D", "v", "P")
@@ -309,7 +309,7 @@ def pareto_figure(
            ylabel="mean max tracking error, feasible training scenarios [deg]",
            title=textwrap.fill(title, TITLE_WIDTH, break_on_hyphens=False))  # fmt: skip
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.11), ncol=3)  # below the axes: covers nothing
     fig.tight_layout()
     return fig
 
