@@ -374,7 +374,8 @@ def _add_designs_option(p: argparse.ArgumentParser, default: str | None, what: s
     """``--designs default|tuned|FILE.json``: the designs the command's controllers run with."""
     p.add_argument("--designs", default=default, metavar="default|tuned|FILE.json",
                    help="the designs: default (each controller's own), tuned (the shipped tuned.json: what tune"
-                        " found under rated limits) or a JSON file in tuned.json's format,"
+                        " shipped under rated limits, default or tuned by validation) or a JSON file in"
+                        " tuned.json's format,"
                         ' {"designs": {controller: {field: value}}} (' + what + ")")  # fmt: skip
 
 

@@ -88,8 +88,9 @@ def tuned_robots() -> tuple[str, ...]:
 def load_tuned(robot: str = PUMA) -> dict[str, Any]:
     """The shipped tuned designs of ``robot``, by controller name: ready for ``RunSpec(design=...)``.
 
-    ``amfc-pin tune`` found them under rated torque limits on the training set. A controller (or an
-    arm, see :func:`tuned_robots`) without a tuned design is absent: it runs with its default design.
+    ``amfc-pin tune`` shipped them under rated torque limits: each controller's default or tuned design,
+    whichever scored better on the validation set (tuned.json's ``chosen``). A controller (or an arm, see
+    :func:`tuned_robots`) without one is absent: it runs with its default design.
 
     Args:
         robot: ``puma600`` (default) or another arm of :func:`tuned_robots`.
