@@ -309,8 +309,10 @@ def test_evaluate_runs_the_held_out_scenarios_with_the_tuned_designs(monkeypatch
     assert result.rows[0].tracking.amfc_design == tuned["amfc_design"]
     groups = {(s.controller, s.drive, s.delay, s.scenario_class): s.runs for s in result.summary}
     assert groups == {(c, "ideal", 0, k): 1 for c in ("amfc", "pd-gravity") for k in ("feasible", "infeasible")}
-    assert [(p.controller, p.scenario_class, p.pairs) for p in result.paired] == [
+    assert [(p.controller, p.scenario_class, p.scenarios) for p in result.paired] == [
         ("pd-gravity", "feasible", 1), ("pd-gravity", "infeasible", 1)]  # fmt: skip
+    for p in result.paired:  # each scenario is a pair or counted as failed by one or both
+        assert p.pairs + p.amfc_only_failed + p.baseline_only_failed + p.both_failed == p.scenarios == 1
 
 
 def test_dir_lists_the_public_names_and_each_resolves() -> None:

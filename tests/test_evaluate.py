@@ -9,10 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from amfc_pin.control import registry
 from amfc_pin.errors import AmfcPinError
 from amfc_pin.plant.drive import RATED_TORQUE_NM
 from amfc_pin.study import evaluate as ev
-from amfc_pin.study.engine import run_outcome
+from amfc_pin.study.batch import run_one
 from amfc_pin.study.feasibility import FAILURE_ERROR_DEG, FAILURE_TORQUE_FACTOR, run_failed, scenario_class
 from amfc_pin.study.paper_study import Cell
 from amfc_pin.study.spec import JointMetrics, RunSpec
@@ -64,11 +65,12 @@ def test_a_real_run_past_the_error_bound_fails_though_it_did_not_diverge() -> No
     # PD + gravity (tuned) with a measurement delay of 3 samples, no torque limit: |q| stays under the
     # simulator's bound, so the run completes, but its error passes the 90° bound (about 208° on joint 3).
     designs, _ = ev.tuned_designs()
-    outcome = run_outcome(RunSpec("pd-gravity", "step", 0.0, design=designs["pd-gravity"], delay=3))
-    assert outcome.status == "ok"
-    worst = max(m.max_error_deg for m in outcome.metrics)
+    result = run_one(RunSpec("pd-gravity", "step", 0.0, design=designs["pd-gravity"], delay=3))
+    assert not result.diverged
+    metrics = result.per_joint_metrics()
+    worst = max(m.max_error_deg for m in metrics)
     assert worst > FAILURE_ERROR_DEG
-    assert run_failed(False, worst, np.array([m.max_abs_torque_nm for m in outcome.metrics]), None)
+    assert run_failed(False, worst, np.array([m.max_abs_torque_nm for m in metrics]), None)
 
 
 @pytest.mark.parametrize(
@@ -164,10 +166,12 @@ def test_the_delay_reaches_the_run() -> None:
 
 
 def test_the_amfc_at_delay_1_diverges_or_not_by_its_gains() -> None:
-    # The delay-gains map's setting (the paper's step, 5 kg, no limit, delay 1): the shipped tuned
-    # design is stable; the same design with F = 10^4, or with F' = 40, diverges.
-    tuned = ev.tuned_designs()[0]["amfc"]
-    for changes, diverged in (({}, False), ({"f": 1e4}, True), ({"f_prime": 40.0}, True)):
-        spec = RunSpec("amfc", "step", 5.0, design=dataclasses.replace(tuned, **changes), delay=1)
-        assert (run_outcome(spec).metrics is None) == diverged, changes
-        assert run_outcome(spec.replace(delay=0)).metrics is not None, changes  # stable without the delay
+    # The delay-gains map's setting (the paper's step, 5 kg, no limit, delay 1): the law with F = 100,
+    # F' = 5 is stable; the same law with F = 10^4, or with F' = 40, diverges, and so does the paper's
+    # F = 5000 (F' = 10). Without the delay every one of them is stable.
+    stable = dataclasses.replace(registry.get("amfc").default_design(), f=100.0, f_prime=5.0)
+    for changes, diverged in (({}, False), ({"f": 1e4}, True), ({"f_prime": 40.0}, True),
+                              ({"f": 5000.0, "f_prime": None}, True)):  # fmt: skip
+        spec = RunSpec("amfc", "step", 5.0, design=dataclasses.replace(stable, **changes), delay=1)
+        assert run_one(spec).diverged == diverged, changes
+        assert not run_one(spec.replace(delay=0)).diverged, changes  # stable without the delay

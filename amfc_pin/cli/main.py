@@ -23,6 +23,7 @@ from ..report.files import prepare_outputs, protected, write_csv
 from ..report.progress import Progress
 from ..report.runs import saturation_summary, write_run_csv
 from ..study.batch import run_many
+from ..study.evaluate import PAYLOADS_KG, SPLIT_MOTION_COUNTS
 from ..study.executor import Executor
 from ..study.paper_study import TRACKING_COLUMNS, format_tracking
 from ..study.result import run
@@ -62,6 +63,7 @@ from .options import (
 DEFAULT_OUT = Path("results")
 DEFAULT_TUNE_OUT = Path("tune")
 DEFAULT_EVALUATE_OUT = Path("evaluate")
+TRAINING_RUNS = SPLIT_MOTION_COUNTS["train"] * len(PAYLOADS_KG)  # tune's runs per design (motions × payloads)
 EVALUATE_FILES = ("evaluation.csv", "evaluation.png", "summary.csv", "paired.csv")  # what evaluate writes per arm
 MIN_BUDGET = 10  # tune's smallest budget: one generation of study.tune.POPULATION designs
 MAX_BUDGET = 100_000  # tune's largest: 600,000 closed-loop runs per controller
@@ -130,7 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controllers", "--controller", dest="controller", type=_controller_list, default=None,
                    metavar="NAME[,NAME…]", help="controllers to tune (every registered one)")  # fmt: skip
     p.add_argument("--out", type=_folder("--out"), default=DEFAULT_TUNE_OUT, help="output folder: tune.csv, pareto.png,"
-                   " tuned.json (tune/)")  # fmt: skip
+                   " tuned.json, validation.csv (tune/)")  # fmt: skip
     p.add_argument("--torque-limit", type=_torque_limit, default="rated", metavar="none|rated|N1,…,Nn",
                    help="applied-torque saturation during tuning (rated: the PUMA's 97.6,186.4,89.4 N·m, another"
                         " arm's URDF effort limits)")  # fmt: skip
@@ -138,7 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the arm to tune on (puma600; see simulate --help)")  # fmt: skip
     p.add_argument("--drive", default="ideal", help="drive train: ideal|puma560 (ideal)")
     p.add_argument("--budget", type=_count("--budget", MIN_BUDGET, MAX_BUDGET), default=None,
-                   help=f"designs per controller, each on the 6 training runs, at least {MIN_BUDGET}"
+                   help=f"designs per controller, each on the {TRAINING_RUNS} training scenarios, at least {MIN_BUDGET}"
                         " (one generation) (120)")  # fmt: skip
     p.add_argument("--seed", type=_count("--seed", 0, MAX_SEED), default=None,
                    help=f"optimizer seed, a whole number from 0 to {MAX_SEED:,} (1983)")  # fmt: skip
@@ -284,77 +286,50 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    import json
-
     from ..plant.drive import DRIVES
     from ..report.figures import pareto_figure
-    from ..report.files import save_figure
-    from ..study.tune import DEFAULT_BUDGET, DEFAULT_SEED, POPULATION, TUNE_COLUMNS, best, pareto_front, tune
+    from ..report.files import atomic_write, save_figure
+    from ..study.tune import DEFAULT_BUDGET, DEFAULT_SEED, TUNE_COLUMNS, VALIDATION_COLUMNS, plan
 
     choice(args.drive, "drive (--drive)", DRIVES)
     controllers = args.controller or list(registry.names())
-    for name in controllers:
-        if not registry.get(name).tunables():
-            raise AmfcPinError(f"controller {name!r} declares no tunable gains; tune takes {_tunable_names()}")
     budget = args.budget or DEFAULT_BUDGET
-    if budget < POPULATION:  # study.tune refuses it too, but only once the outputs are prepared
-        raise AmfcPinError(f"--budget takes a whole number ≥ {POPULATION} (one generation), got {budget}")
     seed = DEFAULT_SEED if args.seed is None else args.seed
     _check_robot(args.robot)
     limit = _resolve_torque_limit(args.torque_limit, args.robot)
     base = RunSpec(controllers[0], torque_limit=limit, drive=args.drive, robot=args.robot)
-    base.motion()  # the training motion: refuses limits too narrow for it before anything is made
-    names = ("tune.csv", "pareto.png", "tuned.json")
+    study = plan(controllers, base, budget, seed)  # scenarios and boxes: every refusal before any output
+    limit_flag = "rated" if args.torque_limit == "rated" else ",".join(f"{v:g}" for v in limit or ()) or "none"
+    names = ("tune.csv", "pareto.png", "tuned.json", "validation.csv")
     paths = [args.out / name for name in names]
-    results = {}
+    shown: list[tuple[str, Progress]] = []  # one bar per controller, then the validation runs'
+
+    def progress(label: str, i: int, total: int, what: object) -> None:
+        if not shown or shown[-1][0] != label:
+            if shown:
+                shown[-1][1].done()
+            shown.append((label, Progress(f"tune {label}", quiet=args.quiet)))
+        shown[-1][1].update(i, total, what)
+
     with _executor(args) as executor:
         prepare_outputs([(f"--out {name}", path) for name, path in zip(names, paths, strict=True)], _inputs(args))
-        for name in controllers:
-            progress = Progress(f"tune {name}", quiet=args.quiet)
-            results[name] = tune(name, base, budget, seed, executor,
-                                 lambda i, total, text, shown=progress: shown.update(i - 1, total, text))  # fmt: skip
-            progress.done()
-    rows = [t.fields(base) for trials in results.values() for t in trials]
-    write_csv(paths[0], TUNE_COLUMNS, rows)
-    limit = "none" if base.torque_limit is None else ",".join(f"{v:g}" for v in base.torque_limit)
-    fronts = {n: [(t.peak_torque_nm, t.worst_max_error_deg) for t in pareto_front(ts)] for n, ts in results.items()}
-    clouds = {n: [(t.peak_torque_nm, t.worst_max_error_deg) for t in ts if t.feasible] for n, ts in results.items()}
-    on = "" if base.robot == "puma600" else f"{base.robot}, "
-    title = f"tune: {on}torque limit {limit} N·m, drive {base.drive}, {budget} designs × 6 runs each, seed {seed}"
-    saturating = {n: [(t.peak_torque_nm, t.worst_max_error_deg) for t in ts if t.status == "saturated"]
-                  for n, ts in results.items()}  # fmt: skip
-    save_figure(pareto_figure(fronts, clouds, title, saturating), paths[1])
-    limit_flag = "rated" if args.torque_limit == "rated" else limit
-    robot_flag = "" if base.robot == "puma600" else f" --robot {base.robot}"
-    command = (f"amfc-pin tune{robot_flag} --controller {','.join(controllers)} --torque-limit {limit_flag}"
-               f" --drive {base.drive} --budget {budget} --seed {seed}")  # fmt: skip
-    chosen = {name: best(trials) for name, trials in results.items()}
-    payload = {
-        "command": command,
-        "designs": {name: t.values for name, t in chosen.items()},
-        "status": {name: t.status for name, t in chosen.items()},
-        "worst_max_error_deg": {name: t.worst_max_error_deg for name, t in chosen.items()},
-    }
-    text = (json.dumps(payload, indent=2, sort_keys=True) + "\n").encode("utf-8")
-    from ..report.files import atomic_write
-
+        result = study.run(executor, progress)
+        if shown:
+            shown[-1][1].done()
+    write_csv(paths[0], TUNE_COLUMNS, result.tune_rows())
+    fronts, clouds, failing = result.pareto()
+    save_figure(pareto_figure(fronts, clouds, study.title(), failing), paths[1])
+    text = result.tuned_json(study.command(limit_flag))
     atomic_write(paths[2], lambda handle: handle.write(text))
-    print(f"{'controller':<16}{'best design':<52}{'worst [deg]':>12}{'peak |u| [N·m]':>16}  status")
-    for name, t in chosen.items():
-        worst = "—" if t.worst_max_error_deg is None else f"{t.worst_max_error_deg:.3f}"
-        peak = "—" if t.peak_torque_nm is None else f"{t.peak_torque_nm:.0f}"
-        print(f"{name:<16}{t.design_text():<52}{worst:>12}{peak:>16}  {t.status}")
-    print(f"wrote {paths[0]}, {paths[1].name}, {paths[2].name}")
-    lost = [name for name, t in chosen.items() if t.status == "diverged"]
+    write_csv(paths[3], VALIDATION_COLUMNS, result.validation_rows())
+    print(result.report())
+    print(f"wrote {paths[0]}, {paths[1].name}, {paths[2].name}, {paths[3].name}")
+    lost = result.all_diverged()
     if lost:
         print(f"amfc-pin: every design tried of {', '.join(lost)} diverged; see the status column of {paths[0]}",
               file=sys.stderr)  # fmt: skip
         return ExitCode.DIVERGED
     return ExitCode.OK
-
-
-def _tunable_names() -> str:
-    return ", ".join(n for n in registry.names() if registry.get(n).tunables())
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
