@@ -23,7 +23,7 @@ import scipy.optimize
 
 from ..control import registry
 from ..errors import AmfcPinError
-from .evaluate import SPLIT_SEEDS, Motion, check_split, held_out_payloads, motions
+from .evaluate import DELAYS, SPLIT_SEEDS, Motion, check_split, held_out_payloads, motions
 from .executor import Executor
 from .feasibility import (
     FAILURE_ERROR_DEG,
@@ -104,41 +104,47 @@ class Case:
         scenario_class: ``feasible``, ``marginal`` or ``infeasible``: the true model's need along the
             reference against the run's torque limit (:func:`~amfc_pin.study.feasibility.scenario_class`).
         nominal_saturated_fraction: Share of samples in which that need exceeds the limit [-].
+        delay: Computation delay [samples], one of ``evaluate``'s :data:`~amfc_pin.study.evaluate.DELAYS`.
     """
 
     motion: Motion
     payload: float
     scenario_class: str
     nominal_saturated_fraction: float
+    delay: int = 0
 
     @property
     def name(self) -> str:
-        """e.g. ``t03-4kg``."""
-        return f"{self.motion.name}-{self.payload:g}kg"
+        """e.g. ``t03-4kg``, or ``t03-4kg-delay1``."""
+        return f"{self.motion.name}-{self.payload:g}kg" + (f"-delay{self.delay}" if self.delay else "")
 
     def spec(self, base: RunSpec, controller: str, design: Any = None) -> RunSpec:
         """The run of ``controller`` (``design``) on this scenario under ``base``'s plant conditions and settings."""
         return base.replace(controller=controller, command="step", payload=self.payload, omega=self.motion.omega,
-                            start=self.motion.start, goal=self.motion.goal, design=design)  # fmt: skip
+                            start=self.motion.start, goal=self.motion.goal, design=design,
+                            delay=self.delay)  # fmt: skip
 
 
 def cases(base: RunSpec, split: str) -> list[Case]:
     """The scenarios of ``split`` (``train`` or ``validation``) on ``base``'s arm: motions × held-out payloads.
 
-    Labelled under ``base``'s torque limit and drive. The test split is refused: only ``evaluate`` runs it.
+    Each takes the next of evaluate's delays in turn (0, 1, 0, …). Labelled under ``base``'s torque limit and drive. The test split is refused: only ``evaluate`` runs it.
 
     Raises:
         AmfcPinError: for the test split or an unknown one.
     """
     if check_split(split) == "test":
         raise AmfcPinError("tune draws its scenarios from the train and validation splits; the test split is held out")
-    out = []
+    out: list[Case] = []
     for motion in motions(base.robot, split):
         for payload in held_out_payloads(base.robot):
-            case = Case(motion, payload, "feasible", 0.0)
+            # evaluate runs every scenario at each of its delays; here they take turns, so the split has
+            # evaluate's mix of delays at no extra cost per design
+            delay = DELAYS[len(out) % len(DELAYS)]
+            case = Case(motion, payload, "feasible", 0.0, delay)
             spec = case.spec(base, base.controller)
             label = scenario_class(nominal_peak_torque(spec), spec.torque_limit)
-            out.append(Case(motion, payload, label, nominal_saturated_fraction(spec)))
+            out.append(Case(motion, payload, label, nominal_saturated_fraction(spec), delay))
     return out
 
 
