@@ -1,7 +1,7 @@
-"""Paste the README's result tables from the committed reports under ``docs/`` (never typed by hand).
+"""Paste the result tables of README.md and docs/verdict.md from the committed reports under ``docs/``.
 
-Each table sits between ``<!-- generated:NAME -->`` and ``<!-- /generated -->`` in README.md; which
-report makes which table: docs/architecture.md. ``--check`` exits 1 if README.md is out of date.
+Each table sits between ``<!-- generated:NAME -->`` and ``<!-- /generated -->``; which report makes which
+table: docs/architecture.md. ``--check`` exits 1 if a page is out of date. Never typed by hand.
 """
 
 from __future__ import annotations
@@ -129,13 +129,13 @@ def _rank_key(row: dict[str, str]) -> tuple[int, float]:
     return int(row["failed"]), float(median) if median else float("inf")
 
 
-def ranking() -> str:
+def ranking(classes: tuple[str, ...] = CLASSES) -> str:
     """The held-out verdict: per scenario class, drive and delay, every controller ranked, with the paired tests.
 
-    From docs/evaluate/summary.csv and paired.csv. Rank: fewest failed runs, then the smallest median;
-    equal keys share a rank.
+    From docs/evaluate/summary.csv and paired.csv, the groups of ``classes``. Rank: fewest failed runs,
+    then the smallest median; equal keys share a rank.
     """
-    rows = read(DOCS / "evaluate" / "summary.csv")
+    rows = [r for r in read(DOCS / "evaluate" / "summary.csv") if r["scenario_class"] in classes]
     pairs = {(r["controller"], r["drive"], r["delay"], r["scenario_class"]): r
              for r in read(DOCS / "evaluate" / "paired.csv")}  # fmt: skip
     lines = ["| class | drive, delay | rank | controller | runs | failed | median [deg] [95 % CI] |"
@@ -322,6 +322,7 @@ TABLES = {
     "baselines": baselines,
     "tuned": tuned,
     "ranking": ranking,
+    "ranking-feasible": lambda: ranking(("feasible",)),
     "goal": goal,
     "speed": speed,
 }
@@ -339,17 +340,25 @@ def render(text: str) -> str:
     return BLOCK.sub(block, text)
 
 
+PAGES = ("README.md", "docs/verdict.md")  # the pages with generated blocks, from the repository's root
+
+
 def main(argv: list[str]) -> int:
-    """Rewrite README.md, or with ``--check`` exit 1 when it differs from what the reports give."""
-    path = ROOT / "README.md"
-    old = path.read_text(encoding="utf-8")
-    new = render(old)
-    if "--check" in argv:
-        if new != old:
-            print("README.md is out of date: run python tools/readme_tables.py", file=sys.stderr)
-            return 1
-        return 0
-    path.write_text(new, encoding="utf-8")
+    """Rewrite :data:`PAGES`, or with ``--check`` exit 1 when one differs from what the reports give."""
+    stale = []
+    for name in PAGES:
+        path = ROOT / name
+        old = path.read_text(encoding="utf-8")
+        new = render(old)
+        if new == old:
+            continue
+        if "--check" in argv:
+            stale.append(name)
+        else:
+            path.write_text(new, encoding="utf-8")
+    if stale:
+        print(f"{', '.join(stale)} out of date: run python tools/readme_tables.py", file=sys.stderr)
+        return 1
     return 0
 
 

@@ -24,6 +24,7 @@ from ..plant.arms import cached_robot
 from ..plant.simulator import MAX_SAMPLES
 from .batch import run_one
 from .engine import ENGINES, compiled_problem
+from .feasibility import FAILURE_ERROR_DEG
 from .result import RunResult
 from .spec import DEFAULT_ROBOT, RunSpec, build_controller
 
@@ -84,6 +85,7 @@ SUMMARY_COLUMNS = (
     "value",
     "runs",
     "diverged",
+    "failed",
     "median_max_error_deg",
     "p95_max_error_deg",
     "worst_max_error_deg",
@@ -625,6 +627,8 @@ class SummaryRow:
         value: The axis value (as in runs.csv), or empty for ``all``.
         runs: Runs of the controller under the condition.
         diverged: How many of them diverged.
+        failed: How many failed: diverged, or a max error past the failure bound
+            (:data:`~amfc_pin.study.feasibility.FAILURE_ERROR_DEG`, 90°) though the run finished.
         median_max_error_deg: Median over the runs that finished of the max error (worst joint) [deg].
         p95_max_error_deg: Its 95th percentile [deg].
         worst_max_error_deg: Its maximum [deg].
@@ -636,6 +640,7 @@ class SummaryRow:
     value: str
     runs: int
     diverged: int
+    failed: int
     median_max_error_deg: float | None
     p95_max_error_deg: float | None
     worst_max_error_deg: float | None
@@ -715,9 +720,10 @@ def _summary_row(controller: str, axis: str, value: str, group: Sequence[RunReco
     errors = np.array([r.max_error_deg for r in group if r.max_error_deg is not None])
     torques = [r.peak_torque_nm for r in group if r.peak_torque_nm is not None]
     diverged = sum(r.diverged for r in group)
+    failed = diverged + int(np.count_nonzero(errors > FAILURE_ERROR_DEG))
     if errors.size == 0:
-        return SummaryRow(controller, axis, value, len(group), diverged, None, None, None, None)
-    return SummaryRow(controller, axis, value, len(group), diverged, float(np.median(errors)),
+        return SummaryRow(controller, axis, value, len(group), diverged, failed, None, None, None, None)
+    return SummaryRow(controller, axis, value, len(group), diverged, failed, float(np.median(errors)),
                       float(np.percentile(errors, 95)), float(errors.max()), float(max(torques)))  # fmt: skip
 
 
