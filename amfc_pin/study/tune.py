@@ -128,7 +128,8 @@ class Case:
 def cases(base: RunSpec, split: str) -> list[Case]:
     """The scenarios of ``split`` (``train`` or ``validation``) on ``base``'s arm: motions × held-out payloads.
 
-    Each takes the next of evaluate's delays in turn (0, 1, 0, …). Labelled under ``base``'s torque limit and drive. The test split is refused: only ``evaluate`` runs it.
+    Each takes the next of evaluate's delays in turn (0, 1, 0, …). Labelled under ``base``'s torque limit and
+    drive. The test split is refused: only ``evaluate`` runs it.
 
     Raises:
         AmfcPinError: for the test split or an unknown one.
