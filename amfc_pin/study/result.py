@@ -9,6 +9,7 @@ as a batch does (:mod:`amfc_pin.study.batch`).
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -205,6 +206,26 @@ class RunResult:
                    diverged_time=time, diverged_joint=joint, message=message,
                    plant_check="; ".join(check.summary() for check in result.checks), engine_metrics=metrics,
                    engine_saturation=result.saturated_fraction if ok else None)  # fmt: skip
+
+    @classmethod
+    def from_metrics(cls, spec: RunSpec, metrics: Sequence[JointMetrics] | None, saturated_fraction: float = 0.0,
+                     engine: str = "pinocchio", message: str = "simulation diverged") -> RunResult:  # fmt: skip
+        """A metrics-only result made from given per-joint metrics, as a test plants a run.
+
+        Args:
+            spec: What ran.
+            metrics: One :class:`~amfc_pin.study.spec.JointMetrics` per joint; None for a diverged run.
+            saturated_fraction: Share of samples with a command beyond a limit [-] (ignored if diverged).
+            engine: ``compiled`` or ``pinocchio``.
+            message: A diverged run's :attr:`message` (its tracking rows say ``diverged: <message>``).
+        """
+        if engine not in ("compiled", "pinocchio"):
+            raise AmfcPinError(f"engine must be compiled or pinocchio, got {engine!r}")
+        ok = metrics is not None
+        return cls(spec=_resolved(spec), engine=engine, status="ok" if ok else "diverged", t=None, q=None, qd=None,
+                   x=None, xd=None, u=None, u_applied=None, saturated=None, joint_names=spec.arm.joint_names,
+                   message="" if ok else message, engine_metrics=tuple(metrics) if ok else None,
+                   engine_saturation=float(saturated_fraction) if ok else None)  # fmt: skip
 
     def without_arrays(self) -> RunResult:
         """This result with its metrics only: every array and log dropped, the metrics kept (computed first)."""
