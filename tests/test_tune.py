@@ -16,8 +16,9 @@ from amfc_pin.control import registry
 from amfc_pin.errors import AmfcPinError
 from amfc_pin.plant.drive import RATED_TORQUE_NM
 from amfc_pin.study import evaluate, tune
+from amfc_pin.study.batch import run_many
 from amfc_pin.study.feasibility import FAILURE_ERROR_DEG
-from amfc_pin.study.paper_study import Cell, run_grid
+from amfc_pin.study.result import RunResult
 from amfc_pin.study.spec import JointMetrics, RunSpec, build_controller
 
 from cli_helpers import run_cli
@@ -66,14 +67,14 @@ def test_a_split_that_is_not_one_is_refused_and_tune_never_draws_the_test_split(
 def test_tune_runs_no_test_scenario(monkeypatch: pytest.MonkeyPatch) -> None:
     """Spy on the batch runner: every run tune asks for is a training or validation scenario."""
     seen = []
-    real = tune.run_grid
+    real = tune.run_many
 
     def spy(specs, *args, **kwargs):  # type: ignore[no-untyped-def]
         specs = list(specs)
         seen.extend(specs)
         return real(specs, *args, **kwargs)
 
-    monkeypatch.setattr(tune, "run_grid", spy)
+    monkeypatch.setattr(tune, "run_many", spy)
     base = RunSpec("amfc", torque_limit=RATED_TORQUE_NM, duration=0.5)  # the protocol is under test: short runs
     study = tune.plan(["pd-gravity", "computed-torque"], base, budget=10).run(workers=1)
     assert len(seen) == 2 * 10 * len(study.plan.training) + 2 * 2 * len(study.plan.validation)
@@ -82,13 +83,13 @@ def test_tune_runs_no_test_scenario(monkeypatch: pytest.MonkeyPatch) -> None:
     assert not ran & keys("puma600", "test")
 
 
-def cell(error_deg: float | None, saturated: float = 0.0, torque_nm: float = 50.0) -> Cell:
+def run(error_deg: float | None, saturated: float = 0.0, torque_nm: float = 50.0) -> RunResult:
     """A made-up run: three joints, the first with ``error_deg`` (None: diverged)."""
     spec = RunSpec("amfc")
     if error_deg is None:
-        return Cell(spec, None, "diverged: planted")
+        return RunResult.from_metrics(spec, None, message="planted")
     metrics = [JointMetrics(error_deg, 0.0, torque_nm), JointMetrics(0.01, 0.0, 1.0), JointMetrics(0.01, 0.0, 1.0)]
-    return Cell(spec, metrics, "ok", saturated_fraction=saturated)
+    return RunResult.from_metrics(spec, metrics, saturated_fraction=saturated)
 
 
 def case(label: str, need: float = 0.0) -> tune.Case:
@@ -99,24 +100,24 @@ def test_objective_is_the_mean_over_feasible_scenarios_with_graded_penalties() -
     limit = RATED_TORQUE_NM
     cases = [case("feasible"), case("feasible"), case("marginal"), case("infeasible", need=0.03)]
     # Saturation beyond the reference's own need only: the infeasible one needs 3 % and saturates 5 %.
-    got = tune.score([cell(1.0), cell(3.0, 0.01), cell(40.0), cell(50.0, 0.05)], cases, limit)
+    got = tune.score([run(1.0), run(3.0, 0.01), run(40.0), run(50.0, 0.05)], cases, limit)
     assert got.mean_max_error_deg == pytest.approx(2.0)  # the feasible two; the others are not tracking questions
     assert got.excess_saturation == pytest.approx((0.01 + 0.02) / 4)
     assert got.objective == pytest.approx(2.0 + tune.SATURATION_WEIGHT * 0.03 / 4)
     assert (got.failed_runs, got.diverged_runs, got.runs, got.status) == (0, 0, 4, "ok")
     # Saturating less than the reference needs earns nothing.
-    assert tune.score([cell(1.0), cell(3.0), cell(40.0), cell(50.0, 0.01)], cases, limit).excess_saturation == 0.0
+    assert tune.score([run(1.0), run(3.0), run(40.0), run(50.0, 0.01)], cases, limit).excess_saturation == 0.0
     # One scenario cannot dominate: a 500° run counts at the failure bound, plus its share of the failure weight.
-    wild = tune.score([cell(1.0), cell(500.0), cell(40.0), cell(50.0)], cases, limit)
+    wild = tune.score([run(1.0), run(500.0), run(40.0), run(50.0)], cases, limit)
     assert wild.mean_max_error_deg == pytest.approx((1.0 + FAILURE_ERROR_DEG) / 2)
     assert wild.objective == pytest.approx((1.0 + FAILURE_ERROR_DEG) / 2 + tune.FAILED_WEIGHT / 4)
     assert wild.status == "failed" and wild.worst_max_error_deg == FAILURE_ERROR_DEG
     # A commanded torque past 10× rated fails the run, even on an infeasible scenario.
-    windup = tune.score([cell(1.0), cell(3.0), cell(40.0), cell(5.0, torque_nm=11 * limit[0])], cases, limit)
+    windup = tune.score([run(1.0), run(3.0), run(40.0), run(5.0, torque_nm=11 * limit[0])], cases, limit)
     assert windup.failed_runs == 1 and windup.mean_max_error_deg == pytest.approx(2.0)
     # Divergence: large and finite, and ranked by how many runs diverged.
-    one = tune.score([cell(1.0), cell(None), cell(40.0), cell(50.0)], cases, limit)
-    two = tune.score([cell(None), cell(None), cell(40.0), cell(50.0)], cases, limit)
+    one = tune.score([run(1.0), run(None), run(40.0), run(50.0)], cases, limit)
+    two = tune.score([run(None), run(None), run(40.0), run(50.0)], cases, limit)
     assert math.isfinite(two.objective) and one.objective > 1e5 > wild.objective and two.objective > one.objective
     assert one.status == "diverged" and one.peak_torque_nm == 50.0
 
@@ -168,12 +169,12 @@ def test_the_box_keeps_slotine_li_stable_on_panda() -> None:
     tops = dataclasses.replace(default, **{name: high for name, (_, high) in box.items()})
     declared = dataclasses.replace(tops, k_d=registry.get("slotine-li").tunables()["k_d"][1])
     for scenario in (plan.training[0], plan.training[-1]):
-        (ran,) = run_grid([scenario.spec(base, "slotine-li", tops)], engine="auto")
-        assert ran.metrics is not None, ran.status
-        assert max(m.max_error_deg for m in ran.metrics) < 1.0  # [deg] tracking, not merely bounded
+        (ran,) = run_many([scenario.spec(base, "slotine-li", tops)])
+        assert not ran.diverged, ran.message
+        assert max(m.max_error_deg for m in ran.per_joint_metrics()) < 1.0  # [deg] tracking, not merely bounded
         # The check can fail: with the declared top (K_D = 2000), the same run diverges at once.
-        (lost,) = run_grid([scenario.spec(base, "slotine-li", declared)], engine="auto")
-        assert lost.metrics is None and float(lost.status.split("t = ")[1].split(" s")[0]) < 0.032
+        (lost,) = run_many([scenario.spec(base, "slotine-li", declared)])
+        assert lost.diverged and lost.diverged_time < 0.032
 
 
 def test_box_edges_name_the_gains_within_one_percent_of_a_bound() -> None:

@@ -23,6 +23,7 @@ import scipy.optimize
 
 from ..control import registry
 from ..errors import AmfcPinError
+from .batch import run_many
 from .evaluate import DELAYS, SPLIT_SEEDS, Motion, check_split, held_out_payloads, motions
 from .executor import Executor
 from .feasibility import (
@@ -32,7 +33,7 @@ from .feasibility import (
     run_failed,
     scenario_class,
 )
-from .paper_study import Cell, run_grid
+from .result import RunResult
 from .spec import PUMA, RunSpec, gain_ratios  # PUMA: the arm tune runs on without --robot
 
 # The objective [deg] (docs/methods.md, "The tuning objective"). Its error term is the mean, over the feasible
@@ -186,11 +187,11 @@ class Score:
                 self.excess_saturation, self.failed_runs, self.diverged_runs, self.runs, self.status)  # fmt: skip
 
 
-def score(cells: Sequence[Cell], scenarios: Sequence[Case], limit: tuple[float, ...] | None) -> Score:
-    """The objective and its parts for one design's ``cells``, run on ``scenarios`` (same order).
+def score(results: Sequence[RunResult], scenarios: Sequence[Case], limit: tuple[float, ...] | None) -> Score:
+    """The objective and its parts for one design's ``results``, run on ``scenarios`` (same order).
 
     Args:
-        cells: The design's runs.
+        results: The design's runs.
         scenarios: What each run was.
         limit: The runs' torque limit [N·m] (the failure bound on the commanded torque), or None.
 
@@ -199,16 +200,17 @@ def score(cells: Sequence[Cell], scenarios: Sequence[Case], limit: tuple[float, 
     """
     errors, excess, peaks = [], [], []
     failed = diverged = 0
-    for cell, case in zip(cells, scenarios, strict=True):
-        done = cell.metrics is not None
-        error = max(m.max_error_deg for m in cell.metrics) if done else None
-        command = np.array([m.max_abs_torque_nm for m in cell.metrics]) if done else None
+    for result, case in zip(results, scenarios, strict=True):
+        metrics = result.per_joint_metrics()
+        done = metrics is not None
+        error = max(m.max_error_deg for m in metrics) if done else None
+        command = np.array([m.max_abs_torque_nm for m in metrics]) if done else None
         bad = run_failed(not done, error, command, limit)
         failed += bad
         diverged += not done
         if done:
             peaks.append(float(np.max(command)))
-            excess.append(max(0.0, (cell.saturated_fraction or 0.0) - case.nominal_saturated_fraction))
+            excess.append(max(0.0, (result.saturated_fraction or 0.0) - case.nominal_saturated_fraction))
         if case.scenario_class == "feasible":
             errors.append(FAILURE_ERROR_DEG if bad else float(error))
     if not errors:
@@ -386,12 +388,12 @@ def tune(
             values = {name: float(10.0**v) for name, v in zip(names, x, strict=True)}
             designs.append((values, dataclasses.replace(default, **values)))
         specs = [case.spec(base, controller, design) for _, design in designs for case in training]
-        cells = run_grid(specs, workers=workers, engine="auto")
+        results = run_many(specs, workers, "auto")
         per = len(training)
         out = []
         for k, (values, design) in enumerate(designs):
-            mine = cells[k * per : (k + 1) * per]
-            engine = "compiled" if all(c.engine == "compiled" for c in mine) else "pinocchio"
+            mine = results[k * per : (k + 1) * per]
+            engine = "compiled" if all(r.engine == "compiled" for r in mine) else "pinocchio"
             result = score(mine, training, base.torque_limit)
             trials.append(Trial(controller, len(trials), values, design, result, engine, box_edges(values, box)))
             out.append(result.objective)
@@ -481,9 +483,9 @@ def validate(
         pairs.append((name, "default", {k: getattr(default, k) for k in trial.values}, default))
         pairs.append((name, "tuned", dict(trial.values), trial.design))
     specs = [case.spec(base, name, design) for name, _, _, design in pairs for case in validation]
-    cells = run_grid(specs, progress, workers=workers, engine="auto")
+    results = run_many(specs, workers, "auto", progress=progress)
     per = len(validation)
-    scored = [score(cells[k * per : (k + 1) * per], validation, base.torque_limit) for k in range(len(pairs))]
+    scored = [score(results[k * per : (k + 1) * per], validation, base.torque_limit) for k in range(len(pairs))]
     out = []
     for k in range(0, len(pairs), 2):
         ships_tuned = scored[k + 1].objective < scored[k].objective
