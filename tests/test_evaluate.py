@@ -15,7 +15,7 @@ from amfc_pin.plant.drive import RATED_TORQUE_NM
 from amfc_pin.study import evaluate as ev
 from amfc_pin.study.batch import run_one
 from amfc_pin.study.feasibility import FAILURE_ERROR_DEG, FAILURE_TORQUE_FACTOR, run_failed, scenario_class
-from amfc_pin.study.paper_study import Cell
+from amfc_pin.study.result import RunResult
 from amfc_pin.study.spec import JointMetrics, RunSpec
 from amfc_pin.study.statistics import bootstrap_interval, paired_test
 
@@ -24,11 +24,11 @@ from inprocess import run as run_inprocess
 RATED = tuple(RATED_TORQUE_NM)
 
 
-def planted(error_deg: float, torque_nm: float, controller: str = "pd-gravity", delay: int = 0) -> Cell:
+def planted(error_deg: float, torque_nm: float, controller: str = "pd-gravity", delay: int = 0) -> RunResult:
     """A completed run (status ok) whose joint 3 reaches ``error_deg`` [deg] and ``torque_nm`` [N·m]."""
     spec = RunSpec(controller, torque_limit=RATED, delay=delay)
     metrics = [JointMetrics(0.1, 0.05, 10.0), JointMetrics(0.2, 0.1, 20.0), JointMetrics(error_deg, 1.0, torque_nm)]
-    return Cell(spec, metrics, "ok", saturated_fraction=0.0)
+    return RunResult.from_metrics(spec, metrics, saturated_fraction=0.0)
 
 
 def held(payload: float, need: tuple[float, ...], delay: int = 0) -> ev.Scenario:
@@ -40,20 +40,20 @@ def held(payload: float, need: tuple[float, ...], delay: int = 0) -> ev.Scenario
 def test_the_failure_bound_catches_a_planted_237_degree_run() -> None:
     # A run that stays inside the simulator's |q| bound (status ok) at 237° and 2.2e5 N·m: no tracking at all.
     run = planted(237.0, 2.2e5)
-    assert run.status == "ok" and run.metrics is not None
-    assert ev.cell_failed(run)
-    assert ev.cell_failed(planted(237.0, 50.0))  # the error bound alone
-    assert ev.cell_failed(planted(1.0, 2.2e5))  # the torque bound alone: 2.2e5 N·m > 10 × 89.4 N·m
-    assert not ev.cell_failed(planted(0.999 * FAILURE_ERROR_DEG, 0.999 * FAILURE_TORQUE_FACTOR * RATED[2]))
-    assert ev.cell_failed(Cell(RunSpec("pd-gravity"), None, "diverged: at t = 1 s"))
+    assert run.status == "ok" and run.per_joint_metrics() is not None
+    assert ev.result_failed(run)
+    assert ev.result_failed(planted(237.0, 50.0))  # the error bound alone
+    assert ev.result_failed(planted(1.0, 2.2e5))  # the torque bound alone: 2.2e5 N·m > 10 × 89.4 N·m
+    assert not ev.result_failed(planted(0.999 * FAILURE_ERROR_DEG, 0.999 * FAILURE_TORQUE_FACTOR * RATED[2]))
+    assert ev.result_failed(RunResult.from_metrics(RunSpec("pd-gravity"), None, message="at t = 1 s"))
     # Without a limit only the error bound applies.
     assert not run_failed(False, 10.0, np.array([1e9, 1e9, 1e9]), None)
 
 
 def test_the_failed_run_is_counted_and_not_averaged_in() -> None:
     cases = [held(p, (10.0, 20.0, 30.0)) for p in (1.0, 2.0, 3.0, 4.0)]
-    cells = [planted(1.0, 50.0), planted(2.0, 50.0), planted(3.0, 50.0), planted(237.0, 2.2e5)]
-    (row,) = ev.summarize(cells, cases, ["pd-gravity"])
+    runs = [planted(1.0, 50.0), planted(2.0, 50.0), planted(3.0, 50.0), planted(237.0, 2.2e5)]
+    (row,) = ev.summarize(runs, cases, ["pd-gravity"])
     assert (row.runs, row.failed, row.diverged, row.scored) == (4, 1, 0, 3)
     assert row.scenario_class == "feasible" and row.delay == 0
     assert row.median_max_error_deg == 2.0 and row.worst_max_error_deg == 3.0  # over the three that did not fail
@@ -100,8 +100,8 @@ def test_the_paired_rows_drop_failed_pairs_and_count_them() -> None:
 def test_summary_intervals_are_the_seeded_bootstrap_and_reproducible() -> None:
     errors = [0.5, 1.2, 0.9, 3.1, 0.7, 2.2, 1.7]
     cases = [held(float(p), (10.0, 20.0, 30.0)) for p in range(len(errors))]
-    cells = [planted(e, 50.0) for e in errors]
-    first, again = ev.summarize(cells, cases, ["pd-gravity"]), ev.summarize(cells, cases, ["pd-gravity"])
+    runs = [planted(e, 50.0) for e in errors]
+    first, again = ev.summarize(runs, cases, ["pd-gravity"]), ev.summarize(runs, cases, ["pd-gravity"])
     assert first == again
     median, worst = bootstrap_interval(errors, "median"), bootstrap_interval(errors, "worst")
     (row,) = first

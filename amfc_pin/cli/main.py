@@ -405,36 +405,36 @@ def _evaluate_robot(args: argparse.Namespace, robot: str, controllers: list[str]
         EVALUATION_COLUMNS,
         PAIRED_COLUMNS,
         SUMMARY_COLUMNS,
-        cell_failed,
         chosen_designs,
         evaluate,
         format_paired,
         format_summary,
         max_error,
         paired,
+        result_failed,
         summarize,
     )
 
     designs, source = chosen_designs(args.designs, robot)
     progress = Progress("evaluate" if robot == "puma600" else f"evaluate {robot}", quiet=args.quiet)
-    rows, cells, cases = evaluate(designs, controllers, drives, executor, progress.update, robot=robot,
+    rows, results, cases = evaluate(designs, controllers, drives, executor, progress.update, robot=robot,
                                   delays=args.delays)  # fmt: skip
     progress.done()
     write_csv(paths[0], EVALUATION_COLUMNS, [row.fields() for row in rows])
-    summary = summarize(cells, cases, controllers)
+    summary = summarize(results, cases, controllers)
     write_csv(paths[2], SUMMARY_COLUMNS, [dataclasses.astuple(s) for s in summary])
-    pairs = paired(cells, cases, controllers)
+    pairs = paired(results, cases, controllers)
     write_csv(paths[3], PAIRED_COLUMNS, [dataclasses.astuple(p) for p in pairs])
     errors: dict[tuple[str, str, int, str], list[float]] = {}
     failed: dict[tuple[str, str, int, str], int] = {}
     per = len(cases)
     for i, name in enumerate(controllers):
-        for cell, case in zip(cells[i * per : (i + 1) * per], cases, strict=True):
+        for result, case in zip(results[i * per : (i + 1) * per], cases, strict=True):
             key = (name, case.drive, case.delay, case.scenario_class)
-            if cell_failed(cell):
+            if result_failed(result):
                 failed[key] = failed.get(key, 0) + 1
             else:
-                errors.setdefault(key, []).append(max_error(cell))
+                errors.setdefault(key, []).append(max_error(result))
     title = "held-out scenarios, rated torque limits, every controller believing the unloaded model"
     if robot != "puma600":
         title = f"{robot}: held-out scenarios (payloads {_payload_range(robot)} kg), rated limits, unloaded belief"
@@ -456,7 +456,7 @@ def _evaluate_robot(args: argparse.Namespace, robot: str, controllers: list[str]
     print(format_summary(summary))
     if pairs:
         print(format_paired(pairs))
-    return summary, _grid_exit_code(cells, str(paths[0]))
+    return summary, _grid_exit_code(results, str(paths[0]))
 
 
 COMMAND_HANDLERS = {

@@ -195,9 +195,9 @@ def evaluate(
         AmfcPinError: for an unknown controller, drive, robot or design set, or a bad delay.
     """
     controllers = list(controllers)
-    rows, cells, cases = evaluate_study(_designs(designs, robot), controllers, drives=list(drives), workers=workers,
+    rows, results, cases = evaluate_study(_designs(designs, robot), controllers, drives=list(drives), workers=workers,
                                         robot=robot, delays=list(delays))  # fmt: skip
-    return Evaluation(rows, summarize(cells, cases, controllers), cases, paired(cells, cases, controllers))
+    return Evaluation(rows, summarize(results, cases, controllers), cases, paired(results, cases, controllers))
 
 
 @dataclass(frozen=True)

@@ -23,10 +23,12 @@ from ..errors import AmfcPinError
 from ..plant.arms import cached_robot, point_to_point
 from ..plant.drive import DRIVES
 from ..plant.simulator import DEFAULT_TS
+from .batch import run_many
 from .executor import Executor
 from .feasibility import SCENARIO_CLASSES, feasible, nominal_peak_torque, run_failed
 from .feasibility import scenario_class as classify
-from .paper_study import AMFC, TRACKING_COLUMNS, Cell, TrackingRow, run_grid, tracking_rows
+from .result import RunResult
+from .rows import AMFC, TRACKING_COLUMNS, TrackingRow
 from .spec import PUMA, RunSpec
 from .statistics import bootstrap_interval, paired_test
 
@@ -317,7 +319,7 @@ class EvaluationRow:
         delay: Computation delay [samples].
         scenario_class: ``feasible``, ``marginal`` or ``infeasible``
             (:func:`~amfc_pin.study.feasibility.scenario_class`).
-        failed: Whether the run failed (:func:`cell_failed`): the same on every joint's row of a run.
+        failed: Whether the run failed (:func:`result_failed`): the same on every joint's row of a run.
     """
 
     tracking: TrackingRow
@@ -335,15 +337,31 @@ class EvaluationRow:
                 self.engine, self.delay, self.scenario_class, str(self.failed).lower())  # fmt: skip
 
 
-def max_error(cell: Cell) -> float | None:
+def max_error(result: RunResult) -> float | None:
     """The run's max tracking error over joints and samples [deg]; None if it diverged."""
-    return None if cell.metrics is None else max(m.max_error_deg for m in cell.metrics)
+    metrics = result.per_joint_metrics()
+    return None if metrics is None else max(m.max_error_deg for m in metrics)
 
 
-def cell_failed(cell: Cell) -> bool:
+def result_failed(result: RunResult) -> bool:
     """Whether the run failed: it diverged, or passed the error or torque bound (:func:`run_failed`)."""
-    peak = None if cell.metrics is None else np.array([m.max_abs_torque_nm for m in cell.metrics])
-    return run_failed(cell.metrics is None, max_error(cell), peak, cell.spec.torque_limit)
+    metrics = result.per_joint_metrics()
+    peak = None if metrics is None else np.array([m.max_abs_torque_nm for m in metrics])
+    return run_failed(metrics is None, max_error(result), peak, result.spec.torque_limit)
+
+
+def tracking(result: RunResult) -> list[TrackingRow]:
+    """evaluation.csv's tracking fields of a run: its :meth:`~amfc_pin.study.result.RunResult.metrics`.
+
+    A compiled run that diverged keeps the status evaluation.csv has always given it, ``diverged: simulation
+    diverged at t = T s: joint J (compiled loop)``, where the metrics say what left the bound.
+    """
+    rows = result.metrics()
+    if not (result.diverged and result.engine == "compiled"):
+        return rows
+    status = (f"diverged: simulation diverged at t = {result.diverged_time:.4f} s:"
+              f" joint {result.diverged_joint} (compiled loop)")  # fmt: skip
+    return [dataclasses.replace(row, status=status) for row in rows]
 
 
 def check_delays(delays: Sequence[int], flag: str = "delays") -> tuple[int, ...]:
@@ -371,8 +389,8 @@ def evaluate(
     progress: Callable[[int, int, RunSpec], None] | None = None,
     robot: str = PUMA,
     delays: Sequence[int] = (0,),
-) -> tuple[list[EvaluationRow], list[Cell], list[Scenario]]:
-    """Run every controller on every held-out scenario; the rows, the cells and the scenarios.
+) -> tuple[list[EvaluationRow], list[RunResult], list[Scenario]]:
+    """Run every controller on every held-out scenario; the rows, the runs' results and the scenarios.
 
     The scenarios are :func:`scenarios` at each of ``delays`` [samples] (delay-major). The runs are one
     batch on ``workers`` (an :class:`~amfc_pin.study.executor.Executor`, or a worker count for a new one).
@@ -391,14 +409,14 @@ def evaluate(
              for delay in delays for case in drawn]  # fmt: skip
     specs = [case.spec(name, designs.get(name)) for name in controllers for case in cases]
     owners = [case for _ in controllers for case in cases]
-    cells = run_grid(specs, progress, workers=workers, engine="auto")
+    results = run_many(specs, workers, "auto", progress=progress)
     rows = []
-    for cell, case in zip(cells, owners, strict=True):
-        failed, label = cell_failed(cell), case.scenario_class
-        for row in tracking_rows([cell]):
+    for result, case in zip(results, owners, strict=True):
+        failed, label = result_failed(result), case.scenario_class
+        for row in tracking(result):
             need = case.nominal_peak_torque_nm[row.joint - 1]
-            rows.append(EvaluationRow(row, case.name, need, case.feasible, cell.engine, case.delay, label, failed))
-    return rows, cells, cases
+            rows.append(EvaluationRow(row, case.name, need, case.feasible, result.engine, case.delay, label, failed))
+    return rows, results, cases
 
 
 @dataclass(frozen=True)
@@ -414,7 +432,7 @@ class Summary:
         delay: Computation delay [samples].
         scenario_class: ``feasible``, ``marginal`` or ``infeasible``.
         runs: How many runs (one per scenario).
-        failed: How many failed (:func:`cell_failed`): diverged, or past the error or torque bound.
+        failed: How many failed (:func:`result_failed`): diverged, or past the error or torque bound.
         diverged: How many of the failed ones diverged.
         scored: How many the statistics cover: ``runs - failed``.
         median_max_error_deg: Median over the scored runs of the max error over joints [deg].
@@ -463,8 +481,8 @@ def _groups(cases: list[Scenario]) -> list[tuple[str, int, str, list[int]]]:
     return out
 
 
-def summarize(cells: list[Cell], cases: list[Scenario], controllers: Sequence[str]) -> list[Summary]:
-    """The held-out table from :func:`evaluate`'s cells (in its order: controller-major).
+def summarize(results: list[RunResult], cases: list[Scenario], controllers: Sequence[str]) -> list[Summary]:
+    """The held-out table from :func:`evaluate`'s results (in its order: controller-major).
 
     One row per controller × drive × delay × scenario class that holds a scenario.
     """
@@ -472,18 +490,18 @@ def summarize(cells: list[Cell], cases: list[Scenario], controllers: Sequence[st
     per = len(cases)
     groups = _groups(cases)
     for i, name in enumerate(controllers):
-        mine = cells[i * per : (i + 1) * per]
+        mine = results[i * per : (i + 1) * per]
         for drive, delay, label, index in groups:
             group = [mine[k] for k in index]
-            scored = [c for c in group if not cell_failed(c)]
-            errors = [max_error(c) for c in scored]
-            torques = [max(m.max_abs_torque_nm for m in c.metrics) for c in scored]
-            saturation = [float(c.saturated_fraction or 0.0) for c in scored]
+            scored = [r for r in group if not result_failed(r)]
+            errors = [max_error(r) for r in scored]
+            torques = [max(m.max_abs_torque_nm for m in r.per_joint_metrics()) for r in scored]
+            saturation = [float(r.saturated_fraction or 0.0) for r in scored]
             median = bootstrap_interval(errors, "median") if errors else None
             worst = bootstrap_interval(errors, "worst") if errors else None
             out.append(Summary(
                 name, drive, delay, label, len(group), len(group) - len(scored),
-                sum(c.metrics is None for c in group), len(scored),
+                sum(r.diverged for r in group), len(scored),
                 *((median.estimate, median.low, median.high) if median else (None,) * 3),
                 *((worst.estimate, worst.low, worst.high) if worst else (None,) * 3),
                 max(torques) if torques else None,
@@ -531,15 +549,15 @@ class Paired:
 PAIRED_COLUMNS = tuple(f.name for f in dataclasses.fields(Paired))
 
 
-def paired(cells: list[Cell], cases: list[Scenario], controllers: Sequence[str]) -> list[Paired]:
+def paired(results: list[RunResult], cases: list[Scenario], controllers: Sequence[str]) -> list[Paired]:
     """The AMFC paired with every other controller (:func:`~amfc_pin.study.statistics.paired_test`).
 
-    Empty when the AMFC is not among ``controllers``. Cells in :func:`evaluate`'s order.
+    Empty when the AMFC is not among ``controllers``. Results in :func:`evaluate`'s order.
     """
     if AMFC not in controllers:
         return []
     per = len(cases)
-    by_name = {name: cells[i * per : (i + 1) * per] for i, name in enumerate(controllers)}
+    by_name = {name: results[i * per : (i + 1) * per] for i, name in enumerate(controllers)}
     out = []
     for name in controllers:
         if name == AMFC:
@@ -547,7 +565,7 @@ def paired(cells: list[Cell], cases: list[Scenario], controllers: Sequence[str])
         for drive, delay, label, index in _groups(cases):
             a = [by_name[AMFC][k] for k in index]
             b = [by_name[name][k] for k in index]
-            fail_a, fail_b = [cell_failed(c) for c in a], [cell_failed(c) for c in b]
+            fail_a, fail_b = [result_failed(r) for r in a], [result_failed(r) for r in b]
             kept = [k for k in range(len(index)) if not (fail_a[k] or fail_b[k])]
             test = paired_test([max_error(a[k]) for k in kept], [max_error(b[k]) for k in kept]) if kept else None
             out.append(Paired(
