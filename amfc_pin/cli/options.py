@@ -11,7 +11,7 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from ..control import registry
 from ..errors import AmfcPinError, ExitCode
@@ -31,6 +31,9 @@ from ..study.executor import (
 from ..study.rows import design_text
 from ..study.spec import BELIEFS, DEFAULT_DURATION, DEFAULT_ROBOT, RunSpec, build_controller
 from ..validate import choice, finite_number, short
+
+if TYPE_CHECKING:
+    from ..study.result import RunResult
 
 T = TypeVar("T")
 MAX_WORKERS = 1_024  # processes of a pool or a local cluster
@@ -506,13 +509,9 @@ def _drive_list(text: str) -> list[str]:
     return [choice(name, "drive", DRIVES) for name in _items(text, "--drives", "ideal,puma560")]
 
 
-def _grid_exit_code(results: Sequence[Any], where: str) -> int:
-    """0, or :attr:`ExitCode.DIVERGED` with one line on stderr if a run of the grid diverged.
-
-    ``results`` are :class:`~amfc_pin.study.result.RunResult` (or tune's and evaluate's cells, whose
-    ``metrics`` are None when diverged).
-    """
-    if any(getattr(r, "diverged", None) or getattr(r, "metrics", ()) is None for r in results):
+def _grid_exit_code(results: Sequence[RunResult], where: str) -> int:
+    """0, or :attr:`ExitCode.DIVERGED` with one line on stderr if a run of the grid diverged."""
+    if any(r.diverged for r in results):
         print(f"amfc-pin: some runs diverged; see the status column of {where}", file=sys.stderr)
         return ExitCode.DIVERGED
     return ExitCode.OK

@@ -11,8 +11,7 @@ from .batch import any_diverged, run_many
 from .executor import Executor
 from .result import RunResult
 from .rows import TRACKING_COLUMNS, TrackingRow, design_text, design_values, value_text
-from .rows import tracking_rows as run_rows
-from .spec import JointMetrics, RunSpec
+from .spec import RunSpec
 
 AMFC = "amfc"  # the paper's method: Tables II-III and Figs 2-3 report it
 
@@ -169,64 +168,10 @@ def reproduce(
     return Reproduction(specs, results)
 
 
-# --------------------------------------------------------------------------------------------------
-# Cell, run_grid and tracking_rows of cells: what tune.py and evaluate.py read of a batch until they
-# take RunResults from run_many; nothing else uses them.
-# --------------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Cell:
-    """A run's metrics as tune.py and evaluate.py read them (:func:`run_grid`): a RunResult, reduced.
-
-    Attributes:
-        spec: What was run.
-        metrics: Per-joint metrics, or None if the run diverged.
-        status: ``ok`` or ``diverged: <message>``.
-        saturated_fraction: Share of samples with a command beyond a limit [-]; None if diverged.
-        engine: ``pinocchio`` or ``compiled``: which closed loop ran it.
-    """
-
-    spec: RunSpec
-    metrics: list[JointMetrics] | None
-    status: str
-    saturated_fraction: float | None = None
-    engine: str = "pinocchio"
-
-
-def _cell(spec: RunSpec, result: RunResult) -> Cell:
-    if not result.diverged:
-        return Cell(spec, result.per_joint_metrics(), "ok", result.saturated_fraction, result.engine)
-    if result.engine == "compiled":
-        status = (f"diverged: simulation diverged at t = {result.diverged_time:.4f} s:"
-                  f" joint {result.diverged_joint} (compiled loop)")  # fmt: skip
-    else:
-        status = f"diverged: {result.message}"
-    return Cell(spec, None, status, None, result.engine)
-
-
-def run_grid(
-    specs: Iterable[RunSpec],
-    progress: Callable[[int, int, RunSpec], None] | None = None,
-    workers: int | Executor = 1,
-    engine: str = "pinocchio",
-) -> list[Cell]:
-    """:func:`~amfc_pin.study.batch.run_many` of ``specs``, each result reduced to a :class:`Cell`."""
-    specs = list(specs)
-    results = run_many(specs, workers, engine, progress=progress)
-    return [_cell(spec, result) for spec, result in zip(specs, results, strict=True)]
-
-
-def tracking_rows(cells: Iterable[Cell]) -> list[TrackingRow]:
-    """Rows of tracking.csv, one per cell and joint."""
-    return [row for c in cells for row in run_rows(c.spec, c.metrics, c.status, c.saturated_fraction)]
-
-
 __all__ = [
     "AMFC",
     "TABLE_COLUMNS",
     "TRACKING_COLUMNS",
-    "Cell",
     "Reproduction",
     "TrackingRow",
     "amfc_results",
@@ -237,7 +182,5 @@ __all__ = [
     "paper_study",
     "paper_table_rows",
     "reproduce",
-    "run_grid",
-    "tracking_rows",
     "value_text",
 ]
