@@ -186,6 +186,17 @@ def test_a_diverged_runs_metrics_are_its_tracking_rows(diverged: tuple[RunResult
     assert rows[0].status == f"diverged: {diverged[1].message}"
 
 
+def test_a_result_made_from_metrics_gives_the_same_rows(both: tuple[RunResult, RunResult]) -> None:
+    for result in (*both, amfc_pin.run(LIMITED, arrays=False)):
+        made = RunResult.from_metrics(result.spec, result.per_joint_metrics(), result.saturated_fraction, result.engine)
+        assert not made.has_arrays and made.metrics() == result.metrics()
+    lost = RunResult.from_metrics(LIMITED, None, message="planted")
+    assert lost.diverged and lost.saturated_fraction is None and lost.per_joint_metrics() is None
+    assert [row.status for row in lost.metrics()] == ["diverged: planted"] * 3
+    with pytest.raises(AmfcPinError, match="engine must be compiled or pinocchio"):
+        RunResult.from_metrics(LIMITED, None, engine="auto")
+
+
 def test_to_pandas_names_every_column_with_its_unit(both: tuple[RunResult, RunResult]) -> None:
     pytest.importorskip("pandas")
     result = both[1]

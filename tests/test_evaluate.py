@@ -50,6 +50,19 @@ def test_the_failure_bound_catches_a_planted_237_degree_run() -> None:
     assert not run_failed(False, 10.0, np.array([1e9, 1e9, 1e9]), None)
 
 
+def test_evaluation_rows_are_the_metrics_and_a_compiled_divergence_keeps_its_status() -> None:
+    ok = run_one(RunSpec("pd-gravity", duration=0.1))
+    assert ev.tracking(ok) == ok.metrics()
+    design = dataclasses.replace(registry.get("slotine-li").default_design(), k_d=2000.0)  # past panda's sampled bound
+    lost = run_one(RunSpec("slotine-li", robot="panda", duration=0.1, design=design))
+    assert lost.engine == "compiled" and lost.diverged
+    rows, metrics = ev.tracking(lost), lost.metrics()
+    at = f"t = {lost.diverged_time:.4f} s: joint {lost.diverged_joint}"
+    assert [row.status for row in rows] == [f"diverged: simulation diverged at {at} (compiled loop)"] * lost.n
+    assert metrics[0].status.startswith(f"diverged: simulation diverged at {at} state is not finite")
+    assert [dataclasses.replace(r, status="") for r in rows] == [dataclasses.replace(m, status="") for m in metrics]
+
+
 def test_the_failed_run_is_counted_and_not_averaged_in() -> None:
     cases = [held(p, (10.0, 20.0, 30.0)) for p in (1.0, 2.0, 3.0, 4.0)]
     runs = [planted(1.0, 50.0), planted(2.0, 50.0), planted(3.0, 50.0), planted(237.0, 2.2e5)]
