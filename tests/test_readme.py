@@ -54,8 +54,27 @@ def test_readme_tables_are_the_committed_reports(readme: str) -> None:
     proc = subprocess.run([sys.executable, str(ROOT / "tools" / "readme_tables.py"), "--check"], capture_output=True,
                           text=True, timeout=120)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
-    for block in ("controllers", "paper-tables", "baselines", "tuned", "ranking"):
+    for block in ("controllers", "paper-tables", "baselines", "tuned", "ranking-feasible"):
         assert f"<!-- generated:{block} -->" in readme, block
+    verdict = (ROOT / "docs" / "verdict.md").read_text(encoding="utf-8")
+    for block in ("ranking", "goal", "robots"):  # every class, the goal and every arm: on the verdict's page
+        assert f"<!-- generated:{block} -->" in verdict, block
+
+
+def test_the_check_catches_a_stale_verdict_page(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("readme_tables", ROOT / "tools" / "readme_tables.py")
+    tables = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tables)
+    for name in tables.PAGES:
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text((ROOT / name).read_text(encoding="utf-8"), encoding="utf-8")
+    monkeypatch.setattr(tables, "ROOT", tmp_path)
+    assert tables.main(["--check"]) == 0
+    page = tmp_path / "docs" / "verdict.md"
+    page.write_text(page.read_text(encoding="utf-8").replace("| 1 |", "| 9 |", 1), encoding="utf-8")
+    assert tables.main(["--check"]) == 1
 
 
 def test_readme_lists_every_registered_controller(readme: str) -> None:
