@@ -10,7 +10,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 from ..errors import AmfcPinError
 
@@ -39,6 +38,8 @@ class Interval:
 
 def _rng_argument(seed: int) -> dict[str, np.random.Generator]:
     """``rng=`` on SciPy ≥ 1.15, ``random_state=`` before (the same generator either way)."""
+    from scipy import stats  # here, not at import: scipy.stats costs a `simulate` about 0.2 s to load
+
     name = "rng" if "rng" in inspect.signature(stats.bootstrap).parameters else "random_state"
     return {name: np.random.default_rng(seed)}
 
@@ -80,6 +81,8 @@ def bootstrap_interval(
     estimate = float(func(data))
     if data.size == 1 or np.all(data == data[0]):
         return Interval(estimate, estimate, estimate, int(data.size))  # no spread to resample
+    from scipy import stats
+
     result = stats.bootstrap(
         (data,),
         lambda sample, axis: func(sample, axis=axis),
@@ -130,5 +133,7 @@ def paired_test(first: Sequence[float], second: Sequence[float]) -> PairedTest:
     better = int(np.sum(diff < 0))
     if np.all(diff == 0.0):
         return PairedTest(0.0, 1.0, int(a.size), better)
+    from scipy import stats
+
     p = float(stats.wilcoxon(diff, zero_method="wilcox", alternative="two-sided").pvalue)
     return PairedTest(float(np.median(diff)), p, int(a.size), better)
