@@ -5,7 +5,12 @@ signal just after its last output line finds a live run that reports it, or no r
 run that ignores it and exits 0 with no message. The in-process entry function returns instead.
 
 A signal to ``sweep --workers 2`` or ``tune --workers 2`` (to the main process, or to the whole
-process group as a terminal's Ctrl-C) leaves one line on stderr, whatever the workers were doing.
+process group as a terminal's Ctrl-C) leaves one line on stderr, whatever the workers were doing. Each
+command's plan: first one trial of each kind (SIGINT or SIGTERM, to the process or its group) at each
+anchor (amfc-pin's handler in place, or both workers alive), 8 trials, then seeded draws, the anchors
+weighted 1:3 towards the running workers. The small campaign (``pytest``) is those first 8 trials of
+each command (~10 s each); the full one (``AMFC_PIN_SIGNAL_TRIALS=full``, run by ``.ci/run``) 40 of
+each (~1 min each), enough for a rare race between a worker's start and the signal to show.
 """
 
 from __future__ import annotations
@@ -131,20 +136,21 @@ seed = 5
 
 [fixed]
 command = "step"
-duration = 0.05
+duration = 60.0
 
 [axes]
-controller = ["amfc", "newton-euler"]
-payload = [0.0, 2.0, 4.0, 6.0, 8.0]
-noise_q = [0.0, 1e-4, 1e-3]
-delay = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
-"""  # 300 short runs: a sweep that is still under way when the signal comes
+controller = ["amfc", "newton-euler", "computed-torque"]
+payload = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5, 5.0, 5.5, 6.0, 6.5, 7.0, 7.5, 8.0, 8.5, 9.0, 9.5]
+noise_q = [0.0, 1e-6, 1e-5, 3e-5, 1e-4]
+"""  # 300 60-s runs, none diverging (~25 s of work on 2 workers here): far from done when the signal comes
 COMMANDS = {
-    # --quiet: no progress lines, so that stderr is the signal's one line and whatever else a process printed
+    # --quiet: no progress lines, so that stderr is the signal's one line and whatever else a process printed.
+    # Both have some 20 s of work once their workers are up (here), so that a signal at most LATEST_SIGNAL
+    # after them finds them at work on a machine several times faster too; a signalled run ends at once.
     "sweep": ("sweep", "spec.toml", "--workers", "2", "--out", "out", "--quiet"),
-    "tune": ("tune", "--budget", "10", "--controller", "amfc", "--workers", "2", "--out", "out", "--quiet"),
+    "tune": ("tune", "--budget", "400", "--controller", "amfc", "--workers", "2", "--out", "out", "--quiet"),
 }
-SIGNAL_TRIALS = 40  # of each command
+SIGNAL_TRIALS = {"small": 8, "full": 40}  # of each command, by campaign (conftest.py's signal_campaign)
 SIGNAL_SEED = 5
 PARALLEL = 4  # trials at once on 2 cores (each waits most of its time)
 LATEST_SIGNAL = 1.0  # [s] after the moment a trial waits for (ANCHORS)
@@ -153,6 +159,15 @@ LATEST_SIGNAL = 1.0  # [s] after the moment a trial waits for (ANCHORS)
 ANCHORS = ("handler", "workers", "workers", "workers")
 KINDS = (("SIGINT", False), ("SIGTERM", False), ("SIGINT", True), ("SIGTERM", True))  # True: to the process group
 SURVIVOR_WAIT = 5.0  # [s] for every process of the run to end after the main one did
+
+
+def signal_plan(command: str, trials: int) -> list[tuple[int, str, float, str, bool]]:
+    """``(index, anchor, delay, kind, group)`` of ``trials`` trials: each anchor with each kind once, then drawn."""
+    rng = random.Random(f"{SIGNAL_SEED}-{command}")
+    cover = [(anchor, rng.uniform(0.0, LATEST_SIGNAL), *kind) for anchor in sorted(set(ANCHORS)) for kind in KINDS]
+    rest = [(rng.choice(ANCHORS), rng.uniform(0.0, LATEST_SIGNAL), *rng.choice(KINDS))
+            for _ in range(trials - len(cover))]  # fmt: skip
+    return [(i, *trial) for i, trial in enumerate(cover + rest)]
 
 
 @dataclass(frozen=True)
@@ -205,11 +220,13 @@ def signal_trial(command: str, index: int, anchor: str, delay: float, kind: str,
 @pytest.mark.slow
 @pytest.mark.parametrize("command", sorted(COMMANDS))
 def test_a_signal_to_a_cluster_run_leaves_one_line_no_survivor_and_the_files_as_they_were(
-    command: str, tmp_path: Path
+    command: str, tmp_path: Path, signal_campaign: str
 ) -> None:
-    rng = random.Random(f"{SIGNAL_SEED}-{command}")
-    plan = [(i, rng.choice(ANCHORS), rng.uniform(0.0, LATEST_SIGNAL), *rng.choice(KINDS)) for i in range(SIGNAL_TRIALS)]
-    folders = [tmp_path / f"trial{i:02d}" for i in range(SIGNAL_TRIALS)]
+    plan = signal_plan(command, SIGNAL_TRIALS[signal_campaign])
+    assert {(anchor, kind, group) for _, anchor, _, kind, group in plan} == {
+        (anchor, kind, group) for anchor in ANCHORS for kind, group in KINDS
+    }  # every kind at every anchor
+    folders = [tmp_path / f"trial{i:02d}" for i in range(len(plan))]
     for folder in folders:
         folder.mkdir()
     with ThreadPoolExecutor(PARALLEL) as pool:
@@ -228,6 +245,12 @@ def test_a_signal_to_a_cluster_run_leaves_one_line_no_survivor_and_the_files_as_
         if not t.files_kept or t.temporaries:
             problems.append(f"{where}: earlier files changed or temporaries left: {t.temporaries}")
     finished = sum(t.returncode == 0 for t in trials)
-    print(f"{command}: {len(trials)} trials, {finished} finished before the signal")
+    print(f"{command}, {signal_campaign} campaign: {len(trials)} trials, {finished} finished before the signal")
     assert not problems, "\n".join(problems)
-    assert finished <= SIGNAL_TRIALS // 4, f"{finished} runs ended before their signal: the test tests little"
+    assert finished <= len(trials) // 4, f"{finished} runs ended before their signal: the test tests little"
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_the_small_cluster_campaign_is_the_start_of_the_full_one(command: str) -> None:
+    small, full = (signal_plan(command, SIGNAL_TRIALS[c]) for c in ("small", "full"))
+    assert small == full[: len(small)]

@@ -1,20 +1,29 @@
-"""Signals are never lost: SIGINT and SIGTERM at 200 seeded random moments of a run's first second.
+"""Signals are never lost: SIGINT and SIGTERM at seeded random moments of a run's first second.
 
 Each trial starts ``amfc-pin reproduce`` over a folder of complete earlier reports (a run takes about
 5 s, so every signal arrives long before the first write) and sends SIGINT, SIGTERM, or SIGINT then
-SIGTERM at once, at a moment drawn uniformly from the first second after the process started. No
-trial may exit 0, change an existing report or leave a temporary file behind. Once amfc-pin's handler
-is installed (read from ``/proc/PID/status`` just before the signal is sent), a trial must end with
-exactly 130 (SIGINT first) or 143 and exactly one line on stderr.
+SIGTERM at once, at a seeded moment of the first second after the process started. No trial may exit
+0, change an existing report or leave a temporary file behind. Once amfc-pin's handler is installed
+(read from ``/proc/PID/status`` just before the signal is sent), a trial must end with exactly 130
+(SIGINT first) or 143 and exactly one line on stderr.
 
 Before the handler exists the signal meets the interpreter itself, for the first ~20 ms (Python's own
 start-up and ``site``, which Pinocchio's ``cmeel.pth`` makes import ``pathlib``): SIGTERM kills the
 process by its default action, silently; SIGINT is Python's own KeyboardInterrupt, which it reports
 with its own traceback. amfc-pin cannot act before its first line runs, so for those trials only the
-files are judged (and the exit: never 0); they are counted, and must stay a minority (here, with
-three trials at once on two cores, 15-25 % of the trials land before the handler, in the first ~100-500 ms).
-The exception: a SIGINT the interpreter itself reports and drops before the handler exists (see
-INTERPRETER_SWALLOWED) lets the run go on to exit 0; at most one such trial per run is counted, not judged.
+files are judged (and the exit: never 0). The exception: a SIGINT the interpreter itself reports and
+drops before the handler exists (see INTERPRETER_SWALLOWED) lets the run go on to exit 0; at most one
+such trial per campaign is counted, not judged.
+
+The plan: first one trial of each kind in each stratum of :data:`STRATA` (12 trials: the first 2 ms,
+before any interpreter has installed a handler; the interpreter's start-up, where it may drop a SIGINT;
+the handler's installation on a loaded machine; well after it), then moments drawn uniformly from the
+first second, kinds weighted 9:9:2. Every kind is thus sent both before and after the handler, in
+every campaign. The small campaign (``pytest``) is the first 24 trials (~10 s); the full one
+(``AMFC_PIN_SIGNAL_TRIALS=full``, run by ``.ci/run``) all 200 (~3 min on 2 cores), the count at which
+the rare cases show: the interpreter's dropped SIGINTs (about 1 in 350 early SIGINTs) and a handler
+that came late (with three trials at once on two cores, 15-25 % of the uniform trials land before it,
+in the first ~100-500 ms; they must stay a minority).
 """
 
 from __future__ import annotations
@@ -32,8 +41,11 @@ import pytest
 
 from cli_helpers import amfc_pin_executable, handler_installed, run_cli, snapshot
 
-TRIALS = 200
-SEED = 9  # any fixed seed: the 200 moments are the same in every run
+TRIALS = {"small": 24, "full": 200}  # by campaign (conftest.py's signal_campaign); small: the full one's start
+SEED = 9  # any fixed seed: the moments are the same in every run
+# [s] after the start: before any handler (an interpreter takes longer than 2 ms to start); the
+# interpreter's start-up; the handler's installation (up to ~0.5 s on a loaded machine); after it.
+STRATA = ((0.0, 0.002), (0.002, 0.1), (0.1, 0.5), (0.5, 1.0))
 PARALLEL = 3  # trials at once: on 2 cores more would slow every start-up, and the handler's installation with it
 KINDS = (("SIGINT", (signal.SIGINT,)), ("SIGTERM", (signal.SIGTERM,)), ("both", (signal.SIGINT, signal.SIGTERM)))
 # Before amfc-pin's handler exists, Python's own SIGINT handler raises KeyboardInterrupt wherever the
@@ -46,7 +58,7 @@ KINDS = (("SIGINT", (signal.SIGINT,)), ("SIGTERM", (signal.SIGTERM,)), ("both", 
 # Such a trial (SIGINT before the handler, and Python's own report of the dropped KeyboardInterrupt on
 # stderr) is counted, not judged.
 INTERPRETER_SWALLOWED = ("Failed checking if argv[0] is an import path entry", "Exception ignored in")
-MAX_SWALLOWED = 1  # of TRIALS: a run sends ~6 SIGINTs that early, so ~0.04 such trials are expected
+MAX_SWALLOWED = 1  # per campaign: the full one sends ~6 SIGINTs that early, so ~0.02 such trials are expected
 EXPECTED = {signal.SIGINT: (130, "amfc-pin: interrupted"), signal.SIGTERM: (143, "amfc-pin: terminated")}
 
 
@@ -60,6 +72,15 @@ class Trial:
     stderr: str
     files_kept: bool
     extra_files: tuple[str, ...]
+
+
+def campaign_plan(trials: int) -> list[tuple[int, float, str]]:
+    """``(index, delay, kind)`` of ``trials`` trials: one of each kind in each of :data:`STRATA`, then uniform."""
+    rng = random.Random(SEED)
+    cover = [(rng.uniform(low, high), kind) for kind, _ in KINDS for low, high in STRATA]
+    rest = [(rng.uniform(0.0, 1.0), rng.choices([k for k, _ in KINDS], weights=(9, 9, 2))[0])
+            for _ in range(trials - len(cover))]  # fmt: skip
+    return [(i, delay, kind) for i, (delay, kind) in enumerate(cover + rest)]
 
 
 def run_trial(index: int, delay: float, kind: str, folder: Path, reports: Path) -> Trial:
@@ -89,10 +110,16 @@ def reports(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return folder / "out"
 
 
-def test_no_signal_in_the_first_second_is_lost(reports: Path, tmp_path: Path) -> None:
-    rng = random.Random(SEED)
-    plan = [(i, rng.uniform(0.0, 1.0), rng.choices([k for k, _ in KINDS], weights=(9, 9, 2))[0]) for i in range(TRIALS)]
-    folders = [tmp_path / f"trial{i:03d}" for i in range(TRIALS)]
+def test_the_small_campaign_is_the_start_of_the_full_one() -> None:
+    assert campaign_plan(TRIALS["small"]) == campaign_plan(TRIALS["full"])[: TRIALS["small"]]
+
+
+def test_no_signal_in_the_first_second_is_lost(reports: Path, tmp_path: Path, signal_campaign: str) -> None:
+    plan = campaign_plan(TRIALS[signal_campaign])
+    for kind, _ in KINDS:  # every kind, sent before any handler can exist and well after it
+        delays = [delay for _, delay, k in plan if k == kind]
+        assert min(delays) < STRATA[0][1] and max(delays) >= STRATA[-1][0], (kind, delays)
+    folders = [tmp_path / f"trial{i:03d}" for i in range(len(plan))]
     for folder in folders:
         folder.mkdir()
     started = time.monotonic()
@@ -119,7 +146,7 @@ def test_no_signal_in_the_first_second_is_lost(reports: Path, tmp_path: Path) ->
                 problems.append(f"{where}: exit {t.returncode}, stderr {t.stderr!r}")
     early = [t for t in trials if not t.handled]
     summary = (
-        f"{TRIALS} trials in {wall:.0f} s; {len(early)} before amfc-pin's handler"
+        f"{signal_campaign} campaign: {len(plan)} trials in {wall:.0f} s; {len(early)} before amfc-pin's handler"
         f" (at most {max((t.delay for t in early), default=0) * 1e3:.0f} ms; exits"
         f" {sorted({t.returncode for t in early})}); exits after it"
         f" {sorted({t.returncode for t in trials if t.handled})}; {len(swallowed)} dropped by the interpreter"
@@ -127,6 +154,9 @@ def test_no_signal_in_the_first_second_is_lost(reports: Path, tmp_path: Path) ->
     print(summary)
     assert not problems, summary + "\n" + "\n".join(problems)
     assert len(swallowed) <= MAX_SWALLOWED, summary
-    # Most trials test amfc-pin itself; the interpreter's start-up, slower with trials in parallel, takes
-    # 15-25 % of them here.
-    assert sum(t.handled for t in trials) >= TRIALS * 6 // 10, summary
+    for kind, _ in KINDS:  # both paths were taken, for every kind
+        assert {t.handled for t in trials if t.kind == kind} == {False, True}, (kind, summary)
+    if signal_campaign == "full":
+        # Most trials test amfc-pin itself; the interpreter's start-up, slower with trials in parallel, takes
+        # 15-25 % of the uniform ones here.
+        assert sum(t.handled for t in trials) >= len(trials) * 6 // 10, summary
