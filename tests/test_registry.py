@@ -125,7 +125,11 @@ def test_the_toy_is_counted_by_execution_in_opcount(plugin, tmp_path) -> None:
 
 
 def test_the_toy_is_timed_in_bench(plugin, tmp_path) -> None:
-    proc = amfc_pin(plugin, tmp_path, "bench", "--quiet", "--out", "b.csv", timeout=600)
+    # The benchmarks of the toy and of the three controllers checked below (pytest's -k, through the variable
+    # that pytest reads, reaches the benchmarks' pytest run); the whole bench runs in .ci/run.
+    only = " or ".join(("toy-pd", "slotine-li", "passivity", "pd-gravity"))
+    env = dict(plugin, PYTEST_ADDOPTS=f"{plugin.get('PYTEST_ADDOPTS', '')} -k '{only}'".strip())
+    proc = amfc_pin(env, tmp_path, "bench", "--quiet", "--out", "b.csv", timeout=600)
     assert proc.returncode == 0, proc.stderr + proc.stdout
     table = rows(tmp_path / "b.csv")
     kinds = {(r["benchmark"], r["robot"]) for r in table if r["controller"] == "toy-pd"}
