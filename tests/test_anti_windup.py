@@ -20,7 +20,7 @@ from amfc_pin.plant.drive import RATED_TORQUE_NM
 from amfc_pin.study.engine import compiled_problem, run_outcome
 from amfc_pin.study.spec import RunSpec, build_controller, run
 
-from cli_helpers import cli
+from cli_helpers import run_cli
 
 # (controller, design with anti_windup "off") of both adaptive laws, both AMFC forms.
 LAWS = {"amfc": ("amfc", AmfcDesign()), "amfc-full": ("amfc", AmfcDesign(form="full")),
@@ -156,7 +156,7 @@ def test_conditional_without_a_torque_limit_is_refused_in_one_line(tmp_path) -> 
         AmfcDesign(anti_windup="clamp")
     with pytest.raises(AmfcPinError, match=r"anti_windup"):
         SlotineLiGains(anti_windup="clamp")
-    proc = cli("simulate", "--duration", "0.01", "--anti-windup", "conditional", "--quiet", cwd=tmp_path)
+    proc = run_cli("simulate", "--duration", "0.01", "--anti-windup", "conditional", "--quiet", cwd=tmp_path)
     assert proc.returncode != 0 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert "--anti-windup 'conditional' needs a torque limit" in proc.stderr  # the flag as the user typed it
 

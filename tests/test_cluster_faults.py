@@ -22,6 +22,7 @@ from amfc_pin.cli.main import run_cli
 from amfc_pin.study import executor
 
 from cli_helpers import amfc_pin_executable, assert_stderr_lines, cli
+from cli_helpers import run_cli as run_in_process
 
 SPEC = """
 name = "faults"
@@ -29,7 +30,7 @@ seed = 3
 
 [fixed]
 command = "step"
-duration = 2.0
+duration = 30.0
 
 [axes]
 controller = ["amfc", "newton-euler"]
@@ -37,6 +38,8 @@ payload = [0.0, 10.0]
 noise_q = [0.0, 1e-3]
 delay = [0, 1, 2, 3]
 """
+# 32 30-s runs, 4 chunks of 8 on one worker (~0.4 s each here): a fault or a kill once the first part is
+# written, or once the workers exist, lands with the sweep far from done, on a machine several times faster too.
 DASK = Path(sys.executable).with_name("dask")
 
 
@@ -137,9 +140,18 @@ def _wait_for_parts(parts: Path, proc: subprocess.Popen, timeout: float = 120) -
         time.sleep(0.05)
 
 
+@pytest.fixture(scope="module")
+def whole_sweep(tmp_path_factory: pytest.TempPathFactory) -> bytes:
+    """The runs.csv of :data:`SPEC` swept whole on one worker, in this process."""
+    folder = tmp_path_factory.mktemp("whole")
+    whole = run_in_process("sweep", str(_spec(folder)), "--out", "whole", "--workers", "1", cwd=folder)
+    assert whole.returncode == 3, whole.stderr  # the AMFC diverges with a delay: reports written, exit 3
+    return (folder / "whole" / "runs.csv").read_bytes()
+
+
 @pytest.mark.parametrize("fault", ["worker", "scheduler"])
 def test_a_lost_worker_or_scheduler_stops_the_sweep_in_one_line_and_resume_goes_on(
-    fault: str, scheduler: tuple[str, subprocess.Popen], tmp_path: Path
+    fault: str, scheduler: tuple[str, subprocess.Popen], tmp_path: Path, whole_sweep: bytes
 ) -> None:
     address, server = scheduler
     spec = _spec(tmp_path)
@@ -164,12 +176,10 @@ def test_a_lost_worker_or_scheduler_stops_the_sweep_in_one_line_and_resume_goes_
     assert "--resume" in err
     kept = sorted((tmp_path / "out" / "parts").glob("part-*.csv"))
     assert kept
-    done = cli("sweep", str(spec), "--out", "out", "--workers", "1", "--resume", cwd=tmp_path, timeout=300)
+    done = run_in_process("sweep", str(spec), "--out", "out", "--workers", "1", "--resume", cwd=tmp_path)
     assert done.returncode == 3, done.stderr  # the AMFC diverges with a delay: reports written, exit 3
     assert f"({32 - 8 * len(kept)} run now" in done.stdout  # one worker: chunks of 8 runs
-    whole = cli("sweep", str(spec), "--out", "whole", "--workers", "1", cwd=tmp_path, timeout=300)
-    assert whole.returncode == 3, whole.stderr
-    assert (tmp_path / "out" / "runs.csv").read_bytes() == (tmp_path / "whole" / "runs.csv").read_bytes()
+    assert (tmp_path / "out" / "runs.csv").read_bytes() == whole_sweep
 
 
 def _children(pid: int) -> set[int]:
@@ -200,11 +210,11 @@ def _alive(pid: int) -> bool:
 
 ORPHAN_COMMANDS = {
     "sweep": ["sweep", "faults.toml", "--out", "out"],
-    "tune": ["tune", "--controller", "amfc", "--budget", "30", "--out", "out"],
+    "tune": ["tune", "--controller", "amfc", "--budget", "400", "--out", "out"],
     "evaluate": ["evaluate", "--controllers", "amfc", "--out", "out"],
-    "compare": ["compare", "--controllers", "amfc,newton-euler,computed-torque", "--payloads", "0,1,2,3,4",
-                "--duration", "8", "--out", "out.csv"],
-}  # fmt: skip
+    "compare": ["compare", "--controllers", "amfc,newton-euler,computed-torque", "--payloads", "0,1,2,3,4,5,6,7,8,9",
+                "--duration", "60", "--out", "out.csv"],
+}  # fmt: skip  # each far from done 0.5 s after its workers appear, on a machine several times faster too
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
@@ -243,7 +253,7 @@ def test_a_sweep_beside_another_cluster_with_a_dashboard_on_8787_prints_nothing_
         with socket.socket() as probe, pytest.raises(OSError):
             probe.bind(("127.0.0.1", 8787))  # the port is taken, by the neighbour or by someone else
         spec = tmp_path / "small.toml"
-        spec.write_text(SPEC.replace("duration = 2.0", "duration = 0.5").replace("[0, 1, 2, 3]", "[0, 2]"))
+        spec.write_text(SPEC.replace("duration = 30.0", "duration = 0.5").replace("[0, 1, 2, 3]", "[0, 2]"))
         proc = cli("sweep", str(spec), "--out", "out", "--workers", "2", "--quiet", cwd=tmp_path, timeout=300)
     finally:
         neighbour.close()

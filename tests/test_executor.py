@@ -13,7 +13,7 @@ from amfc_pin.errors import AmfcPinError
 from amfc_pin.study import executor
 from amfc_pin.study.executor import SMALL_BATCH, ClusterError, Executor, chunks, parse_address
 
-from cli_helpers import cli
+from cli_helpers import cli, run_cli
 
 
 def _square_and_pid(x: int) -> tuple[int, int]:
@@ -102,8 +102,9 @@ def test_a_local_cluster_gives_the_in_process_results_in_run_id_order() -> None:
 )
 def test_tune_and_evaluate_write_the_same_bytes_on_1_and_2_workers(args: list[str], files: list[str],
                                                                    tmp_path: Path) -> None:  # fmt: skip
-    for workers in ("1", "2"):
-        proc = cli(*args, "--workers", workers, "--out", f"w{workers}", cwd=tmp_path, timeout=600)
-        assert proc.returncode == 0, proc.stderr
+    one = run_cli(*args, "--workers", "1", "--out", "w1", cwd=tmp_path)  # in this process: no cluster
+    assert one.returncode == 0, one.stderr
+    two = cli(*args, "--workers", "2", "--out", "w2", cwd=tmp_path, timeout=600)  # a LocalCluster: a process
+    assert two.returncode == 0, two.stderr
     for name in files:
         assert (tmp_path / "w1" / name).read_bytes() == (tmp_path / "w2" / name).read_bytes(), name
