@@ -225,7 +225,8 @@ def test_simulate_chain_12_runs_every_controller(tmp_path: Path) -> None:
 
 
 def test_evaluate_robots_writes_a_folder_per_arm_and_robots_csv(tmp_path: Path) -> None:
-    proc = run_cli("evaluate", "--robots", "ur5", "--controllers", "pd-gravity", "--out", "ev", cwd=tmp_path)
+    proc = run_cli("evaluate", "--robots", "ur5", "--controllers", "pd-gravity", "--out", "ev", "--workers", "1",
+                   cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     for name in ("evaluation.csv", "evaluation.png", "summary.csv"):
         assert (tmp_path / "ev" / "ur5" / name).stat().st_size > 0

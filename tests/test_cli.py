@@ -127,7 +127,7 @@ SIX_CONTROLLERS = "amfc,slotine-li,pd-gravity,passivity,computed-torque,newton-e
 def test_compare_runs_the_six_controllers(tmp_path: Path) -> None:
     # The six shipped controllers on one command line, as users type it (1 s runs to keep the test short).
     proc = run_cli("compare", "--controllers", SIX_CONTROLLERS, "--payloads", "0,5", "--duration", "1",
-                   "--out", "six.csv", cwd=tmp_path)  # fmt: skip
+                   "--workers", "1", "--out", "six.csv", cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     rows = read_csv(tmp_path / "six.csv")
     assert [r["controller"] for r in rows[::6]] == SIX_CONTROLLERS.split(",")

@@ -69,7 +69,8 @@ def test_tune_runs_every_controller_with_one_budget() -> None:
 
 
 def test_tune_cli_writes_tune_csv_pareto_and_tuned_json(tmp_path: Path) -> None:
-    proc = run_cli("tune", "--controller", "amfc,computed-torque", "--budget", "10", "--out", "t", cwd=tmp_path)
+    proc = run_cli("tune", "--controller", "amfc,computed-torque", "--budget", "10", "--out", "t", "--workers", "1",
+                   cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     with (tmp_path / "t" / "tune.csv").open(newline="") as handle:
         rows = list(csv.DictReader(handle))
@@ -124,7 +125,8 @@ def test_feasibility_label_against_an_independent_inverse_dynamics() -> None:
 
 
 def test_evaluate_writes_its_reports(tmp_path: Path) -> None:
-    proc = run_cli("evaluate", "--controllers", "amfc,newton-euler", "--drives", "ideal", "--out", "e", cwd=tmp_path)
+    proc = run_cli("evaluate", "--controllers", "amfc,newton-euler", "--drives", "ideal", "--out", "e",
+                   "--workers", "1", cwd=tmp_path)  # fmt: skip
     assert proc.returncode in (0, 3), proc.stderr
     with (tmp_path / "e" / "evaluation.csv").open(newline="") as handle:
         rows = list(csv.DictReader(handle))

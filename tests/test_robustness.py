@@ -135,7 +135,8 @@ def test_compare_records_divergence_and_completes_the_rest(tmp_path: Path) -> No
 
 
 def test_reproduce_records_divergence_and_writes_every_report(tmp_path: Path) -> None:
-    proc = run_cli("reproduce", "--duration", "0.5", "--f-prime", "1000", "--out", "out", "--quiet", cwd=tmp_path)
+    proc = run_cli("reproduce", "--duration", "0.5", "--f-prime", "1000", "--out", "out", "--quiet", "--workers", "1",
+                   cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 3, proc.stderr
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     for name in REPORTS:
@@ -172,9 +173,9 @@ def complete_run(tmp_path_factory: pytest.TempPathFactory) -> CompleteRun:
 
 
 def test_reproduce_is_byte_identical_across_processes(tmp_path: Path, complete_run: CompleteRun) -> None:
-    # A fresh console script, and this process (which has run other studies before): nothing of a
-    # process's history or start-up reaches the reports.
-    second = run_cli(*SHORT_REPRODUCE, "--out", "b", cwd=tmp_path)
+    # A fresh console script (its runs on a local cluster), and this process (which has run other studies
+    # before, and runs these itself): nothing of a process's history or start-up reaches the reports.
+    second = run_cli(*SHORT_REPRODUCE, "--out", "b", "--workers", "1", cwd=tmp_path)
     assert second.returncode == 0, second.stderr
     for name in CSV_REPORTS:
         assert complete_run.reports[name] == (tmp_path / "b" / name).read_bytes(), name
@@ -192,7 +193,7 @@ def test_interrupted_reproduce_never_leaves_a_partial_report(
     sig: signal.Signals, tmp_path: Path, complete_run: CompleteRun
 ) -> None:
     # A complete earlier report, from a different run (0.5 s), so a new file is told from the old one.
-    done = run_cli("reproduce", "--quiet", "--duration", "0.5", "--out", "out", cwd=tmp_path)
+    done = run_cli("reproduce", "--quiet", "--duration", "0.5", "--out", "out", "--workers", "1", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     previous = {name: (tmp_path / "out" / name).read_bytes() for name in REPORTS}
     new = complete_run.reports
@@ -214,7 +215,7 @@ def test_interrupted_reproduce_never_leaves_a_partial_report(
         if sig == signal.SIGINT:
             assert not list((tmp_path / "out").glob(".*.tmp"))  # cleaned up on the way out
     # A later run removes what SIGKILL left and writes complete files.
-    again = run_cli(*SHORT_REPRODUCE, "--out", "out", cwd=tmp_path)
+    again = run_cli(*SHORT_REPRODUCE, "--out", "out", "--workers", "1", cwd=tmp_path)
     assert again.returncode == 0
     assert not list((tmp_path / "out").glob(".*.tmp"))
     for name in CSV_REPORTS:
