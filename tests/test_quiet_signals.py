@@ -80,11 +80,18 @@ def run_after_last_line(command: list[str], lines: int, delay: float, signum: in
     return EndTrial(delay, signum, sent, proc.returncode, stderr, linger)
 
 
-def test_a_signal_just_after_the_last_output_line_is_never_an_exit_0_without_a_message(tmp_path: Path) -> None:
-    reference = subprocess.run([*amfc_pin_executable(), *SIMULATE], cwd=tmp_path, capture_output=True, text=True,
-                               env=_environment(), timeout=120)  # fmt: skip
+@pytest.fixture(scope="module")
+def lines(tmp_path_factory: pytest.TempPathFactory) -> int:
+    """The output lines of a whole :data:`SIMULATE` run of the console script (which exits 0, silent on stderr)."""
+    reference = subprocess.run([*amfc_pin_executable(), *SIMULATE], cwd=tmp_path_factory.mktemp("reference"),
+                               capture_output=True, text=True, env=_environment(), timeout=120)  # fmt: skip
     assert reference.returncode == 0 and reference.stderr == "", reference.stderr
-    lines = reference.stdout.count("\n")
+    return reference.stdout.count("\n")
+
+
+def test_a_signal_just_after_the_last_output_line_is_never_an_exit_0_without_a_message(
+    tmp_path: Path, lines: int
+) -> None:
     rng = random.Random(END_SEED)
     plan = [(rng.uniform(0.0, LATEST), rng.choice([signal.SIGINT, signal.SIGTERM])) for _ in range(END_TRIALS)]
     with ThreadPoolExecutor(2) as pool:
@@ -107,11 +114,9 @@ def test_a_signal_just_after_the_last_output_line_is_never_an_exit_0_without_a_m
 
 
 def test_the_console_script_leaves_soon_after_its_last_line_the_entry_function_returns(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, lines: int, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """The time from the last line to the exit is printed (not asserted); the entry function returns."""
-    lines = subprocess.run([*amfc_pin_executable(), *SIMULATE], cwd=tmp_path, capture_output=True, text=True,
-                           env=_environment(), timeout=120).stdout.count("\n")  # fmt: skip
     inline = "import sys; from amfc_pin.cli.entry import main; sys.exit(main())"
     cleanup = [sys.executable, "-c", inline, *SIMULATE]  # the interpreter's clean-up, as before
     lingers = {}
