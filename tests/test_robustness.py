@@ -223,8 +223,9 @@ def test_interrupted_reproduce_never_leaves_a_partial_report(
 
 
 def test_sigterm_exits_143_with_one_line(tmp_path: Path) -> None:
-    proc = subprocess.Popen([*amfc_pin_executable(), "reproduce", "--quiet", "--out", "out"], cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    # 40-s runs: a study of a minute or more here, still under way 1.5 s in on a machine many times faster
+    proc = subprocess.Popen([*amfc_pin_executable(), "reproduce", "--quiet", "--duration", "40", "--out", "out"],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     time.sleep(1.5)
     proc.send_signal(signal.SIGTERM)
     _, stderr = proc.communicate(timeout=60)

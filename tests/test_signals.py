@@ -1,7 +1,8 @@
 """Signals are never lost: SIGINT and SIGTERM at seeded random moments of a run's first second.
 
-Each trial starts ``amfc-pin reproduce`` over a folder of complete earlier reports (a run takes about
-5 s, so every signal arrives long before the first write) and sends SIGINT, SIGTERM, or SIGINT then
+Each trial starts ``amfc-pin reproduce --duration 40`` over a folder of complete earlier reports (a
+study of a minute or more here, so every signal arrives long before the first write, on a machine many
+times faster too) and sends SIGINT, SIGTERM, or SIGINT then
 SIGTERM at once, at a seeded moment of the first second after the process started. No trial may exit
 0, change an existing report or leave a temporary file behind. Once amfc-pin's handler is installed
 (read from ``/proc/PID/status`` just before the signal is sent), a trial must end with exactly 130
@@ -59,6 +60,7 @@ KINDS = (("SIGINT", (signal.SIGINT,)), ("SIGTERM", (signal.SIGTERM,)), ("both", 
 # stderr) is counted, not judged.
 INTERPRETER_SWALLOWED = ("Failed checking if argv[0] is an import path entry", "Exception ignored in")
 MAX_SWALLOWED = 1  # per campaign: the full one sends ~6 SIGINTs that early, so ~0.02 such trials are expected
+STUDY = ("reproduce", "--quiet", "--duration", "40")  # 40-s runs: far from its first write after 1 s
 EXPECTED = {signal.SIGINT: (130, "amfc-pin: interrupted"), signal.SIGTERM: (143, "amfc-pin: terminated")}
 
 
@@ -88,7 +90,7 @@ def run_trial(index: int, delay: float, kind: str, folder: Path, reports: Path) 
     shutil.copytree(reports, out)
     before = snapshot(out)
     start = time.monotonic()
-    proc = subprocess.Popen([*amfc_pin_executable(), "reproduce", "--quiet", "--out", "out"], cwd=folder,
+    proc = subprocess.Popen([*amfc_pin_executable(), *STUDY, "--out", "out"], cwd=folder,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     time.sleep(max(0.0, start + delay - time.monotonic()))
     handled = handler_installed(proc.pid)
