@@ -125,10 +125,10 @@ def test_the_toy_is_counted_by_execution_in_opcount(plugin, tmp_path) -> None:
 
 
 def test_the_toy_is_timed_in_bench(plugin, tmp_path) -> None:
-    # The benchmarks of the toy and of the three controllers checked below (pytest's -k, through the variable
-    # that pytest reads, reaches the benchmarks' pytest run); the whole bench runs in .ci/run.
+    # The PUMA's and the step benchmarks of the toy and of the three controllers checked below (pytest's -k,
+    # through the variable that pytest reads, reaches the benchmarks' pytest run); the whole bench runs in .ci/run.
     only = " or ".join(("toy-pd", "slotine-li", "passivity", "pd-gravity"))
-    env = dict(plugin, PYTEST_ADDOPTS=f"{plugin.get('PYTEST_ADDOPTS', '')} -k '{only}'".strip())
+    env = dict(plugin, PYTEST_ADDOPTS=f"{plugin.get('PYTEST_ADDOPTS', '')} -k '({only}) and not arms'".strip())
     proc = amfc_pin(env, tmp_path, "bench", "--quiet", "--out", "b.csv", timeout=600)
     assert proc.returncode == 0, proc.stderr + proc.stdout
     table = rows(tmp_path / "b.csv")
