@@ -229,6 +229,33 @@ def test_tune_writes_the_same_bytes_on_one_and_two_workers_and_ships_the_validat
     assert "validation" in one.stdout and "15 scenarios (5 motions, seed 1987" in one.stdout
 
 
+def test_the_conditional_anti_windup_variant_is_tuned_validated_and_shipped_as_itself(tmp_path: Path) -> None:
+    proc = run_cli("tune", "--controller", "slotine-li,pd-gravity", "--budget", "10", "--anti-windup", "conditional",
+                   "--workers", "1", "--quiet", "--out", "aw", cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    shipped = json.loads((tmp_path / "aw" / "tuned.json").read_text())
+    assert shipped["command"].endswith("--anti-windup conditional")
+    assert "anti-windup conditional (slotine-li)" in shipped["training"] and "anti-windup conditional" in proc.stdout
+    assert shipped["designs"]["slotine-li"]["anti_windup"] == "conditional"  # the variant ships as itself
+    assert "anti_windup" not in shipped["designs"]["pd-gravity"]  # a controller without the variant is as ever
+    # evaluate reads the file back as the conditional variant; it runs on the compiled engine like any design
+    designs = evaluate.designs_from(evaluate.read_design_values(str(tmp_path / "aw" / "tuned.json")))
+    assert designs["slotine-li"].anti_windup == "conditional"
+    spec = evaluate.scenarios(("ideal",))[0].spec("slotine-li", designs["slotine-li"])
+    assert run_many([spec], 1, "auto")[0].engine == "compiled"
+
+
+def test_tune_refuses_a_variant_no_controller_takes_or_without_a_limit(tmp_path: Path) -> None:
+    proc = run_cli("tune", "--controller", "pd-gravity", "--anti-windup", "conditional", "--out", "x", cwd=tmp_path)
+    assert proc.returncode == 2 and "variant of amfc, slotine-li only" in proc.stderr, proc.stderr
+    proc = run_cli("tune", "--controller", "amfc", "--anti-windup", "conditional", "--torque-limit", "none",
+                   "--out", "x", cwd=tmp_path)  # fmt: skip
+    assert proc.returncode == 2 and "acts on the torque limit" in proc.stderr, proc.stderr
+    proc = run_cli("tune", "--controller", "amfc", "--anti-windup", "sometimes", "--out", "x", cwd=tmp_path)
+    assert proc.returncode == 2 and "off" in proc.stderr and "conditional" in proc.stderr, proc.stderr
+    assert not (tmp_path / "x").exists()
+
+
 def test_the_results_page_shows_which_design_ships(tmp_path: Path) -> None:
     from amfc_pin.report.page import build_page, collect
 

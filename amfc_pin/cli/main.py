@@ -144,6 +144,10 @@ def build_parser() -> argparse.ArgumentParser:
                         " (one generation) (120)")  # fmt: skip
     p.add_argument("--seed", type=_count("--seed", 0, MAX_SEED), default=None,
                    help=f"optimizer seed, a whole number from 0 to {MAX_SEED:,} (1983)")  # fmt: skip
+    p.add_argument("--anti-windup", dest="anti_windup", default="off", metavar="off|conditional",
+                   help="the variant the AMFC and Slotine-Li are tuned and validated in: off (the paper's law) or"
+                        " conditional (adaptation paused while the command is saturated and pushing further out;"
+                        " the controller then knows the torque limit) (off)")  # fmt: skip
     _add_executor_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -298,7 +302,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     _check_robot(args.robot)
     limit = _resolve_torque_limit(args.torque_limit, args.robot)
     base = RunSpec(controllers[0], torque_limit=limit, drive=args.drive, robot=args.robot)
-    study = plan(controllers, base, budget, seed)  # scenarios and boxes: every refusal before any output
+    study = plan(controllers, base, budget, seed, args.anti_windup)  # every refusal before any output
     limit_flag = "rated" if args.torque_limit == "rated" else ",".join(f"{v:g}" for v in limit or ()) or "none"
     names = ("tune.csv", "pareto.png", "tuned.json", "validation.csv")
     paths = [args.out / name for name in names]

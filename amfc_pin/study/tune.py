@@ -22,7 +22,9 @@ import pinocchio
 import scipy.optimize
 
 from ..control import registry
+from ..control.kernels import ANTI_WINDUP
 from ..errors import AmfcPinError
+from ..validate import choice
 from .batch import run_many
 from .evaluate import DELAYS, SPLIT_SEEDS, Motion, check_split, held_out_payloads, motions
 from .executor import Executor
@@ -339,6 +341,7 @@ def tune(
     progress: Callable[[int, int, str], None] | None = None,
     training: Sequence[Case] | None = None,
     box: dict[str, tuple[float, float]] | None = None,
+    start: Any = None,
 ) -> list[Trial]:
     """Search ``controller``'s tunable gains on the training scenarios; every evaluated design, in order.
 
@@ -355,6 +358,8 @@ def tune(
         progress: ``progress(done, budget, text)`` after each design.
         training: The training scenarios (:func:`cases` of ``train`` on ``base`` when None).
         box: The search box (:func:`search_box` along the training and validation motions when None).
+        start: The design whose tunable fields are searched, the rest kept (the registry's default when
+            None; e.g. the default with ``anti_windup="conditional"``, :func:`variant_default`).
 
     Raises:
         AmfcPinError: for a controller without tunable fields, a budget below the population, or no
@@ -367,7 +372,7 @@ def tune(
         raise AmfcPinError(f"the tuning budget must be an integer ≥ {POPULATION} designs, got {budget!r}")
     if not isinstance(workers, Executor):
         with Executor(workers) as executor:
-            return tune(controller, base, budget, seed, executor, progress, training, box)
+            return tune(controller, base, budget, seed, executor, progress, training, box, start)
     training = list(cases(base, "train") if training is None else training)
     if not any(c.scenario_class == "feasible" for c in training):
         raise AmfcPinError(f"none of the {len(training)} training scenarios is feasible under torque limit"
@@ -376,7 +381,7 @@ def tune(
         box = search_box(controller, base, paths(base))
     names = list(box)
     log_bounds = [(math.log10(low), math.log10(high)) for low, high in box.values()]
-    default = entry.default_design()
+    default = entry.default_design() if start is None else start
     trials: list[Trial] = []
 
     def generation(_objective: Callable[[np.ndarray], float], population: Iterable[np.ndarray]) -> list[float]:
@@ -472,14 +477,16 @@ def validate(
     validation: Sequence[Case],
     workers: int | Executor = 1,
     progress: Callable[[int, int, RunSpec], None] | None = None,
+    anti_windup: str = "off",
 ) -> list[Candidate]:
     """Score each controller's default and tuned design on ``validation`` with the training objective; mark the better.
 
-    One batch of runs on ``workers``. The candidates come controller by controller, ``default`` first.
+    One batch of runs on ``workers``. The candidates come controller by controller, ``default`` first; a
+    controller's default is :func:`variant_default` of ``anti_windup``.
     """
     pairs = []
     for name, trial in tuned.items():
-        default = registry.get(name).default_design()
+        default = variant_default(name, anti_windup)
         pairs.append((name, "default", {k: getattr(default, k) for k in trial.values}, default))
         pairs.append((name, "tuned", dict(trial.values), trial.design))
     specs = [case.spec(base, name, design) for name, _, _, design in pairs for case in validation]
@@ -516,12 +523,14 @@ class TunePlan:
     training: tuple[Case, ...]
     validation: tuple[Case, ...]
     boxes: dict[str, dict[str, tuple[float, float]]]
+    anti_windup: str = "off"
 
     def command(self, limit_flag: str) -> str:
         """The command line that runs this study, ``--torque-limit`` given as ``limit_flag`` (e.g. ``rated``)."""
         robot = "" if self.base.robot == PUMA else f" --robot {self.base.robot}"
+        variant = "" if self.anti_windup == "off" else f" --anti-windup {self.anti_windup}"
         return (f"amfc-pin tune{robot} --controller {','.join(self.controllers)} --torque-limit {limit_flag}"
-                f" --drive {self.base.drive} --budget {self.budget} --seed {self.seed}")  # fmt: skip
+                f" --drive {self.base.drive} --budget {self.budget} --seed {self.seed}{variant}")  # fmt: skip
 
     def describe(self) -> str:
         """One line: the training and validation sets and the conditions."""
@@ -533,8 +542,10 @@ class TunePlan:
             return f"{name} {len(found)} scenarios ({count} motions, seed {SPLIT_SEEDS[name]}; {feasible} feasible)"
 
         limit = _limit_text(self.base).replace(" ", ",")
+        takers = [n for n in self.controllers if _takes_anti_windup(n)]
+        variant = "" if self.anti_windup == "off" else f"; anti-windup {self.anti_windup} ({', '.join(takers)})"
         return (f"{split('train', self.training)}, {split('validation', self.validation)}; payloads {kg} kg,"
-                f" drive {self.base.drive}, torque limit {limit} N·m")  # fmt: skip
+                f" drive {self.base.drive}, torque limit {limit} N·m{variant}")  # fmt: skip
 
     def title(self) -> str:
         """The Pareto figure's title."""
@@ -562,24 +573,49 @@ class TunePlan:
         for name in self.controllers:
             shown = None if progress is None else (lambda i, total, text, n=name: progress(n, i - 1, total, text))
             results[name] = tune(name, self.base, self.budget, self.seed, workers, shown, self.training,
-                                 self.boxes[name])  # fmt: skip
+                                 self.boxes[name], variant_default(name, self.anti_windup))  # fmt: skip
         shown_runs = None if progress is None else (lambda i, total, spec: progress("validation", i, total, spec))
         tuned = {name: best(trials) for name, trials in results.items()}
-        candidates = validate(tuned, self.base, self.validation, workers, shown_runs)
+        candidates = validate(tuned, self.base, self.validation, workers, shown_runs, self.anti_windup)
         return TuneStudy(self, results, candidates)
 
 
+def _takes_anti_windup(controller: str) -> bool:
+    return any(f.name == "anti_windup" for f in dataclasses.fields(registry.get(controller).design_type))
+
+
+def variant_default(controller: str, anti_windup: str = "off") -> Any:
+    """``controller``'s default design, with ``anti_windup`` where its design has that field (AMFC, Slotine-Li)."""
+    default = registry.get(controller).default_design()
+    if anti_windup == "off" or not _takes_anti_windup(controller):
+        return default
+    return dataclasses.replace(default, anti_windup=anti_windup)
+
+
 def plan(controllers: Sequence[str], base: RunSpec, budget: int = DEFAULT_BUDGET,
-         seed: int = DEFAULT_SEED) -> TunePlan:  # fmt: skip
+         seed: int = DEFAULT_SEED, anti_windup: str = "off") -> TunePlan:  # fmt: skip
     """Check a tuning study and draw its scenarios and boxes; nothing runs in closed loop yet.
+
+    ``anti_windup`` (``off`` or ``conditional``) is the variant the AMFC and Slotine-Li are tuned and
+    validated in; the other controllers have none.
 
     Raises:
         AmfcPinError: one line for an unknown or untunable controller, a budget below the population, no
-            feasible training scenario, or a search box the sampled bound leaves empty.
+            feasible training scenario, a search box the sampled bound leaves empty, or an anti-windup
+            variant that no listed controller takes or that has no torque limit to act on.
     """
     names = tuple(controllers)
     if not names:
         raise AmfcPinError("tune needs at least one controller")
+    choice(anti_windup, "anti-windup (--anti-windup)", ANTI_WINDUP)
+    if anti_windup != "off":
+        if not any(_takes_anti_windup(n) for n in names):
+            takers = ", ".join(n for n in registry.names() if _takes_anti_windup(n))
+            raise AmfcPinError(f"--anti-windup {anti_windup} is a variant of {takers} only; none of"
+                               f" {', '.join(names)} takes it")  # fmt: skip
+        if base.torque_limit is None:
+            raise AmfcPinError(f"--anti-windup {anti_windup} acts on the torque limit; give --torque-limit rated"
+                               " or N1,…,Nn")  # fmt: skip
     for name in names:
         if not registry.get(name).tunables():
             takers = ", ".join(n for n in registry.names() if registry.get(n).tunables())
@@ -598,7 +634,7 @@ def plan(controllers: Sequence[str], base: RunSpec, budget: int = DEFAULT_BUDGET
             boxes[name] = search_box(name, base, motion_paths)
         except AmfcPinError as exc:
             raise AmfcPinError(f"{exc} (Ts = {base.ts:g} s on {base.robot}); give a smaller Ts") from None
-    return TunePlan(names, base, budget, seed, training, validation, boxes)
+    return TunePlan(names, base, budget, seed, training, validation, boxes, anti_windup)
 
 
 @dataclass(frozen=True)
@@ -642,7 +678,7 @@ class TuneStudy:
         by = {(c.controller, c.candidate): c for c in self.candidates}
         payload = {
             "command": command,
-            "designs": {name: c.values for name, c in chosen.items()},
+            "designs": {name: self._shipped_values(name, c) for name, c in chosen.items()},
             "chosen": {name: c.candidate for name, c in chosen.items()},
             "status": {name: c.score.status for name, c in chosen.items()},
             "training_objective": {name: t.objective for name, t in tuned.items()},
@@ -655,6 +691,13 @@ class TuneStudy:
             "training": self.plan.describe(),
         }
         return (json.dumps(payload, indent=2, sort_keys=True) + "\n").encode("utf-8")
+
+    def _shipped_values(self, name: str, candidate: Candidate) -> dict[str, Any]:
+        """The chosen design's tuned fields, and its anti-windup variant when it is not the paper's law."""
+        values = dict(candidate.values)
+        if self.plan.anti_windup != "off" and _takes_anti_windup(name):
+            values["anti_windup"] = self.plan.anti_windup
+        return values
 
     def pareto(self) -> tuple[dict, dict, dict]:
         """The Pareto figure's data: fronts, clouds (designs without a failed run) and failing designs.
