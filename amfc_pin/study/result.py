@@ -158,15 +158,7 @@ class RunResult:
         u = result.u[:rows]
         limit = problem.drive[4]  # [N·m] per joint, inf for none
         reference = result.x[:rows]
-        time = joint = None
-        message = ""
-        metrics = None
-        if ok:
-            metrics = tuple(JointMetrics(float(np.degrees(e)), float(np.degrees(r)), float(m)) for e, r, m in
-                            zip(result.max_error, result.rms_error, result.max_torque, strict=True))  # fmt: skip
-        else:
-            time, joint = result.step * problem.ts, result.joint + 1
-            message = _compiled_divergence(spec, result, problem)
+        metrics, time, joint, message = _compiled_outcome(spec, result, problem)
         return cls(
             spec=_resolved(spec),
             engine="compiled",
@@ -192,15 +184,7 @@ class RunResult:
     def from_compiled_metrics(cls, spec: RunSpec, result: CompiledResult, problem: LoopProblem) -> RunResult:
         """A compiled run that kept its metrics only (``run_compiled(problem, record=False)``): no arrays."""
         ok = result.status == STATUS_OK
-        time = joint = None
-        message = ""
-        metrics = None
-        if ok:
-            metrics = tuple(JointMetrics(float(np.degrees(e)), float(np.degrees(r)), float(m)) for e, r, m in
-                            zip(result.max_error, result.rms_error, result.max_torque, strict=True))  # fmt: skip
-        else:
-            time, joint = result.step * problem.ts, result.joint + 1
-            message = _compiled_divergence(spec, result, problem)
+        metrics, time, joint, message = _compiled_outcome(spec, result, problem)
         return cls(spec=_resolved(spec), engine="compiled", status="ok" if ok else "diverged", t=None, q=None,
                    qd=None, x=None, xd=None, u=None, u_applied=None, saturated=None, joint_names=spec.arm.joint_names,
                    diverged_time=time, diverged_joint=joint, message=message,
@@ -402,6 +386,16 @@ def _compiled_divergence(spec: RunSpec, result: CompiledResult, problem: LoopPro
     else:
         what = f"state is not finite or past the bound ±{problem.q_bound:.3g} rad"
     return f"simulation diverged at t = {time:.4f} s: joint {joint} {what}"
+
+
+def _compiled_outcome(spec: RunSpec, result: CompiledResult, problem: LoopProblem
+                      ) -> tuple[tuple[JointMetrics, ...] | None, float | None, int | None, str]:  # fmt: skip
+    """A compiled run's per-joint metrics (None if it diverged), divergence time [s], 1-based joint and message."""
+    if result.status == STATUS_OK:
+        metrics = tuple(JointMetrics(float(np.degrees(e)), float(np.degrees(r)), float(m)) for e, r, m in
+                        zip(result.max_error, result.rms_error, result.max_torque, strict=True))  # fmt: skip
+        return metrics, None, None, ""
+    return None, result.step * problem.ts, result.joint + 1, _compiled_divergence(spec, result, problem)
 
 
 def _resolved(spec: RunSpec) -> RunSpec:

@@ -61,10 +61,7 @@ DEFAULT_SEED = 1983  # the optimizer's seed (a choice; any fixed seed would do)
 SAMPLING_BOUND = 1.0  # [-]
 PATH_POINTS = 9  # poses per training and validation motion at which M(q) is taken (a choice: every 1/8 of the way)
 EDGE_SHARE = 0.01  # [-] a tuned gain within 1 % of its box's log width of a bound is at the box's edge
-TUNE_COLUMNS = (
-    "controller",
-    "trial",
-    "design",
+SCORE_COLUMNS = (
     "objective",
     "mean_max_error_deg",
     "worst_max_error_deg",
@@ -74,26 +71,9 @@ TUNE_COLUMNS = (
     "diverged_runs",
     "runs",
     "status",
-    "at_box_edge",
-    "torque_limit_nm",
-    "drive",
-    "engine",
-)
-VALIDATION_COLUMNS = (
-    "controller",
-    "candidate",
-    "design",
-    "objective",
-    "mean_max_error_deg",
-    "worst_max_error_deg",
-    "peak_torque_nm",
-    "excess_saturation",
-    "failed_runs",
-    "diverged_runs",
-    "runs",
-    "status",
-    "chosen",
-)
+)  # what tune.csv and validation.csv both give of a design's score (Score.fields)
+TUNE_COLUMNS = ("controller", "trial", "design", *SCORE_COLUMNS, "at_box_edge", "torque_limit_nm", "drive", "engine")
+VALIDATION_COLUMNS = ("controller", "candidate", "design", *SCORE_COLUMNS, "chosen")
 CANDIDATES = ("default", "tuned")
 
 
@@ -581,7 +561,7 @@ class TunePlan:
 
 
 def _takes_anti_windup(controller: str) -> bool:
-    return any(f.name == "anti_windup" for f in dataclasses.fields(registry.get(controller).design_type))
+    return controller in registry.takers("--anti-windup")
 
 
 def variant_default(controller: str, anti_windup: str = "off") -> Any:
@@ -610,7 +590,7 @@ def plan(controllers: Sequence[str], base: RunSpec, budget: int = DEFAULT_BUDGET
     choice(anti_windup, "anti-windup (--anti-windup)", ANTI_WINDUP)
     if anti_windup != "off":
         if not any(_takes_anti_windup(n) for n in names):
-            takers = ", ".join(n for n in registry.names() if _takes_anti_windup(n))
+            takers = ", ".join(registry.takers("--anti-windup"))
             raise AmfcPinError(f"--anti-windup {anti_windup} is a variant of {takers} only; none of"
                                f" {', '.join(names)} takes it")  # fmt: skip
         if base.torque_limit is None:
