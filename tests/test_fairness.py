@@ -14,8 +14,9 @@ import pytest
 from amfc_pin.control import registry
 from amfc_pin.control.reference import ReferenceModel, ReferenceTrajectory
 from amfc_pin.paper import GOAL_POSE_DEG, LOADS_KG, START_POSE_DEG
+from amfc_pin.plant.arms import PUMA_SCENARIO_PAYLOADS_KG as PAYLOADS_KG
 from amfc_pin.plant.drive import RATED_TORQUE_NM
-from amfc_pin.study.evaluate import PAYLOADS_KG, motions, scenario_spec, scenarios
+from amfc_pin.study.evaluate import motions, scenario_spec, scenarios
 from amfc_pin.study.feasibility import FEASIBLE_SHARE, nominal_peak_torque
 from amfc_pin.study.spec import RunSpec, build_controller
 from amfc_pin.study.tune import best, pareto_front, tune

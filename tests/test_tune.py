@@ -38,12 +38,12 @@ def test_train_validation_and_test_splits_share_no_scenario(robot: str) -> None:
     assert not poses["train"] & poses["test"] and not poses["validation"] & poses["test"]
     sizes = {split: len(evaluate.motions(robot, split)) for split in found}
     assert sizes["train"] == 5 and sizes["validation"] == 8
-    assert sizes["test"] == (evaluate.MOTION_COUNT if robot == "puma600" else evaluate.ARM_MOTION_COUNT)
+    assert sizes["test"] == (24 if robot == "puma600" else 12)  # the stated choices: 24 on the PUMA, 12 elsewhere
 
 
 def test_the_test_split_is_the_held_out_set_and_one_seed_would_overlap(monkeypatch: pytest.MonkeyPatch) -> None:
     test = evaluate.motions()
-    assert [m.name for m in test] == [f"m{i:02d}" for i in range(1, evaluate.MOTION_COUNT + 1)]
+    assert [m.name for m in test] == [f"m{i:02d}" for i in range(1, 25)]
     assert evaluate.SPLIT_SEEDS["test"] == evaluate.MOTION_SEED == 1986
     assert evaluate.scenarios() == evaluate.scenarios(split="test")
     # The disjointness check can fail: the training split drawn from the test's seed shares its scenarios.

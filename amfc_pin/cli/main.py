@@ -18,16 +18,16 @@ from .. import signals
 from ..control import registry
 from ..errors import AmfcPinError, ExitCode, SimulationDiverged
 from ..paper import COMMANDS
-from ..plant.arms import cached_robot
+from ..plant.arms import PUMA_SCENARIO_PAYLOADS_KG, cached_robot
 from ..report.files import prepare_outputs, protected, write_csv
 from ..report.progress import Progress
 from ..report.runs import saturation_summary, write_run_csv
 from ..study.batch import run_many
-from ..study.evaluate import PAYLOADS_KG, SPLIT_MOTION_COUNTS
+from ..study.evaluate import SPLIT_MOTION_COUNTS
 from ..study.executor import Executor
 from ..study.paper_study import TRACKING_COLUMNS, format_tracking
 from ..study.result import run
-from ..study.spec import RunSpec
+from ..study.spec import DEFAULT_ROBOT, RunSpec
 from ..study.sweep import shipped_specs
 from ..validate import choice
 from . import commands
@@ -63,7 +63,8 @@ from .options import (
 DEFAULT_OUT = Path("results")
 DEFAULT_TUNE_OUT = Path("tune")
 DEFAULT_EVALUATE_OUT = Path("evaluate")
-TRAINING_RUNS = SPLIT_MOTION_COUNTS["train"] * len(PAYLOADS_KG)  # tune's runs per design (motions × payloads)
+TRAINING_RUNS = SPLIT_MOTION_COUNTS["train"] * len(PUMA_SCENARIO_PAYLOADS_KG)  # tune's runs per design on the PUMA
+# (motions × payloads)
 EVALUATE_FILES = ("evaluation.csv", "evaluation.png", "summary.csv", "paired.csv")  # what evaluate writes per arm
 MIN_BUDGET = 10  # tune's smallest budget: one generation of study.tune.POPULATION designs
 MAX_BUDGET = 100_000  # tune's largest: 600,000 closed-loop runs per controller
@@ -340,18 +341,20 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from ..study.evaluate import SUMMARY_COLUMNS
 
     controllers = args.controllers or list(registry.names())
-    _chosen_designs(args, "puma600")  # a bad --designs file is refused before anything is made
+    _chosen_designs(args, DEFAULT_ROBOT)  # a bad --designs file is refused before anything is made
     if args.robots is None:
         with _executor(args) as executor:
-            return _evaluate_puma(args, controllers, executor)
+            return _evaluate_default(args, controllers, executor)
     robots = list(dict.fromkeys(args.robots))
     drives = args.drives or ["ideal"]
     from ..plant.arms import is_path
 
     for robot in robots:
         _check_robot(robot)
-        if robot != "puma600" and drives != ["ideal"]:
-            raise AmfcPinError(f"--drives: robot {robot!r} runs with the ideal drive only (puma560 is the PUMA's)")
+        taken = cached_robot(robot).drives
+        if not set(drives) <= set(taken):
+            raise AmfcPinError(f"--drives: robot {robot!r} takes the drives {', '.join(taken)}"
+                               " (puma560 is the PUMA's)")  # fmt: skip
         from ..study.evaluate import motions, rated_torque
 
         rated_torque(robot)  # refuses an arm without effort limits, before anything runs
@@ -380,15 +383,13 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return code
 
 
-def _evaluate_puma(args: argparse.Namespace, controllers: list[str], executor: Executor) -> int:
-    """The PUMA alone: the files in --out itself."""
-    from ..plant.drive import DRIVES
-
-    drives = args.drives or list(DRIVES)
+def _evaluate_default(args: argparse.Namespace, controllers: list[str], executor: Executor) -> int:
+    """The default arm alone (the PUMA), with every drive it takes: the files in --out itself."""
+    drives = args.drives or list(cached_robot(DEFAULT_ROBOT).drives)
     paths = [args.out / name for name in EVALUATE_FILES]
     prepare_outputs([(f"--out {name}", path) for name, path in zip(EVALUATE_FILES, paths, strict=True)],
                     _inputs(args))  # fmt: skip
-    _, code = _evaluate_robot(args, "puma600", controllers, drives, paths, executor)
+    _, code = _evaluate_robot(args, DEFAULT_ROBOT, controllers, drives, paths, executor)
     print(f"wrote {paths[0]}, {', '.join(path.name for path in paths[1:])}")
     return code
 
@@ -419,8 +420,9 @@ def _evaluate_robot(args: argparse.Namespace, robot: str, controllers: list[str]
         summarize,
     )
 
+    arm = cached_robot(robot)
     designs, source = chosen_designs(args.designs, robot)
-    progress = Progress("evaluate" if robot == "puma600" else f"evaluate {robot}", quiet=args.quiet)
+    progress = Progress(f"evaluate {robot}" if arm.in_titles else "evaluate", quiet=args.quiet)
     rows, results, cases = evaluate(designs, controllers, drives, executor, progress.update, robot=robot,
                                   delays=args.delays)  # fmt: skip
     progress.done()
@@ -440,20 +442,18 @@ def _evaluate_robot(args: argparse.Namespace, robot: str, controllers: list[str]
             else:
                 errors.setdefault(key, []).append(max_error(result))
     title = "held-out scenarios, rated torque limits, every controller believing the unloaded model"
-    if robot != "puma600":
+    if arm.in_titles:
         title = f"{robot}: held-out scenarios (payloads {_payload_range(robot)} kg), rated limits, unloaded belief"
     save_figure(evaluation_figure(errors, failed, controllers, drives, args.delays, title), paths[1])
     untuned = [name for name in controllers if name not in designs]
-    if robot != "puma600":
-        from ..plant.arms import cached_robot
-
-        print(f"{robot}: payloads {_payload_range(robot)} kg at {cached_robot(robot).tool_frame}, drive ideal")
+    if arm.in_titles:
+        print(f"{robot}: payloads {_payload_range(robot)} kg at {arm.tool_frame}, drive {', '.join(drives)}")
     if args.designs == "tuned":  # the line names the command that tuned them (the report page reads it)
         shown = f"designs: {source}" if source else "designs: none tuned for this arm"
         print(shown + (f"; default (untuned) designs for {', '.join(untuned)}" if untuned and source else
                        " (the default designs, scaled by the inertia rule)" if not source else ""))  # fmt: skip
     else:
-        scaled = "" if robot == "puma600" else ", scaled by the inertia rule"
+        scaled = "" if arm.design_reference else ", scaled by the inertia rule"
         shown = "default (untuned) designs" if args.designs == "default" else f"--designs {source}"
         print(f"designs: {shown}" + (f"; default (untuned) designs for {', '.join(untuned)}" if untuned and designs
                                      else "") + scaled)  # fmt: skip

@@ -42,6 +42,14 @@ DEFAULT_MOTION_SEED = 1983  # the default run's motion: another seed, so never a
 MOTION_HALF_SPAN_DEG = 45.0  # [deg]
 MOTION_MARGIN_DEG = 10.0  # [deg]
 MOTION_MIN_DISTANCE_DEG = 20.0  # [deg]
+HELD_OUT_MOTIONS = 12  # held-out (test) motions per arm: a choice, half the PUMA's, to bound the run time
+SCENARIO_PAYLOAD_FRACTIONS = (0.25, 0.75, 1.5)  # [-] of the rated payload: the studies' payloads on an arm
+
+# The PUMA's study defaults (our choices): its motions drawn in a box of joints 1-3, 24 held-out motions (at
+# least 20, with at least 20 feasible), and payloads none of which is one of the paper's cells (0, 2.5, 5 kg).
+PUMA_MOTION_BOX_DEG = ((-150.0, -30.0), (-200.0, -110.0), (60.0, 160.0))  # [deg]
+PUMA_HELD_OUT_MOTIONS = 24
+PUMA_SCENARIO_PAYLOADS_KG = (1.0, 4.0, 7.5)  # [kg]
 
 # [kg] rated payloads, from the makers' datasheets: the PUMA 560's 2.5 kg (Unimation, "PUMA Mark II
 # Robot 500 Series Equipment Manual", 1985; the paper's 2.5 kg load), UR5 5 kg (Universal Robots, "UR5
@@ -82,6 +90,11 @@ class Robot:
             PUMA); empty for the arm's name.
         in_titles: Whether figure titles and summary lines name the arm and its motion (not on the
             PUMA, the default arm, whose lines stay the paper's).
+        motion_box_deg: Low and high [deg] per joint of the box its seeded motions are drawn in; None
+            for :data:`MOTION_HALF_SPAN_DEG` about the typical pose, inside the limits (:func:`motion_box`).
+        held_out_motions: How many seeded motions its held-out (test) split has.
+        scenario_payloads: The payloads [kg] of its seeded studies (tune's and evaluate's scenarios);
+            None for :data:`SCENARIO_PAYLOAD_FRACTIONS` of the rated payload (of 1 kg without one).
     """
 
     name: str
@@ -101,6 +114,9 @@ class Robot:
     published_max_error: Callable[[str, float, int], float | None] | None = None
     source: str = ""
     in_titles: bool = True
+    motion_box_deg: tuple[tuple[float, float], ...] | None = None
+    held_out_motions: int = HELD_OUT_MOTIONS
+    scenario_payloads: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.model.nv != self.n or self.typical_pose.shape != (self.n,):
@@ -123,6 +139,14 @@ class Robot:
             return self.payloads
         rated = self.rated_payload
         return (0.0,) if rated is None else (0.0, rated / 2, rated)
+
+    @property
+    def study_payloads(self) -> tuple[float, ...]:
+        """The payloads [kg] of its seeded studies: :attr:`scenario_payloads`, or fractions of the rated one."""
+        if self.scenario_payloads is not None:
+            return self.scenario_payloads
+        rated = 1.0 if self.rated_payload is None else self.rated_payload
+        return tuple(f * rated for f in SCENARIO_PAYLOAD_FRACTIONS)
 
     @property
     def urdf_text(self) -> str:
@@ -196,7 +220,10 @@ def _middle_of_limits(model: pinocchio.Model) -> np.ndarray:
 
 
 def motion_box(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
-    """The box [rad] the point-to-point motions of ``robot`` are drawn in (this module's docstring)."""
+    """The box [rad] the point-to-point motions of ``robot`` are drawn in: its own, or this module's rule."""
+    if robot.motion_box_deg is not None:
+        low, high = np.radians(np.array(robot.motion_box_deg)).T
+        return low, high
     low, high = robot.limits
     margin, span = np.radians(MOTION_MARGIN_DEG), np.radians(MOTION_HALF_SPAN_DEG)
     lo = np.maximum(low + margin, robot.typical_pose - span)
@@ -272,7 +299,9 @@ def puma600_robot() -> Robot:
                  tuple(RATED_TORQUE_NM), RATED_PAYLOAD_KG["puma600"], drives=DRIVES, design_reference=True,
                  replaceable_urdf=True, movable_payload=False,
                  motion_poses=(np.radians(START_POSE_DEG), np.radians(GOAL_POSE_DEG)), payloads=LOADS_KG,
-                 published_max_error=paper_max_error, source="shipped", in_titles=False)  # fmt: skip
+                 published_max_error=paper_max_error, source="shipped", in_titles=False,
+                 motion_box_deg=PUMA_MOTION_BOX_DEG, held_out_motions=PUMA_HELD_OUT_MOTIONS,
+                 scenario_payloads=PUMA_SCENARIO_PAYLOADS_KG)  # fmt: skip
 
 
 @functools.lru_cache(maxsize=16)

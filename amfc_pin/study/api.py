@@ -19,7 +19,7 @@ from .engine import ENGINES
 from .evaluate import EvaluationRow, Paired, Scenario, Summary, paired, summarize, tuned_designs
 from .evaluate import evaluate as evaluate_study
 from .result import RunResult, run
-from .spec import PUMA, RunSpec
+from .spec import DEFAULT_ROBOT, RunSpec
 from .sweep import SummaryRow, SweepSpec, parse, records, run_rows
 from .sweep import summarize as summarize_sweep
 
@@ -82,10 +82,10 @@ def tuned_robots() -> tuple[str, ...]:
     folder = importlib.resources.files(__package__)
     found = [p.name.removeprefix("tuned-").removesuffix(".json") for p in folder.iterdir()
              if p.name.startswith("tuned-") and p.name.endswith(".json")]  # fmt: skip
-    return (PUMA, *sorted(found))
+    return (DEFAULT_ROBOT, *sorted(found))
 
 
-def load_tuned(robot: str = PUMA) -> dict[str, Any]:
+def load_tuned(robot: str = DEFAULT_ROBOT) -> dict[str, Any]:
     """The shipped tuned designs of ``robot``, by controller name: ready for ``RunSpec(design=...)``.
 
     ``amfc-pin tune`` shipped them under rated torque limits: each controller's default or tuned design,
@@ -173,7 +173,7 @@ def evaluate(
     controllers: Sequence[str] = ("amfc",),
     designs: str | Mapping[str, Any] = "tuned",
     drives: Sequence[str] = ("ideal",),
-    robot: str = PUMA,
+    robot: str = DEFAULT_ROBOT,
     workers: int = 1,
     delays: Sequence[int] = (0,),
 ) -> Evaluation:

@@ -29,27 +29,22 @@ from .feasibility import SCENARIO_CLASSES, feasible, nominal_peak_torque, run_fa
 from .feasibility import scenario_class as classify
 from .result import RunResult
 from .rows import AMFC, TRACKING_COLUMNS, TrackingRow
-from .spec import PUMA, RunSpec
+from .spec import DEFAULT_ROBOT, RunSpec
 from .statistics import bootstrap_interval, paired_test
 
-PAYLOADS_KG = (1.0, 4.0, 7.5)  # [kg] the held-out payloads (none is a training one)
-ARM_PAYLOAD_FRACTIONS = (0.25, 0.75, 1.5)  # [-] of the rated payload, other arms: none is a training one
-ARM_MOTION_COUNT = 12  # motions per other arm (a choice: half the PUMA's, to bound the run time)
 MOTION_SEED = 1986  # a choice: the seed of the held-out (test) motions (any fixed seed would do)
-MOTION_COUNT = 24  # motions (a choice: at least 20, with at least 20 feasible)
 SPLITS = ("train", "validation", "test")
 """The scenario sets, drawn by one rule from disjoint seeds: ``tune`` trains on the first, picks each controller's
 design on the second, and only ``evaluate`` runs the third."""
 SPLIT_SEEDS = {"train": 1987, "validation": 1988, "test": MOTION_SEED}  # a choice: any distinct fixed seeds would do
 SPLIT_MOTION_COUNTS = {"train": 5, "validation": 8}  # a choice: × 3 payloads, 15 runs per design keep `tune` of six
 # controllers at budget 120 near a minute on 2 workers; choosing between two designs per controller is cheap, so the
-# validation set is larger. The test split keeps MOTION_COUNT (ARM_MOTION_COUNT on another arm).
+# validation set is larger. The test split has the arm's own count (Robot.held_out_motions).
 SPLIT_PREFIXES = {"train": "t", "validation": "v", "test": "m"}  # motion names: t01 …, v01 …, m01 …
-MOTION_BOX_DEG = ((-150.0, -30.0), (-200.0, -110.0), (60.0, 160.0))  # [deg] joints 1-3, our choice
-MIN_DISTANCE_DEG = 20.0  # [deg] goal - start on at least one joint
 OMEGA_CANDIDATES = (3.0, 2.5, 2.0, 1.5)  # [rad/s] the paper's step ω first, then slower
 DURATION = 4.0  # [s] as the paper's cells
-TUNED_DESIGNS = "tuned.json"  # package data: the designs `tune` found under rated limits
+TUNED_DESIGNS = {DEFAULT_ROBOT: "tuned.json"}  # package data: the designs `tune` found under rated limits, by arm
+# (tuned-ROBOT.json for any other arm)
 DELAYS = (0, 1)  # [samples] a choice: no computation delay, and the one sample a real controller computes in
 EVALUATION_COLUMNS = (*TRACKING_COLUMNS, "scenario", "nominal_peak_torque_nm", "feasible", "engine", "delay",
                       "scenario_class", "failed")  # fmt: skip
@@ -91,7 +86,7 @@ class Scenario:
     drive: str
     nominal_peak_torque_nm: tuple[float, ...]
     feasible: bool
-    robot: str = PUMA
+    robot: str = DEFAULT_ROBOT
     delay: int = 0
 
     @property
@@ -123,15 +118,12 @@ def rated_torque(robot: str) -> tuple[float, ...]:
 
 
 def held_out_payloads(robot: str) -> tuple[float, ...]:
-    """The held-out payloads [kg] of ``robot``: :data:`PAYLOADS_KG` on the PUMA, fractions of another's rated."""
-    if robot == PUMA:
-        return PAYLOADS_KG
-    rated = cached_robot(robot).rated_payload
-    return tuple(f * (1.0 if rated is None else rated) for f in ARM_PAYLOAD_FRACTIONS)
+    """The payloads [kg] of ``robot``'s scenarios (every split): the arm's own (:attr:`Robot.study_payloads`)."""
+    return cached_robot(robot).study_payloads
 
 
 def scenario_spec(motion: Motion, payload: float, drive: str, controller: str = "amfc", design: Any = None,
-                  robot: str = PUMA, delay: int = 0) -> RunSpec:  # fmt: skip
+                  robot: str = DEFAULT_ROBOT, delay: int = 0) -> RunSpec:  # fmt: skip
     """A held-out run: a step from ``motion.start`` to ``motion.goal``, rated limits, unloaded belief."""
     return RunSpec(controller, "step", payload, duration=DURATION, omega=motion.omega, design=design,
                    start=motion.start, goal=motion.goal, torque_limit=rated_torque(robot), drive=drive,
@@ -166,7 +158,7 @@ def check_split(split: object) -> str:
     return split
 
 
-def motions(robot: str = PUMA, split: str = "test") -> list[Motion]:
+def motions(robot: str = DEFAULT_ROBOT, split: str = "test") -> list[Motion]:
     """The seeded motions of ``robot`` in ``split`` (see the module docstring), drawn once per process.
 
     Every split is drawn by the same rule (box, distance, ω) from its own seed (:data:`SPLIT_SEEDS`); ``test``
@@ -177,29 +169,25 @@ def motions(robot: str = PUMA, split: str = "test") -> list[Motion]:
 
 def _motion_count(robot: str, split: str) -> int:
     if split == "test":
-        return MOTION_COUNT if robot == PUMA else ARM_MOTION_COUNT
+        return cached_robot(robot).held_out_motions
     return SPLIT_MOTION_COUNTS[split]
 
 
 def _draw_motions(robot: str, split: str = "test") -> list[Motion]:
+    """Seeded point-to-point motions in the arm's box, each with the fastest ω feasible under its last drive.
+
+    The last of the arm's drives is its heaviest (the PUMA's ``puma560``, armature and friction; ``ideal``
+    on an arm that has no other), so a motion's ω is feasible under every drive it runs with.
+    """
+    arm = cached_robot(robot)
     seed, count, prefix = SPLIT_SEEDS[split], _motion_count(robot, split), SPLIT_PREFIXES[split]
-    if robot != PUMA:
-        pairs = point_to_point(cached_robot(robot), count, seed)
-        return [
-            _with_omega(f"{prefix}{i + 1:02d}", start, goal, robot, "ideal") for i, (start, goal) in enumerate(pairs)
-        ]
-    rng = np.random.default_rng(seed)
-    low, high = np.radians(np.array(MOTION_BOX_DEG)).T
-    out: list[Motion] = []
-    while len(out) < count:
-        start, goal = rng.uniform(low, high), rng.uniform(low, high)
-        if np.degrees(np.max(np.abs(goal - start))) < MIN_DISTANCE_DEG:
-            continue
-        out.append(_with_omega(f"{prefix}{len(out) + 1:02d}", start, goal, PUMA, "puma560"))
-    return out
+    pairs = point_to_point(arm, count, seed)
+    return [
+        _with_omega(f"{prefix}{i + 1:02d}", start, goal, robot, arm.drives[-1]) for i, (start, goal) in enumerate(pairs)
+    ]
 
 
-def scenarios(drives: Sequence[str] = DRIVES, robot: str = PUMA, split: str = "test") -> list[Scenario]:
+def scenarios(drives: Sequence[str] = DRIVES, robot: str = DEFAULT_ROBOT, split: str = "test") -> list[Scenario]:
     """Every scenario of ``split``: motions × payloads × ``drives``, with its feasibility label (``test``: held out)."""
     out = []
     limit = rated_torque(robot)
@@ -212,15 +200,15 @@ def scenarios(drives: Sequence[str] = DRIVES, robot: str = PUMA, split: str = "t
     return out
 
 
-def tuned_designs(robot: str = PUMA) -> tuple[dict[str, Any], str]:
+def tuned_designs(robot: str = DEFAULT_ROBOT) -> tuple[dict[str, Any], str]:
     """The shipped tuned designs by controller (registered controllers only) and the command that made them.
 
     ``tuned.json`` for the PUMA, ``tuned-ROBOT.json`` for another arm. A registered controller without a
     tuned design (or an arm without a file) runs with its default design (scaled, on another arm).
     """
-    name = TUNED_DESIGNS if robot == PUMA else f"tuned-{robot}.json"
+    name = TUNED_DESIGNS.get(robot, f"tuned-{robot}.json")
     resource = importlib.resources.files(__package__).joinpath(name)
-    if robot != PUMA and not resource.is_file():
+    if not resource.is_file():
         return {}, ""
     text = resource.read_text(encoding="utf-8")
     data = json.loads(text)
@@ -293,7 +281,7 @@ def designs_from(values: dict[str, dict[str, Any]], where: str = "--designs") ->
     return designs
 
 
-def chosen_designs(which: str, robot: str = PUMA) -> tuple[dict[str, Any], str]:
+def chosen_designs(which: str, robot: str = DEFAULT_ROBOT) -> tuple[dict[str, Any], str]:
     """The designs of ``--designs``: ``default`` (none: every controller its own), ``tuned`` or a FILE.json.
 
     Returns the designs by controller and where they came from: for ``tuned`` the command that made them
@@ -387,7 +375,7 @@ def evaluate(
     drives: Sequence[str] = DRIVES,
     workers: int | Executor = 1,
     progress: Callable[[int, int, RunSpec], None] | None = None,
-    robot: str = PUMA,
+    robot: str = DEFAULT_ROBOT,
     delays: Sequence[int] = (0,),
 ) -> tuple[list[EvaluationRow], list[RunResult], list[Scenario]]:
     """Run every controller on every held-out scenario; the rows, the runs' results and the scenarios.

@@ -34,7 +34,6 @@ from .trajectory import Trajectory
 DEFAULT_DURATION = 4.0  # [s] run length per command (our choice; the paper leaves it open)
 BELIEFS = ("unloaded", "true")
 DEFAULT_ROBOT = "puma600"  # the paper's arm, RunSpec's default
-PUMA = DEFAULT_ROBOT
 FRICTION_STEP_BOUND = 0.5  # h·slope/inertia: RK4's real stability bound is 2.785; 0.5 keeps it accurate too
 
 
@@ -400,7 +399,7 @@ def gain_ratios(spec: RunSpec) -> np.ndarray:
     Ones on the PUMA (its gains are read as given); :func:`inertia_ratios` of the believed model at the
     typical pose on another arm, as :func:`build_controller` applies them.
     """
-    if spec.robot == PUMA:
+    if spec.arm.design_reference:
         return np.ones(spec.arm.n)
     return inertia_ratios(spec.believed(), spec.arm.typical_pose)
 

@@ -36,7 +36,7 @@ from .feasibility import (
     scenario_class,
 )
 from .result import RunResult
-from .spec import PUMA, RunSpec, gain_ratios  # PUMA: the arm tune runs on without --robot
+from .spec import DEFAULT_ROBOT, RunSpec, gain_ratios  # DEFAULT_ROBOT: the arm tune runs on without --robot
 
 # The objective [deg] (docs/methods.md, "The tuning objective"). Its error term is the mean, over the feasible
 # training scenarios, of each scenario's max error over joints and samples, a failed run counted at the failure
@@ -507,7 +507,7 @@ class TunePlan:
 
     def command(self, limit_flag: str) -> str:
         """The command line that runs this study, ``--torque-limit`` given as ``limit_flag`` (e.g. ``rated``)."""
-        robot = "" if self.base.robot == PUMA else f" --robot {self.base.robot}"
+        robot = "" if self.base.robot == DEFAULT_ROBOT else f" --robot {self.base.robot}"
         variant = "" if self.anti_windup == "off" else f" --anti-windup {self.anti_windup}"
         return (f"amfc-pin tune{robot} --controller {','.join(self.controllers)} --torque-limit {limit_flag}"
                 f" --drive {self.base.drive} --budget {self.budget} --seed {self.seed}{variant}")  # fmt: skip
@@ -529,7 +529,7 @@ class TunePlan:
 
     def title(self) -> str:
         """The Pareto figure's title."""
-        on = "" if self.base.robot == PUMA else f"{self.base.robot}, "
+        on = f"{self.base.robot}, " if self.base.arm.in_titles else ""
         motions_count = len({c.motion.name for c in self.training})
         kg = ", ".join(f"{p:g}" for p in held_out_payloads(self.base.robot))
         return (f"tune: {on}torque limit {_limit_text(self.base).replace(' ', ',')} N·m, drive {self.base.drive},"
