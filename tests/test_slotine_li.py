@@ -45,10 +45,10 @@ from amfc_pin.opcount import adaptive
 from amfc_pin.opcount.count import CountedChain, build_controllers, count_step, sample_inputs, trajectory
 from amfc_pin.opcount.counting import Counted, counting, unwrap, wrap
 from amfc_pin.opcount.dynamics import ZERO, chain_from_model
-from amfc_pin.plant.arms import build_chain, load_robot
+from amfc_pin.plant.arms import build_chain, cached_robot, load_robot, with_payload
 from amfc_pin.plant.puma600 import load_puma600
 from amfc_pin.plant.simulator import simulate
-from amfc_pin.study.payload import format_estimates, link_parameters, payload_estimate, wrist_centre
+from amfc_pin.study.payload import format_estimates, link_parameters, payload_estimate, payload_runs, wrist_centre
 from amfc_pin.study.spec import RunSpec, joint_metrics, run
 
 TOLERANCE = 1e-10
@@ -579,6 +579,26 @@ def test_unloaded_arm_estimate_stays_put():
     est = payload_estimate(run(RunSpec("slotine-li", "step", 0.0, duration=2.0)), 0.0, load_puma600())
     assert np.all(np.isnan(est.mass_fraction()))
     assert np.abs(est.delta_mass).max() < 0.02  # [kg] seen 0.003: the believed model is the truth
+
+
+def test_on_another_arm_the_carrying_link_is_the_payload_frame_s_joint():
+    """ur5's payload hangs at tool0, on joint 6: link 6's Δm and Δh are Pinocchio's change of its parameters."""
+    arm = cached_robot("ur5")
+    (est,) = payload_runs(RunSpec("slotine-li", "step", 0.0, duration=0.5, robot="ur5"), (5.0,)).values()
+    assert (est.link, est.frame) == (6, "tool0")
+    loaded = dynamic_parameters(with_payload(arm, 5.0))
+    truth = link_parameters(loaded, 6) - link_parameters(dynamic_parameters(arm.model), 6)
+    np.testing.assert_allclose(est.true_delta_mass, truth[0], rtol=1e-12)
+    np.testing.assert_allclose(est.true_delta_first_moment, truth[1:4], atol=1e-12)
+    others = np.delete(loaded - dynamic_parameters(arm.model), np.s_[50:60])
+    assert not np.any(others)  # no other link's parameters change
+    assert 0.5 < est.delta_mass[-1] < 5.0  # [kg] it moves toward the payload, never past it (seen 1.47 at 0.5 s)
+    assert "Δm̂₆ end" in format_estimates({5.0: est})
+
+
+def test_payload_estimate_needs_a_frame_of_the_model(loaded_slotine_li):
+    with pytest.raises(AmfcPinError, match="frame 'nowhere'"):
+        payload_estimate(loaded_slotine_li, 5.0, load_puma600(), frame="nowhere")
 
 
 def test_payload_estimate_needs_a_theta_log():

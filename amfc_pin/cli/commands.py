@@ -19,7 +19,7 @@ COMMANDS = {
     "simulate": "one closed-loop run with a printed summary",
     "compare": "controllers × payloads on one command, as one table",
     "opcount": "Table IV: operations per control step, counted by execution",
-    "payload-estimate": "Slotine-Li's inferred payload (link 3's Δm̂, Δĥ) at 0, 2.5, 5 kg",
+    "payload-estimate": "Slotine-Li's inferred payload (its link's Δm̂, Δĥ) at three loads (0, 2.5, 5 kg on the PUMA)",
     "bench": "pytest-benchmark step timings, as a CSV report",
     "tune": "one tuning procedure for every controller: seeded training scenarios, default or tuned by validation",
     "evaluate": "held-out scenarios under rated limits, every controller tuned",

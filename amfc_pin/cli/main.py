@@ -121,6 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="write the figure (PNG) to this file")
     p.add_argument("--csv", default=None, help="write the time series to this CSV")
     _add_run_options(p)
+    _add_robot_options(p)
 
     p = sub.add_parser("bench", help=commands.COMMANDS["bench"])
     p.add_argument("--out", default=None, help="write the report to this CSV")

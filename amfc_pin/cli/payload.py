@@ -1,14 +1,15 @@
-"""``amfc-pin payload-estimate``: Slotine-Li's inferred payload at the paper's three loads."""
+"""``amfc-pin payload-estimate``: Slotine-Li's inferred payload at the arm's three loads (the paper's on the PUMA)."""
 
 from __future__ import annotations
 
 import argparse
 
 from ..errors import ExitCode
-from ..paper import COMMANDS, LOADS_KG
+from ..paper import COMMANDS
+from ..plant.puma600 import WRIST_CENTRE_FRAME
 from ..report.figures import payload_figure
 from ..report.files import SERIES_FLOAT_FORMAT, prepare_outputs, write_csv
-from ..study.payload import CONTROLLER, format_estimates, payload_runs
+from ..study.payload import CONTROLLER, carrying_link, format_estimates, payload_runs
 from ..validate import choice
 from .options import _inputs, _specs
 
@@ -16,11 +17,17 @@ from .options import _inputs, _specs
 def command(args: argparse.Namespace) -> int:
     """Run Slotine-Li at the three loads, print its estimates, write the CSV and the figure; the exit code."""
     choice(args.command, "command", COMMANDS)
-    specs = _specs(args, [(CONTROLLER, args.command, load) for load in LOADS_KG])
+    loads = _loads(args)
+    specs = _specs(args, [(CONTROLLER, args.command, load) for load in loads])
     prepare_outputs([("--out", args.out), ("--csv", args.csv)], _inputs(args))
-    estimates = payload_runs(specs[0], LOADS_KG)
-    print(f"Slotine-Li, {args.command} command: link 3's estimate against a point mass at the wrist centre"
-          f" (Ts = {specs[0].ts * 1e3:g} ms, {specs[0].duration:g} s; fractions of the true change)")  # fmt: skip
+    base = specs[0]
+    frame = base.payload_frame or base.arm.tool_frame
+    where = "the wrist centre" if frame == WRIST_CENTRE_FRAME else frame
+    on = f"{base.robot}, " if base.arm.in_titles else ""
+    estimates = payload_runs(base, loads)
+    print(f"Slotine-Li, {on}{args.command} command: link {carrying_link(base.arm.model, frame)}'s estimate against a"
+          f" point mass at {where} (Ts = {base.ts * 1e3:g} ms, {base.duration:g} s; fractions of the true"
+          " change)")  # fmt: skip
     print(format_estimates(estimates))
     if args.csv is not None:
         columns = ["payload_kg", "t_s", "delta_mass_kg", "delta_hx_kg_m", "delta_hy_kg_m", "delta_hz_kg_m",
@@ -33,6 +40,13 @@ def command(args: argparse.Namespace) -> int:
         )  # fmt: skip
         print(f"wrote {write_csv(args.csv, columns, rows, SERIES_FLOAT_FORMAT)}")
     if args.out is not None:
-        title = f"Slotine-Li's inferred payload, {args.command} command (point mass at the wrist centre)"
+        title = f"Slotine-Li's inferred payload, {on}{args.command} command (point mass at {where})"
         print(f"wrote {payload_figure(estimates, title, args.out)}")
     return ExitCode.OK
+
+
+def _loads(args: argparse.Namespace) -> tuple[float, ...]:
+    """The true payloads [kg]: the arm's default ones (the paper's 0, 2.5, 5 kg on the PUMA)."""
+    from ..plant.arms import cached_robot
+
+    return cached_robot(args.robot).default_payloads

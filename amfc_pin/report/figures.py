@@ -13,8 +13,9 @@ import numpy as np
 from ..opcount.table import REFERENCES, CountRow
 from ..paper import LOADS_KG, TABLE_IV
 from ..plant.arms import CHAIN_SIZES
+from ..plant.puma600 import WRIST_CENTRE_FRAME
 from ..study.feasibility import FAILURE_ERROR_DEG, FAILURE_TORQUE_FACTOR
-from ..study.payload import PayloadEstimate
+from ..study.payload import PAYLOAD_LINK, PayloadEstimate, subscript
 from ..study.result import RunResult
 from .files import save_figure
 
@@ -166,10 +167,11 @@ def run_figure(
 
 
 def build_payload_figure(estimates: dict[float, PayloadEstimate], title: str) -> Figure:
-    """Slotine-Li's link-3 estimate over time, one line per load, the true point mass dashed.
+    """Slotine-Li's estimate of the carrying link k over time, one line per load, the true point mass dashed.
 
-    (a) Δm̂₃ [kg] against m_p; (b) Δĥ₃ along the payload's direction m_p p_wc [kg·m] against
-    m_p |p_wc|; (c) the part of Δĥ₃ across that direction [kg·m] (zero for the truth).
+    (a) Δm̂_k [kg] against m_p; (b) Δĥ_k along the payload's direction m_p p [kg·m] against
+    m_p |p|; (c) the part of Δĥ_k across that direction [kg·m] (zero for the truth). On the PUMA,
+    k = 3 and p = p_wc, the wrist centre.
     """
     fig = _figure((9, 8.5))
     axes = fig.subplots(3, 1, sharex=True)
@@ -184,10 +186,15 @@ def build_payload_figure(estimates: dict[float, PayloadEstimate], title: str) ->
         axes[1].plot(est.t, along, ls=style, color=color, label=f"estimate, {label}")
         axes[1].axhline(norm, color=color, lw=0.8, ls=(0, (2, 2)))
         axes[2].plot(est.t, est.first_moment_across(), ls=style, color=color, label=label)
-    axes[0].set(title="(a) link 3 mass: change of the estimate (true: dotted)", ylabel="Δm̂₃ [kg]")
-    axes[1].set(title="(b) link 3 first moment along the wrist centre (true: m_p |p_wc|, dotted)",
-                ylabel="Δĥ₃ · u_wc [kg·m]")  # fmt: skip
-    axes[2].set(title="(c) link 3 first moment across that direction", ylabel="|Δĥ₃,⊥| [kg·m]", xlabel="time [s]")
+    first = next(iter(estimates.values()), None)
+    link, frame = (PAYLOAD_LINK, WRIST_CENTRE_FRAME) if first is None else (first.link, first.frame)
+    k = subscript(link)
+    where, p, u = ("the wrist centre", "p_wc", "u_wc") if frame == WRIST_CENTRE_FRAME else (frame, "p", "u")
+    axes[0].set(title=f"(a) link {link} mass: change of the estimate (true: dotted)", ylabel=f"Δm̂{k} [kg]")
+    axes[1].set(title=f"(b) link {link} first moment along {where} (true: m_p |{p}|, dotted)",
+                ylabel=f"Δĥ{k} · {u} [kg·m]")  # fmt: skip
+    axes[2].set(title=f"(c) link {link} first moment across that direction", ylabel=f"|Δĥ{k},⊥| [kg·m]",
+                xlabel="time [s]")  # fmt: skip
     for ax in axes:
         ax.grid(True, alpha=0.3)
         if estimates:
