@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import importlib
+import re
 from pathlib import Path
 
 import pytest
@@ -122,3 +123,19 @@ def test_each_room_has_a_one_line_docstring(room: str) -> None:
     doc = ast.get_docstring(ast.parse((PACKAGE / room / "__init__.py").read_text(encoding="utf-8")))
     assert doc, room
     assert len(doc.splitlines()[0]) > 20, room
+
+
+PUMA_BRANCH = re.compile(r"""(==|!=)\s*("puma600"|'puma600'|PUMA\b)|("puma600"|PUMA\b)\s*(==|!=)""")
+
+
+def puma_branches(root: Path) -> list[str]:
+    return [f"{path.relative_to(root)}:{n}" for path in sorted(root.rglob("*.py"))
+            for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1)
+            if PUMA_BRANCH.search(line)]  # fmt: skip
+
+
+def test_a_robot_carries_its_defaults_no_study_or_command_branches_on_the_puma(tmp_path: Path) -> None:
+    """The studies and the commands ask the arm (its Robot fields), never whether it is the PUMA."""
+    assert not [hit for room in ("study", "cli", "report", "engine") for hit in puma_branches(PACKAGE / room)]
+    (tmp_path / "m.py").write_text('if robot == "puma600":\n    pass\nif spec.robot != PUMA:\n    pass\n')
+    assert puma_branches(tmp_path) == ["m.py:1", "m.py:3"]  # the check sees both spellings
