@@ -8,7 +8,8 @@ sweep`` does, through :func:`amfc_pin.study.sweep.run_rows`), told apart by thei
 - ``robustness``: the shipped robustness sweep (every controller, 1620 four-second runs), on 1 worker and 2,
   the cluster started and warmed up outside the timer: the throughput per core, and what a second worker adds;
 - ``mixed-90``: 90 two-second runs (AMFC, computed torque, PD + gravity) in-process and on the default
-  executor (one worker per core), whose local cluster starts inside the timer, as a new user's command pays it.
+  executor (the CLI's without ``--workers``: one worker per core, in-process for a batch of little work), a local
+  cluster, when it starts, starting inside the timer, as a new user's command pays it.
 """
 
 from __future__ import annotations
@@ -23,9 +24,9 @@ from amfc_pin.control import registry
 from amfc_pin.engine.loop import run_compiled
 from amfc_pin.plant.simulator import DEFAULT_TS
 from amfc_pin.study.engine import compiled_problem
-from amfc_pin.study.executor import SMALL_BATCH, Executor, available_cores
+from amfc_pin.study.executor import SMALL_BATCH, SMALL_WORK_SAMPLES, Executor, available_cores
 from amfc_pin.study.spec import RunSpec, joint_metrics, run
-from amfc_pin.study.sweep import SweepSpec, parse, run_rows
+from amfc_pin.study.sweep import SweepSpec, estimated_samples, parse, run_rows
 
 DURATION_S = 4.0  # [s] of each amfc-100 and robustness run
 RUNS = 100
@@ -121,11 +122,13 @@ def test_sweep_cold(benchmark, where: str) -> None:
                                 case=f"mixed-90 {where}", workers=workers, runs=len(ids),
                                 simulated_s=_simulated_s(spec), ts_s=DEFAULT_TS)  # fmt: skip
     expected = [fn(i) for i in ids[:2]]
+    samples = estimated_samples(spec, ids)
 
     def batch() -> tuple[list, int]:
-        with Executor(workers) as executor:  # a local cluster (when one is used) starts and stops in the timer
-            return executor.map(fn, ids), executor.used
+        # as the CLI without --workers: a local cluster, when the work asks for one, starts and stops in the timer
+        with Executor(workers, automatic=where == "default") as executor:
+            return executor.map(fn, ids, samples=samples), executor.used
 
     rows, used = benchmark.pedantic(batch, rounds=3, warmup_rounds=1)
-    assert used == min(workers, available_cores())
+    assert used == (1 if samples < SMALL_WORK_SAMPLES else min(workers, available_cores()))
     _check(spec, rows, expected)

@@ -12,7 +12,9 @@ import pytest
 from amfc_pin.errors import AmfcPinError
 from amfc_pin.study import executor
 from amfc_pin.study.executor import SMALL_BATCH, ClusterError, Executor, chunks, parse_address
+from amfc_pin.study.sweep import estimated_samples, parse
 
+import inprocess
 from cli_helpers import cli, run_cli
 
 
@@ -108,3 +110,26 @@ def test_tune_and_evaluate_write_the_same_bytes_on_1_and_2_workers(args: list[st
     assert two.returncode == 0, two.stderr
     for name in files:
         assert (tmp_path / "w1" / name).read_bytes() == (tmp_path / "w2" / name).read_bytes(), name
+
+
+def test_without_workers_asked_for_a_batch_of_little_work_runs_here(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The default (no --workers) weighs the work; a worker count asked for is what runs."""
+    monkeypatch.setattr(executor, "available_cores", lambda: 2)
+    small, big = executor.SMALL_WORK_SAMPLES - 1, executor.SMALL_WORK_SAMPLES
+    automatic = Executor(2, automatic=True)
+    assert automatic.in_process(100, small) and not automatic.in_process(100, big)
+    assert not automatic.in_process(100, None)  # unknown work: the cluster
+    assert not Executor(2).in_process(100, small)  # --workers 2 asked for
+    assert Executor(2, automatic=True).in_process(SMALL_BATCH - 1, big)  # too few runs, whatever their work
+
+
+def test_a_small_sweep_on_the_default_runs_in_process_and_counts_its_samples(tmp_path: Path) -> None:
+    payloads = ", ".join(f"{kg:.1f}" for kg in range(9))
+    text = f'[fixed]\ncommand = "step"\nduration = 0.2\n[axes]\npayload = [{payloads}]\n'
+    spec = parse(text)
+    assert estimated_samples(spec, spec.run_ids()) == 9 * 200  # nine 0.2-s runs at Ts = 1 ms
+    assert estimated_samples(spec, []) == 0
+    (tmp_path / "s.toml").write_text(text)
+    done = inprocess.run("sweep", "s.toml", "--out", "out", "--quiet", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "on 1 worker(s)" in done.stdout  # 1,800 samples: no cluster started for them

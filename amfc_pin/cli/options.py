@@ -459,7 +459,9 @@ def _executor(args: argparse.Namespace) -> Executor:
     """The executor of ``--workers``/``--scheduler``, connected (a bad scheduler is refused before any output)."""
     if args.scheduler is not None and args.workers is not None:
         raise AmfcPinError("--scheduler runs on that cluster's workers; drop --workers")
-    return Executor(args.workers or available_cores(), args.scheduler, args.worker_timeout).open()
+    return Executor(
+        args.workers or available_cores(), args.scheduler, args.worker_timeout, automatic=args.workers is None
+    ).open()
 
 
 def _folder(flag: str) -> Callable[[str], Path]:

@@ -22,7 +22,7 @@ from ..errors import AmfcPinError
 from ..study.batch import run_many
 from ..study.executor import ClusterError, Executor
 from ..study.result import RunResult
-from ..study.sweep import SUMMARY_COLUMNS, SweepSpec, records, result_rows, run_spec_of, summarize
+from ..study.sweep import SUMMARY_COLUMNS, SweepSpec, estimated_samples, records, result_rows, run_spec_of, summarize
 from .files import (
     atomic_write,
     csv_text,
@@ -258,7 +258,8 @@ def run_sweep(
     if missing:
         try:
             run_many(missing, executor, spec.engine, progress=shown, on_chunk=write, keep=False,
-                     spec_of=functools.partial(run_spec_of, spec))  # fmt: skip
+                     spec_of=functools.partial(run_spec_of, spec),
+                     samples=estimated_samples(spec, missing))  # fmt: skip
         except ClusterError as exc:
             progress.done()
             if not begun:

@@ -47,6 +47,7 @@ def run_many(
     on_chunk: Callable[[list[int], list[RunResult]], None] | None = None,
     keep: bool = True,
     spec_of: Callable[[Any], RunSpec] | None = None,
+    samples: int | None = None,
 ) -> list[RunResult]:
     """Run every spec on ``executor`` and return their results in ``specs`` order.
 
@@ -67,6 +68,8 @@ def run_many(
             completion order), ``positions`` indices into ``specs``.
         keep: Keep the results and return them; False returns ``[]`` (``on_chunk`` has had them).
         spec_of: Makes a run's spec from an item of ``specs``; None when ``specs`` are the specs.
+        samples: The batch's sampling periods in all, with ``spec_of`` (where a batch runs depends on
+            its work: :meth:`~amfc_pin.study.executor.Executor.in_process`); counted from ``specs`` without.
 
     Raises:
         AmfcPinError: what a run raised (a compiled plant that fails its check, an engine refused).
@@ -78,13 +81,14 @@ def run_many(
     else:
         fn = functools.partial(_run_item, engine=engine)
         items = [(spec, bool(keep_arrays(spec)) if keep_arrays else False) for spec in specs]
+        samples = sum(spec.steps for spec in specs)
     shown = progress
     if progress is not None and spec_of is None:
         shown = lambda i, total, item: progress(i, total, item[0])  # noqa: E731
     if isinstance(executor, Executor):
-        return executor.map(fn, items, shown, on_chunk, keep)
+        return executor.map(fn, items, shown, on_chunk, keep, samples)
     with Executor(executor) as own:
-        return own.map(fn, items, shown, on_chunk, keep)
+        return own.map(fn, items, shown, on_chunk, keep, samples)
 
 
 def any_diverged(results: Sequence[RunResult]) -> bool:

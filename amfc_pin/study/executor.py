@@ -27,6 +27,10 @@ T = TypeVar("T")
 R = TypeVar("R")
 
 SMALL_BATCH = 8  # [runs] a batch with fewer runs runs in-process: a cluster's start (~0.5 s) would cost more
+SMALL_WORK_SAMPLES = 200_000  # [samples] with no --workers given, a batch of fewer samples in all runs in-process:
+# one core runs ~430,000 samples/s and a local cluster's start and code loading cost ~0.22 s (docs/results/bench.txt,
+# mixed-90 in-process and default), so below about twice that cost in one core's work a second worker saves less
+# than the cluster's start costs
 MAX_CHUNK = 25  # [runs] per task: ~0.1-1 s of work, a fine-grained progress line and resume
 CHUNKS_PER_WORKER = 4  # tasks per worker in a batch, at least: balances uneven runs at ~1 ms of scheduling each
 HANDSHAKE_TIMEOUT_S = 10.0  # [s] a scheduler's TCP connect and first handshake bytes
@@ -130,16 +134,19 @@ class Executor:
             has ``min(cores, workers)``.
         scheduler: A checked address (:func:`parse_address`) of an existing Dask scheduler, or None.
         worker_timeout: Seconds without a live worker before a batch stops [s].
+        automatic: ``workers`` is a default, not asked for (the CLI without ``--workers``): a batch of
+            less work than :data:`SMALL_WORK_SAMPLES` then runs in this process too.
     """
 
     def __init__(self, workers: int = 1, scheduler: str | None = None,
-                 worker_timeout: float = DEFAULT_WORKER_TIMEOUT_S) -> None:  # fmt: skip
+                 worker_timeout: float = DEFAULT_WORKER_TIMEOUT_S, automatic: bool = False) -> None:  # fmt: skip
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise AmfcPinError(f"--workers takes a whole number ≥ 1, got {workers!r}")
         if not (isinstance(worker_timeout, (int, float)) and math.isfinite(worker_timeout) and worker_timeout > 0):
             raise AmfcPinError(f"--worker-timeout takes a number of seconds > 0, got {worker_timeout!r}")
         self.scheduler = None if scheduler is None else parse_address(scheduler)
         self.requested = workers
+        self.automatic = bool(automatic)
         self.worker_timeout = float(worker_timeout)
         self._client: Any = None
         self._cluster: Any = None
@@ -272,9 +279,12 @@ class Executor:
         self.close()
 
     # ------------------------------------------------------------------------------------ batches
-    def in_process(self, count: int) -> bool:
-        """Whether a batch of ``count`` runs runs in this process."""
-        return self.scheduler is None and (self.requested <= 1 or count < SMALL_BATCH or available_cores() == 1)
+    def in_process(self, count: int, samples: int | None = None) -> bool:
+        """Whether a batch of ``count`` runs (``samples`` sampling periods in all, if known) runs in this process."""
+        if self.scheduler is not None:
+            return False
+        small = self.automatic and samples is not None and samples < SMALL_WORK_SAMPLES
+        return self.requested <= 1 or count < SMALL_BATCH or available_cores() == 1 or small
 
     def map(
         self,
@@ -283,6 +293,7 @@ class Executor:
         progress: ProgressFn | None = None,
         on_chunk: ChunkFn | None = None,
         keep: bool = True,
+        samples: int | None = None,
     ) -> list[R]:
         """``[fn(item) for item in items]``, in that order, run where the executor runs batches.
 
@@ -295,6 +306,7 @@ class Executor:
                 completion order), e.g. to write it at once.
             keep: Keep the results and return them; False returns ``[]`` (``on_chunk`` has had them),
                 so a long batch's memory stays that of a few chunks.
+            samples: The batch's work, its runs' sampling periods in all (:meth:`in_process`); None if unknown.
 
         Raises:
             ClusterError: no live worker for ``worker_timeout`` s, or the scheduler lost.
@@ -303,7 +315,7 @@ class Executor:
         items = list(items)
         if not items:
             return []
-        if self.in_process(len(items)):
+        if self.in_process(len(items), samples):
             self.used = 1
             return self._map_here(fn, items, progress, on_chunk, keep)
         client = self.open()._client if self.scheduler else self._local_client()

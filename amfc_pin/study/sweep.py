@@ -606,6 +606,17 @@ def result_rows(spec: SweepSpec, run_id: int, result: RunResult) -> list[tuple[o
              row.design, row.robot) for row in result.metrics()]  # fmt: skip
 
 
+ESTIMATE_RUNS = 16  # runs whose lengths estimate a batch's work (where it runs: study.executor.SMALL_WORK_SAMPLES)
+
+
+def estimated_samples(spec: SweepSpec, run_ids: Sequence[int]) -> int:
+    """The sampling periods of ``run_ids`` in all, from the lengths of up to :data:`ESTIMATE_RUNS` of them."""
+    if not run_ids:
+        return 0
+    picked = [run_ids[i * len(run_ids) // ESTIMATE_RUNS] for i in range(min(ESTIMATE_RUNS, len(run_ids)))]
+    return round(len(run_ids) * sum(spec.run_spec(i).steps for i in picked) / len(picked))
+
+
 def run_rows(spec: SweepSpec, run_id: int) -> list[tuple[object, ...]]:
     """The runs.csv rows of run ``run_id`` run here: a pure function of (spec, run id)."""
     return result_rows(spec, run_id, run_one(run_spec_of(spec, run_id), spec.engine))
@@ -732,6 +743,7 @@ __all__ = [
     "SUMMARY_COLUMNS",
     "SummaryRow",
     "SweepSpec",
+    "estimated_samples",
     "parse",
     "read_spec",
     "records",
