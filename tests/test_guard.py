@@ -33,7 +33,7 @@ CRLF = TINY.replace("\n", "\r\n").encode("utf-8")
 
 @pytest.fixture
 def work(tmp_path: Path) -> Path:
-    """A folder with a user's files: a URDF, a CRLF sweep spec, an output folder holding copies of them."""
+    """A folder with a user's files: a URDF, a CRLF sweep spec, an output folder holding copies of them, a report."""
     urdf = puma600_urdf_path().read_bytes()
     (tmp_path / "r3.urdf").write_bytes(urdf)
     (tmp_path / "spec.toml").write_bytes(CRLF)
@@ -42,6 +42,8 @@ def work(tmp_path: Path) -> Path:
     (tmp_path / "o" / "robots.csv").write_bytes(urdf)
     (tmp_path / "o" / "runs.csv").write_bytes(CRLF)  # a spec under an output's name
     (tmp_path / "here").symlink_to(".")
+    (tmp_path / "res").mkdir()
+    (tmp_path / "res" / "summary.csv").write_text("a,b\n1,2\n")  # a table for report to report
     return tmp_path
 
 
@@ -172,14 +174,89 @@ def test_a_write_protected_sweep_output_is_refused_before_anything_is_made(work:
         (["payload-estimate", "--duration", "0.05", "--out", "new/"], ["--out 'new/'", "names a folder"]),
         (["simulate", "--duration", "0.01", "--plot", "new/"], ["--plot 'new/'", "names a folder"]),
         (["opcount", "--robots", "puma600", "--plot", "pe/"], ["--plot 'pe/'", "names a folder"]),
+        (["opcount", "--robots", "puma600", "--out", "new/"], ["--out 'new/'", "names a folder"]),
+        (["bench", "--out", "new/"], ["--out 'new/'", "names a folder"]),
+        (["report", "res", "--out", "new/"], ["--out 'new/'", "names a folder"]),
+        (["compare", "--duration", "0.01", "--controllers", "amfc", "--out", "pe/"], ["--out 'pe/'", "names a folder"]),
     ],
-    ids=lambda v: " ".join(v) if isinstance(v, list) and v and v[0].startswith(("p", "s", "o")) else None,
+    ids=lambda v: " ".join(v) if isinstance(v, list) and v and not v[0].startswith("-") else None,
 )
 def test_a_trailing_slash_names_a_folder_in_every_file_option(args: list[str], needles: list[str], work: Path) -> None:
     (work / "pe").mkdir()
     before = snapshot(work)
     refused(run(*args, cwd=work), *needles)
     assert snapshot(work) == before  # no file named pe or new, no folder new/
+
+
+FOLDER_OPTIONS = {
+    "tune": (["tune", "--controller", "amfc", "--budget", "10", "--out", "new/"], "amfc_pin.cli.main",
+             ["tune.csv", "pareto.png", "tuned.json", "validation.csv"]),
+    "evaluate": (["evaluate", "--controllers", "amfc", "--out", "new/"], "amfc_pin.cli.main",
+                 ["evaluation.csv", "evaluation.png", "summary.csv", "paired.csv"]),
+    "reproduce": (["reproduce", "--duration", "0.01", "--out", "new/"], "amfc_pin.cli.reproduce",
+                  ["tracking.csv", "table2.csv", "table3.csv", "table4.csv", "fig2.png", "fig3.png"]),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("command", list(FOLDER_OPTIONS))
+def test_a_trailing_slash_on_a_folder_option_passes_the_path_check(
+    command: str, work: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import importlib
+
+    from amfc_pin.report import files
+
+    args, module, names = FOLDER_OPTIONS[command]
+    checked: list[Path | None] = []
+
+    def check_only(outputs: list, inputs: list = (), create: bool = True) -> list:  # type: ignore[assignment]
+        checked.extend(files.prepare_outputs(outputs, inputs, create=False))  # every check, nothing made
+        raise AmfcPinError("stopped after the path check")
+
+    monkeypatch.setattr(importlib.import_module(module), "prepare_outputs", check_only)
+    before = snapshot(work)
+    refused(run(*args, "--workers", "1", "--quiet", cwd=work), "stopped after the path check")
+    assert checked == [Path("new", name) for name in names]  # files in the folder new, none named 'new/'
+    assert snapshot(work) == before
+
+
+def test_a_sweep_into_a_folder_given_with_a_trailing_slash_writes_into_it(work: Path) -> None:
+    result = run("sweep", "spec.toml", "--out", "new/", "--workers", "1", "--quiet", cwd=work)
+    assert result.returncode == 0, result.stderr
+    assert result.stderr == ""
+    assert (work / "new" / "runs.csv").is_file() and (work / "new" / "spec.toml").read_bytes() == CRLF
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [
+        (["simulate", "--duration", "0.01", "--urdf", "r3.urdf/"], ["--urdf 'r3.urdf/'", "names a folder"]),
+        (["simulate", "--duration", "0.01", "--robot", "r3.urdf/"], ["--robot 'r3.urdf/'", "names a folder"]),
+        (["tune", "--controller", "amfc", "--budget", "10", "--robot", "r3.urdf/", "--out", "t"], ["--robot 'r3"]),
+        (["evaluate", "--controllers", "amfc", "--robots", "r3.urdf/", "--out", "e"], ["--robots 'r3.urdf/'"]),
+        (["simulate", "--duration", "0.01", "--trajectory", "o/runs.csv/"], ["--trajectory 'o/runs.csv/'"]),
+        (["compare", "--duration", "0.01", "--controllers", "amfc", "--designs", "d.json/"], ["--designs 'd.json/'"]),
+        (["evaluate", "--controllers", "amfc", "--designs", "d.json/", "--out", "e"], ["--designs 'd.json/'"]),
+        (["sweep", "spec.toml", "--designs", "d.json/", "--out", "s"], ["--designs 'd.json/'"]),
+        (["sweep", "spec.toml/", "--out", "s"], ["SPEC.toml 'spec.toml/'", "names a folder"]),
+        (["sweep", "robustness/", "--out", "s"], ["SPEC.toml 'robustness/'", "names a folder"]),
+    ],
+    ids=lambda v: " ".join(v) if isinstance(v, list) and v and v[0][0].isalpha() else None,
+)
+def test_an_input_given_with_a_trailing_slash_is_refused(
+    args: list[str], needles: list[str], work: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # pathlib reads 'r3.urdf/' as 'r3.urdf': without the check the file would be read as if the '/' were not there
+    from amfc_pin.study.executor import Executor
+
+    def ran(*args: object, **kwargs: object) -> list:
+        raise AssertionError("the command ran its runs: the input was accepted")
+
+    monkeypatch.setattr(Executor, "map", ran)  # a regression fails at once instead of running a whole study
+    (work / "d.json").write_text('{"designs": {}}\n')
+    before = snapshot(work)
+    refused(run(*args, cwd=work), *needles)
+    assert snapshot(work) == before
 
 
 EMPTY = [
@@ -191,13 +268,35 @@ EMPTY = [
     ["tune", "--controller", "amfc", "--budget", "10", "--out", ""],
     ["evaluate", "--controllers", "amfc", "--out", ""],
     ["sweep", "spec.toml", "--out", ""],
+    ["simulate", "--duration", "0.01", "--plot", ""],
+    ["payload-estimate", "--duration", "0.05", "--csv", ""],
+    ["opcount", "--robots", "puma600", "--plot", ""],
+    ["bench", "--out", ""],
+    ["report", "res", "--out", ""],
 ]
 
 
-@pytest.mark.parametrize("args", EMPTY, ids=[a[0] for a in EMPTY])
+@pytest.mark.parametrize("args", EMPTY, ids=[f"{a[0]} {a[-2]}" for a in EMPTY])
 def test_an_empty_output_path_is_refused(args: list[str], work: Path) -> None:
     before = snapshot(work)
-    refused(run(*args, cwd=work), "is empty")
+    refused(run(*args, cwd=work), f"{args[-2]} is empty")
+    assert snapshot(work) == before
+
+
+EMPTY_INPUTS = [
+    (["simulate", "--duration", "0.01", "--urdf", ""], "--urdf is empty; give a URDF file"),
+    (["simulate", "--duration", "0.01", "--trajectory", ""], "--trajectory is empty; give a CSV file"),
+    (["compare", "--duration", "0.01", "--controllers", "amfc", "--designs", ""], "--designs is empty"),
+    (["sweep", "", "--out", "s"], "SPEC.toml is empty"),
+    (["report", "", "--out", "page.html"], "DIR is empty"),  # not the current folder, unasked
+    (["simulate", "--duration", "0.01", "--robot", ""], "--robot: unknown robot ''"),
+]
+
+
+@pytest.mark.parametrize(("args", "needle"), EMPTY_INPUTS, ids=[n.split(" is")[0] for _, n in EMPTY_INPUTS])
+def test_an_empty_input_path_is_refused(args: list[str], needle: str, work: Path) -> None:
+    before = snapshot(work)
+    refused(run(*args, cwd=work), needle)
     assert snapshot(work) == before
 
 

@@ -517,11 +517,35 @@ def _grid_exit_code(results: Sequence[RunResult], where: str) -> int:
     return ExitCode.OK
 
 
+INPUT_FILES = {"--urdf": "a URDF file", "--trajectory": "a CSV file", "--designs": "default, tuned or a JSON file",
+               "--robot": "a robot's name or a URDF file", "--robots": "robots' names or URDF files",
+               "SPEC.toml": "a TOML file or a shipped spec's name"}  # fmt: skip
+"""Each input option and what it accepts, as a refusal of its path says."""
+
+
+def _check_input_path(flag: str, text: str) -> None:
+    """Refuse an input path that is empty or ends in ``/`` (a folder's), before anything reads it.
+
+    ``pathlib`` would read ``arm.urdf/`` as ``arm.urdf`` and ``""`` as ``.``: neither is what was typed.
+    """
+    if not text:
+        raise AmfcPinError(f"{flag} is empty; give {INPUT_FILES[flag]}")
+    if text.endswith(("/", os.sep)):
+        raise AmfcPinError(f"{flag} {text!r} ends in '/', so it names a folder; give {INPUT_FILES[flag]}"
+                           " (without the trailing '/')")  # fmt: skip
+
+
 def _inputs(args: argparse.Namespace) -> list[tuple[str, str | None]]:
-    """The files a command reads, which no output may name."""
+    """The files a command reads, which no output may name; an empty path or one ending in ``/`` is refused."""
     robot = getattr(args, "robot", None)
     spec = getattr(args, "spec", None)
     designs = getattr(args, "designs", None)
+    for flag, text in (("--urdf", getattr(args, "urdf", None)), ("--trajectory", getattr(args, "trajectory", None)),
+                       ("--designs", designs), ("SPEC.toml", spec),
+                       ("--robot", robot if robot and is_path(robot) else None),
+                       *(("--robots", name) for name in getattr(args, "robots", None) or [])):  # fmt: skip
+        if text is not None:
+            _check_input_path(flag, text)
     return [("--urdf", getattr(args, "urdf", None)), ("--trajectory", getattr(args, "trajectory", None)),
             *([("--designs", designs)] if designs is not None and designs not in ("default", "tuned") else []),
             *([("--robot", robot)] if robot and is_path(robot) else []),
