@@ -31,6 +31,46 @@ def test_a_design_option_is_named_as_typed(args: list[str], needles: list[str], 
     assert "q_weights" not in line and "f_prime" not in line
 
 
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [
+        (["--controllers", "amfc", "--q=0,1"], ["--q: Q position weight must be > 0"]),
+        (["--controllers", "amfc", "--f", "-5"], ["--f: AMFC design matrix F must be positive definite"]),
+        (["--controllers", "amfc", "--f-prime", "-5"], ["--f-prime: AMFC design matrix F'"]),
+        (["--controllers", "amfc,computed-torque", "--kp", "-1"], ["--kp must be finite and > 0"]),
+        (["--controllers", "passivity", "--lambda", "-1"], ["--lambda: Λ"]),
+    ],
+    ids=["--q", "--f", "--f-prime", "--kp", "--lambda"],
+)
+def test_a_design_option_is_named_as_typed_by_compare(args: list[str], needles: list[str], tmp_path: Path) -> None:
+    line = refused(run("compare", "--duration", "0.01", "--out", "c/x.csv", *args, cwd=tmp_path), *needles)
+    assert "q_weights" not in line and "f_prime" not in line and "lambda_" not in line
+    assert snapshot(tmp_path) == {}
+
+
+@pytest.mark.parametrize("option", [["--q=0,1"], ["--q"], ["--f", "-5"], ["--kp", "1"]], ids=lambda o: o[0])
+def test_a_design_option_given_to_tune_is_named_as_typed(
+    option: list[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # tune searches the designs itself and takes none; --q is not taken for --quiet (no abbreviations)
+    from amfc_pin.study.executor import Executor
+
+    def ran(*args: object, **kwargs: object) -> list:
+        raise AssertionError("tune ran: the option was taken for another")
+
+    monkeypatch.setattr(Executor, "map", ran)
+    args = ["tune", "--controller", "amfc", "--budget", "10", "--out", "t", *option]
+    line = refused(run(*args, cwd=tmp_path), f"unrecognized arguments: {' '.join(option)}", "'amfc-pin tune --help'")
+    assert "--quiet" not in line
+    assert snapshot(tmp_path) == {}
+
+
+def test_an_option_is_never_taken_for_another_it_begins(tmp_path: Path) -> None:
+    refused(run("simulate", "--dur", "0.01", "--csv", "x.csv", cwd=tmp_path), "unrecognized arguments: --dur 0.01")
+    refused(run("sweep", "robustness", "--out", "s", "--lim", "1", cwd=tmp_path), "unrecognized arguments: --lim 1")
+    assert snapshot(tmp_path) == {}
+
+
 def test_a_setting_at_fault_beside_a_design_option_is_not_blamed_on_it(tmp_path: Path) -> None:
     line = refused(run("simulate", "--duration", "0.6", "--ts", "0.3", "--f", "4000", cwd=tmp_path), "too coarse")
     assert "--f" not in line  # ω·Ts is at fault, whatever F is

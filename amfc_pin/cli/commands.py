@@ -11,7 +11,11 @@ from __future__ import annotations
 import argparse
 import importlib.metadata
 
+from .. import TYPE_CHECKING
 from ..errors import AmfcPinError
+
+if TYPE_CHECKING:  # typing costs ~4 ms at start-up
+    from typing import Any
 
 DESCRIPTION = "The ``amfc-pin`` command line: a thin layer over the study, the reports and the figures."
 COMMANDS = {
@@ -39,11 +43,28 @@ EPILOG = """examples:
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse whose usage errors are one line and exit 2, like every other bad input."""
+    """argparse whose usage errors are one line and exit 2, like every other bad input.
+
+    No abbreviations: ``tune --q=0,1`` would be taken for ``--quiet`` and refused in its name, and
+    ``tune --q`` would quietly be ``--quiet``; an option is only ever the one typed.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> None:  # type: ignore[override]
         """Raise the usage error as :class:`AmfcPinError` (one line, exit 2)."""
         raise AmfcPinError(f"{message} (see '{self.prog} --help')")
+
+    def parse_args(self, args: Any = None, namespace: Any = None) -> argparse.Namespace:  # type: ignore[override]
+        """Parse ``args``; an argument no option takes is refused with the help of the command it was given to."""
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:
+            command = getattr(parsed, "command_name", None)
+            prog = f"{self.prog} {command}" if command else self.prog
+            raise AmfcPinError(f"unrecognized arguments: {' '.join(extras)} (see '{prog} --help')")
+        return parsed
 
 
 def version() -> str:
