@@ -273,6 +273,32 @@ def test_bad_robot_input_is_one_line_and_exit_2(tmp_path: Path, args: list[str],
     assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
 
 
+def test_payload_frame_on_a_users_urdf_is_accepted_and_an_unknown_one_lists_every_accepted_frame(
+    tmp_path: Path,
+) -> None:
+    arm = tmp_path / "tool.urdf"  # joints j1, j2; links l1, l2; a tool 0.3 m out on l2
+    tool = '<link name="tool"/><joint name="tool_joint" type="fixed"><parent link="l2"/><child link="tool"/>'
+    tool += '<origin xyz="0.3 0 0"/></joint></robot>'
+    arm.write_text(PRISMATIC_URDF.format(kind="revolute", effort="20").replace("</robot>", tool))
+    common = ["simulate", "--robot", str(arm), "--payload", "2", "--duration", "0.02"]
+    at_j1 = run_cli(*common, "--payload-frame", "j1", "--csv", "j1.csv", cwd=tmp_path)
+    assert at_j1.returncode == 0, at_j1.stderr
+    assert at_j1.stderr == ""
+    refused = run_cli(*common, "--payload-frame", "hand", "--csv", "hand.csv", cwd=tmp_path)
+    assert refused.returncode == 2
+    (line,) = assert_stderr_lines(refused)
+    assert line.startswith("amfc-pin: error: --payload-frame:") and "no frame 'hand'" in line, line
+    listed = line.split("accepted: ", 1)[1].split(" (the default is ", 1)[0].split(", ")
+    on_joints = [f.name for f in cached_robot(str(arm)).model.frames if f.parentJoint > 0]
+    assert listed == on_joints == ["j1", "l1", "j2", "l2", "tool_joint", "tool"]  # joint frames too, none left out
+    for frame in listed:  # each frame the message lists is accepted
+        proc = run_cli(*common, "--payload-frame", frame, "--csv", f"{frame}.csv", cwd=tmp_path)
+        assert proc.returncode == 0, (frame, proc.stderr)
+    assert not (tmp_path / "hand.csv").exists()
+    # The frame is used, not ignored: 2 kg at joint 1's origin (on its axis) is not 2 kg 0.3 m out on link 2.
+    assert (tmp_path / "j1.csv").read_bytes() != (tmp_path / "tool.csv").read_bytes()
+
+
 def test_runspec_refuses_another_arms_pose_of_the_wrong_size_or_the_pumas_drive_elsewhere() -> None:
     with pytest.raises(AmfcPinError, match="one value per joint"):
         RunSpec("amfc", robot="ur5", start=(0.0, 0.0, 0.0))
