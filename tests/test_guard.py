@@ -8,6 +8,10 @@ stderr line, and that every file that existed before is byte-identical afterward
 from __future__ import annotations
 
 import os
+import pwd
+import subprocess
+import sys
+import sysconfig
 from pathlib import Path
 
 import pytest
@@ -106,13 +110,14 @@ def test_a_crlf_spec_is_copied_byte_for_byte(work: Path) -> None:
 def test_a_spec_that_is_the_outputs_spec_toml_is_left_as_it_is(spec: str, out: str, work: Path) -> None:
     (work / "o2").mkdir()
     (work / "o2" / "spec.toml").write_bytes(CRLF)
-    os.chmod(work / "o2" / "spec.toml", 0o640)
+    os.chmod(work / spec, 0o640)  # not the mode a new file gets: a replaced spec would show
     inode = os.stat(work / spec).st_ino
     before = snapshot(work)
     result = run("sweep", spec, "--out", out, "--workers", "1", "--quiet", cwd=work)
     assert result.returncode == 0, result.stderr
     assert (work / spec).read_bytes() == CRLF
     assert os.stat(work / spec).st_ino == inode  # not replaced through a rename either
+    assert os.stat(work / spec).st_mode & 0o7777 == 0o640  # nor its mode changed
     assert_kept(before, work)
     assert (work / out / "runs.csv").is_file()
 
@@ -376,44 +381,78 @@ def test_a_refused_engine_makes_nothing(work: Path) -> None:
         registry._REGISTRY.update(saved)
 
 
-@pytest.mark.skipif(os.geteuid() != 0, reason="needs root, to make a root-owned file and run as nobody")
-def test_as_another_user_a_root_owned_read_only_file_is_refused_not_replaced() -> None:
-    import pwd
-    import subprocess
-    import sys
-    import tempfile
+def _as_nobody(command: list[str], cwd: Path, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    nobody = pwd.getpwnam("nobody")
 
+    def demote() -> None:
+        os.setgroups([])  # not root's supplementary groups either
+        os.setgid(nobody.pw_gid)
+        os.setuid(nobody.pw_uid)
+
+    return subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=120, env=env, preexec_fn=demote)
+
+
+# This environment's packages run by another interpreter of the same Python: without ``site`` (-S), so
+# that none of the system's own packages come first, then with this environment's site-packages added
+# as a site folder (its .pth files included: an editable install's checkout, Pinocchio's prefix).
+NOBODY_LAUNCH = ("import runpy, site, sys; site.addsitedir(sys.argv.pop(1)); "
+                 "runpy.run_module('amfc_pin', run_name='__main__', alter_sys=True)")  # fmt: skip
+
+
+def _amfc_pin_for_nobody(cwd: Path, env: dict[str, str]) -> list[str] | None:
+    """``amfc-pin`` as nobody can run it, or None.
+
+    The console script next to this interpreter if nobody may run it; else, as ``.ci/run`` falls back
+    to ``/usr/bin/python3`` where the interpreter lives in a folder only root may enter (pyenv's under
+    /root), the system's python3 of the same major.minor version on this environment's packages.
+    """
     from cli_helpers import amfc_pin_executable
 
-    nobody = pwd.getpwnam("nobody")
-    folder = Path(tempfile.mkdtemp(prefix="amfc-pin-guard-"))
-    try:
-        folder.chmod(0o777)  # nobody may write the folder, so the rename would succeed
-        (folder / "base.toml").write_text("root's read-only file\n")
-        (folder / "base.toml").chmod(0o444)
-        before = snapshot(folder)
-
-        def demote() -> None:
-            os.setgid(nobody.pw_gid)
-            os.setuid(nobody.pw_uid)
-
-        env = dict(os.environ, HOME=str(folder / "home"), PYTHONWARNINGS="error")
+    system = Path("/usr/bin/python3")
+    candidates = [amfc_pin_executable()]
+    if system.exists():
+        found = subprocess.run([str(system), "-c", "import sys; print(sys.version_info[:2])"], capture_output=True,
+                               text=True, timeout=60)  # fmt: skip
+        if found.stdout.strip() == str(sys.version_info[:2]):
+            candidates.append([str(system), "-S", "-c", NOBODY_LAUNCH, sysconfig.get_paths()["purelib"]])
+    for command in candidates:
         try:
-            subprocess.run([*amfc_pin_executable(), "--version"], cwd=folder, capture_output=True, timeout=60,
-                           env=env, preexec_fn=demote, check=True)  # fmt: skip
-        except (PermissionError, subprocess.CalledProcessError):
-            pytest.skip("nobody cannot run this interpreter here (it lives in a folder only root may enter)")
-        proc = subprocess.run([*amfc_pin_executable(), "simulate", "--duration", "0.01", "--csv", "base.toml"],
-                              cwd=folder, capture_output=True, text=True, timeout=120, env=env,
-                              preexec_fn=demote)  # fmt: skip
-        assert proc.returncode == 2, (proc.returncode, proc.stderr, sys.executable)
+            if _as_nobody([*command, "--version"], cwd, env).returncode == 0:
+                return command
+        except PermissionError:
+            continue
+    return None
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="needs root, to make a root-owned file and run as nobody")
+def test_as_another_user_a_root_owned_read_only_file_is_refused_not_replaced() -> None:
+    import shutil
+    import tempfile
+
+    folder = Path(tempfile.mkdtemp(prefix="amfc-pin-guard-"))  # outside pytest's 0700 tmp folders
+    try:
+        work, home = folder / "work", folder / "home"
+        for made in (folder, work, home):
+            made.mkdir(exist_ok=True)
+            made.chmod(0o777)  # nobody may write the folder, so the rename would succeed
+        (work / "base.toml").write_text("root's read-only file\n")
+        (work / "base.toml").chmod(0o444)
+        before = snapshot(work)
+        # NUMBA_DISABLE_JIT: nobody cannot write numba's cache, so each start would compile every kernel in
+        # memory (~2-20 s); the refusal comes before any kernel runs (.ci/run runs the compiled read-only case).
+        env = dict(os.environ, HOME=str(home), PYTHONWARNINGS="error", NUMBA_DISABLE_JIT="1")
+        command = _amfc_pin_for_nobody(work, env)
+        if command is None:
+            pytest.skip("nobody can run neither this interpreter (in a folder only root may enter) nor the system's"
+                        f" python3 {sys.version_info[0]}.{sys.version_info[1]} on these packages")  # fmt: skip
+        proc = _as_nobody([*command, "simulate", "--duration", "0.01", "--csv", "base.toml"], work, env)
+        assert proc.returncode == 2, (proc.returncode, proc.stderr, command)
         assert proc.stderr.startswith("amfc-pin: error: --csv 'base.toml' exists and cannot be opened for writing")
         assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-        assert snapshot(folder) == before
-        assert (folder / "base.toml").stat().st_uid == 0
+        assert snapshot(work) == before
+        assert (work / "base.toml").stat().st_uid == 0
+        assert (work / "base.toml").stat().st_mode & 0o7777 == 0o444
     finally:
-        import shutil
-
         shutil.rmtree(folder)
 
 
