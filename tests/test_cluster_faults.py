@@ -1,8 +1,10 @@
 """A sick cluster fails in bounded time with one line; no worker outlives its parent; no fixed port.
 
-Malformed addresses and a silent port are checked in-process through the CLI's entry function; the
-cluster faults run the real console script against a ``dask scheduler`` (and ``dask worker``)
-subprocess on port 0.
+Malformed addresses, a silent port and a scheduler without workers are checked in-process through the
+CLI's entry function; the faults mid-batch run the real console script against a ``dask scheduler``
+(and ``dask worker``) subprocess on port 0. A test of what could hang has a ``timeout`` mark
+(pytest-timeout, its SIGALRM method: the test fails and the session goes on; the thread method would
+end the whole session, fixtures' subprocesses left running).
 """
 
 from __future__ import annotations
@@ -80,6 +82,7 @@ def test_every_batch_command_takes_the_same_cluster_flags(command: str, capsys: 
     assert not out.exists()
 
 
+@pytest.mark.timeout(30, method="signal")  # ~1 s: the handshake timeout is set to 1 s
 def test_a_port_that_accepts_but_never_answers_is_refused_within_the_handshake_timeout(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -120,11 +123,12 @@ def _worker(address: str) -> subprocess.Popen:
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
 
 
+@pytest.mark.timeout(60, method="signal")  # ~3 s: the scheduler's start, then a --worker-timeout of 1 s
 def test_a_scheduler_without_workers_is_refused_after_the_worker_timeout(
     scheduler: tuple[str, subprocess.Popen], tmp_path: Path
 ) -> None:
-    proc = cli("sweep", str(_spec(tmp_path)), "--out", "out", "--scheduler", scheduler[0], "--worker-timeout", "1",
-               cwd=tmp_path, timeout=120)  # fmt: skip
+    proc = run_in_process("sweep", str(_spec(tmp_path)), "--out", "out", "--scheduler", scheduler[0],
+                          "--worker-timeout", "1", cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 2
     (line,) = assert_stderr_lines(proc)
     assert "no live worker for 1 s" in line and "--worker-timeout" in line

@@ -344,6 +344,7 @@ def test_a_sweep_refused_for_its_folder_makes_nothing_in_it(work: Path) -> None:
     assert snapshot(work) == before
 
 
+@pytest.mark.timeout(30, method="signal")  # ~0.2 s; listing and checking every run would take many minutes
 def test_a_million_run_grid_is_sized_from_its_axes_not_by_listing_its_runs(monkeypatch: pytest.MonkeyPatch) -> None:
     values = ", ".join(f"{i * 1e-4:g}" for i in range(100))
     axes = "".join(f"{name} = [{values}]\n" for name in ("noise_q", "noise_qd", "model_error"))
@@ -359,6 +360,36 @@ def test_a_million_run_grid_is_sized_from_its_axes_not_by_listing_its_runs(monke
             sweep.parse(text + "payload = [0.0, 1.0]\n")
     assert spec.total == 1_000_000
     assert len(sweep.checked_run_ids(spec)) == 1 + 3 * 99  # every value of each axis, not every run
+
+
+@pytest.mark.timeout(30, method="signal")  # ~0.2 s each; checking the runs one by one would take many minutes
+@pytest.mark.parametrize(
+    ("axis", "bad", "good", "needle"),
+    [("payload", "-1.0", "0.99", "payload [kg] must be ≥ 0"), ("delay", "500", "99", "delay must be below")],
+    ids=["payload", "delay"],
+)
+@pytest.mark.parametrize("where", ["last axis", "first axis"])
+def test_a_million_run_grid_with_a_bad_last_value_is_refused_through_the_cli_without_listing_its_runs(
+    axis: str, bad: str, good: str, needle: str, where: str, work: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    noise = ", ".join(f"{i * 1e-4:g}" for i in range(100))
+    noise_axes = f"noise_q = [{noise}]\nnoise_qd = [{noise}]\n"
+    values = f"{axis} = [{', '.join(str(i) for i in range(99))}, {{}}]\n"  # 100 values, the last one {}
+    # The last axis varies fastest: its last value first comes in run 99; the first axis's in run 990,000.
+    axes = noise_axes + values if where == "last axis" else values + noise_axes
+    first = "run 99 (noise_q = 0.0, noise_qd = 0.0, " + f"{axis} = {bad})" if where == "last axis" else (
+        f"run 990000 ({axis} = {bad}, noise_q = 0.0, noise_qd = 0.0)")  # fmt: skip
+    text = "[fixed]\nduration = 0.5\n[axes]\n" + axes
+    assert sweep.parse(text.format(good)).total == 1_000_000
+    (work / "million.toml").write_text(text.format(bad))
+
+    def listed(self: object) -> list[int]:
+        raise AssertionError("the sweep listed every run id")
+
+    monkeypatch.setattr(sweep.SweepSpec, "run_ids", listed)
+    before = snapshot(work)
+    refused(run("sweep", "million.toml", "--out", "m", "--workers", "1", cwd=work), first, needle)
+    assert snapshot(work) == before
 
 
 def test_a_refused_engine_makes_nothing(work: Path) -> None:
