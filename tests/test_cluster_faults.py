@@ -166,6 +166,7 @@ def test_a_lost_worker_or_scheduler_stops_the_sweep_in_one_line_and_resume_goes_
         proc = subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 env=dict(os.environ, PYTHONWARNINGS="error"))  # fmt: skip
         _wait_for_parts(tmp_path / "out" / "parts", proc)
+        assert spec.read_bytes() == SPEC.encode()
         if fault == "worker":
             worker.kill()
         else:
@@ -184,6 +185,59 @@ def test_a_lost_worker_or_scheduler_stops_the_sweep_in_one_line_and_resume_goes_
     assert done.returncode == 3, done.stderr  # the AMFC diverges with a delay: reports written, exit 3
     assert f"({32 - 8 * len(kept)} run now" in done.stdout  # one worker: chunks of 8 runs
     assert (tmp_path / "out" / "runs.csv").read_bytes() == whole_sweep
+    assert spec.read_bytes() == SPEC.encode()  # the spec, read by three commands, is byte-identical
+    assert (tmp_path / "out" / "spec.toml").read_bytes() == SPEC.encode()
+
+
+RETRY_SPEC = SPEC.replace("duration = 30.0", "duration = 2.0").replace("[0, 1, 2, 3]", "[0, 1]")  # 16 short runs
+
+
+@pytest.mark.timeout(120, method="signal")  # ~5 s: a scheduler, two workers, a sweep on them, the same in-process
+def test_one_worker_lost_while_another_lives_is_retried_and_the_sweep_is_complete(
+    scheduler: tuple[str, subprocess.Popen], tmp_path: Path
+) -> None:
+    import threading
+
+    from dask.distributed import Client
+
+    address, _ = scheduler
+    spec = tmp_path / "retry.toml"
+    spec.write_text(RETRY_SPEC)
+    workers = [_worker(address), _worker(address)]
+    client = Client(address, timeout="30s", set_as_default=False)
+    killed: list[subprocess.Popen] = []
+    stop = threading.Event()
+
+    def kill_the_first_busy_worker() -> None:  # mid-batch: a worker seen holding a chunk
+        while not stop.is_set() and not killed:
+            busy = [addr for addr, keys in client.processing().items() if keys]
+            if busy:
+                worker = next(w for w in workers if pids.get(w.pid) == busy[0])
+                worker.kill()
+                killed.append(worker)
+            time.sleep(0.005)
+
+    try:
+        client.wait_for_workers(2, timeout=60)
+        pids = {pid: addr for addr, pid in client.run(os.getpid).items()}
+        assert sorted(pids) == sorted(w.pid for w in workers)
+        killer = threading.Thread(target=kill_the_first_busy_worker, daemon=True)
+        killer.start()
+        swept = run_in_process("sweep", str(spec), "--out", "out", "--scheduler", address, "--quiet", cwd=tmp_path)
+        stop.set()
+        killer.join(timeout=30)
+    finally:
+        stop.set()
+        client.close()
+        for worker in workers:
+            worker.kill()
+            worker.wait(timeout=30)
+    assert killed, "no worker was seen holding a chunk"
+    whole = run_in_process("sweep", str(spec), "--out", "whole", "--workers", "1", "--quiet", cwd=tmp_path)
+    assert swept.returncode == whole.returncode, swept.stderr
+    assert swept.stderr == whole.stderr.replace("whole/", "out/")  # no line about the lost worker
+    assert "on the cluster at" in swept.stdout and "16 runs (16 run now" in swept.stdout
+    assert (tmp_path / "out" / "runs.csv").read_bytes() == (tmp_path / "whole" / "runs.csv").read_bytes()
 
 
 def _children(pid: int) -> set[int]:
