@@ -106,10 +106,13 @@ def test_a_bad_sweep_value_is_refused_in_one_line_naming_the_key(name: str) -> N
         assert needle in message, (needle, message)
 
 
-def test_through_the_cli_the_spec_is_refused_before_anything_is_made(tmp_path: Path) -> None:
-    (tmp_path / "bad.toml").write_text(MC + "payload = {uniform = [0.0, inf]}\n")
+@pytest.mark.parametrize("name", ["uniform to inf", "loguniform to inf", "huge delay", "huge encoder"])
+def test_through_the_cli_the_spec_is_refused_before_anything_is_made(name: str, tmp_path: Path) -> None:
+    text, needles = REFUSED_SPECS[name]
+    (tmp_path / "bad.toml").write_text(text + "\n")
     before = snapshot(tmp_path)
-    refused(run("sweep", "bad.toml", "--out", "out", "--workers", "1", cwd=tmp_path), "axes.payload.uniform")
+    line = refused(run("sweep", "bad.toml", "--out", "out", "--workers", "1", cwd=tmp_path), *needles)
+    assert len(line) < 300
     assert snapshot(tmp_path) == before
 
 

@@ -132,7 +132,9 @@ def test_a_grid_whose_axes_all_have_one_value_draws_its_figure_and_resumes(spec:
     (tmp_path / "one.toml").write_text(spec)
     first = run("sweep", "one.toml", "--out", "s", "--workers", "1", "--quiet", cwd=tmp_path)
     assert first.returncode == 0, first.stderr
+    assert first.stderr == ""  # --quiet: no progress, and no warning or log line from the one-value figure
     assert (tmp_path / "s" / "summary.png").stat().st_size > 0
     again = run("sweep", "one.toml", "--out", "s", "--workers", "1", "--resume", "--quiet", cwd=tmp_path)
     assert again.returncode == 0, again.stderr
+    assert again.stderr == ""
     assert "1 runs (0 run now" in again.stdout
