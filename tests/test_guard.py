@@ -1,5 +1,6 @@
 """One output guard for every command: no output replaces an input, a spec is copied byte for byte,
-a write-protected file is refused, a trailing ``/`` is a folder, and a refusal makes nothing.
+a write-protected file is refused, a trailing ``/`` is a folder (refused as a file, output or input),
+an empty path is refused, and a refusal makes nothing.
 
 Each case runs ``amfc-pin`` in this process (:mod:`inprocess`) and checks the exit code, the one
 stderr line, and that every file that existed before is byte-identical afterwards.
@@ -178,6 +179,7 @@ def test_a_write_protected_sweep_output_is_refused_before_anything_is_made(work:
         (["payload-estimate", "--duration", "0.05", "--csv", "pe/"], ["--csv 'pe/'", "names a folder"]),
         (["payload-estimate", "--duration", "0.05", "--out", "new/"], ["--out 'new/'", "names a folder"]),
         (["simulate", "--duration", "0.01", "--plot", "new/"], ["--plot 'new/'", "names a folder"]),
+        (["simulate", "--duration", "0.01", "--csv", "pe/"], ["--csv 'pe/'", "names a folder"]),
         (["opcount", "--robots", "puma600", "--plot", "pe/"], ["--plot 'pe/'", "names a folder"]),
         (["opcount", "--robots", "puma600", "--out", "new/"], ["--out 'new/'", "names a folder"]),
         (["bench", "--out", "new/"], ["--out 'new/'", "names a folder"]),
@@ -219,6 +221,8 @@ def test_a_trailing_slash_on_a_folder_option_passes_the_path_check(
         raise AmfcPinError("stopped after the path check")
 
     monkeypatch.setattr(importlib.import_module(module), "prepare_outputs", check_only)
+    if command == "tune":  # its plan (the training scenarios' feasibility, ~2 s) is not what is checked here
+        monkeypatch.setattr(importlib.import_module("amfc_pin.study.tune"), "plan", lambda *args, **kwargs: None)
     before = snapshot(work)
     refused(run(*args, "--workers", "1", "--quiet", cwd=work), "stopped after the path check")
     assert checked == [Path("new", name) for name in names]  # files in the folder new, none named 'new/'
@@ -295,6 +299,7 @@ EMPTY_INPUTS = [
     (["sweep", "", "--out", "s"], "SPEC.toml is empty"),
     (["report", "", "--out", "page.html"], "DIR is empty"),  # not the current folder, unasked
     (["simulate", "--duration", "0.01", "--robot", ""], "--robot: unknown robot ''"),
+    (["evaluate", "--robots", "", "--out", "e"], "--robots takes a comma-separated list with no empty item"),
 ]
 
 

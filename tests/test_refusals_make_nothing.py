@@ -85,8 +85,11 @@ FOLDER_COMMANDS = {
 
 @pytest.mark.parametrize("command", list(FOLDER_COMMANDS))
 def test_a_scheduler_that_refuses_the_connection_leaves_an_empty_out_folder_empty(
-    command: str, refusing_port: int, tmp_path: Path
+    command: str, refusing_port: int, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    from amfc_pin.study import tune
+
+    monkeypatch.setattr(tune, "plan", lambda *args, **kwargs: None)  # tune's plan (~2 s) makes nothing either way
     (tmp_path / "good.toml").write_text(GOOD_SWEEP, encoding="utf-8")
     (tmp_path / "o").mkdir()
     args = [*FOLDER_COMMANDS[command], "--out", "o", "--scheduler", f"tcp://127.0.0.1:{refusing_port}"]
