@@ -2,7 +2,8 @@
 
 Malformed addresses, a silent port and a scheduler without workers are checked in-process through the
 CLI's entry function; the faults mid-batch run the real console script against a ``dask scheduler``
-(and ``dask worker``) subprocess on port 0. A test of what could hang has a ``timeout`` mark
+(and ``dask worker``) subprocess on port 0, or the sweep in-process on a LocalCluster of two forked
+workers made in the test, one of which is killed. A test of what could hang has a ``timeout`` mark
 (pytest-timeout, its SIGALRM method: the test fails and the session goes on; the thread method would
 end the whole session, fixtures' subprocesses left running).
 """
@@ -192,48 +193,53 @@ def test_a_lost_worker_or_scheduler_stops_the_sweep_in_one_line_and_resume_goes_
 RETRY_SPEC = SPEC.replace("duration = 30.0", "duration = 2.0").replace("[0, 1, 2, 3]", "[0, 1]")  # 16 short runs
 
 
-@pytest.mark.timeout(120, method="signal")  # ~5 s: a scheduler, two workers, a sweep on them, the same in-process
-def test_one_worker_lost_while_another_lives_is_retried_and_the_sweep_is_complete(
-    scheduler: tuple[str, subprocess.Popen], tmp_path: Path
-) -> None:
+@pytest.mark.timeout(120, method="signal")  # ~3 s: the sweep in-process, then on a cluster of two forked workers
+@pytest.mark.filterwarnings(r"ignore:.*use of fork\(\) may lead to deadlocks:DeprecationWarning")  # Python ≥ 3.12
+def test_one_worker_lost_while_another_lives_is_retried_and_the_sweep_is_complete(tmp_path: Path) -> None:
+    import collections
+    import signal
     import threading
 
-    from dask.distributed import Client
+    import dask
+    from dask.distributed import Client, LocalCluster
 
-    address, _ = scheduler
     spec = tmp_path / "retry.toml"
     spec.write_text(RETRY_SPEC)
-    workers = [_worker(address), _worker(address)]
-    client = Client(address, timeout="30s", set_as_default=False)
-    killed: list[subprocess.Popen] = []
+    whole = run_in_process("sweep", str(spec), "--out", "whole", "--workers", "1", "--quiet", cwd=tmp_path)
+    killed: list[int] = []
     stop = threading.Event()
-
-    def kill_the_first_busy_worker() -> None:  # mid-batch: a worker seen holding a chunk
-        while not stop.is_set() and not killed:
-            busy = [addr for addr, keys in client.processing().items() if keys]
-            if busy:
-                worker = next(w for w in workers if pids.get(w.pid) == busy[0])
-                worker.kill()
-                killed.append(worker)
-            time.sleep(0.005)
-
+    # Workers forked from this process, as amfc-pin's local cluster forks its own: they start with its imports.
+    with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}):
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", scheduler_port=0,
+                               dashboard_address=None, worker_dashboard_address=None)  # fmt: skip
     try:
-        client.wait_for_workers(2, timeout=60)
-        pids = {pid: addr for addr, pid in client.run(os.getpid).items()}
-        assert sorted(pids) == sorted(w.pid for w in workers)
+        client = Client(cluster, set_as_default=False)
+        pids = client.run(os.getpid)  # worker address -> its process id
+        assert len(pids) == 2
+
+        def kill_the_first_busy_worker() -> None:  # mid-batch: a worker the scheduler has given a chunk
+            while not stop.is_set():
+                busy = [address for address, keys in client.processing().items() if keys and address in pids]
+                if busy:
+                    os.kill(pids[busy[0]], signal.SIGKILL)
+                    killed.append(pids[busy[0]])
+                    return
+                time.sleep(0.002)
+
         killer = threading.Thread(target=kill_the_first_busy_worker, daemon=True)
         killer.start()
-        swept = run_in_process("sweep", str(spec), "--out", "out", "--scheduler", address, "--quiet", cwd=tmp_path)
+        swept = run_in_process("sweep", str(spec), "--out", "out", "--scheduler", cluster.scheduler_address,
+                               "--quiet", cwd=tmp_path)  # fmt: skip
         stop.set()
         killer.join(timeout=30)
+        client.close()
+        starts = collections.Counter(key for key, _, finish, *_ in cluster.scheduler.transition_log
+                                     if finish == "processing")  # fmt: skip
     finally:
         stop.set()
-        client.close()
-        for worker in workers:
-            worker.kill()
-            worker.wait(timeout=30)
+        cluster.close()
     assert killed, "no worker was seen holding a chunk"
-    whole = run_in_process("sweep", str(spec), "--out", "whole", "--workers", "1", "--quiet", cwd=tmp_path)
+    assert any(count > 1 for count in starts.values()), starts  # the killed worker's chunk was given out again
     assert swept.returncode == whole.returncode, swept.stderr
     assert swept.stderr == whole.stderr.replace("whole/", "out/")  # no line about the lost worker
     assert "on the cluster at" in swept.stdout and "16 runs (16 run now" in swept.stdout
