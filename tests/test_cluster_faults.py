@@ -1,8 +1,11 @@
 """A sick cluster fails in bounded time with one line; no worker outlives its parent; no fixed port.
 
-Malformed addresses and a silent port are checked in-process through the CLI's entry function; the
-cluster faults run the real console script against a ``dask scheduler`` (and ``dask worker``)
-subprocess on port 0.
+Malformed addresses, a silent port and a scheduler without workers are checked in-process through the
+CLI's entry function; the faults mid-batch run the real console script against a ``dask scheduler``
+(and ``dask worker``) subprocess on port 0, or the sweep in-process on a LocalCluster of two forked
+workers made in the test, one of which is killed. A test of what could hang has a ``timeout`` mark
+(pytest-timeout, its SIGALRM method: the test fails and the session goes on; the thread method would
+end the whole session, fixtures' subprocesses left running).
 """
 
 from __future__ import annotations
@@ -80,6 +83,7 @@ def test_every_batch_command_takes_the_same_cluster_flags(command: str, capsys: 
     assert not out.exists()
 
 
+@pytest.mark.timeout(30, method="signal")  # ~1 s: the handshake timeout is set to 1 s
 def test_a_port_that_accepts_but_never_answers_is_refused_within_the_handshake_timeout(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -120,11 +124,12 @@ def _worker(address: str) -> subprocess.Popen:
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
 
 
+@pytest.mark.timeout(60, method="signal")  # ~3 s: the scheduler's start, then a --worker-timeout of 1 s
 def test_a_scheduler_without_workers_is_refused_after_the_worker_timeout(
     scheduler: tuple[str, subprocess.Popen], tmp_path: Path
 ) -> None:
-    proc = cli("sweep", str(_spec(tmp_path)), "--out", "out", "--scheduler", scheduler[0], "--worker-timeout", "1",
-               cwd=tmp_path, timeout=120)  # fmt: skip
+    proc = run_in_process("sweep", str(_spec(tmp_path)), "--out", "out", "--scheduler", scheduler[0],
+                          "--worker-timeout", "1", cwd=tmp_path)  # fmt: skip
     assert proc.returncode == 2
     (line,) = assert_stderr_lines(proc)
     assert "no live worker for 1 s" in line and "--worker-timeout" in line
@@ -162,6 +167,7 @@ def test_a_lost_worker_or_scheduler_stops_the_sweep_in_one_line_and_resume_goes_
         proc = subprocess.Popen(command, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 env=dict(os.environ, PYTHONWARNINGS="error"))  # fmt: skip
         _wait_for_parts(tmp_path / "out" / "parts", proc)
+        assert spec.read_bytes() == SPEC.encode()
         if fault == "worker":
             worker.kill()
         else:
@@ -180,6 +186,64 @@ def test_a_lost_worker_or_scheduler_stops_the_sweep_in_one_line_and_resume_goes_
     assert done.returncode == 3, done.stderr  # the AMFC diverges with a delay: reports written, exit 3
     assert f"({32 - 8 * len(kept)} run now" in done.stdout  # one worker: chunks of 8 runs
     assert (tmp_path / "out" / "runs.csv").read_bytes() == whole_sweep
+    assert spec.read_bytes() == SPEC.encode()  # the spec, read by three commands, is byte-identical
+    assert (tmp_path / "out" / "spec.toml").read_bytes() == SPEC.encode()
+
+
+RETRY_SPEC = SPEC.replace("duration = 30.0", "duration = 2.0").replace("[0, 1, 2, 3]", "[0, 1]")  # 16 short runs
+
+
+@pytest.mark.timeout(120, method="signal")  # ~3 s: the sweep in-process, then on a cluster of two forked workers
+@pytest.mark.filterwarnings(r"ignore:.*use of fork\(\) may lead to deadlocks:DeprecationWarning")  # Python ≥ 3.12
+def test_one_worker_lost_while_another_lives_is_retried_and_the_sweep_is_complete(tmp_path: Path) -> None:
+    import collections
+    import signal
+    import threading
+
+    import dask
+    from dask.distributed import Client, LocalCluster
+
+    spec = tmp_path / "retry.toml"
+    spec.write_text(RETRY_SPEC)
+    whole = run_in_process("sweep", str(spec), "--out", "whole", "--workers", "1", "--quiet", cwd=tmp_path)
+    killed: list[int] = []
+    stop = threading.Event()
+    # Workers forked from this process, as amfc-pin's local cluster forks its own: they start with its imports.
+    with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}):
+        cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", scheduler_port=0,
+                               dashboard_address=None, worker_dashboard_address=None)  # fmt: skip
+    try:
+        client = Client(cluster, set_as_default=False)
+        pids = client.run(os.getpid)  # worker address -> its process id
+        assert len(pids) == 2
+
+        def kill_the_first_busy_worker() -> None:  # mid-batch: a worker the scheduler has given a chunk
+            while not stop.is_set():
+                busy = [address for address, keys in client.processing().items() if keys and address in pids]
+                if busy:
+                    os.kill(pids[busy[0]], signal.SIGKILL)
+                    killed.append(pids[busy[0]])
+                    return
+                time.sleep(0.002)
+
+        killer = threading.Thread(target=kill_the_first_busy_worker, daemon=True)
+        killer.start()
+        swept = run_in_process("sweep", str(spec), "--out", "out", "--scheduler", cluster.scheduler_address,
+                               "--quiet", cwd=tmp_path)  # fmt: skip
+        stop.set()
+        killer.join(timeout=30)
+        client.close()
+        starts = collections.Counter(key for key, _, finish, *_ in cluster.scheduler.transition_log
+                                     if finish == "processing")  # fmt: skip
+    finally:
+        stop.set()
+        cluster.close()
+    assert killed, "no worker was seen holding a chunk"
+    assert any(count > 1 for count in starts.values()), starts  # the killed worker's chunk was given out again
+    assert swept.returncode == whole.returncode, swept.stderr
+    assert swept.stderr == whole.stderr.replace("whole/", "out/")  # no line about the lost worker
+    assert "on the cluster at" in swept.stdout and "16 runs (16 run now" in swept.stdout
+    assert (tmp_path / "out" / "runs.csv").read_bytes() == (tmp_path / "whole" / "runs.csv").read_bytes()
 
 
 def _children(pid: int) -> set[int]:

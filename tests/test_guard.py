@@ -1,5 +1,6 @@
 """One output guard for every command: no output replaces an input, a spec is copied byte for byte,
-a write-protected file is refused, a trailing ``/`` is a folder, and a refusal makes nothing.
+a write-protected file is refused, a trailing ``/`` is a folder (refused as a file, output or input),
+an empty path is refused, and a refusal makes nothing.
 
 Each case runs ``amfc-pin`` in this process (:mod:`inprocess`) and checks the exit code, the one
 stderr line, and that every file that existed before is byte-identical afterwards.
@@ -8,6 +9,10 @@ stderr line, and that every file that existed before is byte-identical afterward
 from __future__ import annotations
 
 import os
+import pwd
+import subprocess
+import sys
+import sysconfig
 from pathlib import Path
 
 import pytest
@@ -33,7 +38,7 @@ CRLF = TINY.replace("\n", "\r\n").encode("utf-8")
 
 @pytest.fixture
 def work(tmp_path: Path) -> Path:
-    """A folder with a user's files: a URDF, a CRLF sweep spec, an output folder holding copies of them."""
+    """A folder with a user's files: a URDF, a CRLF sweep spec, an output folder holding copies of them, a report."""
     urdf = puma600_urdf_path().read_bytes()
     (tmp_path / "r3.urdf").write_bytes(urdf)
     (tmp_path / "spec.toml").write_bytes(CRLF)
@@ -42,6 +47,8 @@ def work(tmp_path: Path) -> Path:
     (tmp_path / "o" / "robots.csv").write_bytes(urdf)
     (tmp_path / "o" / "runs.csv").write_bytes(CRLF)  # a spec under an output's name
     (tmp_path / "here").symlink_to(".")
+    (tmp_path / "res").mkdir()
+    (tmp_path / "res" / "summary.csv").write_text("a,b\n1,2\n")  # a table for report to report
     return tmp_path
 
 
@@ -104,13 +111,14 @@ def test_a_crlf_spec_is_copied_byte_for_byte(work: Path) -> None:
 def test_a_spec_that_is_the_outputs_spec_toml_is_left_as_it_is(spec: str, out: str, work: Path) -> None:
     (work / "o2").mkdir()
     (work / "o2" / "spec.toml").write_bytes(CRLF)
-    os.chmod(work / "o2" / "spec.toml", 0o640)
+    os.chmod(work / spec, 0o640)  # not the mode a new file gets: a replaced spec would show
     inode = os.stat(work / spec).st_ino
     before = snapshot(work)
     result = run("sweep", spec, "--out", out, "--workers", "1", "--quiet", cwd=work)
     assert result.returncode == 0, result.stderr
     assert (work / spec).read_bytes() == CRLF
     assert os.stat(work / spec).st_ino == inode  # not replaced through a rename either
+    assert os.stat(work / spec).st_mode & 0o7777 == 0o640  # nor its mode changed
     assert_kept(before, work)
     assert (work / out / "runs.csv").is_file()
 
@@ -171,15 +179,93 @@ def test_a_write_protected_sweep_output_is_refused_before_anything_is_made(work:
         (["payload-estimate", "--duration", "0.05", "--csv", "pe/"], ["--csv 'pe/'", "names a folder"]),
         (["payload-estimate", "--duration", "0.05", "--out", "new/"], ["--out 'new/'", "names a folder"]),
         (["simulate", "--duration", "0.01", "--plot", "new/"], ["--plot 'new/'", "names a folder"]),
+        (["simulate", "--duration", "0.01", "--csv", "pe/"], ["--csv 'pe/'", "names a folder"]),
         (["opcount", "--robots", "puma600", "--plot", "pe/"], ["--plot 'pe/'", "names a folder"]),
+        (["opcount", "--robots", "puma600", "--out", "new/"], ["--out 'new/'", "names a folder"]),
+        (["bench", "--out", "new/"], ["--out 'new/'", "names a folder"]),
+        (["report", "res", "--out", "new/"], ["--out 'new/'", "names a folder"]),
+        (["compare", "--duration", "0.01", "--controllers", "amfc", "--out", "pe/"], ["--out 'pe/'", "names a folder"]),
     ],
-    ids=lambda v: " ".join(v) if isinstance(v, list) and v and v[0].startswith(("p", "s", "o")) else None,
+    ids=lambda v: " ".join(v) if isinstance(v, list) and v and not v[0].startswith("-") else None,
 )
 def test_a_trailing_slash_names_a_folder_in_every_file_option(args: list[str], needles: list[str], work: Path) -> None:
     (work / "pe").mkdir()
     before = snapshot(work)
     refused(run(*args, cwd=work), *needles)
     assert snapshot(work) == before  # no file named pe or new, no folder new/
+
+
+FOLDER_OPTIONS = {
+    "tune": (["tune", "--controller", "amfc", "--budget", "10", "--out", "new/"], "amfc_pin.cli.main",
+             ["tune.csv", "pareto.png", "tuned.json", "validation.csv"]),
+    "evaluate": (["evaluate", "--controllers", "amfc", "--out", "new/"], "amfc_pin.cli.main",
+                 ["evaluation.csv", "evaluation.png", "summary.csv", "paired.csv"]),
+    "reproduce": (["reproduce", "--duration", "0.01", "--out", "new/"], "amfc_pin.cli.reproduce",
+                  ["tracking.csv", "table2.csv", "table3.csv", "table4.csv", "fig2.png", "fig3.png"]),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("command", list(FOLDER_OPTIONS))
+def test_a_trailing_slash_on_a_folder_option_passes_the_path_check(
+    command: str, work: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import importlib
+
+    from amfc_pin.report import files
+
+    args, module, names = FOLDER_OPTIONS[command]
+    checked: list[Path | None] = []
+
+    def check_only(outputs: list, inputs: list = (), create: bool = True) -> list:  # type: ignore[assignment]
+        checked.extend(files.prepare_outputs(outputs, inputs, create=False))  # every check, nothing made
+        raise AmfcPinError("stopped after the path check")
+
+    monkeypatch.setattr(importlib.import_module(module), "prepare_outputs", check_only)
+    if command == "tune":  # its plan (the training scenarios' feasibility, ~2 s) is not what is checked here
+        monkeypatch.setattr(importlib.import_module("amfc_pin.study.tune"), "plan", lambda *args, **kwargs: None)
+    before = snapshot(work)
+    refused(run(*args, "--workers", "1", "--quiet", cwd=work), "stopped after the path check")
+    assert checked == [Path("new", name) for name in names]  # files in the folder new, none named 'new/'
+    assert snapshot(work) == before
+
+
+def test_a_sweep_into_a_folder_given_with_a_trailing_slash_writes_into_it(work: Path) -> None:
+    result = run("sweep", "spec.toml", "--out", "new/", "--workers", "1", "--quiet", cwd=work)
+    assert result.returncode == 0, result.stderr
+    assert result.stderr == ""
+    assert (work / "new" / "runs.csv").is_file() and (work / "new" / "spec.toml").read_bytes() == CRLF
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [
+        (["simulate", "--duration", "0.01", "--urdf", "r3.urdf/"], ["--urdf 'r3.urdf/'", "names a folder"]),
+        (["simulate", "--duration", "0.01", "--robot", "r3.urdf/"], ["--robot 'r3.urdf/'", "names a folder"]),
+        (["tune", "--controller", "amfc", "--budget", "10", "--robot", "r3.urdf/", "--out", "t"], ["--robot 'r3"]),
+        (["evaluate", "--controllers", "amfc", "--robots", "r3.urdf/", "--out", "e"], ["--robots 'r3.urdf/'"]),
+        (["simulate", "--duration", "0.01", "--trajectory", "o/runs.csv/"], ["--trajectory 'o/runs.csv/'"]),
+        (["compare", "--duration", "0.01", "--controllers", "amfc", "--designs", "d.json/"], ["--designs 'd.json/'"]),
+        (["evaluate", "--controllers", "amfc", "--designs", "d.json/", "--out", "e"], ["--designs 'd.json/'"]),
+        (["sweep", "spec.toml", "--designs", "d.json/", "--out", "s"], ["--designs 'd.json/'"]),
+        (["sweep", "spec.toml/", "--out", "s"], ["SPEC.toml 'spec.toml/'", "names a folder"]),
+        (["sweep", "robustness/", "--out", "s"], ["SPEC.toml 'robustness/'", "names a folder"]),
+    ],
+    ids=lambda v: " ".join(v) if isinstance(v, list) and v and v[0][0].isalpha() else None,
+)
+def test_an_input_given_with_a_trailing_slash_is_refused(
+    args: list[str], needles: list[str], work: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # pathlib reads 'r3.urdf/' as 'r3.urdf': without the check the file would be read as if the '/' were not there
+    from amfc_pin.study.executor import Executor
+
+    def ran(*args: object, **kwargs: object) -> list:
+        raise AssertionError("the command ran its runs: the input was accepted")
+
+    monkeypatch.setattr(Executor, "map", ran)  # a regression fails at once instead of running a whole study
+    (work / "d.json").write_text('{"designs": {}}\n')
+    before = snapshot(work)
+    refused(run(*args, cwd=work), *needles)
+    assert snapshot(work) == before
 
 
 EMPTY = [
@@ -191,13 +277,36 @@ EMPTY = [
     ["tune", "--controller", "amfc", "--budget", "10", "--out", ""],
     ["evaluate", "--controllers", "amfc", "--out", ""],
     ["sweep", "spec.toml", "--out", ""],
+    ["simulate", "--duration", "0.01", "--plot", ""],
+    ["payload-estimate", "--duration", "0.05", "--csv", ""],
+    ["opcount", "--robots", "puma600", "--plot", ""],
+    ["bench", "--out", ""],
+    ["report", "res", "--out", ""],
 ]
 
 
-@pytest.mark.parametrize("args", EMPTY, ids=[a[0] for a in EMPTY])
+@pytest.mark.parametrize("args", EMPTY, ids=[f"{a[0]} {a[-2]}" for a in EMPTY])
 def test_an_empty_output_path_is_refused(args: list[str], work: Path) -> None:
     before = snapshot(work)
-    refused(run(*args, cwd=work), "is empty")
+    refused(run(*args, cwd=work), f"{args[-2]} is empty")
+    assert snapshot(work) == before
+
+
+EMPTY_INPUTS = [
+    (["simulate", "--duration", "0.01", "--urdf", ""], "--urdf is empty; give a URDF file"),
+    (["simulate", "--duration", "0.01", "--trajectory", ""], "--trajectory is empty; give a CSV file"),
+    (["compare", "--duration", "0.01", "--controllers", "amfc", "--designs", ""], "--designs is empty"),
+    (["sweep", "", "--out", "s"], "SPEC.toml is empty"),
+    (["report", "", "--out", "page.html"], "DIR is empty"),  # not the current folder, unasked
+    (["simulate", "--duration", "0.01", "--robot", ""], "--robot: unknown robot ''"),
+    (["evaluate", "--robots", "", "--out", "e"], "--robots takes a comma-separated list with no empty item"),
+]
+
+
+@pytest.mark.parametrize(("args", "needle"), EMPTY_INPUTS, ids=[n.split(" is")[0] for _, n in EMPTY_INPUTS])
+def test_an_empty_input_path_is_refused(args: list[str], needle: str, work: Path) -> None:
+    before = snapshot(work)
+    refused(run(*args, cwd=work), needle)
     assert snapshot(work) == before
 
 
@@ -240,6 +349,7 @@ def test_a_sweep_refused_for_its_folder_makes_nothing_in_it(work: Path) -> None:
     assert snapshot(work) == before
 
 
+@pytest.mark.timeout(30, method="signal")  # ~0.2 s; listing and checking every run would take many minutes
 def test_a_million_run_grid_is_sized_from_its_axes_not_by_listing_its_runs(monkeypatch: pytest.MonkeyPatch) -> None:
     values = ", ".join(f"{i * 1e-4:g}" for i in range(100))
     axes = "".join(f"{name} = [{values}]\n" for name in ("noise_q", "noise_qd", "model_error"))
@@ -255,6 +365,36 @@ def test_a_million_run_grid_is_sized_from_its_axes_not_by_listing_its_runs(monke
             sweep.parse(text + "payload = [0.0, 1.0]\n")
     assert spec.total == 1_000_000
     assert len(sweep.checked_run_ids(spec)) == 1 + 3 * 99  # every value of each axis, not every run
+
+
+@pytest.mark.timeout(30, method="signal")  # ~0.2 s each; checking the runs one by one would take many minutes
+@pytest.mark.parametrize(
+    ("axis", "bad", "good", "needle"),
+    [("payload", "-1.0", "0.99", "payload [kg] must be ≥ 0"), ("delay", "500", "99", "delay must be below")],
+    ids=["payload", "delay"],
+)
+@pytest.mark.parametrize("where", ["last axis", "first axis"])
+def test_a_million_run_grid_with_a_bad_last_value_is_refused_through_the_cli_without_listing_its_runs(
+    axis: str, bad: str, good: str, needle: str, where: str, work: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    noise = ", ".join(f"{i * 1e-4:g}" for i in range(100))
+    noise_axes = f"noise_q = [{noise}]\nnoise_qd = [{noise}]\n"
+    values = f"{axis} = [{', '.join(str(i) for i in range(99))}, {{}}]\n"  # 100 values, the last one {}
+    # The last axis varies fastest: its last value first comes in run 99; the first axis's in run 990,000.
+    axes = noise_axes + values if where == "last axis" else values + noise_axes
+    first = "run 99 (noise_q = 0.0, noise_qd = 0.0, " + f"{axis} = {bad})" if where == "last axis" else (
+        f"run 990000 ({axis} = {bad}, noise_q = 0.0, noise_qd = 0.0)")  # fmt: skip
+    text = "[fixed]\nduration = 0.5\n[axes]\n" + axes
+    assert sweep.parse(text.format(good)).total == 1_000_000
+    (work / "million.toml").write_text(text.format(bad))
+
+    def listed(self: object) -> list[int]:
+        raise AssertionError("the sweep listed every run id")
+
+    monkeypatch.setattr(sweep.SweepSpec, "run_ids", listed)
+    before = snapshot(work)
+    refused(run("sweep", "million.toml", "--out", "m", "--workers", "1", cwd=work), first, needle)
+    assert snapshot(work) == before
 
 
 def test_a_refused_engine_makes_nothing(work: Path) -> None:
@@ -277,44 +417,78 @@ def test_a_refused_engine_makes_nothing(work: Path) -> None:
         registry._REGISTRY.update(saved)
 
 
-@pytest.mark.skipif(os.geteuid() != 0, reason="needs root, to make a root-owned file and run as nobody")
-def test_as_another_user_a_root_owned_read_only_file_is_refused_not_replaced() -> None:
-    import pwd
-    import subprocess
-    import sys
-    import tempfile
+def _as_nobody(command: list[str], cwd: Path, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    nobody = pwd.getpwnam("nobody")
 
+    def demote() -> None:
+        os.setgroups([])  # not root's supplementary groups either
+        os.setgid(nobody.pw_gid)
+        os.setuid(nobody.pw_uid)
+
+    return subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=120, env=env, preexec_fn=demote)
+
+
+# This environment's packages run by another interpreter of the same Python: without ``site`` (-S), so
+# that none of the system's own packages come first, then with this environment's site-packages added
+# as a site folder (its .pth files included: an editable install's checkout, Pinocchio's prefix).
+NOBODY_LAUNCH = ("import runpy, site, sys; site.addsitedir(sys.argv.pop(1)); "
+                 "runpy.run_module('amfc_pin', run_name='__main__', alter_sys=True)")  # fmt: skip
+
+
+def _amfc_pin_for_nobody(cwd: Path, env: dict[str, str]) -> list[str] | None:
+    """``amfc-pin`` as nobody can run it, or None.
+
+    The console script next to this interpreter if nobody may run it; else, as ``.ci/run`` falls back
+    to ``/usr/bin/python3`` where the interpreter lives in a folder only root may enter (pyenv's under
+    /root), the system's python3 of the same major.minor version on this environment's packages.
+    """
     from cli_helpers import amfc_pin_executable
 
-    nobody = pwd.getpwnam("nobody")
-    folder = Path(tempfile.mkdtemp(prefix="amfc-pin-guard-"))
-    try:
-        folder.chmod(0o777)  # nobody may write the folder, so the rename would succeed
-        (folder / "base.toml").write_text("root's read-only file\n")
-        (folder / "base.toml").chmod(0o444)
-        before = snapshot(folder)
-
-        def demote() -> None:
-            os.setgid(nobody.pw_gid)
-            os.setuid(nobody.pw_uid)
-
-        env = dict(os.environ, HOME=str(folder / "home"), PYTHONWARNINGS="error")
+    system = Path("/usr/bin/python3")
+    candidates = [amfc_pin_executable()]
+    if system.exists():
+        found = subprocess.run([str(system), "-c", "import sys; print(sys.version_info[:2])"], capture_output=True,
+                               text=True, timeout=60)  # fmt: skip
+        if found.stdout.strip() == str(sys.version_info[:2]):
+            candidates.append([str(system), "-S", "-c", NOBODY_LAUNCH, sysconfig.get_paths()["purelib"]])
+    for command in candidates:
         try:
-            subprocess.run([*amfc_pin_executable(), "--version"], cwd=folder, capture_output=True, timeout=60,
-                           env=env, preexec_fn=demote, check=True)  # fmt: skip
-        except (PermissionError, subprocess.CalledProcessError):
-            pytest.skip("nobody cannot run this interpreter here (it lives in a folder only root may enter)")
-        proc = subprocess.run([*amfc_pin_executable(), "simulate", "--duration", "0.01", "--csv", "base.toml"],
-                              cwd=folder, capture_output=True, text=True, timeout=120, env=env,
-                              preexec_fn=demote)  # fmt: skip
-        assert proc.returncode == 2, (proc.returncode, proc.stderr, sys.executable)
+            if _as_nobody([*command, "--version"], cwd, env).returncode == 0:
+                return command
+        except PermissionError:
+            continue
+    return None
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="needs root, to make a root-owned file and run as nobody")
+def test_as_another_user_a_root_owned_read_only_file_is_refused_not_replaced() -> None:
+    import shutil
+    import tempfile
+
+    folder = Path(tempfile.mkdtemp(prefix="amfc-pin-guard-"))  # outside pytest's 0700 tmp folders
+    try:
+        work, home = folder / "work", folder / "home"
+        for made in (folder, work, home):
+            made.mkdir(exist_ok=True)
+            made.chmod(0o777)  # nobody may write the folder, so the rename would succeed
+        (work / "base.toml").write_text("root's read-only file\n")
+        (work / "base.toml").chmod(0o444)
+        before = snapshot(work)
+        # NUMBA_DISABLE_JIT: nobody cannot write numba's cache, so each start would compile every kernel in
+        # memory (~2-20 s); the refusal comes before any kernel runs (.ci/run runs the compiled read-only case).
+        env = dict(os.environ, HOME=str(home), PYTHONWARNINGS="error", NUMBA_DISABLE_JIT="1")
+        command = _amfc_pin_for_nobody(work, env)
+        if command is None:
+            pytest.skip("nobody can run neither this interpreter (in a folder only root may enter) nor the system's"
+                        f" python3 {sys.version_info[0]}.{sys.version_info[1]} on these packages")  # fmt: skip
+        proc = _as_nobody([*command, "simulate", "--duration", "0.01", "--csv", "base.toml"], work, env)
+        assert proc.returncode == 2, (proc.returncode, proc.stderr, command)
         assert proc.stderr.startswith("amfc-pin: error: --csv 'base.toml' exists and cannot be opened for writing")
         assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-        assert snapshot(folder) == before
-        assert (folder / "base.toml").stat().st_uid == 0
+        assert snapshot(work) == before
+        assert (work / "base.toml").stat().st_uid == 0
+        assert (work / "base.toml").stat().st_mode & 0o7777 == 0o444
     finally:
-        import shutil
-
         shutil.rmtree(folder)
 
 
