@@ -46,14 +46,19 @@ def nominal_torque(spec: RunSpec) -> np.ndarray:
 
 def nominal_peak_torque(spec: RunSpec) -> np.ndarray:
     """max_k |τ_i(t_k)| of :func:`nominal_torque`, per joint [N·m]."""
-    return np.max(np.abs(nominal_torque(spec)), axis=0)
+    return nominal_need(spec)[0]
 
 
 def nominal_saturated_fraction(spec: RunSpec) -> float:
     """Share of samples in which the nominal torque exceeds the run's limit on some joint [-] (0 without one)."""
-    if spec.torque_limit is None:
-        return 0.0
-    return float(np.mean(np.any(np.abs(nominal_torque(spec)) > np.asarray(spec.torque_limit), axis=1)))
+    return nominal_need(spec)[1]
+
+
+def nominal_need(spec: RunSpec) -> tuple[np.ndarray, float]:
+    """:func:`nominal_peak_torque` [N·m] and :func:`nominal_saturated_fraction` [-], from one inverse-dynamics pass."""
+    need = np.abs(nominal_torque(spec))
+    share = 0.0 if spec.torque_limit is None else float(np.mean(np.any(need > np.asarray(spec.torque_limit), axis=1)))
+    return np.max(need, axis=0), share
 
 
 def feasible(peak: np.ndarray, limit: tuple[float, ...] | None) -> bool:

@@ -30,8 +30,7 @@ from .evaluate import DELAYS, SPLIT_SEEDS, Motion, check_split, held_out_payload
 from .executor import Executor
 from .feasibility import (
     FAILURE_ERROR_DEG,
-    nominal_peak_torque,
-    nominal_saturated_fraction,
+    nominal_need,
     run_failed,
     scenario_class,
 )
@@ -127,8 +126,8 @@ def cases(base: RunSpec, split: str) -> list[Case]:
             delay = DELAYS[len(out) % len(DELAYS)]
             case = Case(motion, payload, "feasible", 0.0, delay)
             spec = case.spec(base, base.controller)
-            label = scenario_class(nominal_peak_torque(spec), spec.torque_limit)
-            out.append(Case(motion, payload, label, nominal_saturated_fraction(spec), delay))
+            peak, saturated = nominal_need(spec)
+            out.append(Case(motion, payload, scenario_class(peak, spec.torque_limit), saturated, delay))
     return out
 
 
