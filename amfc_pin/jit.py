@@ -1,7 +1,9 @@
 """Compiled kernels: the one decorator every kernel uses, numba's types for their arrays, their entry points.
 
 :func:`njit` is numba's ``njit(cache=True)``, compiling in memory where no cache can be written; hot
-loops call each kernel's compiled entry point, which skips type resolution. docs/architecture.md.
+loops call each kernel's compiled entry point, which skips type resolution. An entry point is loaded
+at its first use (:func:`lazy_entry_points`), from numba's cache when it holds it, without starting
+numba's compiler. docs/architecture.md.
 """
 
 from __future__ import annotations
@@ -11,6 +13,8 @@ from typing import Any
 
 import numba
 from numba.core.dispatcher import Dispatcher
+
+from . import signals
 
 VEC = numba.float64[::1]  # a C-contiguous float64 vector
 MAT = numba.float64[:, ::1]  # a C-contiguous float64 matrix
@@ -38,12 +42,65 @@ def njit(function: Callable[..., Any] | None = None, **options: Any) -> Any:
     return kernel
 
 
-def entry_point(kernel: Any, *types: numba.types.Type) -> Callable[..., Any]:
-    """Compile the numba ``kernel`` for exactly ``types`` and return that compilation's entry point.
+def _cached_entry_point(kernel: Dispatcher, types: tuple[numba.types.Type, ...]) -> Callable[..., Any] | None:
+    """The entry point of ``kernel`` for ``types`` read from numba's cache, or None where it holds none.
 
-    Under ``NUMBA_DISABLE_JIT=1`` the kernel is a plain function, returned as it is.
+    ``Dispatcher.compile`` first readies numba's whole compiler (its typing and lowering registries,
+    and with them scipy.linalg, which numba's linear algebra imports): ~0.3 s of a run's start, that
+    running cached machine code never needs. This reads the cache as ``compile`` does (the same index,
+    keyed by the source's stamp and the CPU, so a stale entry is never used) after readying only what
+    the code calls into: numba's runtime (``NRT_*``) and its C helpers (``numba_*``, installed with
+    the target context). Any failure, or a numba without these internals, leaves it to ``compile``.
+    """
+    from numba.core.caching import FunctionCache
+
+    cache = getattr(kernel, "_cache", None)
+    if not isinstance(cache, FunctionCache):  # compiled in memory: nothing to read
+        return None
+    try:
+        from numba.core.compiler_lock import global_compiler_lock
+        from numba.core.runtime import nrt
+
+        with global_compiler_lock:
+            context = kernel.targetctx
+            nrt.rtsys.initialize(context)
+            result = cache._load_overload(types, context)
+    except Exception:  # an internal that moved in another numba: its own compile() path instead
+        return None
+    return None if result is None else result.entry_point
+
+
+def entry_point(kernel: Any, *types: numba.types.Type) -> Callable[..., Any]:
+    """The numba ``kernel``'s compiled entry point for exactly ``types``: from the cache, else compiled.
+
+    Signals are deferred while it loads (:func:`amfc_pin.signals.deferred`): numba's and LLVM's state
+    is never left half set up. Under ``NUMBA_DISABLE_JIT=1`` the kernel is a plain function, returned
+    as it is.
     """
     if not isinstance(kernel, Dispatcher):
         return kernel
-    kernel.compile(types)
-    return kernel.overloads[types].entry_point
+    with signals.deferred():
+        found = _cached_entry_point(kernel, types)
+        if found is not None:
+            return found
+        kernel.compile(types)
+        return kernel.overloads[types].entry_point
+
+
+def lazy_entry_points(namespace: dict[str, Any], kernels: dict[str, tuple[Any, ...]]) -> Callable[[str], Any]:
+    """A module ``__getattr__`` giving each name of ``kernels`` its :func:`entry_point`, made at first use.
+
+    Args:
+        namespace: The module's ``globals()``: each entry point is stored there once made, so later
+            lookups find it directly.
+        kernels: Name → (kernel, type, type, …): the kernel and its one signature.
+    """
+
+    def __getattr__(name: str) -> Any:
+        if name not in kernels:
+            raise AttributeError(f"module {namespace['__name__']!r} has no attribute {name!r}")
+        kernel, *types = kernels[name]
+        made = namespace[name] = entry_point(kernel, *types)
+        return made
+
+    return __getattr__

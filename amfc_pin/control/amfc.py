@@ -13,21 +13,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio
-import scipy.linalg
 
 from ..dynamics.chain import P_WIDTH
 from ..errors import AmfcPinError
 from ..paper import Q_POSITION_WEIGHT, Q_VELOCITY_WEIGHT
 from ..validate import choice, finite_number, short
-from . import registry
+from . import kernels, registry
 from .base import measured_state
 from .kernels import (
     ANTI_WINDUP,
     ANTI_WINDUP_FLAG,
-    amfc_conditional_law_call,
     amfc_conditional_step,
     amfc_law,
-    amfc_law_call,
     amfc_step,
     anti_windup_limit,
     full_amfc_conditional_step,
@@ -35,7 +32,6 @@ from .kernels import (
     full_amfc_step,
     full_amfc_work_size,
     reference_update,
-    reference_update_call,
 )
 from .reference import ReferenceTrajectory
 
@@ -246,6 +242,8 @@ def lyapunov_gain(a_m: np.ndarray, b_m: np.ndarray, q: np.ndarray) -> tuple[np.n
     if q.shape != a_m.shape:
         raise AmfcPinError(f"Q must be {a_m.shape[0]}×{a_m.shape[0]}, got shape {q.shape}")
     _require_spd(q, "Q")
+    import scipy.linalg  # here: a run that builds no AMFC never loads it (~0.15 s)
+
     # The residual below is the check; scipy's and numpy's warnings about the same trouble would only
     # add lines to the one-line error.
     with np.errstate(all="ignore"), warnings.catch_warnings():
@@ -427,6 +425,7 @@ class DecoupledAmfc(AmfcBase):
         """The (8, n) constants of :func:`amfc_pin.control.kernels.amfc_law`: h_p, h_v, Ts·F·G, F'·G rows."""
         self._conditional = None if self.torque_limit is None else np.ascontiguousarray(
             np.vstack([self.kernel_constants, self.torque_limit]))  # fmt: skip
+        self._law_call = kernels.amfc_law_call if self._conditional is None else kernels.amfc_conditional_law_call
         self.reset(trajectory.x[:n], trajectory.x[n:])
 
     def _used_inertia(self, d: np.ndarray) -> np.ndarray:
@@ -458,9 +457,9 @@ class DecoupledAmfc(AmfcBase):
     def _law(self, q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray) -> np.ndarray:
         u = np.empty_like(q)
         if self._conditional is not None:
-            amfc_conditional_law_call(q, qd, x, r, self._conditional, self.kernel_state, u)
+            self._law_call(q, qd, x, r, self._conditional, self.kernel_state, u)
         else:
-            amfc_law_call(q, qd, x, r, self.kernel_constants, self.kernel_state, u)
+            self._law_call(q, qd, x, r, self.kernel_constants, self.kernel_state, u)
         return u
 
 
@@ -599,6 +598,7 @@ def _timed(controller: AmfcBase, inputs: registry.StepInputs, model: pinocchio.M
     state0 = ctrl.initial_kernel_state()
     state = state0.copy()
     u = np.zeros(q.shape[0])
+    amfc_law_call = kernels.amfc_law_call
 
     def amfc_step() -> np.ndarray:
         amfc_law_call(q, qd, x, r, c, state, u)
@@ -633,6 +633,7 @@ def _timed_reference(
     x, r, r_next = inputs.x, inputs.r, inputs.r_next
     coefficients = controller.trajectory.model.per_joint_coefficients()
     x_out = np.zeros(2 * inputs.q.shape[0])
+    reference_update_call = kernels.reference_update_call
 
     def reference_step() -> np.ndarray:
         reference_update_call(x, r, r_next, coefficients, x_out)

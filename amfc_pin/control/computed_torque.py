@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio
 
-from . import registry
-from .kernels import computed_torque_step, mass_times_plus, mass_times_plus_call, tracking_acceleration_call
+from . import kernels, registry
+from .kernels import computed_torque_step, mass_times_plus
 from .model_based import ModelBasedTracker, TrackingGains, build, counted_acceleration
 
 
@@ -21,7 +21,7 @@ class ComputedTorqueController(ModelBasedTracker):
         m = pinocchio.crba(self.model, self.data, q)
         b = pinocchio.nonLinearEffects(self.model, self.data, q, qd)
         u = np.empty_like(a)
-        mass_times_plus_call(m, a, b, u)
+        kernels.mass_times_plus_call(m, a, b, u)
         return u
 
 
@@ -41,9 +41,10 @@ def _timed(ctrl: ComputedTorqueController, inputs: registry.StepInputs, model: p
     q, qd, x, r = inputs.q, inputs.qd, inputs.x, inputs.r
     data, c = model.createData(), ctrl.kernel_constants
     a, u = np.zeros(q.shape[0]), np.zeros(q.shape[0])
+    acceleration, mass_times_plus_call = kernels.tracking_acceleration_call, kernels.mass_times_plus_call
 
     def computed_torque_step() -> np.ndarray:
-        tracking_acceleration_call(q, qd, x, r, c, a)
+        acceleration(q, qd, x, r, c, a)
         m = pinocchio.crba(model, data, q)
         b = pinocchio.nonLinearEffects(model, data, q, qd)
         mass_times_plus_call(m, a, b, u)

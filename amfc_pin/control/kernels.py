@@ -6,11 +6,14 @@ Table IV, so kernels write into given arrays and allocate nothing. docs/architec
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..dynamics.chain import V_BIAS, V_ZERO, _crba, _rnea, _rotations, work_views
 from ..errors import AmfcPinError
-from ..jit import MAT, VEC, entry_point, njit
+from ..jit import MAT, VEC, lazy_entry_points, njit
 from ..validate import short
 
 
@@ -589,15 +592,34 @@ def pd_gravity_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray,
     pd_gravity(q, qd, x, c, v[V_BIAS], u)
 
 
-amfc_law_call = entry_point(amfc_law, VEC, VEC, VEC, VEC, MAT, MAT, VEC)
-amfc_conditional_law_call = entry_point(amfc_conditional_law, VEC, VEC, VEC, VEC, MAT, MAT, VEC)
-reference_update_call = entry_point(reference_update, VEC, VEC, VEC, MAT, VEC)
-tracking_acceleration_call = entry_point(tracking_acceleration, VEC, VEC, VEC, VEC, MAT, VEC)
-mass_times_plus_call = entry_point(mass_times_plus, MAT, VEC, VEC, VEC)
-sliding_reference_call = entry_point(sliding_reference, VEC, VEC, VEC, VEC, MAT, MAT)
-sliding_reference_halves_call = entry_point(sliding_reference_halves, VEC, VEC, VEC, VEC, MAT, MAT)
-damped_call = entry_point(damped, VEC, VEC, VEC, VEC)
-damped_difference_call = entry_point(damped_difference, VEC, VEC, VEC, VEC, VEC)
-slotine_li_law_call = entry_point(slotine_li_law, MAT, MAT, VEC, VEC, VEC, VEC, VEC)
-slotine_li_conditional_law_call = entry_point(slotine_li_conditional_law, MAT, MAT, VEC, VEC, VEC, VEC, VEC, VEC, VEC)
-pd_gravity_call = entry_point(pd_gravity, VEC, VEC, VEC, MAT, VEC, VEC)
+# The entry points hot loops call, each made at its first use (amfc_pin.jit.lazy_entry_points): a run loads
+# only the kernels of its controller, and none before it starts.
+ENTRY_POINTS = {
+    "amfc_law_call": (amfc_law, VEC, VEC, VEC, VEC, MAT, MAT, VEC),
+    "amfc_conditional_law_call": (amfc_conditional_law, VEC, VEC, VEC, VEC, MAT, MAT, VEC),
+    "reference_update_call": (reference_update, VEC, VEC, VEC, MAT, VEC),
+    "tracking_acceleration_call": (tracking_acceleration, VEC, VEC, VEC, VEC, MAT, VEC),
+    "mass_times_plus_call": (mass_times_plus, MAT, VEC, VEC, VEC),
+    "sliding_reference_call": (sliding_reference, VEC, VEC, VEC, VEC, MAT, MAT),
+    "sliding_reference_halves_call": (sliding_reference_halves, VEC, VEC, VEC, VEC, MAT, MAT),
+    "damped_call": (damped, VEC, VEC, VEC, VEC),
+    "damped_difference_call": (damped_difference, VEC, VEC, VEC, VEC, VEC),
+    "slotine_li_law_call": (slotine_li_law, MAT, MAT, VEC, VEC, VEC, VEC, VEC),
+    "slotine_li_conditional_law_call": (slotine_li_conditional_law, MAT, MAT, VEC, VEC, VEC, VEC, VEC, VEC, VEC),
+    "pd_gravity_call": (pd_gravity, VEC, VEC, VEC, MAT, VEC, VEC),
+}
+__getattr__ = lazy_entry_points(globals(), ENTRY_POINTS)
+
+if TYPE_CHECKING:  # what __getattr__ gives: each kernel's compiled entry point, called with its one signature
+    amfc_law_call: Callable[..., None]
+    amfc_conditional_law_call: Callable[..., None]
+    reference_update_call: Callable[..., None]
+    tracking_acceleration_call: Callable[..., None]
+    mass_times_plus_call: Callable[..., None]
+    sliding_reference_call: Callable[..., None]
+    sliding_reference_halves_call: Callable[..., None]
+    damped_call: Callable[..., None]
+    damped_difference_call: Callable[..., None]
+    slotine_li_law_call: Callable[..., None]
+    slotine_li_conditional_law_call: Callable[..., None]
+    pd_gravity_call: Callable[..., None]

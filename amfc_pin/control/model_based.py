@@ -12,9 +12,9 @@ import pinocchio
 from ..dynamics.chain import extract, pack, work_size
 from ..errors import AmfcPinError
 from ..validate import short
-from . import registry
+from . import kernels, registry
 from .base import measured_state
-from .kernels import tracking_acceleration, tracking_acceleration_call
+from .kernels import tracking_acceleration
 from .reference import ReferenceTrajectory
 
 Gain = float | tuple[float, ...]  # one value for every joint, or one per joint
@@ -111,6 +111,7 @@ class ModelBasedTracker:
         self.kernel_constants = np.vstack([ref.omega**2, 2 * ref.zeta * ref.omega, self.k_p, self.k_v])
         """The (4, n) constants of :func:`amfc_pin.control.kernels.tracking_acceleration`: ω², 2ζω, K_p, K_v."""
         self._a = np.zeros(n)
+        self._acceleration = kernels.tracking_acceleration_call
         self._log: dict[str, list[np.ndarray]] = {}
 
     def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
@@ -124,7 +125,7 @@ class ModelBasedTracker:
 
     def _desired_acceleration(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         traj = self.trajectory
-        tracking_acceleration_call(q, qd, traj.x, traj.r, self.kernel_constants, self._a)
+        self._acceleration(q, qd, traj.x, traj.r, self.kernel_constants, self._a)
         return self._a
 
     def torque(self, q: np.ndarray, qd: np.ndarray, a: np.ndarray) -> np.ndarray:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio
 
-from . import registry
-from .kernels import newton_euler_step, tracking_acceleration_call
+from . import kernels, registry
+from .kernels import newton_euler_step
 from .model_based import ModelBasedTracker, TrackingGains, build, counted_acceleration
 
 
@@ -33,9 +33,10 @@ def _timed(ctrl: NewtonEulerController, inputs: registry.StepInputs, model: pino
     q, qd, x, r = inputs.q, inputs.qd, inputs.x, inputs.r
     data, c = model.createData(), ctrl.kernel_constants
     a = np.zeros(q.shape[0])
+    acceleration = kernels.tracking_acceleration_call
 
     def newton_euler_step() -> np.ndarray:
-        tracking_acceleration_call(q, qd, x, r, c, a)
+        acceleration(q, qd, x, r, c, a)
         return pinocchio.rnea(model, data, q, qd, a)
 
     return registry.TimedStep(newton_euler_step)

@@ -15,8 +15,8 @@ from ..dynamics.adaptive import A_WIDTH, passivity_torque
 from ..dynamics.chain import extract, pack
 from ..jit import njit
 from ..validate import instance
-from . import registry
-from .kernels import damped, damped_difference_call, sliding_reference, sliding_reference_halves_call
+from . import kernels, registry
+from .kernels import damped, sliding_reference
 from .reference import ReferenceModel, ReferenceTrajectory
 from .regressor import without_gravity
 from .sliding import (
@@ -79,6 +79,8 @@ class PassivityLaw:
         """Rows q̈_r [rad/s²], s [rad/s], v₊, v₋ [rad/s] of the last step."""
         self._zero = np.zeros(n)
         self.u = np.zeros(n)
+        self._signals = kernels.sliding_reference_halves_call
+        self._damped = kernels.damped_difference_call
 
     def reset(self) -> None:
         """Nothing to reset (no state)."""
@@ -86,10 +88,10 @@ class PassivityLaw:
     def torque(self, q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray) -> np.ndarray:
         """U [N·m] (the returned array is reused)."""
         sig = self.signals
-        sliding_reference_halves_call(q, qd, x, r, self.constants, sig)
+        self._signals(q, qd, x, r, self.constants, sig)
         tau_a = pinocchio.rnea(self.model, self.data, q, sig[2], sig[0])
         tau_b = pinocchio.rnea(self.model0, self.data0, q, sig[3], self._zero)
-        damped_difference_call(tau_a, tau_b, sig[1], self.k_d, self.u)
+        self._damped(tau_a, tau_b, sig[1], self.k_d, self.u)
         return self.u
 
     def state_logs(self) -> dict[str, np.ndarray]:

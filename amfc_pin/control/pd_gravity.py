@@ -17,8 +17,8 @@ import pinocchio
 
 from ..dynamics.chain import extract, pack, work_size
 from ..validate import instance
-from . import registry
-from .kernels import pd_gravity, pd_gravity_call, pd_gravity_step
+from . import kernels, registry
+from .kernels import pd_gravity, pd_gravity_step
 from .reference import ReferenceModel, ReferenceTrajectory
 from .sliding import (
     DAMPING,
@@ -81,6 +81,7 @@ class PdGravityLaw:
         )
         """(2, n) constants of :func:`~amfc_pin.control.kernels.pd_gravity`: K_p, K_d."""
         self.u = np.zeros(n)
+        self._law = kernels.pd_gravity_call
 
     def reset(self) -> None:
         """Nothing to reset (no state)."""
@@ -88,7 +89,7 @@ class PdGravityLaw:
     def torque(self, q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray) -> np.ndarray:
         """U [N·m] (the returned array is reused; ``r`` is not used)."""
         g = pinocchio.computeGeneralizedGravity(self.model, self.data, q)
-        pd_gravity_call(q, qd, x, self.constants, g, self.u)
+        self._law(q, qd, x, self.constants, g, self.u)
         return self.u
 
     def state_logs(self) -> dict[str, np.ndarray]:

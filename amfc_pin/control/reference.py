@@ -5,11 +5,10 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-import scipy.linalg
 
 from ..errors import AmfcPinError
 from ..validate import finite_number, integer, short
-from .kernels import reference_update_call
+from . import kernels
 
 MAX_OMEGA_TS = 0.5  # [-] ω·Ts above this samples the model too coarsely to call it continuous (a choice)
 
@@ -48,6 +47,8 @@ class ReferenceModel:
         aug[: 2 * n, : 2 * n] = self.a_m
         aug[: 2 * n, 2 * n : 3 * n] = self.b_m
         aug[2 * n : 3 * n, 3 * n :] = np.eye(n)
+        import scipy.linalg  # here, not at import: only a run that builds a reference model needs it (~0.15 s)
+
         phi = scipy.linalg.expm(aug * self.ts)
         gamma1 = phi[: 2 * n, 2 * n : 3 * n]
         gamma2 = phi[: 2 * n, 3 * n :] / self.ts
@@ -131,7 +132,7 @@ class ReferenceTrajectory:
         shape = np.shape(command(0.0))
         if shape != (model.n,):
             raise AmfcPinError(f"the command gives {shape} values; the reference model has {model.n} joints")
-        self._update = reference_update_call
+        self._update = kernels.reference_update_call
         self._coefficients = model.per_joint_coefficients()
         self.x = np.zeros(2 * model.n)
         self.r = np.zeros(model.n)

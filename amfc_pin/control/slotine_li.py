@@ -16,17 +16,8 @@ from ..dynamics.chain import extract, pack
 from ..errors import AmfcPinError
 from ..jit import njit
 from ..validate import choice, finite_number, float_array, instance
-from . import registry
-from .kernels import (
-    ANTI_WINDUP,
-    ANTI_WINDUP_FLAG,
-    anti_windup_limit,
-    damped,
-    sliding_reference,
-    sliding_reference_halves_call,
-    slotine_li_conditional_law_call,
-    slotine_li_law_call,
-)
+from . import kernels, registry
+from .kernels import ANTI_WINDUP, ANTI_WINDUP_FLAG, anti_windup_limit, damped, sliding_reference
 from .reference import ReferenceModel, ReferenceTrajectory
 from .regressor import dynamic_parameters, without_gravity
 from .sliding import (
@@ -162,6 +153,9 @@ class SlotineLiLaw:
         self._s_used = np.zeros(n)
         self._zero = np.zeros(n)
         self.u = np.zeros(n)
+        self._signals = kernels.sliding_reference_halves_call
+        self._law = (kernels.slotine_li_law_call if self.torque_limit is None
+                     else kernels.slotine_li_conditional_law_call)  # fmt: skip
 
     def reset(self) -> None:
         """θ̂ back to θ̂(0)."""
@@ -170,14 +164,13 @@ class SlotineLiLaw:
     def torque(self, q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray) -> np.ndarray:
         """U [N·m] with the current θ̂, then θ̂ one explicit-Euler step on (the returned array is reused)."""
         sig = self.signals
-        sliding_reference_halves_call(q, qd, x, r, self.constants, sig)
+        self._signals(q, qd, x, r, self.constants, sig)
         y_a = pinocchio.computeJointTorqueRegressor(self.model, self.data, q, sig[2], sig[0])
         y_b = pinocchio.computeJointTorqueRegressor(self.model0, self.data0, q, sig[3], self._zero)
         if self.torque_limit is not None:
-            slotine_li_conditional_law_call(y_a, y_b, sig[1], self.k_d, self.gain, self.theta, self.torque_limit,
-                                            self._s_used, self.u)  # fmt: skip
+            self._law(y_a, y_b, sig[1], self.k_d, self.gain, self.theta, self.torque_limit, self._s_used, self.u)
         else:
-            slotine_li_law_call(y_a, y_b, sig[1], self.k_d, self.gain, self.theta, self.u)
+            self._law(y_a, y_b, sig[1], self.k_d, self.gain, self.theta, self.u)
         return self.u
 
     def state_logs(self) -> dict[str, np.ndarray]:

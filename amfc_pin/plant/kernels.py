@@ -6,10 +6,13 @@ compiled loop (:mod:`amfc_pin.engine.loop`) calls them from numba. The two diffe
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
 import numba
 import numpy as np
 
-from ..jit import MAT, VEC, entry_point, njit
+from ..jit import MAT, VEC, lazy_entry_points, njit
 from .conditions import measure
 
 TENSOR = numba.float64[:, :, ::1]  # a C-contiguous float64 array of three dimensions
@@ -89,8 +92,19 @@ def sense(k: int, q: np.ndarray, qd: np.ndarray, noise: np.ndarray, quantum: flo
     return (k - delay) % (delay + 1) if k >= delay else 0
 
 
-friction_call = entry_point(friction, VEC, MAT, VEC, VEC)
-saturate_call = entry_point(saturate, VEC, VEC, VEC)
-rk4_stage_call = entry_point(rk4_stage, VEC, VEC, VEC, VEC, numba.float64, VEC, VEC)
-rk4_finish_call = entry_point(rk4_finish, *([VEC] * 9), numba.float64, numba.float64)
-sense_call = entry_point(sense, numba.int64, VEC, VEC, TENSOR, numba.float64, numba.int64, TENSOR)
+# The entry points the Pinocchio loop calls, each made at its first use (amfc_pin.jit.lazy_entry_points).
+ENTRY_POINTS = {
+    "friction_call": (friction, VEC, MAT, VEC, VEC),
+    "saturate_call": (saturate, VEC, VEC, VEC),
+    "rk4_stage_call": (rk4_stage, VEC, VEC, VEC, VEC, numba.float64, VEC, VEC),
+    "rk4_finish_call": (rk4_finish, *([VEC] * 9), numba.float64, numba.float64),
+    "sense_call": (sense, numba.int64, VEC, VEC, TENSOR, numba.float64, numba.int64, TENSOR),
+}
+__getattr__ = lazy_entry_points(globals(), ENTRY_POINTS)
+
+if TYPE_CHECKING:  # what __getattr__ gives: each kernel's compiled entry point, called with its one signature
+    friction_call: Callable[..., float]
+    saturate_call: Callable[..., bool]
+    rk4_stage_call: Callable[..., None]
+    rk4_finish_call: Callable[..., int]
+    sense_call: Callable[..., int]

@@ -11,9 +11,9 @@ import pinocchio
 from ..control.base import Controller
 from ..errors import AmfcPinError, SimulationDiverged
 from ..validate import finite_number, instance, integer, short, whole_periods
+from . import kernels
 from .conditions import Sensor
 from .drive import Drive
-from .kernels import friction_call, rk4_finish_call, rk4_stage_call, saturate_call, sense_call
 
 DEFAULT_TS = 1e-3  # [s] sampling period, our default (the paper gives none)
 DEFAULT_Q_BOUND = 4 * math.pi  # [rad] |q| past two turns from zero is called a divergence
@@ -182,6 +182,10 @@ def simulate(
     data = model.createData()
     h = ts / substeps
     aba = pinocchio.aba
+    rk4_stage_call, rk4_finish_call = kernels.rk4_stage_call, kernels.rk4_finish_call  # loaded at first use
+    friction_call = kernels.friction_call if friction is not None else None
+    saturate_call = kernels.saturate_call if limit is not None else None
+    sense_call = kernels.sense_call if sensor is not None else None
 
     t_out = np.arange(steps + 1) * ts
     q_out = np.empty((steps + 1, n))
