@@ -18,6 +18,7 @@ from . import signals
 
 VEC = numba.float64[::1]  # a C-contiguous float64 vector
 MAT = numba.float64[:, ::1]  # a C-contiguous float64 matrix
+TENSOR = numba.float64[:, :, ::1]  # a C-contiguous float64 array of three dimensions
 
 CANNOT_CACHE = "cannot cache function"  # numba's RuntimeError when no cache folder can be written
 

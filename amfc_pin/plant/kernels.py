@@ -12,10 +12,10 @@ from typing import TYPE_CHECKING
 import numba
 import numpy as np
 
-from ..jit import MAT, VEC, lazy_entry_points, njit
+from ..jit import MAT, TENSOR, VEC, lazy_entry_points, njit
 from .conditions import measure
 
-TENSOR = numba.float64[:, :, ::1]  # a C-contiguous float64 array of three dimensions
+ANY_VEC = numba.float64[:]  # a float64 vector of any strides (a controller's torque, as returned)
 
 
 @njit
@@ -92,6 +92,75 @@ def sense(k: int, q: np.ndarray, qd: np.ndarray, noise: np.ndarray, quantum: flo
     return (k - delay) % (delay + 1) if k >= delay else 0
 
 
+# --- The Pinocchio loop's steps on one work array (simulate) ------------------------------------
+# Rows of the (WORK_ROWS, n) work array: the state, the three inner RK4 points, the first three stages'
+# accelerations and the torque held over the period. ``simulate`` hands Pinocchio's ABA views of its
+# rows, so a step allocates nothing of its own and each call passes few arrays.
+Q, QD, Q2, V2, Q3, V3, Q4, V4, A1, A2, A3, TAU = range(12)
+WORK_ROWS = 12
+
+
+@njit
+def hold_torque(k: int, tau: np.ndarray, u_out: np.ndarray, w: np.ndarray) -> int:
+    """Record sample k's command ``tau`` [N·m] (float64, any strides) in ``u_out[k]`` and hold it in row TAU.
+
+    Returns the 0-based first joint whose command is not finite, or -1.
+    """
+    bad = -1
+    for i in range(tau.shape[0]):
+        u = tau[i]
+        u_out[k, i] = u
+        w[TAU, i] = u
+        if bad < 0 and not np.isfinite(u):
+            bad = i
+    return bad
+
+
+@njit
+def hold_saturated(k: int, tau: np.ndarray, limit: np.ndarray, u_out: np.ndarray, applied_out: np.ndarray,
+                   saturated: np.ndarray, w: np.ndarray) -> int:  # fmt: skip
+    """:func:`hold_torque` under a torque limit: ``applied_out[k]`` and row TAU hold ``tau`` :func:`saturate`'d.
+
+    ``saturated[k]`` says whether any |tau_i| exceeded ``limit`` [N·m]. Returns the 0-based first joint
+    whose command (before saturation) is not finite, or -1.
+    """
+    n = tau.shape[0]
+    for i in range(n):
+        u_out[k, i] = tau[i]
+    saturated[k] = saturate(u_out[k], limit, applied_out[k])
+    bad = -1
+    for i in range(n):
+        w[TAU, i] = applied_out[k, i]
+        if bad < 0 and not np.isfinite(u_out[k, i]):
+            bad = i
+    return bad
+
+
+@njit
+def stage_rows(w: np.ndarray, a: np.ndarray, h: float, stage: int) -> None:
+    """RK4 stage 1, 2 or 3 of the work array: from its velocity row and ABA's ``a``, the next point; keeps ``a``.
+
+    :func:`rk4_stage` on rows (Q, QD, velocity, a) → the next (position, velocity) rows: stage 1 from QD
+    to (Q2, V2), 2 from V2 to (Q3, V3), 3 from V3 to (Q4, V4); ``a`` is kept in row A1, A2 or A3.
+    """
+    velocity = 2 * stage - 1
+    rk4_stage(w[Q], w[QD], w[velocity], a, h, w[velocity + 1], w[velocity + 2])
+    keep = A1 + stage - 1
+    for i in range(a.shape[0]):
+        w[keep, i] = a[i]
+
+
+@njit
+def finish_rows(w: np.ndarray, a4: np.ndarray, h: float, q_bound: float, q_out: np.ndarray, qd_out: np.ndarray,
+                row: int) -> int:  # fmt: skip
+    """:func:`rk4_finish` of the work array's rows and ``a4``; the new state also goes to row ``row`` of the outputs."""
+    bad = rk4_finish(w[Q], w[QD], w[V2], w[V3], w[V4], w[A1], w[A2], w[A3], a4, h, q_bound)
+    for i in range(a4.shape[0]):
+        q_out[row, i] = w[Q, i]
+        qd_out[row, i] = w[QD, i]
+    return bad
+
+
 # The entry points the Pinocchio loop calls, each made at its first use (amfc_pin.jit.lazy_entry_points).
 ENTRY_POINTS = {
     "friction_call": (friction, VEC, MAT, VEC, VEC),
@@ -99,6 +168,10 @@ ENTRY_POINTS = {
     "rk4_stage_call": (rk4_stage, VEC, VEC, VEC, VEC, numba.float64, VEC, VEC),
     "rk4_finish_call": (rk4_finish, *([VEC] * 9), numba.float64, numba.float64),
     "sense_call": (sense, numba.int64, VEC, VEC, TENSOR, numba.float64, numba.int64, TENSOR),
+    "hold_torque_call": (hold_torque, numba.int64, ANY_VEC, MAT, MAT),
+    "hold_saturated_call": (hold_saturated, numba.int64, ANY_VEC, VEC, MAT, MAT, numba.boolean[::1], MAT),
+    "stage_rows_call": (stage_rows, MAT, VEC, numba.float64, numba.int64),
+    "finish_rows_call": (finish_rows, MAT, VEC, numba.float64, numba.float64, MAT, MAT, numba.int64),
 }
 __getattr__ = lazy_entry_points(globals(), ENTRY_POINTS)
 
@@ -108,3 +181,7 @@ if TYPE_CHECKING:  # what __getattr__ gives: each kernel's compiled entry point,
     rk4_stage_call: Callable[..., None]
     rk4_finish_call: Callable[..., int]
     sense_call: Callable[..., int]
+    hold_torque_call: Callable[..., int]
+    hold_saturated_call: Callable[..., int]
+    stage_rows_call: Callable[..., None]
+    finish_rows_call: Callable[..., int]

@@ -181,13 +181,17 @@ def simulate(
         ring = np.empty((delay + 1, 2, n))
     data = model.createData()
     h = ts / substeps
+    half = 0.5 * h
     aba = pinocchio.aba
-    rk4_stage_call, rk4_finish_call = kernels.rk4_stage_call, kernels.rk4_finish_call  # loaded at first use
-    friction_call = kernels.friction_call if friction is not None else None
-    saturate_call = kernels.saturate_call if limit is not None else None
+    finish = kernels.finish_rows_call  # loaded at first use
+    hold, hold_saturated = (kernels.hold_torque_call, None) if limit is None else (None, kernels.hold_saturated_call)
+    stage = kernels.stage_rows_call if friction is None else None
+    rk4_stage_call, friction_call = (None, None) if friction is None else (kernels.rk4_stage_call,
+                                                                            kernels.friction_call)  # fmt: skip
     sense_call = kernels.sense_call if sensor is not None else None
 
     t_out = np.arange(steps + 1) * ts
+    times = t_out.tolist()  # the same values as Python floats, read once per sample
     q_out = np.empty((steps + 1, n))
     qd_out = np.empty((steps + 1, n))
     u_out = np.empty((steps + 1, n))
@@ -195,20 +199,24 @@ def simulate(
     saturated = np.zeros(steps + 1, dtype=bool)
     work_out = np.zeros(steps + 1)
     work = 0.0
-    q2, q3, q4 = np.empty(n), np.empty(n), np.empty(n)
-    v2, v3, v4 = np.empty(n), np.empty(n), np.empty(n)
+    # The state and the RK4 points are rows of one array (kernels.WORK_ROWS); ABA is given views of them.
+    w = np.zeros((kernels.WORK_ROWS, n))
+    w[kernels.Q], w[kernels.QD] = q, qd
+    q, qd, q2, v2, q3, v3, q4, v4 = (w[row] for row in (kernels.Q, kernels.QD, kernels.Q2, kernels.V2, kernels.Q3,
+                                                        kernels.V3, kernels.Q4, kernels.V4))  # fmt: skip
+    held = w[kernels.TAU]  # the applied torque, held over the period
     total = np.empty(n)
+    q_out[0], qd_out[0] = q, qd
     shape = (n,)
+    step = controller.step
     controller.reset(q.copy(), qd.copy())
     for k in range(steps + 1):
-        t = float(t_out[k])
-        q_out[k] = q
-        qd_out[k] = qd
+        t = times[k]
         if sensor is None:
-            out = controller.step(t, q_out[k], qd_out[k])
+            out = step(t, q_out[k], qd_out[k])
         else:  # the measurement of sample k, then the one d samples old goes to the controller
             used = sense_call(k, q, qd, noise, quantum, delay, ring)
-            out = controller.step(t, ring[used, 0].copy(), ring[used, 1].copy())
+            out = step(t, ring[used, 0].copy(), ring[used, 1].copy())
         try:
             tau = np.asarray(out, dtype=float)
         except (TypeError, ValueError) as exc:
@@ -218,12 +226,11 @@ def simulate(
                 f"controller {controller.name!r} returned a torque of shape {tau.shape} at t = {t:.4f} s;"
                 f" the {n}-joint model needs shape ({n},) [N·m]"
             )
-        u_out[k] = tau
-        if limit is not None:
-            saturated[k] = saturate_call(np.ascontiguousarray(tau), limit, applied_out[k])
-            tau = applied_out[k]
-        if not np.isfinite(u_out[k]).all():  # the command, before saturation; the partial run ends with this sample
-            j = int(np.argmax(~np.isfinite(u_out[k])))
+        if limit is None:
+            j = hold(k, tau, u_out, w)
+        else:
+            j = hold_saturated(k, tau, limit, u_out, applied_out, saturated, w)
+        if j >= 0:  # the command, before saturation; the partial run ends with this sample
             raise SimulationDiverged(
                 f"simulation diverged at t = {t:.4f} s: joint {j + 1} torque from {controller.name} is not finite",
                 t,
@@ -234,27 +241,30 @@ def simulate(
             break
         for _ in range(substeps):
             if friction is None:
-                a1 = aba(model, data, q, qd, tau)
-                rk4_stage_call(q, qd, qd, a1, 0.5 * h, q2, v2)
-                a2 = aba(model, data, q2, v2, tau)
-                rk4_stage_call(q, qd, v2, a2, 0.5 * h, q3, v3)
-                a3 = aba(model, data, q3, v3, tau)
-                rk4_stage_call(q, qd, v3, a3, h, q4, v4)
-                a4 = aba(model, data, q4, v4, tau)
+                a1 = aba(model, data, q, qd, held)
+                stage(w, a1, half, 1)
+                a2 = aba(model, data, q2, v2, held)
+                stage(w, a2, half, 2)
+                a3 = aba(model, data, q3, v3, held)
+                stage(w, a3, h, 3)
+                a4 = aba(model, data, q4, v4, held)
             else:  # friction is a function of the stage's velocity; its power is integrated alongside
-                p1 = friction_call(qd, friction, tau, total)
+                p1 = friction_call(qd, friction, held, total)
                 a1 = aba(model, data, q, qd, total)
-                rk4_stage_call(q, qd, qd, a1, 0.5 * h, q2, v2)
-                p2 = friction_call(v2, friction, tau, total)
+                w[kernels.A1] = a1
+                rk4_stage_call(q, qd, qd, a1, half, q2, v2)
+                p2 = friction_call(v2, friction, held, total)
                 a2 = aba(model, data, q2, v2, total)
-                rk4_stage_call(q, qd, v2, a2, 0.5 * h, q3, v3)
-                p3 = friction_call(v3, friction, tau, total)
+                w[kernels.A2] = a2
+                rk4_stage_call(q, qd, v2, a2, half, q3, v3)
+                p3 = friction_call(v3, friction, held, total)
                 a3 = aba(model, data, q3, v3, total)
+                w[kernels.A3] = a3
                 rk4_stage_call(q, qd, v3, a3, h, q4, v4)
-                p4 = friction_call(v4, friction, tau, total)
+                p4 = friction_call(v4, friction, held, total)
                 a4 = aba(model, data, q4, v4, total)
                 work += (h / 6.0) * (p1 + 2.0 * p2 + 2.0 * p3 + p4)
-            bad = rk4_finish_call(q, qd, v2, v3, v4, a1, a2, a3, a4, h, q_bound)
+            bad = finish(w, a4, h, q_bound, q_out, qd_out, k + 1)
             if bad >= 0:
                 exc = _divergence(t + ts, bad, q, qd, q_bound)
                 exc.partial = _partial(k + 1, t_out, q_out, qd_out, u_out, applied_out, saturated, work_out,
