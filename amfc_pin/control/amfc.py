@@ -36,6 +36,7 @@ from .kernels import (
 from .reference import ReferenceTrajectory
 
 FORMS = ("decoupled", "full")
+GAIN_LOG_ROWS = 1024  # [steps] the gain log's first size, doubled when full (a choice: 1 s at Ts = 1 ms)
 FULL_FORM_F_PRIME = 1.0  # F' = M' of the full form's default (tools/tune_amfc.py --form full; README)
 
 
@@ -330,7 +331,7 @@ class AmfcBase:
         self.p, self.h = lyapunov_gain(ref.a_m, ref.b_m, design.q(n))
         self.k_y, self.k_r = model_following_gains(self._used_inertia(d), ref.zeta, ref.omega)
         self._gains = np.zeros((3, n))
-        self._log: dict[str, list[np.ndarray]] = {}
+        self._gain_log = np.empty((0, 3, n))
 
     def _used_inertia(self, d: np.ndarray) -> np.ndarray:
         return d
@@ -345,7 +346,14 @@ class AmfcBase:
         """Reference model to the plant's state, adaptive gains to zero (ΔK(0) = 0)."""
         self.trajectory.reset(q0, qd0)
         self._reset_gains()
-        self._log = {"x": [], "r": [], "gains": []}
+        self._gain_log = np.empty((GAIN_LOG_ROWS, 3, self.trajectory.model.n))
+        """The gains each step used (:attr:`_gains`), one (3, n) row per step; doubled when full."""
+
+    def _gain_log_at(self, k: int) -> np.ndarray:
+        """The gain log, holding at least k + 1 rows."""
+        if k >= self._gain_log.shape[0]:
+            self._gain_log = np.concatenate([self._gain_log, np.empty_like(self._gain_log)])
+        return self._gain_log
 
     def _reset_gains(self) -> None:
         raise NotImplementedError
@@ -361,12 +369,10 @@ class AmfcBase:
         """Eq. (6) at the current sample, then the reference model one period on [N·m]."""
         traj = self.trajectory
         q, qd = measured_state(q, qd, traj.model.n)
-        x, r = traj.x, traj.r
-        u = self._law(q, qd, x, r)
+        u = self._law(q, qd, traj.x, traj.r)
         if self.record:
-            self._log["x"].append(x.copy())
-            self._log["r"].append(r.copy())
-            self._log["gains"].append(self._gains.copy())
+            k = traj.index
+            self._gain_log_at(k)[k] = self._gains
         traj.advance()
         return u
 
@@ -379,12 +385,14 @@ class AmfcBase:
             ``delta_k_r`` ΔK_r,ii [N·m/rad], each (N+1, n): each joint's own adaptive gains as used
             at each step.
         """
-        if not self._log["x"]:
+        steps = self.trajectory.index  # one advance per step since reset
+        if not (self.record and steps):
             return {}
-        delta = np.array(self._log["gains"]) - self.fixed_gain_rows()
+        x, r = self.trajectory.recorded(steps)
+        delta = self._gain_log[:steps] - self.fixed_gain_rows()
         return {
-            "x": np.array(self._log["x"]),
-            "r": np.array(self._log["r"]),
+            "x": x,
+            "r": r,
             "delta_k_position": delta[:, 0],
             "delta_k_velocity": delta[:, 1],
             "delta_k_r": delta[:, 2],
@@ -425,7 +433,10 @@ class DecoupledAmfc(AmfcBase):
         """The (8, n) constants of :func:`amfc_pin.control.kernels.amfc_law`: h_p, h_v, Ts·F·G, F'·G rows."""
         self._conditional = None if self.torque_limit is None else np.ascontiguousarray(
             np.vstack([self.kernel_constants, self.torque_limit]))  # fmt: skip
+        self._constants = self.kernel_constants if self._conditional is None else self._conditional
         self._law_call = kernels.amfc_law_call if self._conditional is None else kernels.amfc_conditional_law_call
+        self._logged_law = kernels.amfc_law_logged_call
+        self._windup = self._conditional is not None  # the law with conditional integration
         self.reset(trajectory.x[:n], trajectory.x[n:])
 
     def _used_inertia(self, d: np.ndarray) -> np.ndarray:
@@ -456,10 +467,25 @@ class DecoupledAmfc(AmfcBase):
 
     def _law(self, q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray) -> np.ndarray:
         u = np.empty_like(q)
-        if self._conditional is not None:
-            self._law_call(q, qd, x, r, self._conditional, self.kernel_state, u)
+        self._law_call(q, qd, x, r, self._constants, self.kernel_state, u)
+        return u
+
+    def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Eq. (6) at the current sample, then the reference model one period on [N·m].
+
+        The law and the log of its gains are one kernel call
+        (:func:`~amfc_pin.control.kernels.amfc_law_logged`).
+        """
+        traj = self.trajectory
+        q, qd = measured_state(q, qd, traj.model.n)
+        u = np.empty_like(q)
+        if self.record:
+            k = traj.index
+            log = self._gain_log if k < self._gain_log.shape[0] else self._gain_log_at(k)
+            self._logged_law(q, qd, traj.x, traj.r, self._constants, self.kernel_state, u, log, k, self._windup)
         else:
-            self._law_call(q, qd, x, r, self.kernel_constants, self.kernel_state, u)
+            self._law_call(q, qd, traj.x, traj.r, self._constants, self.kernel_state, u)
+        traj.advance()
         return u
 
 

@@ -9,11 +9,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+import numba
 import numpy as np
 
 from ..dynamics.chain import V_BIAS, V_ZERO, _crba, _rnea, _rotations, work_views
 from ..errors import AmfcPinError
-from ..jit import MAT, VEC, lazy_entry_points, njit
+from ..jit import MAT, TENSOR, VEC, lazy_entry_points, njit
 from ..validate import short
 
 
@@ -66,6 +67,23 @@ def amfc_law(
         state[4, i] = gv
         state[5, i] = gr
         u[i] = gp * yp + gv * yv + gr * ri
+
+
+@njit
+def amfc_law_logged(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray, state: np.ndarray,
+                    u: np.ndarray, log: np.ndarray, row: int, conditional: bool) -> None:  # fmt: skip
+    """:func:`amfc_law` (:func:`amfc_conditional_law` if ``conditional``), then its gains into ``log[row]``.
+
+    ``log`` (., 3, n) receives ``state``'s rows 3-5, the gains this step used: the Pinocchio loop's one
+    call per step for the law and its log.
+    """
+    if conditional:
+        amfc_conditional_law(q, qd, x, r, c, state, u)
+    else:
+        amfc_law(q, qd, x, r, c, state, u)
+    for s in range(3):
+        for i in range(q.shape[0]):
+            log[row, s, i] = state[3 + s, i]
 
 
 ANTI_WINDUP = ("off", "conditional")
@@ -174,6 +192,17 @@ def reference_update(x: np.ndarray, r_now: np.ndarray, r_next: np.ndarray, c: np
         xv = x[n + i]
         x_out[i] = c[0, i] * xp + c[1, i] * xv + c[4, i] * r_now[i] + c[5, i] * r_next[i]
         x_out[n + i] = c[2, i] * xp + c[3, i] * xv + c[6, i] * r_now[i] + c[7, i] * r_next[i]
+
+
+@njit
+def reference_run(states: np.ndarray, commands: np.ndarray, c: np.ndarray, first: int, last: int) -> None:
+    """Rows ``first`` … ``last - 1`` of ``states`` (., 2n), each :func:`reference_update` of the row before.
+
+    Row k is x_k [rad, rad/s], from x_{k-1}, r_{k-1} and r_k (rows of ``commands`` (., n) [rad]); ``c`` as
+    :func:`reference_update`'s.
+    """
+    for k in range(first, last):
+        reference_update(states[k - 1], commands[k - 1], commands[k], c, states[k])
 
 
 @njit
@@ -597,7 +626,9 @@ def pd_gravity_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray,
 ENTRY_POINTS = {
     "amfc_law_call": (amfc_law, VEC, VEC, VEC, VEC, MAT, MAT, VEC),
     "amfc_conditional_law_call": (amfc_conditional_law, VEC, VEC, VEC, VEC, MAT, MAT, VEC),
+    "amfc_law_logged_call": (amfc_law_logged, VEC, VEC, VEC, VEC, MAT, MAT, VEC, TENSOR, numba.int64, numba.boolean),
     "reference_update_call": (reference_update, VEC, VEC, VEC, MAT, VEC),
+    "reference_run_call": (reference_run, MAT, MAT, MAT, numba.int64, numba.int64),
     "tracking_acceleration_call": (tracking_acceleration, VEC, VEC, VEC, VEC, MAT, VEC),
     "mass_times_plus_call": (mass_times_plus, MAT, VEC, VEC, VEC),
     "sliding_reference_call": (sliding_reference, VEC, VEC, VEC, VEC, MAT, MAT),
@@ -613,7 +644,9 @@ __getattr__ = lazy_entry_points(globals(), ENTRY_POINTS)
 if TYPE_CHECKING:  # what __getattr__ gives: each kernel's compiled entry point, called with its one signature
     amfc_law_call: Callable[..., None]
     amfc_conditional_law_call: Callable[..., None]
+    amfc_law_logged_call: Callable[..., None]
     reference_update_call: Callable[..., None]
+    reference_run_call: Callable[..., None]
     tracking_acceleration_call: Callable[..., None]
     mass_times_plus_call: Callable[..., None]
     sliding_reference_call: Callable[..., None]

@@ -112,12 +112,10 @@ class ModelBasedTracker:
         """The (4, n) constants of :func:`amfc_pin.control.kernels.tracking_acceleration`: ω², 2ζω, K_p, K_v."""
         self._a = np.zeros(n)
         self._acceleration = kernels.tracking_acceleration_call
-        self._log: dict[str, list[np.ndarray]] = {}
 
     def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
         """Reference model to the plant's initial state."""
         self.trajectory.reset(q0, qd0)
-        self._log = {"x": [], "r": []}
 
     def desired_acceleration(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """ẍ + K_v ė + K_p e at the current sample [rad/s²]."""
@@ -142,15 +140,16 @@ class ModelBasedTracker:
         """Torque for the current sample [N·m], then the reference model one period on."""
         q, qd = measured_state(q, qd, self.trajectory.model.n)
         u = self.torque(q, qd, self._desired_acceleration(q, qd))
-        if self.record:
-            self._log["x"].append(self.trajectory.x.copy())
-            self._log["r"].append(self.trajectory.r.copy())
         self.trajectory.advance()
         return u
 
     def logs(self) -> dict[str, np.ndarray]:
-        """Per-step reference state x [rad, rad/s] and command r [rad]."""
-        return {k: np.array(v) for k, v in self._log.items() if v}
+        """Per-step reference state x [rad, rad/s] and command r [rad] (the trajectory's, one row per step)."""
+        steps = self.trajectory.index  # one advance per step since reset
+        if not (self.record and steps):
+            return {}
+        x, r = self.trajectory.recorded(steps)
+        return {"x": x, "r": r}
 
 
 def _per_joint(value: Gain | np.ndarray, n: int, name: str) -> np.ndarray:

@@ -41,6 +41,21 @@ class Command:
         fraction = min(t / self.ramp_time, 1.0)
         return self.start + (self.goal - self.start) * fraction
 
+    def samples_exact(self) -> bool:
+        """Whether :meth:`samples` gives, to the bit, what calling the command at each time gives.
+
+        True for float64 poses: both then compute each entry by the same float64 operations.
+        """
+        poses = (self.start, self.goal)
+        return all(isinstance(p, np.ndarray) and p.dtype == np.float64 and p.ndim == 1 for p in poses)
+
+    def samples(self, t: np.ndarray) -> np.ndarray:
+        """The command at each time of ``t`` [s] ≥ 0, (len(t), n) [rad]: one row per time, as :meth:`__call__` gives."""
+        if self.kind == "step":
+            return np.broadcast_to(self.goal, (len(t), len(self.goal))).copy()
+        fraction = np.minimum(t / self.ramp_time, 1.0)
+        return self.start + (self.goal - self.start) * fraction[:, None]
+
 
 def paper_command(kind: str) -> Command:
     """The paper's command of ``kind`` between its start and goal poses (Section III)."""

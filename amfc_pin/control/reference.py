@@ -9,6 +9,7 @@ import numpy as np
 from ..errors import AmfcPinError
 from ..validate import finite_number, integer, short
 from . import kernels
+from .motion import Command
 
 MAX_OMEGA_TS = 0.5  # [-] ω·Ts above this samples the model too coarsely to call it continuous (a choice)
 
@@ -111,11 +112,17 @@ def _positive_vector(value: float | np.ndarray, n: int, name: str) -> np.ndarray
     return arr
 
 
+LOOKAHEAD = 256  # [samples] a :class:`Command`'s reference computed at once, ahead of its use (a choice: ~0.1 ms)
+
+
 class ReferenceTrajectory:
     """The reference model driven by a command: the desired motion every controller tracks.
 
     Holds the model state x_k at sample k and the command r_k = r(k·Ts). Each controller asks for
-    (x_k, r_k) in its step, then calls :meth:`advance`.
+    (x_k, r_k) in its step, then calls :meth:`advance`. The states and commands since :meth:`reset`
+    are kept (:meth:`recorded`, the controllers' logs). For a :class:`~amfc_pin.control.motion.Command`
+    they are computed :data:`LOOKAHEAD` samples at a time, ahead of their use, by the same update and
+    to the same bits; any other command is called at each sample as it is reached.
 
     Args:
         model: The discretized reference model.
@@ -132,28 +139,63 @@ class ReferenceTrajectory:
         shape = np.shape(command(0.0))
         if shape != (model.n,):
             raise AmfcPinError(f"the command gives {shape} values; the reference model has {model.n} joints")
-        self._update = kernels.reference_update_call
         self._coefficients = model.per_joint_coefficients()
-        self.x = np.zeros(2 * model.n)
-        self.r = np.zeros(model.n)
-        self._x_next = np.zeros(2 * model.n)
+        self._block = LOOKAHEAD if isinstance(command, Command) and command.samples_exact() else 1
+        self._start(np.zeros(2 * model.n), np.zeros(model.n))
+
+    def _start(self, x0: np.ndarray, r0: np.ndarray) -> None:
+        """Sample 0 is (x0, r0); nothing later is computed yet."""
+        n = self.model.n
+        self._states = np.empty((1 + self._block, 2 * n))
+        self._commands = np.empty((1 + self._block, n))
+        self._states[0], self._commands[0] = x0, r0
+        self._filled = 1  # samples computed
         self._k = 0
+        self.x, self.r = self._states[0], self._commands[0]
+
+    @property
+    def index(self) -> int:
+        """k, the sample the trajectory is at: the number of :meth:`advance` calls since :meth:`reset`."""
+        return self._k
 
     def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
         """Start the model at the plant's initial state: x_0 = [q0; q̇0]."""
-        self.x = np.concatenate([np.asarray(q0, dtype=float).ravel(), np.asarray(qd0, dtype=float).ravel()])
-        if self.x.shape != (2 * self.model.n,):
-            raise AmfcPinError(f"the initial state needs {self.model.n} positions and velocities, got {self.x.size}")
-        self._k = 0
-        self.r = np.asarray(self.command(0.0), dtype=float)
+        x0 = np.concatenate([np.asarray(q0, dtype=float).ravel(), np.asarray(qd0, dtype=float).ravel()])
+        if x0.shape != (2 * self.model.n,):
+            raise AmfcPinError(f"the initial state needs {self.model.n} positions and velocities, got {x0.size}")
+        self._start(x0, np.asarray(self.command(0.0), dtype=float))
 
     def advance(self) -> None:
         """Move to the next sample: x_{k+1} from x_k, r_k and r_{k+1}."""
-        self._k += 1
-        r_next = np.asarray(self.command(self._k * self.model.ts), dtype=float)
-        self._update(self.x, self.r, r_next, self._coefficients, self._x_next)
-        self.x, self._x_next = self._x_next, self.x
-        self.r = r_next
+        k = self._k + 1
+        if k == self._filled:
+            self._extend()
+        self._k = k
+        self.x = self._states[k]
+        self.r = self._commands[k]
+
+    def _extend(self) -> None:
+        """Compute the next samples: their commands, then each state from the one before (one kernel call)."""
+        first = self._filled
+        last = first + self._block
+        if last > self._states.shape[0]:  # grow by doubling: the copies cost O(1) per sample
+            rows = max(last, 2 * self._states.shape[0])
+            self._states = np.concatenate([self._states, np.empty((rows - self._states.shape[0], 2 * self.model.n))])
+            self._commands = np.concatenate([self._commands, np.empty((rows - self._commands.shape[0], self.model.n))])
+        ts = self.model.ts
+        if self._block > 1:
+            self._commands[first:last] = self.command.samples(np.arange(first, last) * ts)
+        else:
+            self._commands[first] = np.asarray(self.command(first * ts), dtype=float)
+        kernels.reference_run_call(self._states, self._commands, self._coefficients, first, last)
+        self._filled = last
+
+    def recorded(self, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of x_0 … x_{count-1} [rad, rad/s] (count, 2n) and r_0 … r_{count-1} [rad] (count, n).
+
+        ``count`` is at most :attr:`index` + 1 (the samples reached since :meth:`reset`).
+        """
+        return self._states[:count].copy(), self._commands[:count].copy()
 
 
 class SampledReference(ReferenceTrajectory):
@@ -205,6 +247,10 @@ class SampledReference(ReferenceTrajectory):
         """Move to the next sample (the last one is held past the end, where no controller reads it)."""
         self._k += 1
         k = min(self._k, self.states.shape[0] - 1)
-        self._x_next[:] = self.states[k]
-        self.x, self._x_next = self._x_next, self.x
+        self.x = self.states[k].copy()
         self.r = self.commands[k].copy()
+
+    def recorded(self, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """Copies of x_k and r_k for k = 0 … count-1, the last sample held past the end."""
+        rows = np.minimum(np.arange(count), self.states.shape[0] - 1)
+        return self.states[rows], self.commands[rows]

@@ -186,7 +186,7 @@ class LawTracker:
         traj = self.trajectory
         q, qd = measured_state(q, qd, traj.model.n)
         if self.record:
-            self._append({"x": traj.x, "r": traj.r, **self.law.state_logs()})
+            self._append(self.law.state_logs())
         u = self.law.torque(q, qd, traj.x, traj.r).copy()
         if self.record:
             self._append(self.law.signal_logs())
@@ -194,8 +194,12 @@ class LawTracker:
         return u
 
     def logs(self) -> dict[str, np.ndarray]:
-        """Per step: reference state ``x`` [rad, rad/s], command ``r`` [rad], and the law's logs."""
-        return {k: np.array(v) for k, v in self._log.items() if v}
+        """Per step: reference state ``x`` [rad, rad/s], command ``r`` [rad] (the trajectory's), and the law's logs."""
+        steps = self.trajectory.index  # one advance per step since reset
+        out = {}
+        if self.record and steps:
+            out["x"], out["r"] = self.trajectory.recorded(steps)
+        return out | {k: np.array(v) for k, v in self._log.items() if v}
 
 
 def sequence_of_numbers(value: object, name: str) -> tuple[float, ...]:
