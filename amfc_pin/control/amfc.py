@@ -434,9 +434,9 @@ class DecoupledAmfc(AmfcBase):
         self._conditional = None if self.torque_limit is None else np.ascontiguousarray(
             np.vstack([self.kernel_constants, self.torque_limit]))  # fmt: skip
         self._constants = self.kernel_constants if self._conditional is None else self._conditional
-        self._law_call = kernels.amfc_law_call if self._conditional is None else kernels.amfc_conditional_law_call
-        self._logged_law = kernels.amfc_law_logged_call
+        self._logged_law = kernels.amfc_law_logged_call  # the one kernel this controller loads
         self._windup = self._conditional is not None  # the law with conditional integration
+        self._scratch_log = np.empty((1, 3, n))  # where an unrecorded step's gains go
         self.reset(trajectory.x[:n], trajectory.x[n:])
 
     def _used_inertia(self, d: np.ndarray) -> np.ndarray:
@@ -467,7 +467,7 @@ class DecoupledAmfc(AmfcBase):
 
     def _law(self, q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray) -> np.ndarray:
         u = np.empty_like(q)
-        self._law_call(q, qd, x, r, self._constants, self.kernel_state, u)
+        self._logged_law(q, qd, x, r, self._constants, self.kernel_state, u, self._scratch_log, 0, self._windup)
         return u
 
     def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
@@ -482,9 +482,9 @@ class DecoupledAmfc(AmfcBase):
         if self.record:
             k = traj.index
             log = self._gain_log if k < self._gain_log.shape[0] else self._gain_log_at(k)
-            self._logged_law(q, qd, traj.x, traj.r, self._constants, self.kernel_state, u, log, k, self._windup)
         else:
-            self._law_call(q, qd, traj.x, traj.r, self._constants, self.kernel_state, u)
+            k, log = 0, self._scratch_log
+        self._logged_law(q, qd, traj.x, traj.r, self._constants, self.kernel_state, u, log, k, self._windup)
         traj.advance()
         return u
 

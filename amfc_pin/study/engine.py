@@ -6,11 +6,15 @@ Pinocchio path (:func:`amfc_pin.study.result.run`). Both are the same run to rou
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..control import registry
-from ..engine.loop import LoopProblem, command_samples, loop_problem
 from .spec import RunSpec, build_controller
+
+if TYPE_CHECKING:
+    from ..engine.loop import LoopProblem
 
 ENGINES = ("auto", "compiled", "pinocchio")
 
@@ -49,6 +53,8 @@ def compiled_problem(spec: RunSpec) -> LoopProblem | None:
 
     The command samples are kept per process and motion (command, poses, Ts, N), as the step is.
     """
+    from ..engine.loop import command_samples, loop_problem  # only a compiled run loads the compiled loop
+
     step = compiled_step(spec)
     if step is None:
         return None

@@ -15,7 +15,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..engine.loop import STATUS_OK, STATUS_TORQUE, CompiledResult, LoopProblem, run_compiled
 from ..errors import AmfcPinError, SimulationDiverged
 from ..plant.simulator import SimulationResult
 from .engine import ENGINES, compiled_problem
@@ -27,6 +26,8 @@ from .trajectory import Trajectory
 if TYPE_CHECKING:
     import pandas
     from matplotlib.figure import Figure
+
+    from ..engine.loop import CompiledResult, LoopProblem
 
 STATUSES = ("ok", "diverged")
 
@@ -150,6 +151,8 @@ class RunResult:
         sample whose torque was not finite included, the state that left the bound excluded (as on
         Pinocchio); later rows are zero and are dropped here.
         """
+        from ..engine.loop import STATUS_OK, STATUS_TORQUE  # the compiled loop's own: loaded with it
+
         if result.t is None or result.q is None or result.qd is None or result.u is None or result.x is None:
             raise AmfcPinError("a RunResult needs a recorded compiled run: run_compiled(problem, record=True)")
         n = result.q.shape[1]
@@ -183,6 +186,8 @@ class RunResult:
     @classmethod
     def from_compiled_metrics(cls, spec: RunSpec, result: CompiledResult, problem: LoopProblem) -> RunResult:
         """A compiled run that kept its metrics only (``run_compiled(problem, record=False)``): no arrays."""
+        from ..engine.loop import STATUS_OK
+
         ok = result.status == STATUS_OK
         metrics, time, joint, message = _compiled_outcome(spec, result, problem)
         return cls(spec=_resolved(spec), engine="compiled", status="ok" if ok else "diverged", t=None, q=None,
@@ -380,6 +385,8 @@ class RunResult:
 
 def _compiled_divergence(spec: RunSpec, result: CompiledResult, problem: LoopProblem) -> str:
     """What diverged in a compiled run, worded as :class:`~amfc_pin.errors.SimulationDiverged` words it."""
+    from ..engine.loop import STATUS_TORQUE
+
     time, joint = result.step * problem.ts, result.joint + 1
     if result.status == STATUS_TORQUE:
         what = f"torque from {spec.controller} is not finite"
@@ -391,6 +398,8 @@ def _compiled_divergence(spec: RunSpec, result: CompiledResult, problem: LoopPro
 def _compiled_outcome(spec: RunSpec, result: CompiledResult, problem: LoopProblem
                       ) -> tuple[tuple[JointMetrics, ...] | None, float | None, int | None, str]:  # fmt: skip
     """A compiled run's per-joint metrics (None if it diverged), divergence time [s], 1-based joint and message."""
+    from ..engine.loop import STATUS_OK
+
     if result.status == STATUS_OK:
         metrics = tuple(JointMetrics(float(np.degrees(e)), float(np.degrees(r)), float(m)) for e, r, m in
                         zip(result.max_error, result.rms_error, result.max_torque, strict=True))  # fmt: skip
@@ -425,6 +434,8 @@ def run(spec: RunSpec, engine: str = "auto", arrays: bool = True) -> RunResult:
     if engine != "pinocchio":
         problem = compiled_problem(spec)
         if problem is not None:
+            from ..engine.loop import run_compiled  # only a compiled run loads the compiled loop
+
             if not arrays:
                 return RunResult.from_compiled_metrics(spec, run_compiled(problem, record=False), problem)
             return RunResult.from_compiled(spec, run_compiled(problem, record=True), problem)

@@ -28,11 +28,6 @@ from .feasibility import FAILURE_ERROR_DEG
 from .result import RunResult
 from .spec import DEFAULT_ROBOT, RunSpec, build_controller
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10
-    import tomli as tomllib
-
 MODES = ("grid", "monte-carlo")
 DESIGN_SETS = ("default", "tuned")
 FIGURES = ("marginals", "stability")
@@ -381,6 +376,10 @@ def parse(
         AmfcPinError: one line naming the key, for any bad key, type, value or empty axis.
     """
     override = designs
+    if sys.version_info >= (3, 11):  # here, not at import: only a command that reads a spec needs it
+        import tomllib
+    else:  # pragma: no cover - Python 3.10
+        import tomli as tomllib
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
