@@ -13,6 +13,7 @@ from typing import Any
 
 import numba
 from numba.core.dispatcher import Dispatcher
+from numba.core.options import DefaultOptions
 
 from . import signals
 
@@ -21,17 +22,26 @@ MAT = numba.float64[:, ::1]  # a C-contiguous float64 matrix
 TENSOR = numba.float64[:, :, ::1]  # a C-contiguous float64 array of three dimensions
 
 CANNOT_CACHE = "cannot cache function"  # numba's RuntimeError when no cache folder can be written
+NO_RUNTIME = {"_nrt": False} if hasattr(DefaultOptions, "_nrt") else {}
+"""numba's option compiling a function without its runtime (NRT: reference counts, allocation), where numba has it."""
 
 
-def njit(function: Callable[..., Any] | None = None, **options: Any) -> Any:
+def njit(function: Callable[..., Any] | None = None, *, runtime: bool = False, **options: Any) -> Any:
     """``numba.njit(cache=True, **options)(function)``, or compiled in memory if numba can write no cache.
 
     Use as ``@njit`` or ``@njit(inline="always")``. The result has ``py_func``, the uncompiled source
     (the operation counts run it), in every case, including ``NUMBA_DISABLE_JIT=1``, where the result
     is ``function`` itself.
+
+    A kernel writes into arrays it is given and allocates nothing, so it is compiled without numba's
+    runtime (:data:`NO_RUNTIME`): its machine code then calls none, and loading it from the cache needs
+    none either (numba compiles its runtime's own functions when first readied, ~30 ms of a run's
+    start here). ``runtime=True`` is for a function that allocates arrays (the compiled loop).
     """
     if function is None:
-        return lambda f: njit(f, **options)
+        return lambda f: njit(f, runtime=runtime, **options)
+    if not runtime:
+        options = {**NO_RUNTIME, **options}
     try:
         kernel = numba.njit(cache=True, **options)(function)
     except RuntimeError as exc:
@@ -50,8 +60,9 @@ def _cached_entry_point(kernel: Dispatcher, types: tuple[numba.types.Type, ...])
     and with them scipy.linalg, which numba's linear algebra imports): ~0.3 s of a run's start, that
     running cached machine code never needs. This reads the cache as ``compile`` does (the same index,
     keyed by the source's stamp and the CPU, so a stale entry is never used) after readying only what
-    the code calls into: numba's runtime (``NRT_*``) and its C helpers (``numba_*``, installed with
-    the target context). Any failure, or a numba without these internals, leaves it to ``compile``.
+    the code calls into: numba's C helpers (``numba_*``, installed with the target context), and its
+    runtime (``NRT_*``) only for machine code that calls it (:func:`_calls_runtime`). Any failure, or
+    a numba without these internals, leaves it to ``compile``.
     """
     from numba.core.caching import FunctionCache
 
@@ -64,11 +75,28 @@ def _cached_entry_point(kernel: Dispatcher, types: tuple[numba.types.Type, ...])
 
         with global_compiler_lock:
             context = kernel.targetctx
-            nrt.rtsys.initialize(context)
-            result = cache._load_overload(types, context)
+            data = cache._cache_file.load(cache._index_key(types, context.codegen()))
+            if data is None:
+                return None
+            if _calls_runtime(data):
+                nrt.rtsys.initialize(context)
+            result = cache._impl.rebuild(context, data)
     except Exception:  # an internal that moved in another numba: its own compile() path instead
         return None
-    return None if result is None else result.entry_point
+    return result.entry_point
+
+
+def _calls_runtime(data: Any) -> bool:
+    """Whether a cached compile result's machine code calls numba's runtime (or cannot be told apart).
+
+    Its object code names every symbol it calls; the runtime's all begin ``NRT_``. Loading code that
+    calls one before the runtime exists would end the process (LLVM: "Symbol not found").
+    """
+    try:
+        _name, kind, (object_code, _bitcode) = data[0]
+    except (TypeError, ValueError, IndexError):
+        return True
+    return kind != "object" or not isinstance(object_code, bytes) or b"NRT_" in object_code
 
 
 def entry_point(kernel: Any, *types: numba.types.Type) -> Callable[..., Any]:

@@ -63,7 +63,7 @@ def _fd(p: np.ndarray, d: np.ndarray, w: np.ndarray, mm: np.ndarray, v: np.ndarr
     _forward_dynamics(p, w, mm, v, q, qd, qdd)
 
 
-@njit
+@njit(runtime=True)  # it allocates its work arrays
 def _closed_loop(
     kernel: Any, plant: np.ndarray, drive: np.ndarray, constants: np.ndarray, state: np.ndarray, chain: np.ndarray,
     work: np.ndarray, ref_coef: np.ndarray, r_all: np.ndarray, states: np.ndarray, q0: np.ndarray, qd0: np.ndarray,
