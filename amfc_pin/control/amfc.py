@@ -33,7 +33,7 @@ from .kernels import (
     full_amfc_work_size,
     reference_update,
 )
-from .reference import ReferenceTrajectory
+from .reference import ReferenceTrajectory, scipy_linalg
 
 FORMS = ("decoupled", "full")
 GAIN_LOG_ROWS = 1024  # [steps] the gain log's first size, doubled when full (a choice: 1 s at Ts = 1 ms)
@@ -243,13 +243,11 @@ def lyapunov_gain(a_m: np.ndarray, b_m: np.ndarray, q: np.ndarray) -> tuple[np.n
     if q.shape != a_m.shape:
         raise AmfcPinError(f"Q must be {a_m.shape[0]}×{a_m.shape[0]}, got shape {q.shape}")
     _require_spd(q, "Q")
-    import scipy.linalg  # here: a run that builds no AMFC never loads it (~0.15 s)
-
     # The residual below is the check; scipy's and numpy's warnings about the same trouble would only
     # add lines to the one-line error.
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        p = scipy.linalg.solve_continuous_lyapunov(a_m.T, -q)
+        p = scipy_linalg().solve_continuous_lyapunov(a_m.T, -q)
         p = 0.5 * (p + p.T)
         residual = np.linalg.norm(a_m.T @ p + p @ a_m + q) / np.linalg.norm(q)
     # 1e-8: a well-posed 2n×2n Lyapunov solve is exact to ~1e-14; overflow or a nearly singular A_m

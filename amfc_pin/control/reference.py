@@ -3,13 +3,28 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from types import ModuleType
 
 import numpy as np
 
+from .. import signals
 from ..errors import AmfcPinError
 from ..validate import finite_number, integer, short
 from . import kernels
 from .motion import Command
+
+
+def scipy_linalg() -> ModuleType:
+    """:mod:`scipy.linalg`, imported at its first use (~0.15 s here), not when amfc-pin is: signals wait meanwhile.
+
+    Its matrix exponential (the reference model) and Lyapunov solver (the AMFC's P) are what a run needs
+    of it. Signals are deferred while it loads native code (:func:`amfc_pin.signals.deferred`), as during
+    the imports at the start.
+    """
+    with signals.deferred():
+        import scipy.linalg
+    return scipy.linalg
+
 
 MAX_OMEGA_TS = 0.5  # [-] ω·Ts above this samples the model too coarsely to call it continuous (a choice)
 
@@ -48,9 +63,7 @@ class ReferenceModel:
         aug[: 2 * n, : 2 * n] = self.a_m
         aug[: 2 * n, 2 * n : 3 * n] = self.b_m
         aug[2 * n : 3 * n, 3 * n :] = np.eye(n)
-        import scipy.linalg  # here, not at import: only a run that builds a reference model needs it (~0.15 s)
-
-        phi = scipy.linalg.expm(aug * self.ts)
+        phi = scipy_linalg().expm(aug * self.ts)
         gamma1 = phi[: 2 * n, 2 * n : 3 * n]
         gamma2 = phi[: 2 * n, 3 * n :] / self.ts
         self.a_d = phi[: 2 * n, : 2 * n]
