@@ -13,21 +13,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio
-import scipy.linalg
 
 from ..dynamics.chain import P_WIDTH
 from ..errors import AmfcPinError
 from ..paper import Q_POSITION_WEIGHT, Q_VELOCITY_WEIGHT
 from ..validate import choice, finite_number, short
-from . import registry
+from . import kernels, registry
 from .base import measured_state
 from .kernels import (
     ANTI_WINDUP,
     ANTI_WINDUP_FLAG,
-    amfc_conditional_law_call,
     amfc_conditional_step,
     amfc_law,
-    amfc_law_call,
     amfc_step,
     anti_windup_limit,
     full_amfc_conditional_step,
@@ -35,11 +32,11 @@ from .kernels import (
     full_amfc_step,
     full_amfc_work_size,
     reference_update,
-    reference_update_call,
 )
-from .reference import ReferenceTrajectory
+from .reference import ReferenceTrajectory, scipy_linalg
 
 FORMS = ("decoupled", "full")
+GAIN_LOG_ROWS = 1024  # [steps] the gain log's first size, doubled when full (a choice: 1 s at Ts = 1 ms)
 FULL_FORM_F_PRIME = 1.0  # F' = M' of the full form's default (tools/tune_amfc.py --form full; README)
 
 
@@ -250,7 +247,7 @@ def lyapunov_gain(a_m: np.ndarray, b_m: np.ndarray, q: np.ndarray) -> tuple[np.n
     # add lines to the one-line error.
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        p = scipy.linalg.solve_continuous_lyapunov(a_m.T, -q)
+        p = scipy_linalg().solve_continuous_lyapunov(a_m.T, -q)
         p = 0.5 * (p + p.T)
         residual = np.linalg.norm(a_m.T @ p + p @ a_m + q) / np.linalg.norm(q)
     # 1e-8: a well-posed 2n×2n Lyapunov solve is exact to ~1e-14; overflow or a nearly singular A_m
@@ -332,7 +329,7 @@ class AmfcBase:
         self.p, self.h = lyapunov_gain(ref.a_m, ref.b_m, design.q(n))
         self.k_y, self.k_r = model_following_gains(self._used_inertia(d), ref.zeta, ref.omega)
         self._gains = np.zeros((3, n))
-        self._log: dict[str, list[np.ndarray]] = {}
+        self._gain_log = np.empty((0, 3, n))
 
     def _used_inertia(self, d: np.ndarray) -> np.ndarray:
         return d
@@ -347,7 +344,14 @@ class AmfcBase:
         """Reference model to the plant's state, adaptive gains to zero (ΔK(0) = 0)."""
         self.trajectory.reset(q0, qd0)
         self._reset_gains()
-        self._log = {"x": [], "r": [], "gains": []}
+        self._gain_log = np.empty((GAIN_LOG_ROWS, 3, self.trajectory.model.n))
+        """The gains each step used (:attr:`_gains`), one (3, n) row per step; doubled when full."""
+
+    def _gain_log_at(self, k: int) -> np.ndarray:
+        """The gain log, holding at least k + 1 rows."""
+        if k >= self._gain_log.shape[0]:
+            self._gain_log = np.concatenate([self._gain_log, np.empty_like(self._gain_log)])
+        return self._gain_log
 
     def _reset_gains(self) -> None:
         raise NotImplementedError
@@ -363,12 +367,10 @@ class AmfcBase:
         """Eq. (6) at the current sample, then the reference model one period on [N·m]."""
         traj = self.trajectory
         q, qd = measured_state(q, qd, traj.model.n)
-        x, r = traj.x, traj.r
-        u = self._law(q, qd, x, r)
+        u = self._law(q, qd, traj.x, traj.r)
         if self.record:
-            self._log["x"].append(x.copy())
-            self._log["r"].append(r.copy())
-            self._log["gains"].append(self._gains.copy())
+            k = traj.index
+            self._gain_log_at(k)[k] = self._gains
         traj.advance()
         return u
 
@@ -381,12 +383,14 @@ class AmfcBase:
             ``delta_k_r`` ΔK_r,ii [N·m/rad], each (N+1, n): each joint's own adaptive gains as used
             at each step.
         """
-        if not self._log["x"]:
+        steps = self.trajectory.index  # one advance per step since reset
+        if not (self.record and steps):
             return {}
-        delta = np.array(self._log["gains"]) - self.fixed_gain_rows()
+        x, r = self.trajectory.recorded(steps)
+        delta = self._gain_log[:steps] - self.fixed_gain_rows()
         return {
-            "x": np.array(self._log["x"]),
-            "r": np.array(self._log["r"]),
+            "x": x,
+            "r": r,
             "delta_k_position": delta[:, 0],
             "delta_k_velocity": delta[:, 1],
             "delta_k_r": delta[:, 2],
@@ -427,6 +431,10 @@ class DecoupledAmfc(AmfcBase):
         """The (8, n) constants of :func:`amfc_pin.control.kernels.amfc_law`: h_p, h_v, Ts·F·G, F'·G rows."""
         self._conditional = None if self.torque_limit is None else np.ascontiguousarray(
             np.vstack([self.kernel_constants, self.torque_limit]))  # fmt: skip
+        self._constants = self.kernel_constants if self._conditional is None else self._conditional
+        self._logged_law = kernels.amfc_law_logged_call  # the one kernel this controller loads
+        self._windup = self._conditional is not None  # the law with conditional integration
+        self._scratch_log = np.empty((1, 3, n))  # where an unrecorded step's gains go
         self.reset(trajectory.x[:n], trajectory.x[n:])
 
     def _used_inertia(self, d: np.ndarray) -> np.ndarray:
@@ -457,10 +465,25 @@ class DecoupledAmfc(AmfcBase):
 
     def _law(self, q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray) -> np.ndarray:
         u = np.empty_like(q)
-        if self._conditional is not None:
-            amfc_conditional_law_call(q, qd, x, r, self._conditional, self.kernel_state, u)
+        self._logged_law(q, qd, x, r, self._constants, self.kernel_state, u, self._scratch_log, 0, self._windup)
+        return u
+
+    def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Eq. (6) at the current sample, then the reference model one period on [N·m].
+
+        The law and the log of its gains are one kernel call
+        (:func:`~amfc_pin.control.kernels.amfc_law_logged`).
+        """
+        traj = self.trajectory
+        q, qd = measured_state(q, qd, traj.model.n)
+        u = np.empty_like(q)
+        if self.record:
+            k = traj.index
+            log = self._gain_log if k < self._gain_log.shape[0] else self._gain_log_at(k)
         else:
-            amfc_law_call(q, qd, x, r, self.kernel_constants, self.kernel_state, u)
+            k, log = 0, self._scratch_log
+        self._logged_law(q, qd, traj.x, traj.r, self._constants, self.kernel_state, u, log, k, self._windup)
+        traj.advance()
         return u
 
 
@@ -599,6 +622,7 @@ def _timed(controller: AmfcBase, inputs: registry.StepInputs, model: pinocchio.M
     state0 = ctrl.initial_kernel_state()
     state = state0.copy()
     u = np.zeros(q.shape[0])
+    amfc_law_call = kernels.amfc_law_call
 
     def amfc_step() -> np.ndarray:
         amfc_law_call(q, qd, x, r, c, state, u)
@@ -633,6 +657,7 @@ def _timed_reference(
     x, r, r_next = inputs.x, inputs.r, inputs.r_next
     coefficients = controller.trajectory.model.per_joint_coefficients()
     x_out = np.zeros(2 * inputs.q.shape[0])
+    reference_update_call = kernels.reference_update_call
 
     def reference_step() -> np.ndarray:
         reference_update_call(x, r, r_next, coefficients, x_out)

@@ -6,11 +6,15 @@ Table IV, so kernels write into given arrays and allocate nothing. docs/architec
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numba
 import numpy as np
 
 from ..dynamics.chain import V_BIAS, V_ZERO, _crba, _rnea, _rotations, work_views
 from ..errors import AmfcPinError
-from ..jit import MAT, VEC, entry_point, njit
+from ..jit import MAT, TENSOR, VEC, lazy_entry_points, njit
 from ..validate import short
 
 
@@ -63,6 +67,23 @@ def amfc_law(
         state[4, i] = gv
         state[5, i] = gr
         u[i] = gp * yp + gv * yv + gr * ri
+
+
+@njit
+def amfc_law_logged(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray, c: np.ndarray, state: np.ndarray,
+                    u: np.ndarray, log: np.ndarray, row: int, conditional: bool) -> None:  # fmt: skip
+    """:func:`amfc_law` (:func:`amfc_conditional_law` if ``conditional``), then its gains into ``log[row]``.
+
+    ``log`` (., 3, n) receives ``state``'s rows 3-5, the gains this step used: the Pinocchio loop's one
+    call per step for the law and its log.
+    """
+    if conditional:
+        amfc_conditional_law(q, qd, x, r, c, state, u)
+    else:
+        amfc_law(q, qd, x, r, c, state, u)
+    for s in range(3):
+        for i in range(q.shape[0]):
+            log[row, s, i] = state[3 + s, i]
 
 
 ANTI_WINDUP = ("off", "conditional")
@@ -171,6 +192,17 @@ def reference_update(x: np.ndarray, r_now: np.ndarray, r_next: np.ndarray, c: np
         xv = x[n + i]
         x_out[i] = c[0, i] * xp + c[1, i] * xv + c[4, i] * r_now[i] + c[5, i] * r_next[i]
         x_out[n + i] = c[2, i] * xp + c[3, i] * xv + c[6, i] * r_now[i] + c[7, i] * r_next[i]
+
+
+@njit
+def reference_run(states: np.ndarray, commands: np.ndarray, c: np.ndarray, first: int, last: int) -> None:
+    """Rows ``first`` … ``last - 1`` of ``states`` (., 2n), each :func:`reference_update` of the row before.
+
+    Row k is x_k [rad, rad/s], from x_{k-1}, r_{k-1} and r_k (rows of ``commands`` (., n) [rad]); ``c`` as
+    :func:`reference_update`'s.
+    """
+    for k in range(first, last):
+        reference_update(states[k - 1], commands[k - 1], commands[k], c, states[k])
 
 
 @njit
@@ -589,15 +621,38 @@ def pd_gravity_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray,
     pd_gravity(q, qd, x, c, v[V_BIAS], u)
 
 
-amfc_law_call = entry_point(amfc_law, VEC, VEC, VEC, VEC, MAT, MAT, VEC)
-amfc_conditional_law_call = entry_point(amfc_conditional_law, VEC, VEC, VEC, VEC, MAT, MAT, VEC)
-reference_update_call = entry_point(reference_update, VEC, VEC, VEC, MAT, VEC)
-tracking_acceleration_call = entry_point(tracking_acceleration, VEC, VEC, VEC, VEC, MAT, VEC)
-mass_times_plus_call = entry_point(mass_times_plus, MAT, VEC, VEC, VEC)
-sliding_reference_call = entry_point(sliding_reference, VEC, VEC, VEC, VEC, MAT, MAT)
-sliding_reference_halves_call = entry_point(sliding_reference_halves, VEC, VEC, VEC, VEC, MAT, MAT)
-damped_call = entry_point(damped, VEC, VEC, VEC, VEC)
-damped_difference_call = entry_point(damped_difference, VEC, VEC, VEC, VEC, VEC)
-slotine_li_law_call = entry_point(slotine_li_law, MAT, MAT, VEC, VEC, VEC, VEC, VEC)
-slotine_li_conditional_law_call = entry_point(slotine_li_conditional_law, MAT, MAT, VEC, VEC, VEC, VEC, VEC, VEC, VEC)
-pd_gravity_call = entry_point(pd_gravity, VEC, VEC, VEC, MAT, VEC, VEC)
+# The entry points hot loops call, each made at its first use (amfc_pin.jit.lazy_entry_points): a run loads
+# only the kernels of its controller, and none before it starts.
+ENTRY_POINTS = {
+    "amfc_law_call": (amfc_law, VEC, VEC, VEC, VEC, MAT, MAT, VEC),
+    "amfc_conditional_law_call": (amfc_conditional_law, VEC, VEC, VEC, VEC, MAT, MAT, VEC),
+    "amfc_law_logged_call": (amfc_law_logged, VEC, VEC, VEC, VEC, MAT, MAT, VEC, TENSOR, numba.int64, numba.boolean),
+    "reference_update_call": (reference_update, VEC, VEC, VEC, MAT, VEC),
+    "reference_run_call": (reference_run, MAT, MAT, MAT, numba.int64, numba.int64),
+    "tracking_acceleration_call": (tracking_acceleration, VEC, VEC, VEC, VEC, MAT, VEC),
+    "mass_times_plus_call": (mass_times_plus, MAT, VEC, VEC, VEC),
+    "sliding_reference_call": (sliding_reference, VEC, VEC, VEC, VEC, MAT, MAT),
+    "sliding_reference_halves_call": (sliding_reference_halves, VEC, VEC, VEC, VEC, MAT, MAT),
+    "damped_call": (damped, VEC, VEC, VEC, VEC),
+    "damped_difference_call": (damped_difference, VEC, VEC, VEC, VEC, VEC),
+    "slotine_li_law_call": (slotine_li_law, MAT, MAT, VEC, VEC, VEC, VEC, VEC),
+    "slotine_li_conditional_law_call": (slotine_li_conditional_law, MAT, MAT, VEC, VEC, VEC, VEC, VEC, VEC, VEC),
+    "pd_gravity_call": (pd_gravity, VEC, VEC, VEC, MAT, VEC, VEC),
+}
+__getattr__ = lazy_entry_points(globals(), ENTRY_POINTS)
+
+if TYPE_CHECKING:  # what __getattr__ gives: each kernel's compiled entry point, called with its one signature
+    amfc_law_call: Callable[..., None]
+    amfc_conditional_law_call: Callable[..., None]
+    amfc_law_logged_call: Callable[..., None]
+    reference_update_call: Callable[..., None]
+    reference_run_call: Callable[..., None]
+    tracking_acceleration_call: Callable[..., None]
+    mass_times_plus_call: Callable[..., None]
+    sliding_reference_call: Callable[..., None]
+    sliding_reference_halves_call: Callable[..., None]
+    damped_call: Callable[..., None]
+    damped_difference_call: Callable[..., None]
+    slotine_li_law_call: Callable[..., None]
+    slotine_li_conditional_law_call: Callable[..., None]
+    pd_gravity_call: Callable[..., None]

@@ -12,9 +12,9 @@ import pinocchio
 from ..dynamics.chain import extract, pack, work_size
 from ..errors import AmfcPinError
 from ..validate import short
-from . import registry
+from . import kernels, registry
 from .base import measured_state
-from .kernels import tracking_acceleration, tracking_acceleration_call
+from .kernels import tracking_acceleration
 from .reference import ReferenceTrajectory
 
 Gain = float | tuple[float, ...]  # one value for every joint, or one per joint
@@ -111,12 +111,11 @@ class ModelBasedTracker:
         self.kernel_constants = np.vstack([ref.omega**2, 2 * ref.zeta * ref.omega, self.k_p, self.k_v])
         """The (4, n) constants of :func:`amfc_pin.control.kernels.tracking_acceleration`: ω², 2ζω, K_p, K_v."""
         self._a = np.zeros(n)
-        self._log: dict[str, list[np.ndarray]] = {}
+        self._acceleration = kernels.tracking_acceleration_call
 
     def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
         """Reference model to the plant's initial state."""
         self.trajectory.reset(q0, qd0)
-        self._log = {"x": [], "r": []}
 
     def desired_acceleration(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """ẍ + K_v ė + K_p e at the current sample [rad/s²]."""
@@ -124,7 +123,7 @@ class ModelBasedTracker:
 
     def _desired_acceleration(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         traj = self.trajectory
-        tracking_acceleration_call(q, qd, traj.x, traj.r, self.kernel_constants, self._a)
+        self._acceleration(q, qd, traj.x, traj.r, self.kernel_constants, self._a)
         return self._a
 
     def torque(self, q: np.ndarray, qd: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -141,15 +140,16 @@ class ModelBasedTracker:
         """Torque for the current sample [N·m], then the reference model one period on."""
         q, qd = measured_state(q, qd, self.trajectory.model.n)
         u = self.torque(q, qd, self._desired_acceleration(q, qd))
-        if self.record:
-            self._log["x"].append(self.trajectory.x.copy())
-            self._log["r"].append(self.trajectory.r.copy())
         self.trajectory.advance()
         return u
 
     def logs(self) -> dict[str, np.ndarray]:
-        """Per-step reference state x [rad, rad/s] and command r [rad]."""
-        return {k: np.array(v) for k, v in self._log.items() if v}
+        """Per-step reference state x [rad, rad/s] and command r [rad] (the trajectory's, one row per step)."""
+        steps = self.trajectory.index  # one advance per step since reset
+        if not (self.record and steps):
+            return {}
+        x, r = self.trajectory.recorded(steps)
+        return {"x": x, "r": r}
 
 
 def _per_joint(value: Gain | np.ndarray, n: int, name: str) -> np.ndarray:
