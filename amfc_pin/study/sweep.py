@@ -608,12 +608,22 @@ def result_rows(spec: SweepSpec, run_id: int, result: RunResult) -> list[tuple[o
 ESTIMATE_RUNS = 16  # runs whose lengths estimate a batch's work (where it runs: study.executor.SMALL_WORK_SAMPLES)
 
 
-def estimated_samples(spec: SweepSpec, run_ids: Sequence[int]) -> int:
-    """The sampling periods of ``run_ids`` in all, from the lengths of up to :data:`ESTIMATE_RUNS` of them."""
+def estimated_samples(spec: SweepSpec, run_ids: Sequence[int]) -> int | None:
+    """The sampling periods of ``run_ids`` in all, from the lengths of up to :data:`ESTIMATE_RUNS` of them.
+
+    A picked run that its checks refuse is left out here (it is refused, by its run id, where it runs);
+    None if every picked run is.
+    """
     if not run_ids:
         return 0
     picked = [run_ids[i * len(run_ids) // ESTIMATE_RUNS] for i in range(min(ESTIMATE_RUNS, len(run_ids)))]
-    return round(len(run_ids) * sum(spec.run_spec(i).steps for i in picked) / len(picked))
+    lengths = []
+    for run_id in picked:
+        try:
+            lengths.append(spec.run_spec(run_id).steps)
+        except AmfcPinError:
+            continue
+    return round(len(run_ids) * sum(lengths) / len(lengths)) if lengths else None
 
 
 def run_rows(spec: SweepSpec, run_id: int) -> list[tuple[object, ...]]:
