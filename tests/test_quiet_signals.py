@@ -1,11 +1,16 @@
 """A prompt end and quiet signals: the console script's exit, and SIGINT and SIGTERM on a cluster.
 
-Once its outputs are written and flushed, the console script leaves at once (``os._exit``), so a
-signal just after its last output line finds a live run that reports it, or no run at all; never a
-run that ignores it and exits 0 with no message. The in-process entry function returns instead.
+Once its outputs are written and flushed, the console script leaves at once (``os._exit``, without the
+interpreter's clean-up: an atexit hook never runs), so a signal just after its last output line finds a
+live run that reports it, or no run at all; never a run that ignores it and exits 0 with no message. That
+window lasts microseconds, so most trials hold the finished run there (entry.py's test-only pause, just
+before SIGINT and SIGTERM are blocked or just after) until their signal comes: each must then end with
+the signal's code and line. The in-process entry function returns instead.
 
 A signal to ``sweep --workers 2`` or ``tune --workers 2`` (to the main process, or to the whole
-process group as a terminal's Ctrl-C) leaves one line on stderr, whatever the workers were doing. Each
+process group as a terminal's Ctrl-C) leaves one line on stderr, whatever the workers were doing; in
+every trial, one the run finished before its signal too, no process of the run is left, no temporary
+file, and every earlier file is as it was. Each
 command's plan: first one trial of each kind (SIGINT or SIGTERM, to the process or its group) at each
 anchor (amfc-pin's handler in place, or both workers alive), 8 trials, then seeded draws, the anchors
 weighted 1:3 towards the running workers. The small campaign (``pytest``) is those first 8 trials of
@@ -27,16 +32,33 @@ from pathlib import Path
 
 import pytest
 
-from amfc_pin.cli.entry import main
+from amfc_pin.cli.entry import EXIT_PAUSE, main
 
 from cli_helpers import amfc_pin_executable, handler_installed, session_members, snapshot
 
 EXPECTED = {signal.SIGINT: (130, "amfc-pin: interrupted"), signal.SIGTERM: (143, "amfc-pin: terminated")}
 PF_EXITING = 0x4  # the kernel's flag of a task inside exit() (/proc/PID/stat, field 9)
 SIMULATE = ("simulate", "--duration", "0.2")
-END_TRIALS = 12
+# The end's campaign: each trial reads the run's last output line, waits a seeded delay and sends SIGINT or
+# SIGTERM. A "held" or "blocked" trial holds the run just before SIGINT and SIGTERM are blocked or just after
+# (entry.py's test-only pause, EXIT_PAUSE), so that its signal surely lands in the window between the last
+# line and the exit; a "plain" trial is the console script as users run it, which is mostly gone by then.
+# The plan: first each kind of signal at each pause and plain, 6 trials, then seeded draws.
+END_TRIALS = {"small": 8, "full": 24}  # by campaign (conftest.py's signal_campaign)
 END_SEED = 7
-LATEST = 0.4  # [s] after the last output line: the interpreter's clean-up took 0.20-0.36 s
+END_WHERE = ("held", "blocked", "plain")
+LATEST = 0.4  # [s] after the last output line, of a plain trial: the interpreter's clean-up took 0.20-0.36 s
+LATEST_HELD = 0.3  # [s] after the last output line, of a held or blocked trial
+END_PARALLEL = 3  # trials at once on 2 cores
+PAUSE = 5.0  # [s] the most a held or blocked run waits for its signal: far beyond LATEST_HELD on any machine
+ATEXIT_MARKER = "AMFC_PIN_TEST_ATEXIT_MARKER"  # the file that the interpreter's clean-up writes (sitecustomize)
+SITECUSTOMIZE = f"""
+import atexit
+import os
+
+if os.environ.get({ATEXIT_MARKER!r}):
+    atexit.register(lambda: open(os.environ[{ATEXIT_MARKER!r}], "w").close())
+"""  # on PYTHONPATH: every interpreter registers the hook; only an exit through the clean-up runs it
 
 
 def exiting(pid: int) -> bool:
@@ -48,87 +70,131 @@ def exiting(pid: int) -> bool:
     return fields[0] in ("Z", "X") or bool(int(fields[6]) & PF_EXITING)
 
 
-def _environment() -> dict[str, str]:
-    return dict(os.environ, PYTHONWARNINGS="error")
+def _environment(**extra: str) -> dict[str, str]:
+    return dict(os.environ, PYTHONWARNINGS="error", **extra)
 
 
 @dataclass(frozen=True)
 class EndTrial:
+    where: str  # END_WHERE
     delay: float  # [s] after the last output line
     signum: int
     sent: bool  # the process was still running its own code when the signal was sent
     returncode: int
     stderr: str
-    linger: float  # [s] from the last output line to the exit
 
 
 def run_after_last_line(command: list[str], lines: int, delay: float, signum: int, cwd: Path,
-                        send: bool = True) -> EndTrial:  # fmt: skip
-    """Run ``command``, read its ``lines`` output lines, then send ``signum`` ``delay`` [s] later (if ``send``)."""
+                        env: dict[str, str], where: str = "plain") -> EndTrial:  # fmt: skip
+    """Run ``command``, read its ``lines`` output lines, then send ``signum`` ``delay`` [s] later."""
     with subprocess.Popen(command, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                          env=_environment()) as proc:  # fmt: skip
+                          env=env) as proc:  # fmt: skip
         assert proc.stdout is not None
         for _ in range(lines):
             proc.stdout.readline()
-        last = time.monotonic()
         time.sleep(delay)
-        sent = send and proc.poll() is None and not exiting(proc.pid)
+        sent = proc.poll() is None and not exiting(proc.pid)
         if sent:
             proc.send_signal(signum)
         _, stderr = proc.communicate(timeout=60)
-        linger = time.monotonic() - last
-    return EndTrial(delay, signum, sent, proc.returncode, stderr, linger)
+    return EndTrial(where, delay, signum, sent, proc.returncode, stderr)
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A whole :data:`SIMULATE` run of the console script, an atexit hook registered (:data:`SITECUSTOMIZE`)."""
+
+    lines: int  # its output lines
+    cleaned_up: bool  # the interpreter's clean-up ran (the hook wrote its marker)
+    hook_path: str  # the PYTHONPATH folder that holds the hook
 
 
 @pytest.fixture(scope="module")
-def lines(tmp_path_factory: pytest.TempPathFactory) -> int:
-    """The output lines of a whole :data:`SIMULATE` run of the console script (which exits 0, silent on stderr)."""
-    reference = subprocess.run([*amfc_pin_executable(), *SIMULATE], cwd=tmp_path_factory.mktemp("reference"),
-                               capture_output=True, text=True, env=_environment(), timeout=120)  # fmt: skip
-    assert reference.returncode == 0 and reference.stderr == "", reference.stderr
-    return reference.stdout.count("\n")
+def reference(tmp_path_factory: pytest.TempPathFactory) -> Reference:
+    """The output lines of a whole :data:`SIMULATE` run (which exits 0, silent on stderr), and its exit's way."""
+    hook = tmp_path_factory.mktemp("atexit-hook")
+    (hook / "sitecustomize.py").write_text(SITECUSTOMIZE)
+    marker = hook / "cleaned-up"
+    path = os.pathsep.join(filter(None, [str(hook), os.environ.get("PYTHONPATH")]))
+    run = subprocess.run([*amfc_pin_executable(), *SIMULATE], cwd=tmp_path_factory.mktemp("reference"),
+                         capture_output=True, text=True, timeout=120,
+                         env=_environment(PYTHONPATH=path, **{ATEXIT_MARKER: str(marker)}))  # fmt: skip
+    assert run.returncode == 0 and run.stderr == "", run.stderr
+    return Reference(run.stdout.count("\n"), marker.exists(), path)
+
+
+def end_plan(trials: int) -> list[tuple[str, float, int]]:
+    """``(where, delay, signum)`` of ``trials`` trials: each signal at each of :data:`END_WHERE` once, then drawn."""
+    rng = random.Random(END_SEED)
+    kinds = (signal.SIGINT, signal.SIGTERM)
+
+    def delay(where: str) -> float:
+        return rng.uniform(0.0, LATEST if where == "plain" else LATEST_HELD)
+
+    cover = [(where, delay(where), signum) for where in END_WHERE for signum in kinds]
+    rest = []
+    for _ in range(trials - len(cover)):
+        where = rng.choice(END_WHERE)
+        rest.append((where, delay(where), rng.choice(kinds)))
+    return cover + rest
+
+
+def test_the_small_end_campaign_is_the_start_of_the_full_one() -> None:
+    small, full = (end_plan(END_TRIALS[c]) for c in ("small", "full"))
+    assert small == full[: len(small)]
+    assert {(where, signum) for where, _, signum in small} == {
+        (where, signum) for where in END_WHERE for signum in (signal.SIGINT, signal.SIGTERM)
+    }
 
 
 def test_a_signal_just_after_the_last_output_line_is_never_an_exit_0_without_a_message(
-    tmp_path: Path, lines: int
+    tmp_path: Path, reference: Reference, signal_campaign: str
 ) -> None:
-    rng = random.Random(END_SEED)
-    plan = [(rng.uniform(0.0, LATEST), rng.choice([signal.SIGINT, signal.SIGTERM])) for _ in range(END_TRIALS)]
-    with ThreadPoolExecutor(2) as pool:
-        trials = list(pool.map(lambda p: run_after_last_line([*amfc_pin_executable(), *SIMULATE], lines, *p,
-                                                             tmp_path), plan))  # fmt: skip
+    plan = end_plan(END_TRIALS[signal_campaign])
+    command = [*amfc_pin_executable(), *SIMULATE]
+
+    def trial(where: str, delay: float, signum: int) -> EndTrial:
+        env = _environment() if where == "plain" else _environment(**{EXIT_PAUSE: f"{where}:{PAUSE}"})
+        return run_after_last_line(command, reference.lines, delay, signum, tmp_path, env, where)
+
+    with ThreadPoolExecutor(END_PARALLEL) as pool:
+        trials = list(pool.map(lambda p: trial(*p), plan))
     problems = []
     for t in trials:
-        where = f"{signal.Signals(t.signum).name} {t.delay * 1e3:.0f} ms after the last line"
+        where = f"{t.where} trial, {signal.Signals(t.signum).name} {t.delay * 1e3:.0f} ms after the last line"
+        code, line = EXPECTED[t.signum]
+        if t.where != "plain" and not t.sent:
+            problems.append(f"{where}: the run was gone before its signal, though it waits {PAUSE:g} s for one")
         if t.returncode == 0 and t.stderr == "" and t.sent:
             problems.append(f"{where}: exit 0 with no message")
         elif t.returncode != 0:
-            code, line = EXPECTED[t.signum]
             if (t.returncode, t.stderr.splitlines()) != (code, [line]):
                 problems.append(f"{where}: exit {t.returncode}, stderr {t.stderr!r}")
         elif t.stderr:
             problems.append(f"{where}: exit 0, stderr {t.stderr!r}")
-    print(f"{sum(t.sent for t in trials)} of {len(trials)} signals reached a running process;"
-          f" exits {sorted({t.returncode for t in trials})}")  # fmt: skip
+    delivered = sum(t.sent for t in trials if t.where != "plain")
+    print(f"{delivered} of {sum(t.where != 'plain' for t in trials)} held or blocked runs and"
+          f" {sum(t.sent for t in trials if t.where == 'plain')} of {sum(t.where == 'plain' for t in trials)}"
+          f" plain ones got their signal; exits {sorted({t.returncode for t in trials})}")  # fmt: skip
     assert not problems, "\n".join(problems)
+    # Every held or blocked trial's signal came inside the window, and each pause took at least two of them.
+    for pause in ("held", "blocked"):
+        assert sum(t.sent and t.returncode != 0 for t in trials if t.where == pause) >= 2, pause
 
 
-def test_the_console_script_leaves_soon_after_its_last_line_the_entry_function_returns(
-    tmp_path: Path, lines: int, capsys: pytest.CaptureFixture[str]
+def test_the_console_script_leaves_without_the_interpreters_clean_up_the_entry_function_returns(
+    tmp_path: Path, reference: Reference, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """The time from the last line to the exit is printed (not asserted); the entry function returns."""
+    """The console script ends with os._exit, its atexit hooks never run; run the entry function's way, they do."""
+    assert reference.cleaned_up is False  # the console script left before the interpreter's clean-up
     inline = "import sys; from amfc_pin.cli.entry import main; sys.exit(main())"
-    cleanup = [sys.executable, "-c", inline, *SIMULATE]  # the interpreter's clean-up, as before
-    lingers = {}
-    for name, command in (("console script", [*amfc_pin_executable(), *SIMULATE]), ("interpreter exit", cleanup)):
-        times = []
-        for _ in range(3):
-            trial = run_after_last_line(command, lines, 0.0, signal.SIGINT, tmp_path, send=False)
-            assert trial.returncode == 0 and trial.stderr == "", trial.stderr
-            times.append(trial.linger)
-        lingers[name] = min(times)
-    with capsys.disabled():
-        print(" ".join(f"{name}: {t * 1e3:.0f} ms after the last line;" for name, t in lingers.items()))
+    marker = tmp_path / "cleaned-up"
+    control = subprocess.run([sys.executable, "-c", inline, *SIMULATE], cwd=tmp_path, capture_output=True, text=True,
+                             timeout=120, env=_environment(PYTHONPATH=reference.hook_path,
+                                                           **{ATEXIT_MARKER: str(marker)}))  # fmt: skip
+    assert control.returncode == 0 and control.stderr == "", control.stderr
+    assert control.stdout.count("\n") == reference.lines
+    assert marker.exists()  # the test can fail: an exit through the interpreter's clean-up runs the hook
     before = signal.getsignal(signal.SIGINT)
     assert main(["simulate", "--duration", "0.01", "--csv", str(tmp_path / "x.csv")]) == 0  # returned: no _exit
     assert signal.getsignal(signal.SIGINT) is before
@@ -241,9 +307,10 @@ def test_a_signal_to_a_cluster_run_leaves_one_line_no_survivor_and_the_files_as_
         to = "group" if t.group else "process"
         where = f"trial {t.index} ({t.kind} to the {to} {t.delay * 1e3:.0f} ms after {t.anchor})"
         code, line = EXPECTED[signal.Signals[t.kind]]
-        if t.returncode == 0:
-            continue  # the run ended before the signal: judged by the files below only
-        if (t.returncode, t.stderr.splitlines()) != (code, [line]):
+        if t.returncode == 0:  # the run ended before the signal: silent, and judged by its processes and files
+            if t.stderr:
+                problems.append(f"{where}: exit 0, stderr {t.stderr!r}")
+        elif (t.returncode, t.stderr.splitlines()) != (code, [line]):
             problems.append(f"{where}: exit {t.returncode}, stderr {t.stderr!r}")
         if t.survivors:
             problems.append(f"{where}: processes alive {SURVIVOR_WAIT:g} s later: {t.survivors}")

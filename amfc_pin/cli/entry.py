@@ -211,6 +211,30 @@ def _exit_now(code: int) -> None:
     os._exit(int(code))
 
 
+EXIT_PAUSE = "AMFC_PIN_TEST_EXIT_PAUSE"
+"""For tests only: ``held:SECONDS`` or ``blocked:SECONDS`` holds a finished run in :func:`_leave`, before
+SIGINT and SIGTERM are blocked (the handler only records them) or just after, until a signal comes or
+SECONDS pass. The microseconds between the last output line and the exit become a window that a test's
+signal is sure to hit; what follows the pause is the same code as without it."""
+
+
+def _pause_for_tests(where: str) -> None:
+    """Wait here as :data:`EXIT_PAUSE` says (nothing without it), until a signal is recorded or pending."""
+    value = os.environ.get(EXIT_PAUSE, "")
+    if value.partition(":")[0] != where:
+        return
+    import time
+
+    try:
+        end = time.monotonic() + float(value.partition(":")[2])
+    except ValueError:
+        return
+    while time.monotonic() < end and signals.received() is None:
+        if signal.sigpending() & set(signals.HANDLED):
+            return
+        time.sleep(0.002)
+
+
 def _leave(code: int) -> None:
     """End a finished run at once: its outputs are written, its cluster closed, stdout flushed.
 
@@ -223,7 +247,9 @@ def _leave(code: int) -> None:
     Args:
         code: The command's exit code.
     """
+    _pause_for_tests("held")
     signal.pthread_sigmask(signal.SIG_BLOCK, signals.HANDLED)
+    _pause_for_tests("blocked")
     signum = signals.received()  # (the handler has run for any signal caught before the block)
     if signum is None:
         pending = signal.sigpending() & set(signals.HANDLED)
