@@ -124,11 +124,26 @@ def test_the_toy_is_counted_by_execution_in_opcount(plugin, tmp_path) -> None:
     }
 
 
+# A pytest plug-in for the benchmarks' run of the bench test: each benchmark times one round and warms up
+# none. What is timed, and every row's making from pytest-benchmark's report, are as in a full bench.
+ONE_ROUND = """
+def pytest_collection_modifyitems(items):
+    for module in {item.module for item in items}:
+        for name, value in list(vars(module).items()):
+            if name.endswith("ROUNDS") and type(value) is int:
+                setattr(module, name, 0 if "WARMUP" in name else 1)
+"""
+
+
 def test_the_toy_is_timed_in_bench(plugin, tmp_path) -> None:
     # The PUMA's and the step benchmarks of the toy and of the three controllers checked below (pytest's -k,
-    # through the variable that pytest reads, reaches the benchmarks' pytest run); the whole bench runs in .ci/run.
+    # through the variable that pytest reads, reaches the benchmarks' pytest run), one round each (the plug-in
+    # above, from the same variable); the whole bench, with its rounds, runs in .ci/run.
+    (tmp_path / "one_round.py").write_text(ONE_ROUND, encoding="utf-8")
     only = " or ".join(("toy-pd", "slotine-li", "passivity", "pd-gravity"))
-    env = dict(plugin, PYTEST_ADDOPTS=f"{plugin.get('PYTEST_ADDOPTS', '')} -k '({only}) and not arms'".strip())
+    options = f"{plugin.get('PYTEST_ADDOPTS', '')} -p one_round -k '({only}) and not arms'".strip()
+    path = os.pathsep.join([str(tmp_path), plugin["PYTHONPATH"]])
+    env = dict(plugin, PYTEST_ADDOPTS=options, PYTHONPATH=path)
     proc = amfc_pin(env, tmp_path, "bench", "--quiet", "--out", "b.csv", timeout=600)
     assert proc.returncode == 0, proc.stderr + proc.stdout
     table = rows(tmp_path / "b.csv")
@@ -141,6 +156,7 @@ def test_the_toy_is_timed_in_bench(plugin, tmp_path) -> None:
     for name in ("slotine-li", "passivity", "pd-gravity"):
         assert wanted <= {(r["benchmark"], r["robot"]) for r in table if r["controller"] == name}, name
         assert all(float(r["median_us"]) > 0 for r in table if r["controller"] == name)
+    assert {r["rounds"] for r in table} == {"1"}  # (the plug-in took effect)
 
 
 def test_an_option_of_the_toy_is_refused_for_the_others(plugin, tmp_path) -> None:
