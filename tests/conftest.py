@@ -1,4 +1,6 @@
-"""Shared fixtures: seeded random states of the PUMA 600; one real ``amfc-pin reproduce`` per session.
+"""Shared fixtures: seeded random states of the PUMA 600; one real ``amfc-pin reproduce`` per session; one
+``tune`` and one ``evaluate`` on one worker per session, read by the tests of what they write and compared with
+the same study on two workers.
 
 The signal campaigns (tests/test_signals.py, tests/test_quiet_signals.py) send signals at seeded moments
 to real processes; their worth is in the number of trials. ``pytest`` runs a small campaign of each, which
@@ -9,12 +11,13 @@ ones (``.ci/run`` does, as a step of its own): the :func:`signal_campaign` fixtu
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from cli_helpers import cli
+from cli_helpers import CliRun, cli, run_cli
 
 SEED = 20260612  # fixed seed for every random state in the tests (documented in the README)
 SIGNAL_TRIALS = "AMFC_PIN_SIGNAL_TRIALS"  # "full": the full signal campaigns; unset or "small": the small ones
@@ -60,3 +63,43 @@ def reproduced(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
 def reproduced_tracking(reproduced: tuple[Path, str]) -> Path:
     """The tracking.csv that reproduce wrote."""
     return reproduced[0] / "tracking.csv"
+
+
+@dataclass(frozen=True)
+class Study:
+    """A study run once per session on one worker, in this process (no cluster).
+
+    Attributes:
+        args: The command line, without ``--workers`` and ``--out``.
+        folder: The folder it ran in; its outputs are in ``one/``.
+        run: The run: exit code, stdout, stderr.
+    """
+
+    args: tuple[str, ...]
+    folder: Path
+    run: CliRun
+
+
+# tune: the AMFC (4 gains: 12 designs a generation) and Slotine-Li (3 gains: 12), 13 designs each, so that
+# both go on into a second generation and stop inside it.
+TUNE_ARGS = ("tune", "--controller", "amfc,slotine-li", "--budget", "13", "--quiet")
+EVALUATE_ARGS = ("evaluate", "--controllers", "amfc,newton-euler", "--drives", "ideal", "--quiet")
+
+
+def _study(tmp_path_factory: pytest.TempPathFactory, args: tuple[str, ...], codes: tuple[int, ...]) -> Study:
+    folder = tmp_path_factory.mktemp(args[0])
+    run = run_cli(*args, "--workers", "1", "--out", "one", cwd=folder)
+    assert run.returncode in codes, run.stderr
+    return Study(args, folder, run)
+
+
+@pytest.fixture(scope="session")
+def tuned(tmp_path_factory: pytest.TempPathFactory) -> Study:
+    """:data:`TUNE_ARGS` on one worker (tests/test_tune.py compares it with two, tests/test_fairness.py reads it)."""
+    return _study(tmp_path_factory, TUNE_ARGS, (0,))
+
+
+@pytest.fixture(scope="session")
+def evaluated(tmp_path_factory: pytest.TempPathFactory) -> Study:
+    """:data:`EVALUATE_ARGS` on one worker (tests/test_executor.py compares it with two, test_fairness.py reads it)."""
+    return _study(tmp_path_factory, EVALUATE_ARGS, (0, 3))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 import math
 import os
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 
@@ -13,7 +13,10 @@ from amfc_pin.errors import AmfcPinError
 from amfc_pin.study import executor
 from amfc_pin.study.executor import SMALL_BATCH, ClusterError, Executor, chunks, parse_address
 
-from cli_helpers import cli, run_cli
+from cli_helpers import cli
+
+if TYPE_CHECKING:
+    from conftest import Study
 
 
 def _square_and_pid(x: int) -> tuple[int, int]:
@@ -93,18 +96,10 @@ def test_a_local_cluster_gives_the_in_process_results_in_run_id_order() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    ("args", "files"),
-    [
-        (["tune", "--controller", "amfc", "--budget", "14"], ["tune.csv", "tuned.json"]),  # 12 designs, then 2 more
-        (["evaluate", "--controllers", "amfc", "--drives", "ideal"], ["evaluation.csv", "summary.csv", "paired.csv"]),
-    ],
-)
-def test_tune_and_evaluate_write_the_same_bytes_on_1_and_2_workers(args: list[str], files: list[str],
-                                                                   tmp_path: Path) -> None:  # fmt: skip
-    one = run_cli(*args, "--workers", "1", "--out", "w1", cwd=tmp_path)  # in this process: no cluster
-    assert one.returncode == 0, one.stderr
-    two = cli(*args, "--workers", "2", "--out", "w2", cwd=tmp_path, timeout=600)  # a LocalCluster: a process
-    assert two.returncode == 0, two.stderr
-    for name in files:
-        assert (tmp_path / "w1" / name).read_bytes() == (tmp_path / "w2" / name).read_bytes(), name
+def test_evaluate_writes_the_same_bytes_on_1_and_2_workers(evaluated: Study) -> None:
+    # The session's evaluate on one worker (conftest.py: in this process, no cluster) and the same on a
+    # LocalCluster of 2, from the console script. (tune's: tests/test_tune.py.)
+    two = cli(*evaluated.args, "--workers", "2", "--out", "two", cwd=evaluated.folder, timeout=600)
+    assert two.returncode == evaluated.run.returncode, two.stderr
+    for name in ("evaluation.csv", "summary.csv", "paired.csv"):
+        assert (evaluated.folder / "one" / name).read_bytes() == (evaluated.folder / "two" / name).read_bytes(), name

@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -20,7 +20,8 @@ from amfc_pin.study.feasibility import FEASIBLE_SHARE, nominal_peak_torque
 from amfc_pin.study.spec import RunSpec, build_controller
 from amfc_pin.study.tune import best, pareto_front, tune
 
-from cli_helpers import run_cli
+if TYPE_CHECKING:
+    from conftest import Study
 
 
 def torques(spec: RunSpec, seed: int = 11, steps: int = 30) -> np.ndarray:
@@ -66,19 +67,21 @@ def test_tune_runs_every_controller_with_one_budget() -> None:
                            for b in trials if b.feasible)  # fmt: skip
 
 
-def test_tune_cli_writes_tune_csv_pareto_and_tuned_json(tmp_path: Path) -> None:
-    proc = run_cli("tune", "--controller", "amfc,computed-torque", "--budget", "10", "--out", "t", "--workers", "1",
-                   cwd=tmp_path)  # fmt: skip
-    assert proc.returncode == 0, proc.stderr
-    with (tmp_path / "t" / "tune.csv").open(newline="") as handle:
+def test_tune_cli_writes_tune_csv_pareto_and_tuned_json(tuned: Study) -> None:
+    # The session's tune of two controllers on one worker (conftest.py), with their budget.
+    controllers = tuned.args[tuned.args.index("--controller") + 1]
+    budget = int(tuned.args[tuned.args.index("--budget") + 1])
+    names = controllers.split(",")
+    out = tuned.folder / "one"
+    with (out / "tune.csv").open(newline="") as handle:
         rows = list(csv.DictReader(handle))
-    assert [r["controller"] for r in rows] == ["amfc"] * 10 + ["computed-torque"] * 10
+    assert len(names) == 2 and [r["controller"] for r in rows] == [names[0]] * budget + [names[1]] * budget
     assert all(r["torque_limit_nm"] == "97.6 186.4 89.4" and r["drive"] == "ideal" for r in rows)
-    assert (tmp_path / "t" / "pareto.png").read_bytes().startswith(b"\x89PNG")
-    tuned = json.loads((tmp_path / "t" / "tuned.json").read_text())
-    assert set(tuned["designs"]) == set(tuned["chosen"]) == {"amfc", "computed-torque"}
-    assert tuned["command"].startswith("amfc-pin tune --controller amfc,computed-torque --torque-limit rated")
-    with (tmp_path / "t" / "validation.csv").open(newline="") as handle:
+    assert (out / "pareto.png").read_bytes().startswith(b"\x89PNG")
+    shipped = json.loads((out / "tuned.json").read_text())
+    assert set(shipped["designs"]) == set(shipped["chosen"]) == set(names)
+    assert shipped["command"].startswith(f"amfc-pin tune --controller {controllers} --torque-limit rated")
+    with (out / "validation.csv").open(newline="") as handle:
         assert [r["candidate"] for r in csv.DictReader(handle)] == ["default", "tuned"] * 2
 
 
@@ -123,11 +126,11 @@ def test_feasibility_label_against_an_independent_inverse_dynamics() -> None:
     assert nominal_peak_torque(scenario_spec(cases[0].motion, 1.0, "ideal")).shape == (3,)
 
 
-def test_evaluate_writes_its_reports(tmp_path: Path) -> None:
-    proc = run_cli("evaluate", "--controllers", "amfc,newton-euler", "--drives", "ideal", "--out", "e",
-                   "--workers", "1", cwd=tmp_path)  # fmt: skip
-    assert proc.returncode in (0, 3), proc.stderr
-    with (tmp_path / "e" / "evaluation.csv").open(newline="") as handle:
+def test_evaluate_writes_its_reports(evaluated: Study) -> None:
+    # The session's evaluate of the AMFC and Newton-Euler on the ideal drive, on one worker (conftest.py).
+    assert evaluated.args[1:5] == ("--controllers", "amfc,newton-euler", "--drives", "ideal")
+    proc, out = evaluated.run, evaluated.folder / "one"
+    with (out / "evaluation.csv").open(newline="") as handle:
         rows = list(csv.DictReader(handle))
     assert len(rows) == 2 * len(motions()) * len(PAYLOADS_KG) * 3 * 2  # two controllers, three joints, delays 0, 1
     assert {r["drive"] for r in rows} == {"ideal"} and {r["delay"] for r in rows} == {"0", "1"}
@@ -135,11 +138,11 @@ def test_evaluate_writes_its_reports(tmp_path: Path) -> None:
     assert {r["torque_limit_nm"] for r in rows} == {f"{v:g}" for v in RATED_TORQUE_NM}
     assert {r["feasible"] for r in rows} == {"true", "false"}
     assert all(r["believed_model"] == "unloaded" for r in rows)
-    assert (tmp_path / "e" / "evaluation.png").read_bytes().startswith(b"\x89PNG")
+    assert (out / "evaluation.png").read_bytes().startswith(b"\x89PNG")
     assert {r["scenario_class"] for r in rows} == {"feasible", "marginal", "infeasible"}
     assert all(r["scenario_class"] == "feasible" for r in rows if r["feasible"] == "true")
     assert "feasible" in proc.stdout and "infeasible" in proc.stdout
-    assert (tmp_path / "e" / "paired.csv").read_text(encoding="utf-8").startswith("controller,drive,delay,")
+    assert (out / "paired.csv").read_text(encoding="utf-8").startswith("controller,drive,delay,")
 
 
 def test_shipped_tuned_designs_cover_every_controller_with_their_command() -> None:

@@ -7,6 +7,7 @@ import dataclasses
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio
@@ -22,6 +23,9 @@ from amfc_pin.study.result import RunResult
 from amfc_pin.study.spec import JointMetrics, RunSpec, build_controller
 
 from cli_helpers import run_cli
+
+if TYPE_CHECKING:
+    from conftest import Study
 
 
 def keys(robot: str, split: str) -> set[tuple[tuple[float, ...], tuple[float, ...], float]]:
@@ -190,30 +194,34 @@ def read(path: Path) -> list[dict[str, str]]:
 
 
 @pytest.mark.slow
-def test_tune_writes_the_same_bytes_on_one_and_two_workers_and_ships_the_validated_choice(tmp_path: Path) -> None:
-    args = ("tune", "--controller", "pd-gravity,slotine-li", "--budget", "10", "--quiet")
-    one = run_cli(*args, "--workers", "1", "--out", "one", cwd=tmp_path)
-    two = run_cli(*args, "--workers", "2", "--out", "two", cwd=tmp_path)
+def test_tune_writes_the_same_bytes_on_one_and_two_workers_and_ships_the_validated_choice(tuned: Study) -> None:
+    # The session's tune on one worker (conftest.py: in this process, no cluster) and the same on a
+    # LocalCluster of 2 (also in this process); each controller goes on into a second generation.
+    folder, one = tuned.folder, tuned.run
+    two = run_cli(*tuned.args, "--workers", "2", "--out", "two", cwd=folder)
     assert one.returncode == two.returncode == 0, one.stderr + two.stderr
     for name in ("tune.csv", "validation.csv", "tuned.json"):
-        assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes(), name
-    rows = read(tmp_path / "one" / "validation.csv")
+        assert (folder / "one" / name).read_bytes() == (folder / "two" / name).read_bytes(), name
+    names = tuned.args[tuned.args.index("--controller") + 1].split(",")
+    budget = int(tuned.args[tuned.args.index("--budget") + 1])
+    per_generation = {name: math.ceil(tune.POPULATION / len(gains)) * len(gains)
+                      for name in names for gains in [registry.get(name).tunables()]}  # fmt: skip
+    assert all(per_generation[name] < budget < 2 * per_generation[name] for name in names), per_generation
+    rows = read(folder / "one" / "validation.csv")
     assert [(r["controller"], r["candidate"]) for r in rows] == [
-        ("pd-gravity", "default"),
-        ("pd-gravity", "tuned"),
-        ("slotine-li", "default"),
-        ("slotine-li", "tuned"),
+        (name, candidate) for name in names for candidate in ("default", "tuned")
     ]
     assert all(r["runs"] == "24" for r in rows)
-    tuned = json.loads((tmp_path / "one" / "tuned.json").read_text())
-    trials = read(tmp_path / "one" / "tune.csv")
+    shipped = json.loads((folder / "one" / "tuned.json").read_text())
+    trials = read(folder / "one" / "tune.csv")
+    assert [r["controller"] for r in trials] == [name for name in names for _ in range(budget)]
     for r in trials:  # NAME:low or NAME:high, NAME a gain of the controller's box
         tunable = registry.get(r["controller"]).tunables()
         assert all(e.split(":")[0] in tunable and e.split(":")[1] in ("low", "high") for e in r["at_box_edge"].split())
-    for name in ("pd-gravity", "slotine-li"):
+    for name in names:
         default, tuned_row = (r for r in rows if r["controller"] == name)
         ships = "tuned" if float(tuned_row["objective"]) < float(default["objective"]) else "default"
-        assert tuned["chosen"][name] == ships
+        assert shipped["chosen"][name] == ships
         assert [r["chosen"] for r in (default, tuned_row)] == (
             ["false", "true"] if ships == "tuned" else ["true", "false"]
         )
@@ -222,8 +230,8 @@ def test_tune_writes_the_same_bytes_on_one_and_two_workers_and_ships_the_validat
             (r for r in trials if r["controller"] == name), key=lambda r: (float(r["objective"]), int(r["trial"]))
         )
         assert tuned_row["design"] == best["design"]
-        design = tuned["designs"][name]
-        expected = (tuned["tuned_design"][name] if ships == "tuned"
+        design = shipped["designs"][name]
+        expected = (shipped["tuned_design"][name] if ships == "tuned"
                     else {k: getattr(registry.get(name).default_design(), k) for k in design})  # fmt: skip
         assert design == expected
     assert "validation" in one.stdout and "15 scenarios (5 motions, seed 1987" in one.stdout
