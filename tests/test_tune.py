@@ -51,13 +51,13 @@ def test_the_test_split_is_the_held_out_set_and_one_seed_would_overlap(monkeypat
     assert evaluate.SPLIT_SEEDS["test"] == evaluate.MOTION_SEED == 1986
     assert evaluate.scenarios() == evaluate.scenarios(split="test")
     # The disjointness check can fail: the training split drawn from the test's seed shares its scenarios.
+    # (Drawn as motions() draws a split, past its cache, which stays as it was for the other tests.)
     monkeypatch.setitem(evaluate.SPLIT_SEEDS, "train", evaluate.MOTION_SEED)
-    evaluate._motions.cache_clear()
-    try:
-        assert keys("puma600", "train") <= keys("puma600", "test")
-    finally:
-        monkeypatch.undo()
-        evaluate._motions.cache_clear()
+    drawn = evaluate._draw_motions("puma600", "train")
+    monkeypatch.undo()
+    assert len(drawn) == len(evaluate.motions("puma600", "train"))
+    payloads = evaluate.held_out_payloads("puma600")
+    assert {(m.start, m.goal, p) for m in drawn for p in payloads} <= keys("puma600", "test")
     assert not keys("puma600", "train") & keys("puma600", "test")
 
 
