@@ -13,9 +13,11 @@ every trial, one the run finished before its signal too, no process of the run i
 file, and every earlier file is as it was. Each
 command's plan: first one trial of each kind (SIGINT or SIGTERM, to the process or its group) at each
 anchor (amfc-pin's handler in place, or both workers alive), 8 trials, then seeded draws, the anchors
-weighted 1:3 towards the running workers. The small campaign (``pytest``) is those first 8 trials of
-each command (~10 s each); the full one (``AMFC_PIN_SIGNAL_TRIALS=full``, run by ``.ci/run``) 40 of
-each (~1 min each), enough for a rare race between a worker's start and the signal to show.
+weighted 1:3 towards the running workers. The small campaign (``pytest``) is the first 4 trials of each
+command (~5 s each): each sends both signals, to the process and to its group, at both anchors,
+and the two cover every kind at every anchor between them. The full one (``AMFC_PIN_SIGNAL_TRIALS=full``,
+run by ``.ci/run``) is 40 of each (~1 min each), every kind at every anchor for each command, enough for a
+rare race between a worker's start and the signal to show.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ SIMULATE = ("simulate", "--duration", "0.2")
 # (entry.py's test-only pause, EXIT_PAUSE), so that its signal surely lands in the window between the last
 # line and the exit; a "plain" trial is the console script as users run it, which is mostly gone by then.
 # The plan: first each kind of signal at each pause and plain, 6 trials, then seeded draws.
-END_TRIALS = {"small": 8, "full": 24}  # by campaign (conftest.py's signal_campaign)
+END_TRIALS = {"small": 6, "full": 24}  # by campaign (conftest.py's signal_campaign)
 END_SEED = 7
 END_WHERE = ("held", "blocked", "plain")
 LATEST = 0.4  # [s] after the last output line, of a plain trial: the interpreter's clean-up took 0.20-0.36 s
@@ -221,7 +223,7 @@ COMMANDS = {
     "sweep": ("sweep", "spec.toml", "--workers", "2", "--out", "out", "--quiet"),
     "tune": ("tune", "--budget", "400", "--controller", "amfc", "--workers", "2", "--out", "out", "--quiet"),
 }
-SIGNAL_TRIALS = {"small": 8, "full": 40}  # of each command, by campaign (conftest.py's signal_campaign)
+SIGNAL_TRIALS = {"small": 4, "full": 40}  # of each command, by campaign (conftest.py's signal_campaign)
 SIGNAL_SEED = 5
 PARALLEL = 4  # trials at once on 2 cores (each waits most of its time)
 LATEST_SIGNAL = 1.0  # [s] after the moment a trial waits for (ANCHORS)
@@ -229,16 +231,33 @@ LATEST_SIGNAL = 1.0  # [s] after the moment a trial waits for (ANCHORS)
 # package is imported or the cluster starts), or both workers alive (while they run).
 ANCHORS = ("handler", "workers", "workers", "workers")
 KINDS = (("SIGINT", False), ("SIGTERM", False), ("SIGINT", True), ("SIGTERM", True))  # True: to the process group
+ALL_KINDS = {(anchor, kind, group) for anchor in ANCHORS for kind, group in KINDS}
 SURVIVOR_WAIT = 5.0  # [s] for every process of the run to end after the main one did
 
 
+def _half(anchor: str, kind: str, group: bool) -> int:
+    """0 or 1: the half of the 8 (anchor, signal, target) combinations that holds this one.
+
+    Each half has each anchor, each signal and each target twice, and each pair of them once.
+    """
+    return (anchor == "workers") ^ (kind == "SIGTERM") ^ group
+
+
 def signal_plan(command: str, trials: int) -> list[tuple[int, str, float, str, bool]]:
-    """``(index, anchor, delay, kind, group)`` of ``trials`` trials: each anchor with each kind once, then drawn."""
+    """``(index, anchor, delay, kind, group)`` of ``trials`` trials: each anchor with each kind once, then drawn.
+
+    The 8 that cover every kind at every anchor come first, one :func:`_half` of them and then the other:
+    sweep's plan starts with half 0, tune's with half 1, so that the two small campaigns (4 trials each)
+    cover every combination between them, and each command's has both signals to both targets at both
+    anchors.
+    """
     rng = random.Random(f"{SIGNAL_SEED}-{command}")
     cover = [(anchor, rng.uniform(0.0, LATEST_SIGNAL), *kind) for anchor in sorted(set(ANCHORS)) for kind in KINDS]
     rest = [(rng.choice(ANCHORS), rng.uniform(0.0, LATEST_SIGNAL), *rng.choice(KINDS))
             for _ in range(trials - len(cover))]  # fmt: skip
-    return [(i, *trial) for i, trial in enumerate(cover + rest)]
+    first = sorted(COMMANDS).index(command) % 2
+    cover.sort(key=lambda t: _half(t[0], t[2], t[3]) != first)  # (a stable sort: the order within each half stays)
+    return [(i, *trial) for i, trial in enumerate((cover + rest)[:trials])]
 
 
 @dataclass(frozen=True)
@@ -294,9 +313,10 @@ def test_a_signal_to_a_cluster_run_leaves_one_line_no_survivor_and_the_files_as_
     command: str, tmp_path: Path, signal_campaign: str
 ) -> None:
     plan = signal_plan(command, SIGNAL_TRIALS[signal_campaign])
-    assert {(anchor, kind, group) for _, anchor, _, kind, group in plan} == {
-        (anchor, kind, group) for anchor in ANCHORS for kind, group in KINDS
-    }  # every kind at every anchor
+    for field in (1, 3, 4):  # both anchors, both signals, to the process and to its group
+        assert len({trial[field] for trial in plan}) == 2, plan
+    if signal_campaign == "full":
+        assert {(anchor, kind, group) for _, anchor, _, kind, group in plan} == ALL_KINDS  # every kind at every anchor
     folders = [tmp_path / f"trial{i:02d}" for i in range(len(plan))]
     for folder in folders:
         folder.mkdir()
@@ -326,3 +346,11 @@ def test_a_signal_to_a_cluster_run_leaves_one_line_no_survivor_and_the_files_as_
 def test_the_small_cluster_campaign_is_the_start_of_the_full_one(command: str) -> None:
     small, full = (signal_plan(command, SIGNAL_TRIALS[c]) for c in ("small", "full"))
     assert small == full[: len(small)]
+    assert {(anchor, kind, group) for _, anchor, _, kind, group in full[:8]} == ALL_KINDS
+
+
+def test_the_small_cluster_campaigns_cover_every_kind_at_every_anchor_between_them() -> None:
+    found = [
+        (anchor, kind, group) for c in COMMANDS for _, anchor, _, kind, group in signal_plan(c, SIGNAL_TRIALS["small"])
+    ]
+    assert sorted(found) == sorted(ALL_KINDS)  # each once

@@ -20,7 +20,7 @@ The plan: first one trial of each kind in each stratum of :data:`STRATA` (12 tri
 before any interpreter has installed a handler; the interpreter's start-up, where it may drop a SIGINT;
 the handler's installation on a loaded machine; well after it), then moments drawn uniformly from the
 first second, kinds weighted 9:9:2. Every kind is thus sent both before and after the handler, in
-every campaign. The small campaign (``pytest``) is the first 24 trials (~10 s); the full one
+every campaign. The small campaign (``pytest``) is those first 12 trials (~5 s); the full one
 (``AMFC_PIN_SIGNAL_TRIALS=full``, run by ``.ci/run``) all 200 (~3 min on 2 cores), the count at which
 the rare cases show: the interpreter's dropped SIGINTs (about 1 in 350 early SIGINTs) and a handler
 that came late (with three trials at once on two cores, 15-25 % of the uniform trials land before it,
@@ -42,7 +42,7 @@ import pytest
 
 from cli_helpers import amfc_pin_executable, handler_installed, run_cli, snapshot
 
-TRIALS = {"small": 24, "full": 200}  # by campaign (conftest.py's signal_campaign); small: the full one's start
+TRIALS = {"small": 12, "full": 200}  # by campaign (conftest.py's signal_campaign); small: the full one's start
 SEED = 9  # any fixed seed: the moments are the same in every run
 # [s] after the start: before any handler (an interpreter takes longer than 2 ms to start); the
 # interpreter's start-up; the handler's installation (up to ~0.5 s on a loaded machine); after it.
@@ -107,7 +107,7 @@ def run_trial(index: int, delay: float, kind: str, folder: Path, reports: Path) 
 def reports(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Complete reports of a short earlier run, which no interrupted run may change."""
     folder = tmp_path_factory.mktemp("earlier")
-    proc = run_cli("reproduce", "--quiet", "--duration", "0.1", "--out", "out", cwd=folder)
+    proc = run_cli("reproduce", "--quiet", "--duration", "0.1", "--out", "out", "--workers", "1", cwd=folder)
     assert proc.returncode == 0, proc.stderr
     return folder / "out"
 
