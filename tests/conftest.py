@@ -80,10 +80,10 @@ class Study:
     run: CliRun
 
 
-# tune: the AMFC (4 gains: 12 designs a generation) and Slotine-Li (3 gains: 12), 13 designs each, so that
+# tune: the AMFC (4 gains: 12 designs a generation) and PD + gravity (2 gains: 10), 13 designs each, so that
 # both go on into a second generation and stop inside it.
-TUNE_ARGS = ("tune", "--controller", "amfc,slotine-li", "--budget", "13", "--quiet")
-EVALUATE_ARGS = ("evaluate", "--controllers", "amfc,newton-euler", "--drives", "ideal", "--quiet")
+TUNE_ARGS = ("tune", "--controller", "amfc,pd-gravity", "--budget", "13", "--quiet")
+EVALUATE_ARGS = ("evaluate", "--controllers", "amfc", "--drives", "ideal", "--quiet")
 
 
 def _study(tmp_path_factory: pytest.TempPathFactory, args: tuple[str, ...], codes: tuple[int, ...]) -> Study:

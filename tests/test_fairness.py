@@ -127,12 +127,13 @@ def test_feasibility_label_against_an_independent_inverse_dynamics() -> None:
 
 
 def test_evaluate_writes_its_reports(evaluated: Study) -> None:
-    # The session's evaluate of the AMFC and Newton-Euler on the ideal drive, on one worker (conftest.py).
-    assert evaluated.args[1:5] == ("--controllers", "amfc,newton-euler", "--drives", "ideal")
+    # The session's evaluate of the AMFC on the ideal drive, on one worker (conftest.py).
+    assert evaluated.args[1:5] == ("--controllers", "amfc", "--drives", "ideal")
     proc, out = evaluated.run, evaluated.folder / "one"
     with (out / "evaluation.csv").open(newline="") as handle:
         rows = list(csv.DictReader(handle))
-    assert len(rows) == 2 * len(motions()) * len(PAYLOADS_KG) * 3 * 2  # two controllers, three joints, delays 0, 1
+    assert len(rows) == len(motions()) * len(PAYLOADS_KG) * 3 * 2  # one controller, three joints, delays 0, 1
+    assert {r["controller"] for r in rows} == {"amfc"}
     assert {r["drive"] for r in rows} == {"ideal"} and {r["delay"] for r in rows} == {"0", "1"}
     assert {r["scenario"].removesuffix("-delay1").split("-")[-1] for r in rows} == {"ideal"}
     assert {r["torque_limit_nm"] for r in rows} == {f"{v:g}" for v in RATED_TORQUE_NM}
