@@ -1,7 +1,7 @@
 """``amfc-pin sweep``: bad specs refused first, Dask vs in-process byte for byte, resume, shipped specs.
 
-Runs on one worker go through the CLI in this process (:func:`cli_helpers.run_cli`); a LocalCluster and
-the interrupted runs need the console script in a process of its own.
+Runs go through the CLI in this process (:func:`cli_helpers.run_cli`), a LocalCluster of 2 too; the
+interrupted runs need the console script in a process of its own.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import pytest
 from amfc_pin.errors import AmfcPinError
 from amfc_pin.study import sweep
 
-from cli_helpers import amfc_pin_executable, cli, run_cli
+from cli_helpers import amfc_pin_executable, run_cli
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = """
@@ -48,7 +48,7 @@ def test_grid_runs_csv_is_byte_identical_in_process_and_on_a_local_cluster_of_2(
     spec.write_text(SMALL)
     one = run_cli("sweep", str(spec), "--out", "one", "--workers", "1", cwd=tmp_path)
     assert one.returncode == 3, one.stderr  # the AMFC diverges at a delay of 2 samples: reports written, exit 3
-    two = cli("sweep", str(spec), "--out", "two", "--workers", "2", cwd=tmp_path, timeout=300)
+    two = run_cli("sweep", str(spec), "--out", "two", "--workers", "2", cwd=tmp_path)
     assert two.returncode == 3, two.stderr
     assert "on 2 worker(s)" in two.stdout
     assert (tmp_path / "one" / "runs.csv").read_bytes() == (tmp_path / "two" / "runs.csv").read_bytes()
