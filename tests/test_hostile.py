@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -125,11 +126,14 @@ def test_an_unwritable_numba_cache_compiles_in_memory(work: Path, reference: byt
         "HOME": str(work / "f"),
     }
     before = snapshot(work)
-    proc = cli("compare", *SHORT, "--out", "new.csv", cwd=work, env=env)
+    with ThreadPoolExecutor(2) as pool:  # the two processes at once (one core each); the second writes nothing
+        run = pool.submit(cli, "compare", *SHORT, "--out", "new.csv", cwd=work, env=env)
+        refusal = pool.submit(cli, "simulate", "--payload", "-1", cwd=work, env=env)
+        proc = run.result()
     assert proc.returncode == 0, proc.stderr
     assert assert_stderr_lines(proc, most=0) == []
     assert (work / "new.csv").read_bytes() == reference
-    refused(cli("simulate", "--payload", "-1", cwd=work, env=env), "payload [kg]")  # bad input: one line too
+    refused(refusal.result(), "payload [kg]")  # bad input: one line too
     assert_kept(before, work)
 
 
@@ -260,14 +264,21 @@ def test_python_dash_m_and_run_cli_work_like_the_console_script(work: Path) -> N
     # run_cli, the in-process runner of the other tests, is held to the console script here too.
     env = dict(os.environ, PYTHONWARNINGS="error")
     module = [sys.executable, "-m", "amfc_pin"]
-    for args in (["--version"], ["simulate", "--payload", "-1"], ["frobnicate"], ["compare", *SHORT]):
-        by_module = subprocess.run([*module, *args], cwd=work, capture_output=True, text=True, env=env, timeout=60)
-        by_script = cli(*args, cwd=work)
+    assert amfc_pin_executable() != module  # the console script is installed, so this compares two
+    commands = (["--version"], ["simulate", "--payload", "-1"], ["frobnicate"], ["compare", *SHORT])  # none writes
+
+    def by_module(args: list[str]) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([*module, *args], cwd=work, capture_output=True, text=True, env=env, timeout=60)
+
+    with ThreadPoolExecutor(2) as pool:  # the processes two at a time (one core each)
+        modules = pool.map(by_module, commands)
+        scripts = pool.map(lambda args: cli(*args, cwd=work), commands)
+        runs = list(zip(commands, modules, scripts, strict=True))
+    for args, module_run, script_run in runs:
         in_process = run_cli(*args, cwd=work)
-        assert amfc_pin_executable() != module  # the console script is installed, so this compares two
-        answers = {(p.returncode, p.stdout, p.stderr) for p in (by_module, by_script, in_process)}
+        answers = {(p.returncode, p.stdout, p.stderr) for p in (module_run, script_run, in_process)}
         assert len(answers) == 1, (args, answers)
-    assert by_module.returncode == 0 and "amfc" in by_module.stdout
+    assert module_run.returncode == 0 and "amfc" in module_run.stdout
 
 
 BENCH_WITHOUT_PYTEST = """
