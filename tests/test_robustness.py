@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import os
+import shutil
 import signal
 import subprocess
 import time
@@ -188,14 +189,22 @@ def _complete_png(data: bytes) -> bool:
     return data.startswith(b"\x89PNG\r\n\x1a\n") and data.endswith(b"IEND\xaeB`\x82")
 
 
+@pytest.fixture(scope="module")
+def earlier_reports(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Complete reports of a different run (0.5 s), so that a new file is told from the old one."""
+    folder = tmp_path_factory.mktemp("earlier")
+    done = run_cli("reproduce", "--quiet", "--duration", "0.5", "--out", "out", "--workers", "1", cwd=folder)
+    assert done.returncode == 0, done.stderr
+    return folder / "out"
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
 def test_interrupted_reproduce_never_leaves_a_partial_report(
-    sig: signal.Signals, tmp_path: Path, complete_run: CompleteRun
+    sig: signal.Signals, tmp_path: Path, complete_run: CompleteRun, earlier_reports: Path
 ) -> None:
-    # A complete earlier report, from a different run (0.5 s), so a new file is told from the old one.
-    done = run_cli("reproduce", "--quiet", "--duration", "0.5", "--out", "out", "--workers", "1", cwd=tmp_path)
-    assert done.returncode == 0, done.stderr
+    shutil.copytree(earlier_reports, tmp_path / "out")  # a complete earlier report of each kind
     previous = {name: (tmp_path / "out" / name).read_bytes() for name in REPORTS}
+    assert previous["tracking.csv"] != complete_run.reports["tracking.csv"]
     new = complete_run.reports
     # The signal at moments spread over such a run: in the start-up, during the runs, during the writes.
     for share in (0.1, 0.4, 0.7, 0.9):
@@ -214,6 +223,8 @@ def test_interrupted_reproduce_never_leaves_a_partial_report(
             assert name.endswith(".csv") or _complete_png(data)
         if sig == signal.SIGINT:
             assert not list((tmp_path / "out").glob(".*.tmp"))  # cleaned up on the way out
+    if sig == signal.SIGINT:
+        return  # nothing left behind (checked above) for a later run to remove
     # A later run removes what SIGKILL left and writes complete files.
     again = run_cli(*SHORT_REPRODUCE, "--out", "out", "--workers", "1", cwd=tmp_path)
     assert again.returncode == 0
