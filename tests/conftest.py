@@ -1,4 +1,4 @@
-"""Shared fixtures: seeded random states of the PUMA 600; one real ``amfc-pin reproduce`` per session; one
+"""Shared fixtures: seeded random states of the PUMA 600; one ``amfc-pin reproduce`` per session; one
 ``tune`` and one ``evaluate`` on one worker per session, read by the tests of what they write and compared with
 the same study on two workers.
 
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cli_helpers import CliRun, cli, run_cli
+from cli_helpers import CliRun, run_cli
 
 SEED = 20260612  # fixed seed for every random state in the tests (documented in the README)
 SIGNAL_TRIALS = "AMFC_PIN_SIGNAL_TRIALS"  # "full": the full signal campaigns; unset or "small": the small ones
@@ -51,9 +51,14 @@ def rng() -> np.random.Generator:
 
 @pytest.fixture(scope="session")
 def reproduced(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
-    """``amfc-pin reproduce --out results`` run once: its folder and its stdout."""
+    """``amfc-pin reproduce --out results`` run once, in this process (its cluster started from it): its folder
+    and its stdout.
+
+    The reports are the same bytes from a fresh console script (tests/test_robustness.py); ``.ci/run`` runs the
+    console script's own reproduce from another folder.
+    """
     folder = tmp_path_factory.mktemp("reproduce")
-    proc = cli("reproduce", "--out", "results", "--quiet", cwd=folder)
+    proc = run_cli("reproduce", "--out", "results", "--quiet", cwd=folder)
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""  # --quiet: no progress lines
     return folder / "results", proc.stdout

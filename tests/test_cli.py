@@ -1,7 +1,7 @@
 """The CLI as users run it: reproduce, simulate, compare.
 
-reproduce runs once per session as the console script (conftest.py); the other commands run in this
-process, through the CLI's entry function (:func:`cli_helpers.run_cli`).
+reproduce runs once per session (conftest.py); every command runs in this process, through the CLI's
+entry function (:func:`cli_helpers.run_cli`).
 """
 
 from __future__ import annotations
