@@ -11,7 +11,10 @@ import csv
 import os
 import subprocess
 import sys
+from collections.abc import Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
+from typing import NamedTuple
 
 import pytest
 
@@ -104,26 +107,6 @@ def rows(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(handle))
 
 
-def test_the_toy_appears_in_compare(plugin, tmp_path) -> None:
-    proc = amfc_pin(plugin, tmp_path, "compare", "--controllers", "amfc,toy-pd", "--payloads", "0", "--duration",
-                    "0.5", "--toy-kp", "500", "--out", "c.csv")  # fmt: skip
-    assert proc.returncode == 0, proc.stderr
-    toy = [r for r in rows(tmp_path / "c.csv") if r["controller"] == "toy-pd"]
-    assert [r["joint"] for r in toy] == ["1", "2", "3"] and all(r["status"] == "ok" for r in toy)
-    assert all(float(r["max_error_deg"]) > 0 for r in toy)
-
-
-def test_the_toy_is_counted_by_execution_in_opcount(plugin, tmp_path) -> None:
-    proc = amfc_pin(plugin, tmp_path, "opcount", "--robots", "puma600,chain-5", "--out", "o.csv")
-    assert proc.returncode == 0, proc.stderr
-    toy = {r["robot"]: r for r in rows(tmp_path / "o.csv") if r["controller"] == "toy-pd"}
-    # Per joint: 2 subtractions, 2 products, 1 sum.
-    assert {k: (r["multiplications"], r["additions"]) for k, r in toy.items()} == {
-        "puma600": ("6", "9"),
-        "chain-5": ("10", "15"),
-    }
-
-
 # A pytest plug-in for the benchmarks' run of the bench test: each benchmark times one round and warms up
 # none. What is timed, and every row's making from pytest-benchmark's report, are as in a full bench.
 ONE_ROUND = """
@@ -135,18 +118,78 @@ def pytest_collection_modifyitems(items):
 """
 
 
-def test_the_toy_is_timed_in_bench(plugin, tmp_path) -> None:
+class ToyRun(NamedTuple):
+    """One ``python -m amfc_pin`` run that sees the toy: the process and the folder it ran in."""
+
+    proc: subprocess.CompletedProcess[str]
+    folder: Path
+
+
+def _bench_env(plugin: dict[str, str], folder: Path) -> dict[str, str]:
     # The PUMA's and the step benchmarks of the toy and of the three controllers checked below (pytest's -k,
     # through the variable that pytest reads, reaches the benchmarks' pytest run), one round each (the plug-in
     # above, from the same variable); the whole bench, with its rounds, runs in .ci/run.
-    (tmp_path / "one_round.py").write_text(ONE_ROUND, encoding="utf-8")
+    (folder / "one_round.py").write_text(ONE_ROUND, encoding="utf-8")
     only = " or ".join(("toy-pd", "slotine-li", "passivity", "pd-gravity"))
     options = f"{plugin.get('PYTEST_ADDOPTS', '')} -p one_round -k '({only}) and not arms'".strip()
-    path = os.pathsep.join([str(tmp_path), plugin["PYTHONPATH"]])
-    env = dict(plugin, PYTEST_ADDOPTS=options, PYTHONPATH=path)
-    proc = amfc_pin(env, tmp_path, "bench", "--quiet", "--out", "b.csv", timeout=600)
+    return dict(plugin, PYTEST_ADDOPTS=options, PYTHONPATH=os.pathsep.join([str(folder), plugin["PYTHONPATH"]]))
+
+
+def _broken_env(plugin: dict[str, str], folder: Path) -> dict[str, str]:
+    broken = folder / "broken"
+    broken.mkdir()
+    info = broken / "broken-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: broken\nVersion: 0.1\n", encoding="utf-8")
+    (info / "entry_points.txt").write_text(f"[{registry.PLUGIN_GROUP}]\nbroken = no_such_module\n", encoding="utf-8")
+    return dict(plugin, PYTHONPATH=os.pathsep.join([str(broken), plugin["PYTHONPATH"].split(os.pathsep)[0]]))
+
+
+@pytest.fixture(scope="module")
+def toy_runs(plugin: dict[str, str], tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Future[ToyRun]]]:
+    """The module's processes, each in a folder of its own, two at a time (one core each), the bench first."""
+    runs = {
+        "bench": (_bench_env, ("bench", "--quiet", "--out", "b.csv")),
+        "compare": (None, ("compare", "--controllers", "amfc,toy-pd", "--payloads", "0", "--duration", "0.5",
+                           "--toy-kp", "500", "--out", "c.csv")),
+        "opcount": (None, ("opcount", "--robots", "puma600,chain-5", "--out", "o.csv")),
+        "refused": (None, ("simulate", "--controller", "amfc", "--toy-kp", "1")),
+        "broken": (_broken_env, ("simulate", "--duration", "0.01")),
+    }  # fmt: skip
+
+    def start(name: str) -> ToyRun:
+        folder = tmp_path_factory.mktemp(name)
+        make_env, args = runs[name]
+        env = plugin if make_env is None else make_env(plugin, folder)
+        return ToyRun(amfc_pin(env, folder, *args, timeout=600), folder)
+
+    with ThreadPoolExecutor(2) as pool:
+        yield {name: pool.submit(start, name) for name in runs}
+
+
+def test_the_toy_appears_in_compare(toy_runs) -> None:
+    proc, folder = toy_runs["compare"].result()
+    assert proc.returncode == 0, proc.stderr
+    toy = [r for r in rows(folder / "c.csv") if r["controller"] == "toy-pd"]
+    assert [r["joint"] for r in toy] == ["1", "2", "3"] and all(r["status"] == "ok" for r in toy)
+    assert all(float(r["max_error_deg"]) > 0 for r in toy)
+
+
+def test_the_toy_is_counted_by_execution_in_opcount(toy_runs) -> None:
+    proc, folder = toy_runs["opcount"].result()
+    assert proc.returncode == 0, proc.stderr
+    toy = {r["robot"]: r for r in rows(folder / "o.csv") if r["controller"] == "toy-pd"}
+    # Per joint: 2 subtractions, 2 products, 1 sum.
+    assert {k: (r["multiplications"], r["additions"]) for k, r in toy.items()} == {
+        "puma600": ("6", "9"),
+        "chain-5": ("10", "15"),
+    }
+
+
+def test_the_toy_is_timed_in_bench(toy_runs) -> None:
+    proc, folder = toy_runs["bench"].result()
     assert proc.returncode == 0, proc.stderr + proc.stdout
-    table = rows(tmp_path / "b.csv")
+    table = rows(folder / "b.csv")
     kinds = {(r["benchmark"], r["robot"]) for r in table if r["controller"] == "toy-pd"}
     assert {("step", "puma600"), ("controller-step", "ur5"), ("simulator", "puma600")} <= kinds
     # Slotine-Li, passivity and PD + gravity get every kind of row at n = 3, 6, 7 (the simulator: the PUMA).
@@ -159,8 +202,8 @@ def test_the_toy_is_timed_in_bench(plugin, tmp_path) -> None:
     assert {r["rounds"] for r in table} == {"1"}  # (the plug-in took effect)
 
 
-def test_an_option_of_the_toy_is_refused_for_the_others(plugin, tmp_path) -> None:
-    proc = amfc_pin(plugin, tmp_path, "simulate", "--controller", "amfc", "--toy-kp", "1")
+def test_an_option_of_the_toy_is_refused_for_the_others(toy_runs) -> None:
+    proc = toy_runs["refused"].result().proc
     assert proc.returncode == 2
     assert proc.stderr.strip() == "amfc-pin: error: --toy-kp is an option of toy-pd only; amfc does not take it"
 
@@ -172,16 +215,8 @@ def test_the_toy_is_not_registered_here() -> None:
         registry.get("toy-pd")
 
 
-def test_a_broken_plugin_is_one_line(plugin, tmp_path) -> None:
-    folder = Path(plugin["PYTHONPATH"].split(os.pathsep)[0])
-    broken = tmp_path / "broken"
-    broken.mkdir()
-    info = broken / "broken-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: broken\nVersion: 0.1\n", encoding="utf-8")
-    (info / "entry_points.txt").write_text(f"[{registry.PLUGIN_GROUP}]\nbroken = no_such_module\n", encoding="utf-8")
-    env = dict(plugin, PYTHONPATH=os.pathsep.join([str(broken), str(folder)]))
-    proc = amfc_pin(env, tmp_path, "simulate", "--duration", "0.01")
+def test_a_broken_plugin_is_one_line(toy_runs) -> None:
+    proc = toy_runs["broken"].result().proc  # the toy, and a plug-in whose module does not exist
     assert proc.returncode == 2, proc.stderr
     expected = "controller plug-in 'broken' (no_such_module) failed to import: No module named 'no_such_module'"
     assert proc.stderr.strip().splitlines() == [f"amfc-pin: error: {expected}"]
