@@ -12,6 +12,8 @@ import shutil
 import signal
 import subprocess
 import time
+from collections.abc import Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -135,18 +137,26 @@ def test_compare_records_divergence_and_completes_the_rest(tmp_path: Path) -> No
     assert others and all(r["status"] == "ok" and float(r["max_error_deg"]) >= 0 for r in others)
 
 
-def test_reproduce_records_divergence_and_writes_every_report(tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def diverged(tmp_path_factory: pytest.TempPathFactory) -> tuple[CliRun, Path]:
+    """A short reproduce in which the AMFC diverges: the run and its folder (``out/`` in it)."""
+    folder = tmp_path_factory.mktemp("diverged")
     proc = run_cli("reproduce", "--duration", "0.5", "--f-prime", "1000", "--out", "out", "--quiet", "--workers", "1",
-                   cwd=tmp_path)  # fmt: skip
+                   cwd=folder)  # fmt: skip
+    return proc, folder
+
+
+def test_reproduce_records_divergence_and_writes_every_report(diverged: tuple[CliRun, Path]) -> None:
+    proc, folder = diverged
     assert proc.returncode == 3, proc.stderr
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     for name in REPORTS:
-        assert (tmp_path / "out" / name).stat().st_size > 0
-    with (tmp_path / "out" / "tracking.csv").open() as handle:
+        assert (folder / "out" / name).stat().st_size > 0
+    with (folder / "out" / "tracking.csv").open() as handle:
         rows = list(csv.DictReader(handle))
     assert all(r["status"].startswith("diverged: ") for r in rows if r["controller"] == "amfc")
     assert all(r["status"] == "ok" for r in rows if r["controller"] != "amfc")
-    with (tmp_path / "out" / "table2.csv").open() as handle:
+    with (folder / "out" / "table2.csv").open() as handle:
         assert all(r["joint1_deg"] == "" for r in csv.DictReader(handle))  # no number where there is none
 
 
@@ -163,8 +173,13 @@ class CompleteRun:
 
 
 @pytest.fixture(scope="module")
-def complete_run(tmp_path_factory: pytest.TempPathFactory) -> CompleteRun:
-    """One console-script run of the short study, for the determinism and the interrupt tests."""
+def complete_run(tmp_path_factory: pytest.TempPathFactory, sigterm_trial: Future | None) -> CompleteRun:
+    """One console-script run of the short study, for the determinism and the interrupt tests.
+
+    Its wall time spaces the interrupt tests' signals: it runs alone (after the SIGTERM test's run), as they do.
+    """
+    if sigterm_trial is not None:
+        sigterm_trial.exception()  # (waits for it to end; its test reads the outcome)
     folder = tmp_path_factory.mktemp("complete")
     started = time.monotonic()
     proc = cli(*SHORT_REPRODUCE, "--out", "out", cwd=folder)
@@ -189,20 +204,14 @@ def _complete_png(data: bytes) -> bool:
     return data.startswith(b"\x89PNG\r\n\x1a\n") and data.endswith(b"IEND\xaeB`\x82")
 
 
-@pytest.fixture(scope="module")
-def earlier_reports(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Complete reports of a different run (0.5 s), so that a new file is told from the old one."""
-    folder = tmp_path_factory.mktemp("earlier")
-    done = run_cli("reproduce", "--quiet", "--duration", "0.5", "--out", "out", "--workers", "1", cwd=folder)
-    assert done.returncode == 0, done.stderr
-    return folder / "out"
-
-
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
 def test_interrupted_reproduce_never_leaves_a_partial_report(
-    sig: signal.Signals, tmp_path: Path, complete_run: CompleteRun, earlier_reports: Path
+    sig: signal.Signals, tmp_path: Path, complete_run: CompleteRun, diverged: tuple[CliRun, Path]
 ) -> None:
-    shutil.copytree(earlier_reports, tmp_path / "out")  # a complete earlier report of each kind
+    # Complete earlier reports, from a different run (0.5 s, the AMFC diverging), so a new file is told from
+    # the old one.
+    assert diverged[0].returncode == 3, diverged[0].stderr  # a diverged run writes every report, complete
+    shutil.copytree(diverged[1] / "out", tmp_path / "out")
     previous = {name: (tmp_path / "out" / name).read_bytes() for name in REPORTS}
     assert previous["tracking.csv"] != complete_run.reports["tracking.csv"]
     new = complete_run.reports
@@ -233,15 +242,31 @@ def test_interrupted_reproduce_never_leaves_a_partial_report(
         assert (tmp_path / "out" / name).read_bytes() == new[name]
 
 
-def test_sigterm_exits_143_with_one_line(tmp_path: Path) -> None:
+def _sigterm_trial(folder: Path) -> tuple[int, str, Path]:
     # 40-s runs: a study of a minute or more here, still under way 1.5 s in on a machine many times faster
     proc = subprocess.Popen([*amfc_pin_executable(), "reproduce", "--quiet", "--duration", "40", "--out", "out"],
-                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+                            cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     time.sleep(1.5)
     proc.send_signal(signal.SIGTERM)
     _, stderr = proc.communicate(timeout=60)
-    assert proc.returncode == 143 and stderr.strip() == "amfc-pin: terminated"
-    assert not list((tmp_path / "out").glob(".*.tmp")) if (tmp_path / "out").exists() else True
+    return proc.returncode, stderr, folder
+
+
+@pytest.fixture(scope="module", autouse=True)
+def sigterm_trial(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Future | None]:
+    """The SIGTERM test's run, started with the module (when that test is to run): it goes on beside the tests
+    before it, which run in this process (one core each)."""
+    if not any(item.name == "test_sigterm_exits_143_with_one_line" for item in request.session.items):
+        yield None
+        return
+    with ThreadPoolExecutor(1) as pool:
+        yield pool.submit(_sigterm_trial, tmp_path_factory.mktemp("sigterm"))
+
+
+def test_sigterm_exits_143_with_one_line(sigterm_trial: Future) -> None:
+    returncode, stderr, folder = sigterm_trial.result()
+    assert returncode == 143 and stderr.strip() == "amfc-pin: terminated"
+    assert not list((folder / "out").glob(".*.tmp")) if (folder / "out").exists() else True
 
 
 def test_progress_on_a_terminal_and_off_it(tmp_path: Path) -> None:
