@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -76,16 +77,23 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_result(tmp_path: Path) -
     # 60-s runs (~0.14 s each here): a chunk takes ~0.4 s, so a signal sent once the first part is seen
     # lands with ~2 s of the sweep still to run, on a machine several times faster than this one too
     spec.write_text(SMALL.replace("duration = 0.5", "duration = 60.0").replace("[0, 2]", "[0, 1, 2]"))
-    whole = run_cli("sweep", str(spec), "--out", "whole", "--workers", "1", cwd=tmp_path)
-    assert whole.returncode == 3, whole.stderr  # some runs diverge (delay)
     out = tmp_path / "cut"
     parts = out / "parts"
-    # 1: Ctrl-C once some chunks are written
+    # 1: Ctrl-C once some chunks are written (a thread watches for them, while this one runs the whole sweep:
+    # on one core beside the two workers, which only slows the interrupted sweep, leaving it more to do)
     proc = subprocess.Popen([*amfc_pin_executable(), "sweep", str(spec), "--out", "cut", "--workers", "2"],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
-    _wait_for_parts(parts, 1, proc)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
+
+    def interrupt() -> str:
+        _wait_for_parts(parts, 1, proc)
+        proc.send_signal(signal.SIGINT)
+        return proc.communicate(timeout=120)[1]
+
+    with ThreadPoolExecutor(1) as pool:
+        interrupted = pool.submit(interrupt)
+        whole = run_cli("sweep", str(spec), "--out", "whole", "--workers", "1", cwd=tmp_path)
+        err = interrupted.result()
+    assert whole.returncode == 3, whole.stderr  # some runs diverge (delay)
     assert proc.returncode == 130, err
     assert not (out / "runs.csv").exists() or _ids(out / "runs.csv") != _ids(tmp_path / "whole" / "runs.csv")
     first = len(list(parts.glob("part-*.csv")))
