@@ -91,10 +91,11 @@ def tree_urdf(kind: str) -> str:
 def test_example_robot_data_arms_load_with_their_joints_locks_and_effort_limits() -> None:
     import example_robot_data
 
-    ur5 = load_robot("ur5")
+    # (The arms the tests below use too are loaded once, through the cache of load_robot's results.)
+    ur5 = cached_robot("ur5")
     assert (ur5.n, ur5.locked, ur5.tool_frame, ur5.rated_payload) == (6, (), "tool0", 5.0)
     np.testing.assert_array_equal(ur5.rated_torque, example_robot_data.load("ur5").model.effortLimit)
-    panda = load_robot("panda")
+    panda = cached_robot("panda")
     full = example_robot_data.load("panda").model
     assert full.nv == 9 and panda.n == 7
     assert panda.locked == ("panda_finger_joint1", "panda_finger_joint2")
