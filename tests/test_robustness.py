@@ -2,6 +2,9 @@
 
 Bad input and divergence run the CLI in this process (:func:`cli_helpers.run_cli`); interrupts and
 determinism across processes need the console script in a process of its own (:func:`cli_helpers.cli`).
+Those processes start with the module, in threads (:func:`background`), and go on beside the in-process
+tests: nothing in them is timed against a clock but the SIGTERM trial's 1.5 s into a study of a minute; the
+interrupted runs are signalled at what they show (their handler, their workers, a report renamed into place).
 """
 
 from __future__ import annotations
@@ -20,8 +23,17 @@ from pathlib import Path
 import pytest
 
 from amfc_pin.control import registry
+from amfc_pin.study.executor import available_cores
 
-from cli_helpers import CliRun, amfc_pin_executable, cli, run_cli, write_bad_urdfs
+from cli_helpers import (
+    CliRun,
+    amfc_pin_executable,
+    cli,
+    handler_installed,
+    run_cli,
+    session_members,
+    write_bad_urdfs,
+)
 
 REPORTS = ("tracking.csv", "table2.csv", "table3.csv", "table4.csv", "fig2.png", "fig3.png")
 CSV_REPORTS = ("tracking.csv", "table2.csv", "table3.csv", "table4.csv")
@@ -161,6 +173,12 @@ def test_reproduce_records_divergence_and_writes_every_report(diverged: tuple[Cl
 
 
 SHORT_REPRODUCE = ("reproduce", "--quiet", "--duration", "1")  # a whole study in a few seconds
+# The moments of an interrupted run, each told by what the run shows, not by a clock: the start-up (amfc-pin's
+# handler in place, the imports under way), the runs (both workers alive for 0.5 s; on one core, no cluster:
+# the output folder made), the writes (tracking.csv replaced, the tables being written, the figures to come),
+# the last write (fig2.png replaced, fig3.png to come).
+MOMENTS = ("start-up", "runs", "writes", "last write")
+RUNS_AFTER_WORKERS = 0.5  # [s]
 
 
 @dataclass(frozen=True)
@@ -169,23 +187,97 @@ class CompleteRun:
 
     reports: dict[str, bytes]  # by name
     stdout: str
-    wall: float  # [s] from start to exit
+
+
+@dataclass(frozen=True)
+class InterruptTrial:
+    """One run of :data:`SHORT_REPRODUCE` over the earlier reports, signalled at one of :data:`MOMENTS`."""
+
+    moment: str
+    reached: bool  # the run showed its moment before it ended (then the signal was sent)
+    returncode: int
+    stderr: str
+    reports: dict[str, bytes]  # what the folder held afterwards, by name
+    temporaries: tuple[str, ...]  # temporary files left
+
+
+def _wait_for(moment: str, proc: subprocess.Popen, out: Path, inodes: dict[str, int]) -> bool:
+    """Wait until ``proc`` shows ``moment`` (True), or ends first (False)."""
+    workers_since = None
+    while proc.poll() is None:
+        if moment == "start-up" and handler_installed(proc.pid):
+            return True
+        if moment == "runs":
+            if available_cores() == 1:  # no cluster: the runs follow the output folder's making at once
+                if out.is_dir():
+                    return True
+            elif workers_since is None and len(session_members(proc.pid)) >= 3:
+                workers_since = time.monotonic()
+            elif workers_since is not None and time.monotonic() - workers_since >= RUNS_AFTER_WORKERS:
+                return True
+        name = {"writes": "tracking.csv", "last write": "fig2.png"}.get(moment)
+        if name is not None and (out / name).stat().st_ino != inodes[name]:  # renamed into place
+            return True
+        time.sleep(0.005)
+    return False
+
+
+def interrupt_campaign(sig: signal.Signals, folder: Path, earlier: Path) -> tuple[Path, list[InterruptTrial]]:
+    """Over a copy of ``earlier`` in ``folder/out``, one run per moment, each sent ``sig`` at its moment."""
+    out = folder / "out"
+    shutil.copytree(earlier, out)
+    trials = []
+    for moment in MOMENTS:
+        inodes = {name: (out / name).stat().st_ino for name in ("tracking.csv", "fig2.png")}
+        proc = subprocess.Popen([*amfc_pin_executable(), *SHORT_REPRODUCE, "--out", "out"], cwd=folder,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True)  # fmt: skip
+        reached = _wait_for(moment, proc, out, inodes)
+        if reached:
+            proc.send_signal(sig)
+        _, stderr = proc.communicate(timeout=120)
+        reports = {name: (out / name).read_bytes() for name in REPORTS}
+        temporaries = tuple(sorted(path.name for path in out.glob(".*.tmp")))
+        trials.append(InterruptTrial(moment, reached, proc.returncode, stderr, reports, temporaries))
+    return folder, trials
+
+
+@pytest.fixture(scope="module", autouse=True)
+def background(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Future]]:
+    """The module's console-script runs, started with it (those its selected tests read), beside its other tests.
+
+    None is timed: the SIGTERM trial's 40-s runs are far from done 1.5 s in however slow the machine, and the
+    interrupt campaigns signal at what a run shows (:data:`MOMENTS`). The complete run and the two campaigns
+    (SIGINT, SIGKILL) run at once, each in a folder of its own; the campaigns start over the earlier reports of
+    :func:`diverged`, made here first.
+    """
+    selected = {item.name for item in request.session.items if item.module is request.module}
+    interrupts = {sig: f"test_interrupted_reproduce_never_leaves_a_partial_report[{sig.name}]"
+                  for sig in (signal.SIGINT, signal.SIGKILL)}  # fmt: skip
+    with ThreadPoolExecutor(4) as pool:
+        runs: dict[str, Future] = {}
+        if "test_sigterm_exits_143_with_one_line" in selected:
+            runs["sigterm"] = pool.submit(_sigterm_trial, tmp_path_factory.mktemp("sigterm"))
+        if selected & {*interrupts.values(), "test_reproduce_is_byte_identical_across_processes"}:
+            runs["complete"] = pool.submit(_complete_run, tmp_path_factory.mktemp("complete"))
+        if selected & set(interrupts.values()):
+            earlier = request.getfixturevalue("diverged")[1] / "out"
+            for sig, name in interrupts.items():
+                if name in selected:
+                    runs[sig.name] = pool.submit(interrupt_campaign, sig, tmp_path_factory.mktemp(sig.name), earlier)
+        yield runs
+
+
+def _complete_run(folder: Path) -> CompleteRun:
+    proc = cli(*SHORT_REPRODUCE, "--out", "out", cwd=folder)
+    assert proc.returncode == 0, proc.stderr
+    return CompleteRun({name: (folder / "out" / name).read_bytes() for name in REPORTS}, proc.stdout)
 
 
 @pytest.fixture(scope="module")
-def complete_run(tmp_path_factory: pytest.TempPathFactory, sigterm_trial: Future | None) -> CompleteRun:
-    """One console-script run of the short study, for the determinism and the interrupt tests.
-
-    Its wall time spaces the interrupt tests' signals: it runs alone (after the SIGTERM test's run), as they do.
-    """
-    if sigterm_trial is not None:
-        sigterm_trial.exception()  # (waits for it to end; its test reads the outcome)
-    folder = tmp_path_factory.mktemp("complete")
-    started = time.monotonic()
-    proc = cli(*SHORT_REPRODUCE, "--out", "out", cwd=folder)
-    wall = time.monotonic() - started
-    assert proc.returncode == 0, proc.stderr
-    return CompleteRun({name: (folder / "out" / name).read_bytes() for name in REPORTS}, proc.stdout, wall)
+def complete_run(background: dict[str, Future]) -> CompleteRun:
+    """One console-script run of the short study, on a local cluster, for the determinism and the interrupt tests."""
+    return background["complete"].result()
 
 
 def test_reproduce_is_byte_identical_across_processes(tmp_path: Path, complete_run: CompleteRun) -> None:
@@ -206,40 +298,43 @@ def _complete_png(data: bytes) -> bool:
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
 def test_interrupted_reproduce_never_leaves_a_partial_report(
-    sig: signal.Signals, tmp_path: Path, complete_run: CompleteRun, diverged: tuple[CliRun, Path]
+    sig: signal.Signals, complete_run: CompleteRun, diverged: tuple[CliRun, Path], background: dict[str, Future]
 ) -> None:
     # Complete earlier reports, from a different run (0.5 s, the AMFC diverging), so a new file is told from
     # the old one.
     assert diverged[0].returncode == 3, diverged[0].stderr  # a diverged run writes every report, complete
-    shutil.copytree(diverged[1] / "out", tmp_path / "out")
-    previous = {name: (tmp_path / "out" / name).read_bytes() for name in REPORTS}
-    assert previous["tracking.csv"] != complete_run.reports["tracking.csv"]
+    previous = {name: (diverged[1] / "out" / name).read_bytes() for name in REPORTS}
     new = complete_run.reports
+    assert previous["tracking.csv"] != new["tracking.csv"]
     # The signal at moments spread over such a run: in the start-up, during the runs, during the writes.
-    for share in (0.1, 0.4, 0.7, 0.9):
-        proc = subprocess.Popen([*amfc_pin_executable(), *SHORT_REPRODUCE, "--out", "out"], cwd=tmp_path,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
-        time.sleep(share * complete_run.wall)
-        proc.send_signal(sig)
-        _, stderr = proc.communicate(timeout=60)
+    folder, trials = background[sig.name].result()
+    assert [t.moment for t in trials] == list(MOMENTS)
+    for t in trials:
+        assert t.reached, (t.moment, t.returncode, t.stderr)  # the run got there, and was signalled there
         if sig == signal.SIGINT:
-            assert proc.returncode in (0, 130), (share, proc.returncode, stderr)  # 0: it had finished
-            assert stderr.strip() == ("amfc-pin: interrupted" if proc.returncode else "")
+            assert t.returncode in (0, 130), (t.moment, t.returncode, t.stderr)  # 0: it had finished
+            assert t.stderr.strip() == ("amfc-pin: interrupted" if t.returncode else "")
+        else:
+            assert t.returncode == -signal.SIGKILL, (t.moment, t.returncode, t.stderr)
         for name in REPORTS:
-            data = (tmp_path / "out" / name).read_bytes()
             # The old complete file or the new complete one (PNGs are byte-reproducible too).
-            assert data in (previous[name], new[name]), (name, share)
-            assert name.endswith(".csv") or _complete_png(data)
+            assert t.reports[name] in (previous[name], new[name]), (name, t.moment)
+            assert name.endswith(".csv") or _complete_png(t.reports[name])
         if sig == signal.SIGINT:
-            assert not list((tmp_path / "out").glob(".*.tmp"))  # cleaned up on the way out
+            assert not t.temporaries, (t.moment, t.temporaries)  # cleaned up on the way out
+    # The signal stopped the writes half-way: after the writes' trial, tracking.csv was new and fig3.png, the
+    # last report (written some 2 s later here), still the old one.
+    writes = trials[MOMENTS.index("writes")]
+    assert writes.reports["tracking.csv"] == new["tracking.csv"]
+    assert writes.reports["fig3.png"] == previous["fig3.png"] != new["fig3.png"]
     if sig == signal.SIGINT:
         return  # nothing left behind (checked above) for a later run to remove
     # A later run removes what SIGKILL left and writes complete files.
-    again = run_cli(*SHORT_REPRODUCE, "--out", "out", "--workers", "1", cwd=tmp_path)
+    again = run_cli(*SHORT_REPRODUCE, "--out", "out", "--workers", "1", cwd=folder)
     assert again.returncode == 0
-    assert not list((tmp_path / "out").glob(".*.tmp"))
+    assert not list((folder / "out").glob(".*.tmp"))
     for name in CSV_REPORTS:
-        assert (tmp_path / "out" / name).read_bytes() == new[name]
+        assert (folder / "out" / name).read_bytes() == new[name]
 
 
 def _sigterm_trial(folder: Path) -> tuple[int, str, Path]:
@@ -252,19 +347,8 @@ def _sigterm_trial(folder: Path) -> tuple[int, str, Path]:
     return proc.returncode, stderr, folder
 
 
-@pytest.fixture(scope="module", autouse=True)
-def sigterm_trial(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Future | None]:
-    """The SIGTERM test's run, started with the module (when that test is to run): it goes on beside the tests
-    before it, which run in this process (one core each)."""
-    if not any(item.name == "test_sigterm_exits_143_with_one_line" for item in request.session.items):
-        yield None
-        return
-    with ThreadPoolExecutor(1) as pool:
-        yield pool.submit(_sigterm_trial, tmp_path_factory.mktemp("sigterm"))
-
-
-def test_sigterm_exits_143_with_one_line(sigterm_trial: Future) -> None:
-    returncode, stderr, folder = sigterm_trial.result()
+def test_sigterm_exits_143_with_one_line(background: dict[str, Future]) -> None:
+    returncode, stderr, folder = background["sigterm"].result()
     assert returncode == 143 and stderr.strip() == "amfc-pin: terminated"
     assert not list((folder / "out").glob(".*.tmp")) if (folder / "out").exists() else True
 
