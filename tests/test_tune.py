@@ -6,6 +6,8 @@ import csv
 import dataclasses
 import json
 import math
+from collections.abc import Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -22,7 +24,7 @@ from amfc_pin.study.feasibility import FAILURE_ERROR_DEG
 from amfc_pin.study.result import RunResult
 from amfc_pin.study.spec import JointMetrics, RunSpec, build_controller
 
-from cli_helpers import run_cli
+from cli_helpers import cli, run_cli
 
 if TYPE_CHECKING:
     from conftest import Study
@@ -237,17 +239,35 @@ def test_tune_writes_the_same_bytes_on_one_and_two_workers_and_ships_the_validat
     assert "validation" in one.stdout and "15 scenarios (5 motions, seed 1987" in one.stdout
 
 
-def test_the_conditional_anti_windup_variant_is_tuned_validated_and_shipped_as_itself(tmp_path: Path) -> None:
-    proc = run_cli("tune", "--controller", "slotine-li,pd-gravity", "--budget", "10", "--anti-windup", "conditional",
-                   "--workers", "1", "--quiet", "--out", "aw", cwd=tmp_path)  # fmt: skip
+ANTI_WINDUP = ("tune", "--controller", "slotine-li,pd-gravity", "--budget", "10", "--anti-windup", "conditional",
+               "--workers", "1", "--quiet", "--out", "aw")  # fmt: skip
+
+
+@pytest.fixture(scope="module", autouse=True)
+def background(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Future]]:
+    """The anti-windup test's tune (one core), as the console script, started with the module when that test is to
+    run: it goes on beside the tests before it, which run in this process."""
+    selected = {item.name for item in request.session.items if item.module is request.module}
+    with ThreadPoolExecutor(1) as pool:
+        runs = {}
+        if "test_the_conditional_anti_windup_variant_is_tuned_validated_and_shipped_as_itself" in selected:
+            folder = tmp_path_factory.mktemp("anti_windup")
+            runs["anti-windup"] = pool.submit(lambda: (cli(*ANTI_WINDUP, cwd=folder, timeout=600), folder))
+        yield runs
+
+
+def test_the_conditional_anti_windup_variant_is_tuned_validated_and_shipped_as_itself(
+    background: dict[str, Future],
+) -> None:
+    proc, folder = background["anti-windup"].result()
     assert proc.returncode == 0, proc.stderr
-    shipped = json.loads((tmp_path / "aw" / "tuned.json").read_text())
+    shipped = json.loads((folder / "aw" / "tuned.json").read_text())
     assert shipped["command"].endswith("--anti-windup conditional")
     assert "anti-windup conditional (slotine-li)" in shipped["training"] and "anti-windup conditional" in proc.stdout
     assert shipped["designs"]["slotine-li"]["anti_windup"] == "conditional"  # the variant ships as itself
     assert "anti_windup" not in shipped["designs"]["pd-gravity"]  # a controller without the variant is as ever
     # evaluate reads the file back as the conditional variant; it runs on the compiled engine like any design
-    designs = evaluate.designs_from(evaluate.read_design_values(str(tmp_path / "aw" / "tuned.json")))
+    designs = evaluate.designs_from(evaluate.read_design_values(str(folder / "aw" / "tuned.json")))
     assert designs["slotine-li"].anti_windup == "conditional"
     spec = evaluate.scenarios(("ideal",))[0].spec("slotine-li", designs["slotine-li"])
     assert run_many([spec], 1, "auto")[0].engine == "compiled"
