@@ -51,7 +51,10 @@ def test_the_test_split_is_the_held_out_set_and_one_seed_would_overlap(monkeypat
     test = evaluate.motions()
     assert [m.name for m in test] == [f"m{i:02d}" for i in range(1, evaluate.MOTION_COUNT + 1)]
     assert evaluate.SPLIT_SEEDS["test"] == evaluate.MOTION_SEED == 1986
-    assert evaluate.scenarios() == evaluate.scenarios(split="test")
+    evaluate.motions("puma600", "validation")  # (drawn with their true torques, before the stand-in below)
+    with monkeypatch.context() as patched:  # the scenarios, not their torques (each an inverse-dynamics sweep)
+        patched.setattr(evaluate, "nominal_peak_torque", lambda spec: np.zeros(3))
+        assert evaluate.scenarios() == evaluate.scenarios(split="test") != evaluate.scenarios(split="validation")
     # The disjointness check can fail: the training split drawn from the test's seed shares its scenarios.
     # (Drawn as motions() draws a split, past its cache, which stays as it was for the other tests.)
     monkeypatch.setitem(evaluate.SPLIT_SEEDS, "train", evaluate.MOTION_SEED)
