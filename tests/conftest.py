@@ -1,6 +1,6 @@
 """Shared fixtures: seeded random states of the PUMA 600; one ``amfc-pin reproduce`` per session; one
-``tune`` and one ``evaluate`` on one worker per session, read by the tests of what they write and compared with
-the same study on two workers.
+``tune`` and one ``evaluate`` per session, each on one worker and on two at once, read by the tests of what they
+write and compared between the two.
 
 The signal campaigns (tests/test_signals.py, tests/test_quiet_signals.py) send signals at seeded moments
 to real processes; their worth is in the number of trials. ``pytest`` runs a small campaign of each, which
@@ -11,13 +11,15 @@ ones (``.ci/run`` does, as a step of its own): the :func:`signal_campaign` fixtu
 from __future__ import annotations
 
 import os
+import subprocess
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from cli_helpers import CliRun, run_cli
+from cli_helpers import CliRun, cli, run_cli
 
 SEED = 20260612  # fixed seed for every random state in the tests (documented in the README)
 SIGNAL_TRIALS = "AMFC_PIN_SIGNAL_TRIALS"  # "full": the full signal campaigns; unset or "small": the small ones
@@ -72,17 +74,22 @@ def reproduced_tracking(reproduced: tuple[Path, str]) -> Path:
 
 @dataclass(frozen=True)
 class Study:
-    """A study run once per session on one worker, in this process (no cluster).
+    """A study run once per session on one worker, in this process (no cluster), and on a LocalCluster of 2.
+
+    The two run at once: the cluster's, as the console script, in a thread of its own while this process runs
+    the one-worker study.
 
     Attributes:
         args: The command line, without ``--workers`` and ``--out``.
-        folder: The folder it ran in; its outputs are in ``one/``.
-        run: The run: exit code, stdout, stderr.
+        folder: The folder they ran in; the outputs are in ``one/`` and ``two/``.
+        run: The run on one worker: exit code, stdout, stderr.
+        two: The run on two workers.
     """
 
     args: tuple[str, ...]
     folder: Path
     run: CliRun
+    two: subprocess.CompletedProcess[str]
 
 
 # tune: the AMFC (4 gains: 12 designs a generation) and PD + gravity (2 gains: 10), 13 designs each, so that
@@ -93,18 +100,20 @@ EVALUATE_ARGS = ("evaluate", "--controllers", "amfc", "--drives", "ideal", "--qu
 
 def _study(tmp_path_factory: pytest.TempPathFactory, args: tuple[str, ...], codes: tuple[int, ...]) -> Study:
     folder = tmp_path_factory.mktemp(args[0])
-    run = run_cli(*args, "--workers", "1", "--out", "one", cwd=folder)
-    assert run.returncode in codes, run.stderr
-    return Study(args, folder, run)
+    with ThreadPoolExecutor(1) as pool:
+        two = pool.submit(cli, *args, "--workers", "2", "--out", "two", cwd=folder, timeout=600)
+        run = run_cli(*args, "--workers", "1", "--out", "one", cwd=folder)
+        assert run.returncode in codes, run.stderr
+        return Study(args, folder, run, two.result())
 
 
 @pytest.fixture(scope="session")
 def tuned(tmp_path_factory: pytest.TempPathFactory) -> Study:
-    """:data:`TUNE_ARGS` on one worker (tests/test_tune.py compares it with two, tests/test_fairness.py reads it)."""
+    """:data:`TUNE_ARGS` (tests/test_tune.py compares one worker's with two's, tests/test_fairness.py reads it)."""
     return _study(tmp_path_factory, TUNE_ARGS, (0,))
 
 
 @pytest.fixture(scope="session")
 def evaluated(tmp_path_factory: pytest.TempPathFactory) -> Study:
-    """:data:`EVALUATE_ARGS` on one worker (tests/test_executor.py compares it with two, test_fairness.py reads it)."""
+    """:data:`EVALUATE_ARGS` (tests/test_executor.py compares one worker's with two's, test_fairness.py reads it)."""
     return _study(tmp_path_factory, EVALUATE_ARGS, (0, 3))

@@ -13,8 +13,6 @@ from amfc_pin.errors import AmfcPinError
 from amfc_pin.study import executor
 from amfc_pin.study.executor import SMALL_BATCH, ClusterError, Executor, chunks, parse_address
 
-from cli_helpers import run_cli
-
 if TYPE_CHECKING:
     from conftest import Study
 
@@ -98,8 +96,8 @@ def test_a_local_cluster_gives_the_in_process_results_in_run_id_order() -> None:
 @pytest.mark.slow
 def test_evaluate_writes_the_same_bytes_on_1_and_2_workers(evaluated: Study) -> None:
     # The session's evaluate on one worker (conftest.py: in this process, no cluster) and the same on a
-    # LocalCluster of 2 (started from this process too). (tune's: tests/test_tune.py.)
-    two = run_cli(*evaluated.args, "--workers", "2", "--out", "two", cwd=evaluated.folder)
+    # LocalCluster of 2, from the console script. (tune's: tests/test_tune.py.)
+    two = evaluated.two
     assert two.returncode == evaluated.run.returncode, two.stderr
     for name in ("evaluation.csv", "summary.csv", "paired.csv"):
         assert (evaluated.folder / "one" / name).read_bytes() == (evaluated.folder / "two" / name).read_bytes(), name

@@ -201,9 +201,8 @@ def read(path: Path) -> list[dict[str, str]]:
 @pytest.mark.slow
 def test_tune_writes_the_same_bytes_on_one_and_two_workers_and_ships_the_validated_choice(tuned: Study) -> None:
     # The session's tune on one worker (conftest.py: in this process, no cluster) and the same on a
-    # LocalCluster of 2 (also in this process); each controller goes on into a second generation.
-    folder, one = tuned.folder, tuned.run
-    two = run_cli(*tuned.args, "--workers", "2", "--out", "two", cwd=folder)
+    # LocalCluster of 2, from the console script; each controller goes on into a second generation.
+    folder, one, two = tuned.folder, tuned.run, tuned.two
     assert one.returncode == two.returncode == 0, one.stderr + two.stderr
     for name in ("tune.csv", "validation.csv", "tuned.json"):
         assert (folder / "one" / name).read_bytes() == (folder / "two" / name).read_bytes(), name
