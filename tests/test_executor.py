@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 import math
 import os
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 
@@ -15,7 +15,11 @@ from amfc_pin.study.executor import SMALL_BATCH, ClusterError, Executor, chunks,
 from amfc_pin.study.sweep import estimated_samples, parse
 
 import inprocess
-from cli_helpers import cli, run_cli
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from conftest import Study
 
 
 def _square_and_pid(x: int) -> tuple[int, int]:
@@ -94,24 +98,6 @@ def test_a_local_cluster_gives_the_in_process_results_in_run_id_order() -> None:
         assert os.getpid() not in {pid for _, pid in results}  # ran on the workers
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize(
-    ("args", "files"),
-    [
-        (["tune", "--controller", "amfc", "--budget", "14"], ["tune.csv", "tuned.json"]),  # 12 designs, then 2 more
-        (["evaluate", "--controllers", "amfc", "--drives", "ideal"], ["evaluation.csv", "summary.csv", "paired.csv"]),
-    ],
-)
-def test_tune_and_evaluate_write_the_same_bytes_on_1_and_2_workers(args: list[str], files: list[str],
-                                                                   tmp_path: Path) -> None:  # fmt: skip
-    one = run_cli(*args, "--workers", "1", "--out", "w1", cwd=tmp_path)  # in this process: no cluster
-    assert one.returncode == 0, one.stderr
-    two = cli(*args, "--workers", "2", "--out", "w2", cwd=tmp_path, timeout=600)  # a LocalCluster: a process
-    assert two.returncode == 0, two.stderr
-    for name in files:
-        assert (tmp_path / "w1" / name).read_bytes() == (tmp_path / "w2" / name).read_bytes(), name
-
-
 def test_without_workers_asked_for_a_batch_of_little_work_runs_here(monkeypatch: pytest.MonkeyPatch) -> None:
     """The default (no --workers) weighs the work; a worker count asked for is what runs."""
     monkeypatch.setattr(executor, "available_cores", lambda: 2)
@@ -133,3 +119,13 @@ def test_a_small_sweep_on_the_default_runs_in_process_and_counts_its_samples(tmp
     done = inprocess.run("sweep", "s.toml", "--out", "out", "--quiet", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert "on 1 worker(s)" in done.stdout  # 1,800 samples: no cluster started for them
+
+
+@pytest.mark.slow
+def test_evaluate_writes_the_same_bytes_on_1_and_2_workers(evaluated: Study) -> None:
+    # The session's evaluate on one worker (conftest.py: in this process, no cluster) and the same on a
+    # LocalCluster of 2, from the console script. (tune's: tests/test_tune.py.)
+    two = evaluated.two
+    assert two.returncode == evaluated.run.returncode, two.stderr
+    for name in ("evaluation.csv", "summary.csv", "paired.csv"):
+        assert (evaluated.folder / "one" / name).read_bytes() == (evaluated.folder / "two" / name).read_bytes(), name

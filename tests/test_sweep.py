@@ -1,7 +1,7 @@
 """``amfc-pin sweep``: bad specs refused first, Dask vs in-process byte for byte, resume, shipped specs.
 
-Runs on one worker go through the CLI in this process (:func:`cli_helpers.run_cli`); a LocalCluster and
-the interrupted runs need the console script in a process of its own.
+Runs go through the CLI in this process (:func:`cli_helpers.run_cli`), a LocalCluster of 2 too; the
+interrupted runs need the console script in a process of its own.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -18,7 +19,7 @@ import pytest
 from amfc_pin.errors import AmfcPinError
 from amfc_pin.study import sweep
 
-from cli_helpers import amfc_pin_executable, cli, run_cli
+from cli_helpers import amfc_pin_executable, run_cli
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = """
@@ -48,7 +49,7 @@ def test_grid_runs_csv_is_byte_identical_in_process_and_on_a_local_cluster_of_2(
     spec.write_text(SMALL)
     one = run_cli("sweep", str(spec), "--out", "one", "--workers", "1", cwd=tmp_path)
     assert one.returncode == 3, one.stderr  # the AMFC diverges at a delay of 2 samples: reports written, exit 3
-    two = cli("sweep", str(spec), "--out", "two", "--workers", "2", cwd=tmp_path, timeout=300)
+    two = run_cli("sweep", str(spec), "--out", "two", "--workers", "2", cwd=tmp_path)
     assert two.returncode == 3, two.stderr
     assert "on 2 worker(s)" in two.stdout
     assert (tmp_path / "one" / "runs.csv").read_bytes() == (tmp_path / "two" / "runs.csv").read_bytes()
@@ -76,16 +77,23 @@ def test_interrupted_sweep_resumes_to_the_uninterrupted_result(tmp_path: Path) -
     # 60-s runs (~0.14 s each here): a chunk takes ~0.4 s, so a signal sent once the first part is seen
     # lands with ~2 s of the sweep still to run, on a machine several times faster than this one too
     spec.write_text(SMALL.replace("duration = 0.5", "duration = 60.0").replace("[0, 2]", "[0, 1, 2]"))
-    whole = run_cli("sweep", str(spec), "--out", "whole", "--workers", "1", cwd=tmp_path)
-    assert whole.returncode == 3, whole.stderr  # some runs diverge (delay)
     out = tmp_path / "cut"
     parts = out / "parts"
-    # 1: Ctrl-C once some chunks are written
+    # 1: Ctrl-C once some chunks are written (a thread watches for them, while this one runs the whole sweep:
+    # on one core beside the two workers, which only slows the interrupted sweep, leaving it more to do)
     proc = subprocess.Popen([*amfc_pin_executable(), "sweep", str(spec), "--out", "cut", "--workers", "2"],
                             cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
-    _wait_for_parts(parts, 1, proc)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
+
+    def interrupt() -> str:
+        _wait_for_parts(parts, 1, proc)
+        proc.send_signal(signal.SIGINT)
+        return proc.communicate(timeout=120)[1]
+
+    with ThreadPoolExecutor(1) as pool:
+        interrupted = pool.submit(interrupt)
+        whole = run_cli("sweep", str(spec), "--out", "whole", "--workers", "1", cwd=tmp_path)
+        err = interrupted.result()
+    assert whole.returncode == 3, whole.stderr  # some runs diverge (delay)
     assert proc.returncode == 130, err
     assert not (out / "runs.csv").exists() or _ids(out / "runs.csv") != _ids(tmp_path / "whole" / "runs.csv")
     first = len(list(parts.glob("part-*.csv")))

@@ -6,7 +6,10 @@ import csv
 import dataclasses
 import json
 import math
+from collections.abc import Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio
@@ -21,7 +24,10 @@ from amfc_pin.study.feasibility import FAILURE_ERROR_DEG
 from amfc_pin.study.result import RunResult
 from amfc_pin.study.spec import JointMetrics, RunSpec, build_controller
 
-from cli_helpers import run_cli
+from cli_helpers import cli, run_cli
+
+if TYPE_CHECKING:
+    from conftest import Study
 
 
 def keys(robot: str, split: str) -> set[tuple[tuple[float, ...], tuple[float, ...], float]]:
@@ -45,15 +51,18 @@ def test_the_test_split_is_the_held_out_set_and_one_seed_would_overlap(monkeypat
     test = evaluate.motions()
     assert [m.name for m in test] == [f"m{i:02d}" for i in range(1, 25)]
     assert evaluate.SPLIT_SEEDS["test"] == evaluate.MOTION_SEED == 1986
-    assert evaluate.scenarios() == evaluate.scenarios(split="test")
+    evaluate.motions("puma600", "validation")  # (drawn with their true torques, before the stand-in below)
+    with monkeypatch.context() as patched:  # the scenarios, not their torques (each an inverse-dynamics sweep)
+        patched.setattr(evaluate, "nominal_peak_torque", lambda spec: np.zeros(3))
+        assert evaluate.scenarios() == evaluate.scenarios(split="test") != evaluate.scenarios(split="validation")
     # The disjointness check can fail: the training split drawn from the test's seed shares its scenarios.
+    # (Drawn as motions() draws a split, past its cache, which stays as it was for the other tests.)
     monkeypatch.setitem(evaluate.SPLIT_SEEDS, "train", evaluate.MOTION_SEED)
-    evaluate._motions.cache_clear()
-    try:
-        assert keys("puma600", "train") <= keys("puma600", "test")
-    finally:
-        monkeypatch.undo()
-        evaluate._motions.cache_clear()
+    drawn = evaluate._draw_motions("puma600", "train")
+    monkeypatch.undo()
+    assert len(drawn) == len(evaluate.motions("puma600", "train"))
+    payloads = evaluate.held_out_payloads("puma600")
+    assert {(m.start, m.goal, p) for m in drawn for p in payloads} <= keys("puma600", "test")
     assert not keys("puma600", "train") & keys("puma600", "test")
 
 
@@ -190,30 +199,33 @@ def read(path: Path) -> list[dict[str, str]]:
 
 
 @pytest.mark.slow
-def test_tune_writes_the_same_bytes_on_one_and_two_workers_and_ships_the_validated_choice(tmp_path: Path) -> None:
-    args = ("tune", "--controller", "pd-gravity,slotine-li", "--budget", "10", "--quiet")
-    one = run_cli(*args, "--workers", "1", "--out", "one", cwd=tmp_path)
-    two = run_cli(*args, "--workers", "2", "--out", "two", cwd=tmp_path)
+def test_tune_writes_the_same_bytes_on_one_and_two_workers_and_ships_the_validated_choice(tuned: Study) -> None:
+    # The session's tune on one worker (conftest.py: in this process, no cluster) and the same on a
+    # LocalCluster of 2, from the console script; each controller goes on into a second generation.
+    folder, one, two = tuned.folder, tuned.run, tuned.two
     assert one.returncode == two.returncode == 0, one.stderr + two.stderr
     for name in ("tune.csv", "validation.csv", "tuned.json"):
-        assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes(), name
-    rows = read(tmp_path / "one" / "validation.csv")
+        assert (folder / "one" / name).read_bytes() == (folder / "two" / name).read_bytes(), name
+    names = tuned.args[tuned.args.index("--controller") + 1].split(",")
+    budget = int(tuned.args[tuned.args.index("--budget") + 1])
+    per_generation = {name: math.ceil(tune.POPULATION / len(gains)) * len(gains)
+                      for name in names for gains in [registry.get(name).tunables()]}  # fmt: skip
+    assert all(per_generation[name] < budget < 2 * per_generation[name] for name in names), per_generation
+    rows = read(folder / "one" / "validation.csv")
     assert [(r["controller"], r["candidate"]) for r in rows] == [
-        ("pd-gravity", "default"),
-        ("pd-gravity", "tuned"),
-        ("slotine-li", "default"),
-        ("slotine-li", "tuned"),
+        (name, candidate) for name in names for candidate in ("default", "tuned")
     ]
     assert all(r["runs"] == "24" for r in rows)
-    tuned = json.loads((tmp_path / "one" / "tuned.json").read_text())
-    trials = read(tmp_path / "one" / "tune.csv")
+    shipped = json.loads((folder / "one" / "tuned.json").read_text())
+    trials = read(folder / "one" / "tune.csv")
+    assert [r["controller"] for r in trials] == [name for name in names for _ in range(budget)]
     for r in trials:  # NAME:low or NAME:high, NAME a gain of the controller's box
         tunable = registry.get(r["controller"]).tunables()
         assert all(e.split(":")[0] in tunable and e.split(":")[1] in ("low", "high") for e in r["at_box_edge"].split())
-    for name in ("pd-gravity", "slotine-li"):
+    for name in names:
         default, tuned_row = (r for r in rows if r["controller"] == name)
         ships = "tuned" if float(tuned_row["objective"]) < float(default["objective"]) else "default"
-        assert tuned["chosen"][name] == ships
+        assert shipped["chosen"][name] == ships
         assert [r["chosen"] for r in (default, tuned_row)] == (
             ["false", "true"] if ships == "tuned" else ["true", "false"]
         )
@@ -222,24 +234,42 @@ def test_tune_writes_the_same_bytes_on_one_and_two_workers_and_ships_the_validat
             (r for r in trials if r["controller"] == name), key=lambda r: (float(r["objective"]), int(r["trial"]))
         )
         assert tuned_row["design"] == best["design"]
-        design = tuned["designs"][name]
-        expected = (tuned["tuned_design"][name] if ships == "tuned"
+        design = shipped["designs"][name]
+        expected = (shipped["tuned_design"][name] if ships == "tuned"
                     else {k: getattr(registry.get(name).default_design(), k) for k in design})  # fmt: skip
         assert design == expected
     assert "validation" in one.stdout and "15 scenarios (5 motions, seed 1987" in one.stdout
 
 
-def test_the_conditional_anti_windup_variant_is_tuned_validated_and_shipped_as_itself(tmp_path: Path) -> None:
-    proc = run_cli("tune", "--controller", "slotine-li,pd-gravity", "--budget", "10", "--anti-windup", "conditional",
-                   "--workers", "1", "--quiet", "--out", "aw", cwd=tmp_path)  # fmt: skip
+ANTI_WINDUP = ("tune", "--controller", "slotine-li,pd-gravity", "--budget", "10", "--anti-windup", "conditional",
+               "--workers", "1", "--quiet", "--out", "aw")  # fmt: skip
+
+
+@pytest.fixture(scope="module", autouse=True)
+def background(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Future]]:
+    """The anti-windup test's tune (one core), as the console script, started with the module when that test is to
+    run: it goes on beside the tests before it, which run in this process."""
+    selected = {item.name for item in request.session.items if item.module is request.module}
+    with ThreadPoolExecutor(1) as pool:
+        runs = {}
+        if "test_the_conditional_anti_windup_variant_is_tuned_validated_and_shipped_as_itself" in selected:
+            folder = tmp_path_factory.mktemp("anti_windup")
+            runs["anti-windup"] = pool.submit(lambda: (cli(*ANTI_WINDUP, cwd=folder, timeout=600), folder))
+        yield runs
+
+
+def test_the_conditional_anti_windup_variant_is_tuned_validated_and_shipped_as_itself(
+    background: dict[str, Future],
+) -> None:
+    proc, folder = background["anti-windup"].result()
     assert proc.returncode == 0, proc.stderr
-    shipped = json.loads((tmp_path / "aw" / "tuned.json").read_text())
+    shipped = json.loads((folder / "aw" / "tuned.json").read_text())
     assert shipped["command"].endswith("--anti-windup conditional")
     assert "anti-windup conditional (slotine-li)" in shipped["training"] and "anti-windup conditional" in proc.stdout
     assert shipped["designs"]["slotine-li"]["anti_windup"] == "conditional"  # the variant ships as itself
     assert "anti_windup" not in shipped["designs"]["pd-gravity"]  # a controller without the variant is as ever
     # evaluate reads the file back as the conditional variant; it runs on the compiled engine like any design
-    designs = evaluate.designs_from(evaluate.read_design_values(str(tmp_path / "aw" / "tuned.json")))
+    designs = evaluate.designs_from(evaluate.read_design_values(str(folder / "aw" / "tuned.json")))
     assert designs["slotine-li"].anti_windup == "conditional"
     spec = evaluate.scenarios(("ideal",))[0].spec("slotine-li", designs["slotine-li"])
     assert run_many([spec], 1, "auto")[0].engine == "compiled"
