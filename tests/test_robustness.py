@@ -172,7 +172,8 @@ def test_reproduce_records_divergence_and_writes_every_report(diverged: tuple[Cl
         assert all(r["joint1_deg"] == "" for r in csv.DictReader(handle))  # no number where there is none
 
 
-SHORT_REPRODUCE = ("reproduce", "--quiet", "--duration", "1")  # a whole study in a few seconds
+SHORT_REPRODUCE = ("reproduce", "--quiet", "--duration", "1", "--workers", "2")  # a whole study in a few
+# seconds, on a local cluster (asked for: without --workers, so little work would run in the process itself)
 # The moments of an interrupted run, each told by what the run shows, not by a clock: the start-up (amfc-pin's
 # handler in place, the imports under way), the runs (both workers alive for 0.5 s; on one core, no cluster:
 # the output folder made), the writes (tracking.csv replaced, the tables being written, the figures to come),
