@@ -24,7 +24,7 @@ from amfc_pin.control import registry
 from amfc_pin.engine.loop import run_compiled
 from amfc_pin.plant.simulator import DEFAULT_TS
 from amfc_pin.study.engine import compiled_problem
-from amfc_pin.study.executor import SMALL_BATCH, SMALL_WORK_SAMPLES, Executor, available_cores
+from amfc_pin.study.executor import SMALL_WORK_SAMPLES, Executor, available_cores
 from amfc_pin.study.spec import RunSpec, joint_metrics, run
 from amfc_pin.study.sweep import SweepSpec, estimated_samples, parse, run_rows
 
@@ -57,6 +57,8 @@ def _spec(case: str) -> SweepSpec:
         return parse(shipped.read_text(encoding="utf-8"))
     return parse({"amfc-100": AMFC_100, "mixed-90": MIXED_90}[case])
 
+
+WARM_UP_RUNS = 32  # runs spread over a sweep, run before it is timed: the grid's first axis is often the controller
 
 LABELS = {"amfc-100": "amfc", "robustness": "all", "mixed-90": "3 controllers"}  # the ``controller`` column
 
@@ -105,7 +107,8 @@ def test_sweep(benchmark, case: str, workers: int, long_commands: bool) -> None:
     expected = [fn(i) for i in ids[:2]]
     rounds, warmup = (3, 1) if case == "amfc-100" else (2, 0)  # robustness: about 10 s a round on 1 worker
     with Executor(workers) as executor:
-        executor.map(fn, ids[: max(SMALL_BATCH, 2 * workers)])  # a cluster starts; its workers load the code
+        # a cluster starts; its workers load the code of every controller and condition (a spread of the runs)
+        executor.map(fn, ids[:: max(1, len(ids) // WARM_UP_RUNS)])
         rows = benchmark.pedantic(executor.map, args=(fn, ids), rounds=rounds, warmup_rounds=warmup)
         assert executor.used == min(workers, available_cores())
     _check(spec, rows, expected)
@@ -131,4 +134,5 @@ def test_sweep_cold(benchmark, where: str) -> None:
 
     rows, used = benchmark.pedantic(batch, rounds=3, warmup_rounds=1)
     assert used == (1 if samples < SMALL_WORK_SAMPLES else min(workers, available_cores()))
+    benchmark.extra_info["workers"] = used  # the workers it ran on (the default may run it in-process)
     _check(spec, rows, expected)

@@ -241,8 +241,9 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None] 
         out.append(None)
     else:
         a, b = float(default["wall_s"]), float(here["wall_s"])
-        out.append((f"{a:.2f} s on the default ({default['workers']} workers, the cluster's start included),"
-                    f" {b:.2f} s in-process: {a / b:.2f}×", a <= b))  # fmt: skip
+        where = ("in-process: its work is below the default's bound for a cluster" if int(default["workers"]) == 1
+                 else f"{default['workers']} workers, the cluster's start included")  # fmt: skip
+        out.append((f"{a:.3f} s on the default ({where}), {b:.3f} s in-process: {a / b:.2f}×", a <= b))
     if "amfc" not in sim:
         out.append(None)
     else:
