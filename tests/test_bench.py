@@ -488,7 +488,7 @@ def test_speed_table_marks_each_target_from_one_bench_run(monkeypatch, tmp_path,
     assert (tune, evaluate) == ("95.0 s", "20.0 s")
     assert per_core.startswith("589× per core") and "1620 runs" in per_core
     assert scaling == "295 runs/s on 2, 162 on 1: 1.82× (1620 runs)"
-    assert cold.startswith("0.70 s on the default (2 workers") and cold.endswith("1.20 s in-process: 0.58×")
+    assert cold.startswith("0.700 s on the default (2 workers") and cold.endswith("1.200 s in-process: 0.58×")
     assert simulate == "160× (AMFC; 120-160× over the controllers)"
     assert end_to_end == "1.00 s, the floor 0.90 s: +0.10 s"
 

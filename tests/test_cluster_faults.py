@@ -210,8 +210,10 @@ def test_one_worker_lost_while_another_lives_is_retried_and_the_sweep_is_complet
     stop = threading.Event()
     # Workers forked from this process, as amfc-pin's local cluster forks its own: they start with its imports.
     with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}):
+        # no dashboard and no fixed port, as amfc-pin's own (a neighbour may hold 8787: .ci/run starts one)
         cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", scheduler_port=0,
-                               dashboard_address=None, worker_dashboard_address=None)  # fmt: skip
+                               dashboard_address=None, worker_dashboard_address=None,
+                               scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"})  # fmt: skip
     try:
         client = Client(cluster, set_as_default=False)
         pids = client.run(os.getpid)  # worker address -> its process id

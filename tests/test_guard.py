@@ -479,7 +479,7 @@ def test_as_another_user_a_root_owned_read_only_file_is_refused_not_replaced() -
         env = dict(os.environ, HOME=str(home), PYTHONWARNINGS="error", NUMBA_DISABLE_JIT="1")
         command = _amfc_pin_for_nobody(work, env)
         if command is None:
-            pytest.skip("nobody can run neither this interpreter (in a folder only root may enter) nor the system's"
+            pytest.skip("nobody can run this interpreter (in a folder only root may enter) or the system's"
                         f" python3 {sys.version_info[0]}.{sys.version_info[1]} on these packages")  # fmt: skip
         proc = _as_nobody([*command, "simulate", "--duration", "0.01", "--csv", "base.toml"], work, env)
         assert proc.returncode == 2, (proc.returncode, proc.stderr, command)
