@@ -164,9 +164,6 @@ def finish_rows(w: np.ndarray, a4: np.ndarray, h: float, q_bound: float, q_out: 
 # The entry points the Pinocchio loop calls, each made at its first use (amfc_pin.jit.lazy_entry_points).
 ENTRY_POINTS = {
     "friction_call": (friction, VEC, MAT, VEC, VEC),
-    "saturate_call": (saturate, VEC, VEC, VEC),
-    "rk4_stage_call": (rk4_stage, VEC, VEC, VEC, VEC, numba.float64, VEC, VEC),
-    "rk4_finish_call": (rk4_finish, *([VEC] * 9), numba.float64, numba.float64),
     "sense_call": (sense, numba.int64, VEC, VEC, TENSOR, numba.float64, numba.int64, TENSOR),
     "hold_torque_call": (hold_torque, numba.int64, ANY_VEC, MAT, MAT),
     "hold_saturated_call": (hold_saturated, numba.int64, ANY_VEC, VEC, MAT, MAT, numba.boolean[::1], MAT),
@@ -177,9 +174,6 @@ __getattr__ = lazy_entry_points(globals(), ENTRY_POINTS)
 
 if TYPE_CHECKING:  # what __getattr__ gives: each kernel's compiled entry point, called with its one signature
     friction_call: Callable[..., float]
-    saturate_call: Callable[..., bool]
-    rk4_stage_call: Callable[..., None]
-    rk4_finish_call: Callable[..., int]
     sense_call: Callable[..., int]
     hold_torque_call: Callable[..., int]
     hold_saturated_call: Callable[..., int]

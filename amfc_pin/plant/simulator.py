@@ -185,9 +185,8 @@ def simulate(
     aba = pinocchio.aba
     finish = kernels.finish_rows_call  # loaded at first use
     hold, hold_saturated = (kernels.hold_torque_call, None) if limit is None else (None, kernels.hold_saturated_call)
-    stage = kernels.stage_rows_call if friction is None else None
-    rk4_stage_call, friction_call = (None, None) if friction is None else (kernels.rk4_stage_call,
-                                                                            kernels.friction_call)  # fmt: skip
+    stage = kernels.stage_rows_call
+    friction_call = None if friction is None else kernels.friction_call
     sense_call = kernels.sense_call if sensor is not None else None
 
     t_out = np.arange(steps + 1) * ts
@@ -251,16 +250,13 @@ def simulate(
             else:  # friction is a function of the stage's velocity; its power is integrated alongside
                 p1 = friction_call(qd, friction, held, total)
                 a1 = aba(model, data, q, qd, total)
-                w[kernels.A1] = a1
-                rk4_stage_call(q, qd, qd, a1, half, q2, v2)
+                stage(w, a1, half, 1)
                 p2 = friction_call(v2, friction, held, total)
                 a2 = aba(model, data, q2, v2, total)
-                w[kernels.A2] = a2
-                rk4_stage_call(q, qd, v2, a2, half, q3, v3)
+                stage(w, a2, half, 2)
                 p3 = friction_call(v3, friction, held, total)
                 a3 = aba(model, data, q3, v3, total)
-                w[kernels.A3] = a3
-                rk4_stage_call(q, qd, v3, a3, h, q4, v4)
+                stage(w, a3, h, 3)
                 p4 = friction_call(v4, friction, held, total)
                 a4 = aba(model, data, q4, v4, total)
                 work += (h / 6.0) * (p1 + 2.0 * p2 + 2.0 * p3 + p4)
