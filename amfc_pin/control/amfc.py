@@ -463,11 +463,6 @@ class DecoupledAmfc(AmfcBase):
         total gains of the last step (``_gains`` is a view of those)."""
         self._gains = self.kernel_state[3:]
 
-    def _law(self, q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray) -> np.ndarray:
-        u = np.empty_like(q)
-        self._logged_law(q, qd, x, r, self._constants, self.kernel_state, u, self._scratch_log, 0, self._windup)
-        return u
-
     def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Eq. (6) at the current sample, then the reference model one period on [N·m].
 

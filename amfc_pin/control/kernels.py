@@ -625,7 +625,6 @@ def pd_gravity_step(q: np.ndarray, qd: np.ndarray, x: np.ndarray, r: np.ndarray,
 # only the kernels of its controller, and none before it starts.
 ENTRY_POINTS = {
     "amfc_law_call": (amfc_law, VEC, VEC, VEC, VEC, MAT, MAT, VEC),
-    "amfc_conditional_law_call": (amfc_conditional_law, VEC, VEC, VEC, VEC, MAT, MAT, VEC),
     "amfc_law_logged_call": (amfc_law_logged, VEC, VEC, VEC, VEC, MAT, MAT, VEC, TENSOR, numba.int64, numba.boolean),
     "reference_update_call": (reference_update, VEC, VEC, VEC, MAT, VEC),
     "reference_run_call": (reference_run, MAT, MAT, MAT, numba.int64, numba.int64),
@@ -643,7 +642,6 @@ __getattr__ = lazy_entry_points(globals(), ENTRY_POINTS)
 
 if TYPE_CHECKING:  # what __getattr__ gives: each kernel's compiled entry point, called with its one signature
     amfc_law_call: Callable[..., None]
-    amfc_conditional_law_call: Callable[..., None]
     amfc_law_logged_call: Callable[..., None]
     reference_update_call: Callable[..., None]
     reference_run_call: Callable[..., None]
