@@ -1,12 +1,15 @@
 """SIGINT and SIGTERM, recorded so that none is lost: the CLI's handler and the checks at safe points.
 
 The handler records a signal, then raises; :func:`check` raises a recorded signal again at each safe
-point, and :func:`deferred` only records. Why and where: docs/architecture.md.
+point, and :func:`deferred` holds signals back. Why and where: docs/architecture.md.
 """
 
 from __future__ import annotations
 
+import _thread
+import importlib
 import signal
+from types import ModuleType
 
 
 class Terminated(BaseException):
@@ -23,11 +26,13 @@ _raised = False  # the handler has raised once
 _depth = 0  # nesting of deferred()
 _previous: dict[int, object] = {}
 _installed = False
+_main_thread: int | None = None  # the thread that installed the handler (Python runs handlers only there)
+_mask: set[int] | None = None  # the main thread's signal mask before the outermost deferred block
 
 
 def _handler(signum: int, frame: object) -> None:
     global _received, _raised
-    if _received is None:
+    if _received is None or signum == signal.SIGINT:  # SIGINT wins: two signals at once come in no set order
         _received = signum
     if _raised or _depth:
         return
@@ -40,10 +45,10 @@ def install() -> None:
 
     Installing again before :func:`uninstall` changes nothing (and forgets no recorded signal).
     """
-    global _received, _raised, _depth
+    global _received, _raised, _depth, _main_thread
     if _installed:
         return
-    _received, _raised, _depth = None, False, 0
+    _received, _raised, _depth, _main_thread = None, False, 0, _thread.get_ident()
     for signum in HANDLED:
         previous = signal.getsignal(signum)
         if previous is signal.SIG_IGN:  # e.g. SIGINT of a background job of a non-interactive shell
@@ -83,8 +88,22 @@ def ignore() -> None:
 
 
 def received() -> int | None:
-    """The first signal recorded since :func:`install`, or None."""
+    """The signal recorded since :func:`install` (SIGINT if both came), or None."""
     return _received
+
+
+def arrived() -> int | None:
+    """:func:`received`, else a signal that waits, blocked, for this thread (SIGINT first), else None.
+
+    The handler of a signal that another thread caught runs here first, if it has not yet.
+    """
+    if not _installed:
+        return _received
+    signal.pthread_sigmask(signal.SIG_BLOCK, ())  # changes nothing; Python runs the handlers due on return
+    if _received is not None:
+        return _received
+    pending = signal.sigpending()
+    return next((signum for signum in HANDLED if signum in pending), None)
 
 
 def check() -> None:
@@ -94,19 +113,34 @@ def check() -> None:
 
 
 class deferred:
-    """Record signals without raising inside the block; raise the recorded one when it ends.
+    """Hold signals back inside the block; raise the one that came when it ends.
 
-    Code inside must look at :func:`received` before it commits anything (a rename), and must be
-    short: a signal waits for the block's end. (A class, not ``contextlib``: this module is imported
-    at start-up, before the signal handling exists, and stays small.)
+    In the main thread, once :func:`install` ran, SIGINT and SIGTERM are blocked inside: they wait,
+    pending, and any thread started meanwhile (the pool a native library starts as it loads, as
+    OpenBLAS does with numpy and scipy) keeps them blocked for good, so that it never takes one. A
+    signal another thread still catches is only recorded. Code inside must look at :func:`arrived`
+    before it commits anything (a rename), and must be short: a signal waits for the block's end.
+    (A class, not ``contextlib``: this module is imported at start-up, before the signal handling
+    exists, and stays small.)
     """
 
     def __enter__(self) -> None:
-        global _depth
+        global _depth, _mask
         _depth += 1
+        if _depth == 1 and _installed and _thread.get_ident() == _main_thread:
+            _mask = signal.pthread_sigmask(signal.SIG_BLOCK, HANDLED)
 
     def __exit__(self, *exc_info: object) -> None:
-        global _depth
+        global _depth, _mask
+        if _depth == 1 and _mask is not None:
+            mask, _mask = _mask, None
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a signal that waited is recorded here
         _depth -= 1
         if _depth == 0:
             check()
+
+
+def load(module: str) -> ModuleType:
+    """Import ``module`` inside :class:`deferred`: the threads its native code starts never take a signal."""
+    with deferred():
+        return importlib.import_module(module)

@@ -282,10 +282,8 @@ sys.exit(console_main())
 
 def test_sigint_then_sigterm_during_a_write_leaves_no_temporary(launched) -> None:
     proc, work, before = launched["SIGINT then SIGTERM"].result()
-    # Both are pending when the mask lifts, so the interpreter may run either handler first: the one it
-    # runs first decides (130 or 143), with its one line. What matters above all: no temporary is left.
-    assert (proc.returncode, assert_stderr_lines(proc)) in ((130, ["amfc-pin: interrupted"]),
-                                                             (143, ["amfc-pin: terminated"])), proc.stderr  # fmt: skip
+    # Both are pending when the mask lifts, in whatever order the handlers then run: SIGINT wins.
+    assert (proc.returncode, assert_stderr_lines(proc)) == (130, ["amfc-pin: interrupted"]), proc.stderr
     assert snapshot(work) == before  # the old o.csv, and no .amfc-pin.*.tmp
 
 

@@ -139,3 +139,24 @@ def test_a_robot_carries_its_defaults_no_study_or_command_branches_on_the_puma(t
     assert not [hit for room in ("study", "cli", "report", "engine") for hit in puma_branches(PACKAGE / room)]
     (tmp_path / "m.py").write_text('if robot == "puma600":\n    pass\nif spec.robot != PUMA:\n    pass\n')
     assert puma_branches(tmp_path) == ["m.py:1", "m.py:3"]  # the check sees both spellings
+
+
+def direct_scipy_imports(folder: Path) -> list[str]:
+    """``import scipy…`` and ``from scipy… import`` statements under ``folder``, as ``file:line``."""
+    hits = []
+    for path in sorted(folder.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            if isinstance(node, ast.ImportFrom) and not node.level:
+                names = [node.module or ""]
+            if any(n == "scipy" or n.startswith("scipy.") for n in names):
+                hits.append(f"{path.relative_to(folder)}:{node.lineno}")
+    return hits
+
+
+def test_scipy_loads_only_through_signals_load(tmp_path: Path) -> None:
+    """scipy is imported at its first use, after the start-up's imports: through ``signals.load``, whose
+    deferred block keeps SIGINT and SIGTERM out of the threads its BLAS starts (tests/test_quiet_signals.py)."""
+    assert direct_scipy_imports(PACKAGE) == []
+    (tmp_path / "m.py").write_text("import numpy\nimport scipy.optimize\n\ndef f():\n    from scipy import stats\n")
+    assert direct_scipy_imports(tmp_path) == ["m.py:2", "m.py:5"]  # the check sees both forms

@@ -27,13 +27,16 @@ import random
 import signal
 import subprocess
 import sys
+import threading
 import time
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
+from amfc_pin import signals
 from amfc_pin.cli.entry import EXIT_PAUSE, main
 
 from cli_helpers import amfc_pin_executable, handler_installed, session_members, snapshot
@@ -201,6 +204,80 @@ def test_the_console_script_leaves_without_the_interpreters_clean_up_the_entry_f
     assert main(["simulate", "--duration", "0.01", "--csv", str(tmp_path / "x.csv")]) == 0  # returned: no _exit
     assert signal.getsignal(signal.SIGINT) is before
     capsys.readouterr()
+
+
+def thread_masks(pid: int) -> dict[int, int]:
+    """Each thread of ``pid`` (its id) and the signals it blocks (``SigBlk`` of /proc, a bit per signal)."""
+    masks = {}
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        status = (task / "status").read_text()
+        masks[int(task.name)] = int(status.split("SigBlk:")[1].split()[0], 16)
+    return masks
+
+
+BLOCKS_BOTH = (1 << (signal.SIGINT - 1)) | (1 << (signal.SIGTERM - 1))
+
+
+def test_every_thread_of_a_finished_run_blocks_sigint_and_sigterm(tmp_path: Path, reference: Reference) -> None:
+    """So a signal sent at the end waits, pending, for the exit's check: no thread can take it unseen.
+
+    The run loads numpy's and scipy's BLAS, each with its own thread pool (started inside
+    ``signals.deferred``); the run is held in the exit's pause, once the main thread blocks both signals.
+    """
+    env = _environment(**{EXIT_PAUSE: f"blocked:{PAUSE}"})
+    with subprocess.Popen([*amfc_pin_executable(), *SIMULATE], cwd=tmp_path, stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True, env=env) as proc:  # fmt: skip
+        assert proc.stdout is not None
+        for _ in range(reference.lines):
+            proc.stdout.readline()
+        deadline = time.monotonic() + PAUSE / 2
+        while thread_masks(proc.pid)[proc.pid] & BLOCKS_BOTH != BLOCKS_BOTH and time.monotonic() < deadline:
+            time.sleep(0.01)
+        masks = thread_masks(proc.pid)
+        proc.send_signal(signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=60)
+    assert len(masks) >= 3, masks  # the main thread and the two BLAS pools: the check has threads to judge
+    assert {tid: mask & BLOCKS_BOTH for tid, mask in masks.items()} == dict.fromkeys(masks, BLOCKS_BOTH)
+    assert (proc.returncode, stderr) == (143, "amfc-pin: terminated\n")
+
+
+@pytest.fixture
+def handling() -> Iterator[None]:
+    """amfc-pin's signal handling installed in this process for one test, then the previous handlers back."""
+    signals.install()
+    try:
+        yield
+    finally:
+        signals.uninstall()
+
+
+def test_a_thread_started_inside_deferred_keeps_the_signals_blocked_and_one_sent_there_waits(handling: None) -> None:
+    masks = {}
+
+    def look() -> None:
+        masks["thread"] = signal.pthread_sigmask(signal.SIG_BLOCK, ())
+
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, ())
+    with pytest.raises(signals.Terminated), signals.deferred():
+        masks["inside"] = signal.pthread_sigmask(signal.SIG_BLOCK, ())
+        thread = threading.Thread(target=look)
+        thread.start()
+        thread.join()
+        signal.pthread_kill(threading.main_thread().ident, signal.SIGTERM)  # to this thread: it waits
+        assert signals.received() is None
+        assert signals.arrived() == signal.SIGTERM  # what an atomic write looks at before its rename
+    assert signals.received() == signal.SIGTERM  # recorded as the block ended, and raised
+    assert set(signals.HANDLED) <= masks["inside"] and set(signals.HANDLED) <= masks["thread"]
+    assert signal.pthread_sigmask(signal.SIG_BLOCK, ()) == before  # the main thread's mask is back
+
+
+def test_sigint_wins_over_a_sigterm_recorded_first(handling: None) -> None:
+    signals.hold()  # only record: a second signal comes in no set order from another thread
+    signal.raise_signal(signal.SIGTERM)
+    assert signals.received() == signal.SIGTERM
+    signal.raise_signal(signal.SIGINT)
+    signal.raise_signal(signal.SIGTERM)
+    assert signals.received() == signal.SIGINT
 
 
 SPEC = """

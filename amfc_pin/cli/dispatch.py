@@ -61,9 +61,10 @@ def run_cli(argv: list[str] | None = None) -> int:
 
         # numpy, Pinocchio and numba load native code here; a signal's exception raised in the middle of
         # an extension's initialization can leave it half set up, and the interpreter's clean-up then
-        # crashes (a SIGSEGV seen once in ~750 SIGTERMs). So a signal during these imports (~0.5 s) is
-        # recorded, and raised when they are done. (scipy.linalg and the compiled kernels load later, at
-        # their first use, deferred the same way: control.reference.scipy_linalg, jit.entry_point.)
+        # crashes (a SIGSEGV seen once in ~750 SIGTERMs). So a signal during these imports (~0.5 s) waits,
+        # and is raised when they are done; numpy's BLAS threads, started here, never take one. (scipy and
+        # the compiled kernels load later, at their first use, deferred the same way: signals.load,
+        # jit.entry_point.)
         with signals.deferred(), warnings.catch_warnings():
             # numba warns, with a traceback, of a NUMBA_* variable it cannot parse, and goes on without it
             warnings.filterwarnings("error", message=_NUMBA_UNPARSED, category=RuntimeWarning)

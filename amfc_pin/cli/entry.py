@@ -167,7 +167,7 @@ def main(argv: list[str] | None = None, console: bool = False) -> int:
     """Run ``amfc-pin``; returns the exit code.
 
     A signal received at any moment of the run decides the exit code (130 SIGINT, 143 SIGTERM,
-    the first one if both), with the line ``amfc-pin: interrupted`` or ``amfc-pin: terminated``.
+    SIGINT's if both came), with the line ``amfc-pin: interrupted`` or ``amfc-pin: terminated``.
 
     Args:
         argv: Arguments, without the program name; None for ``sys.argv[1:]``.
@@ -219,7 +219,7 @@ signal is sure to hit; what follows the pause is the same code as without it."""
 
 
 def _pause_for_tests(where: str) -> None:
-    """Wait here as :data:`EXIT_PAUSE` says (nothing without it), until a signal is recorded or pending."""
+    """Wait here as :data:`EXIT_PAUSE` says (nothing without it), until a signal is recorded or waits, pending."""
     value = os.environ.get(EXIT_PAUSE, "")
     if value.partition(":")[0] != where:
         return
@@ -229,9 +229,12 @@ def _pause_for_tests(where: str) -> None:
         end = time.monotonic() + float(value.partition(":")[2])
     except ValueError:
         return
+    waiting = False
     while time.monotonic() < end and signals.received() is None:
-        if signal.sigpending() & set(signals.HANDLED):
+        pending = bool(signal.sigpending() & set(signals.HANDLED))
+        if pending and waiting:  # pending at two looks: no thread takes it, so the check after the pause sees it
             return
+        waiting = pending
         time.sleep(0.002)
 
 
@@ -240,9 +243,11 @@ def _leave(code: int) -> None:
 
     The interpreter's clean-up (modules, numba's and Pinocchio's native libraries) takes 0.2-0.4 s
     after the last output line and changes nothing on disk, and a signal ignored during it would end
-    the run with exit 0 and no message. Here SIGINT and SIGTERM are blocked, a signal
-    recorded (or pending) until now decides the exit code with its one line, and the process leaves
-    with :func:`os._exit`. What is left is the few microseconds between the check and the exit.
+    the run with exit 0 and no message. Here SIGINT and SIGTERM are blocked, as they are in the
+    threads that native libraries started (:class:`amfc_pin.signals.deferred`), so that a signal sent
+    from now on waits, pending; a signal recorded or pending until the check decides the exit code
+    with its one line, and the process leaves with :func:`os._exit`. What is left is the few
+    microseconds between the check and the exit.
 
     Args:
         code: The command's exit code.
@@ -250,11 +255,7 @@ def _leave(code: int) -> None:
     _pause_for_tests("held")
     signal.pthread_sigmask(signal.SIG_BLOCK, signals.HANDLED)
     _pause_for_tests("blocked")
-    signum = signals.received()  # (the handler has run for any signal caught before the block)
-    if signum is None:
-        pending = signal.sigpending() & set(signals.HANDLED)
-        if pending:
-            signum = signal.SIGINT if signal.SIGINT in pending else signal.SIGTERM
+    signum = signals.arrived()
     if signum is not None:
         _say(f"amfc-pin: {signals.MESSAGES[signum]}")
         code = signals.EXIT_CODES[signum]

@@ -18,12 +18,10 @@ def scipy_linalg() -> ModuleType:
     """:mod:`scipy.linalg`, imported at its first use (~0.15 s here), not when amfc-pin is: signals wait meanwhile.
 
     Its matrix exponential (the reference model) and Lyapunov solver (the AMFC's P) are what a run needs
-    of it. Signals are deferred while it loads native code (:func:`amfc_pin.signals.deferred`), as during
+    of it. Signals are held back while it loads native code (:func:`amfc_pin.signals.load`), as during
     the imports at the start.
     """
-    with signals.deferred():
-        import scipy.linalg
-    return scipy.linalg
+    return signals.load("scipy.linalg")
 
 
 MAX_OMEGA_TS = 0.5  # [-] ω·Ts above this samples the model too coarsely to call it continuous (a choice)

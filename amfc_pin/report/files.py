@@ -324,7 +324,7 @@ def atomic_write(path: str | Path, write: Callable[[io.BufferedWriter], None]) -
                 write(handle)
                 handle.flush()
                 os.fsync(handle.fileno())
-            if signals.received() is None:  # the last look before the rename
+            if signals.arrived() is None:  # the last look before the rename
                 os.replace(tmp, path)
                 renamed = True
         except OSError as exc:

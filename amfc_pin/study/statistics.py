@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import signals
 from ..errors import AmfcPinError
 
 CONFIDENCE = 0.95  # [-] two-sided level of every interval in the reports
@@ -38,7 +39,7 @@ class Interval:
 
 def _rng_argument(seed: int) -> dict[str, np.random.Generator]:
     """``rng=`` on SciPy ≥ 1.15, ``random_state=`` before (the same generator either way)."""
-    from scipy import stats  # here, not at import: scipy.stats costs a `simulate` about 0.2 s to load
+    stats = signals.load("scipy.stats")  # here, not at import: scipy.stats costs a `simulate` about 0.2 s
 
     name = "rng" if "rng" in inspect.signature(stats.bootstrap).parameters else "random_state"
     return {name: np.random.default_rng(seed)}
@@ -81,7 +82,7 @@ def bootstrap_interval(
     estimate = float(func(data))
     if data.size == 1 or np.all(data == data[0]):
         return Interval(estimate, estimate, estimate, int(data.size))  # no spread to resample
-    from scipy import stats
+    stats = signals.load("scipy.stats")
 
     result = stats.bootstrap(
         (data,),
@@ -133,7 +134,7 @@ def paired_test(first: Sequence[float], second: Sequence[float]) -> PairedTest:
     better = int(np.sum(diff < 0))
     if np.all(diff == 0.0):
         return PairedTest(0.0, 1.0, int(a.size), better)
-    from scipy import stats
+    stats = signals.load("scipy.stats")
 
     p = float(stats.wilcoxon(diff, zero_method="wilcox", alternative="two-sided").pvalue)
     return PairedTest(float(np.median(diff)), p, int(a.size), better)

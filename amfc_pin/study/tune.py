@@ -19,8 +19,8 @@ from typing import Any
 
 import numpy as np
 import pinocchio
-import scipy.optimize
 
+from .. import signals
 from ..control import registry
 from ..control.kernels import ANTI_WINDUP
 from ..errors import AmfcPinError
@@ -390,10 +390,11 @@ def tune(
 
     popsize = math.ceil(POPULATION / len(names))
     generations = math.ceil(budget / (popsize * len(names)))
+    optimize = signals.load("scipy.optimize")
     try:
-        scipy.optimize.differential_evolution(_unused_objective, log_bounds, seed=seed, popsize=popsize,
-                                              maxiter=generations, init="latinhypercube", polish=False, tol=0.0,
-                                              updating="deferred", workers=generation)  # fmt: skip
+        optimize.differential_evolution(_unused_objective, log_bounds, seed=seed, popsize=popsize,
+                                        maxiter=generations, init="latinhypercube", polish=False, tol=0.0,
+                                        updating="deferred", workers=generation)  # fmt: skip
     except _BudgetSpent:
         pass
     return trials
