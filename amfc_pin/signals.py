@@ -64,10 +64,15 @@ def _set_installed(value: bool) -> None:
 
 
 def uninstall() -> None:
-    """Restore the handlers that :func:`install` replaced (in-process callers, tests)."""
+    """Restore the handlers that :func:`install` replaced and forget the record (in-process callers, tests).
+
+    From now on :func:`check` does nothing, as in a process that never installed them.
+    """
+    global _received, _raised
     for signum, previous in _previous.items():
         signal.signal(signum, previous)  # type: ignore[arg-type]
     _previous.clear()
+    _received, _raised = None, False
     _set_installed(False)
 
 

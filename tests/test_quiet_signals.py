@@ -224,7 +224,9 @@ def test_every_thread_of_a_finished_run_blocks_sigint_and_sigterm(tmp_path: Path
     The run loads numpy's and scipy's BLAS, each with its own thread pool (started inside
     ``signals.deferred``); the run is held in the exit's pause, once the main thread blocks both signals.
     """
-    env = _environment(**{EXIT_PAUSE: f"blocked:{PAUSE}"})
+    # Each BLAS starts OPENBLAS_NUM_THREADS - 1 threads: 2 whatever this process holds (a Dask nanny in an
+    # earlier test sets 1 in os.environ before it spawns its worker) and however many cores the machine has.
+    env = _environment(OPENBLAS_NUM_THREADS="2", **{EXIT_PAUSE: f"blocked:{PAUSE}"})
     with subprocess.Popen([*amfc_pin_executable(), *SIMULATE], cwd=tmp_path, stdout=subprocess.PIPE,
                           stderr=subprocess.PIPE, text=True, env=env) as proc:  # fmt: skip
         assert proc.stdout is not None
@@ -278,6 +280,16 @@ def test_sigint_wins_over_a_sigterm_recorded_first(handling: None) -> None:
     signal.raise_signal(signal.SIGINT)
     signal.raise_signal(signal.SIGTERM)
     assert signals.received() == signal.SIGINT
+
+
+def test_uninstall_forgets_the_signal_so_later_api_calls_never_raise_it() -> None:
+    signals.install()
+    signals.hold()
+    signal.raise_signal(signal.SIGTERM)
+    assert signals.received() == signal.SIGTERM
+    signals.uninstall()  # as the in-process entry function does once it has read the signal
+    assert signals.received() is None
+    signals.check()  # the safe point of an API call: nothing to raise
 
 
 SPEC = """
