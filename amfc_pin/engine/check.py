@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -11,7 +13,7 @@ import pinocchio
 
 from ..dynamics.chain import V_TAU, _forward_dynamics, extract, make_work, pack
 from ..errors import AmfcPinError
-from ..jit import njit
+from ..jit import MAT, entry_point, njit
 
 CHECK_STATES = 1000  # seeded states of the check against pinocchio.aba
 CHECK_RTOL = 1e-10  # accepted relative error: rounding is ~cond(M)·ε ≤ 1e-12 for these arms; any real
@@ -20,12 +22,23 @@ CHECK_SEED = 13  # seed of the check's states
 
 
 @njit
-def fd_kernel(p: np.ndarray, w: np.ndarray, mm: np.ndarray, v: np.ndarray, q: np.ndarray, qd: np.ndarray,
-              tau: np.ndarray, qdd: np.ndarray) -> None:  # fmt: skip
-    """Q̈ = M(q)⁻¹ (τ - b(q, q̇)) [rad/s²] of the chain ``p`` (:func:`~amfc_pin.dynamics.chain.pack`), no friction."""
-    for i in range(q.shape[0]):
-        v[V_TAU, i] = tau[i]
-    _forward_dynamics(p, w, mm, v, q, qd, qdd)
+def fd_states(p: np.ndarray, w: np.ndarray, mm: np.ndarray, v: np.ndarray, qs: np.ndarray, qds: np.ndarray,
+              taus: np.ndarray, qdds: np.ndarray) -> None:  # fmt: skip
+    """Q̈ = M(q)⁻¹ (τ - b(q, q̇)) [rad/s²] of the chain ``p``, no friction, at each row of the states.
+
+    Rows of ``qs``, ``qds``, ``taus`` [rad, rad/s, N·m] go to the same row of ``qdds``; ``p`` is
+    :func:`~amfc_pin.dynamics.chain.pack`'s.
+    """
+    for s in range(qs.shape[0]):
+        for i in range(qs.shape[1]):
+            v[V_TAU, i] = taus[s, i]
+        _forward_dynamics(p, w, mm, v, qs[s], qds[s], qdds[s])
+
+
+@functools.cache
+def _fd_states() -> Callable[..., None]:
+    """:func:`fd_states`' entry point, compiled (or loaded from numba's cache) on first use."""
+    return entry_point(fd_states, MAT, MAT, MAT, MAT, MAT, MAT, MAT, MAT)
 
 
 @dataclass(frozen=True)
@@ -69,21 +82,18 @@ def check_against_pinocchio(model: pinocchio.Model, packed: np.ndarray, states: 
     rng = np.random.default_rng(seed)
     data = model.createData()
     w, mm, v = make_work(n)
-    out = np.empty(n)
     qs = rng.uniform(-math.pi, math.pi, (states, n))
     qds = rng.uniform(-speed, speed, (states, n))
     accs = rng.uniform(-acceleration, acceleration, (states, n))
-    errors = np.empty(states)
-    exact = np.empty(states)
+    taus, refs, outs = np.empty((3, states, n))
     rnea, aba = pinocchio.rnea, pinocchio.aba
     for s in range(states):
-        q, qd, a = qs[s], qds[s], accs[s]
-        tau = np.array(rnea(model, data, q, qd, a))
-        ref = aba(model, data, q, qd, tau)
-        fd_kernel(packed, w, mm, v, q, qd, tau, out)
-        scale = np.max(np.abs(ref))
-        errors[s] = np.max(np.abs(out - ref)) / scale
-        exact[s] = np.max(np.abs(ref - a)) / scale
+        taus[s] = rnea(model, data, qs[s], qds[s], accs[s])
+        refs[s] = aba(model, data, qs[s], qds[s], taus[s])
+    _fd_states()(packed, w, mm, v, qs, qds, taus, outs)
+    scale = np.max(np.abs(refs), axis=1)
+    errors = np.max(np.abs(outs - refs), axis=1) / scale
+    exact = np.max(np.abs(refs - accs), axis=1) / scale
     worst = int(np.argmax(np.where(np.isfinite(errors), errors, np.inf)))
     if not errors[worst] <= rtol:
         raise AmfcPinError(
