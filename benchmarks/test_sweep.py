@@ -6,7 +6,9 @@ sweep`` does, through :func:`amfc_pin.study.sweep.run_rows`), told apart by thei
 
 - ``amfc-100``: 100 four-second AMFC runs, payloads 0 … 10 kg, on 1 worker and 2;
 - ``robustness``: the shipped robustness sweep (every controller, 1620 four-second runs), on 1 worker and 2,
-  the cluster started and warmed up outside the timer: the throughput per core, and what a second worker adds;
+  the cluster started and one whole round run outside the timer (each worker has then built and checked the
+  plants its runs meet: the first round of a sweep pays that too, 1.4-2.3x a round's time on 1 worker): the
+  throughput per core, and what a second worker adds;
 - ``mixed-90``: 90 two-second runs (AMFC, computed torque, PD + gravity) in-process and on the default
   executor (the CLI's without ``--workers``: one worker per core, in-process for a batch of little work), a local
   cluster, when it starts, starting inside the timer, as a new user's command pays it.
@@ -105,7 +107,7 @@ def test_sweep(benchmark, case: str, workers: int, long_commands: bool) -> None:
                                 workers=workers, runs=len(ids), simulated_s=_simulated_s(spec),
                                 ts_s=DEFAULT_TS)  # fmt: skip
     expected = [fn(i) for i in ids[:2]]
-    rounds, warmup = (3, 1) if case == "amfc-100" else (2, 0)  # robustness: about 10 s a round on 1 worker
+    rounds, warmup = 3, 1  # robustness: about 9 s a round on 1 worker
     with Executor(workers) as executor:
         # a cluster starts; its workers load the code of every controller and condition (a spread of the runs)
         executor.map(fn, ids[:: max(1, len(ids) // WARM_UP_RUNS)])

@@ -507,3 +507,16 @@ def test_speed_table_says_what_a_run_did_not_measure(monkeypatch, tmp_path, caps
     assert [row[1:] for row in rows[:2]] == [["—", "not measured"]] * 2  # tune and evaluate: bench --commands
     assert [row[2] for row in rows[2:]] == ["met", "**not met**", "**not met**", "**not met**", "**not met**"]
     assert rows[-1][1] == "1.20 s, the floor 0.90 s: +0.30 s"
+
+
+@pytest.mark.parametrize(("default_s", "verdict"), [(0.318, "met"), (0.322, "**not met**")])
+def test_a_default_slower_only_within_the_rounds_spread_is_no_slower(
+    monkeypatch, tmp_path, capsys, default_s: float, verdict: str
+) -> None:
+    # Both on one worker, in-process: the same code, timed with a spread (IQR) of 0.01 s each.
+    rows = speed_table(monkeypatch, tmp_path, [sweep_entry("mixed-90 in-process", 1, 0.310, 90),
+                                               sweep_entry("mixed-90 default", 1, default_s, 90)])  # fmt: skip
+    capsys.readouterr()
+    cold = rows[4]
+    assert cold[2] == verdict
+    assert ("within the rounds' spread" in cold[1]) == (verdict == "met"), cold[1]

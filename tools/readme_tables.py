@@ -225,7 +225,12 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None] 
         out.append(None)
     else:
         per_core = float(two["real_time_per_core"])
-        out.append((f"{per_core:.0f}× per core (the robustness sweep, {two['runs']} runs)", per_core >= 700))
+        out.append(
+            (
+                f"{per_core:.0f}× per core (the robustness sweep, {two['runs']} runs, after an untimed round)",
+                per_core >= 700,
+            )
+        )
     if one is None or two is None:
         out.append(None)
     else:
@@ -243,7 +248,9 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None] 
         a, b = float(default["wall_s"]), float(here["wall_s"])
         where = ("in-process: its work is below the default's bound for a cluster" if int(default["workers"]) == 1
                  else f"{default['workers']} workers, the cluster's start included")  # fmt: skip
-        out.append((f"{a:.3f} s on the default ({where}), {b:.3f} s in-process: {a / b:.2f}×", a <= b))
+        noise = max(float(default["iqr_us"]), float(here["iqr_us"])) * 1e-6  # [s] the rounds' spread
+        within = " (the difference within the rounds' spread)" if b < a <= b + noise else ""
+        out.append((f"{a:.3f} s on the default ({where}), {b:.3f} s in-process: {a / b:.2f}×{within}", a <= b + noise))
     if "amfc" not in sim:
         out.append(None)
     else:
