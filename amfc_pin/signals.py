@@ -21,7 +21,8 @@ _EXCEPTIONS: dict[int, type[BaseException]] = {signal.SIGINT: KeyboardInterrupt,
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}  # 128 + the signal's number, as a shell reports it
 MESSAGES = {signal.SIGINT: "interrupted", signal.SIGTERM: "terminated"}
 
-_received: int | None = None  # the first signal recorded since install()
+_received: int | None = None  # the signal recorded since install(): the first, or a SIGINT after a SIGTERM
+_decided = False  # decide() ran: the record stands from now on
 _raised = False  # the handler has raised once
 _depth = 0  # nesting of deferred()
 _previous: dict[int, object] = {}
@@ -32,7 +33,7 @@ _mask: set[int] | None = None  # the main thread's signal mask before the outerm
 
 def _handler(signum: int, frame: object) -> None:
     global _received, _raised
-    if _received is None or signum == signal.SIGINT:  # SIGINT wins: two signals at once come in no set order
+    if _received is None or (signum == signal.SIGINT and not _decided):  # two at once come in no set order
         _received = signum
     if _raised or _depth:
         return
@@ -45,10 +46,10 @@ def install() -> None:
 
     Installing again before :func:`uninstall` changes nothing (and forgets no recorded signal).
     """
-    global _received, _raised, _depth, _main_thread
+    global _received, _decided, _raised, _depth, _main_thread
     if _installed:
         return
-    _received, _raised, _depth, _main_thread = None, False, 0, _thread.get_ident()
+    _received, _decided, _raised, _depth, _main_thread = None, False, False, 0, _thread.get_ident()
     for signum in HANDLED:
         previous = signal.getsignal(signum)
         if previous is signal.SIG_IGN:  # e.g. SIGINT of a background job of a non-interactive shell
@@ -68,11 +69,11 @@ def uninstall() -> None:
 
     From now on :func:`check` does nothing, as in a process that never installed them.
     """
-    global _received, _raised
+    global _received, _decided, _raised
     for signum, previous in _previous.items():
         signal.signal(signum, previous)  # type: ignore[arg-type]
     _previous.clear()
-    _received, _raised = None, False
+    _received, _decided, _raised = None, False, False
     _set_installed(False)
 
 
@@ -93,7 +94,17 @@ def ignore() -> None:
 
 
 def received() -> int | None:
-    """The signal recorded since :func:`install` (SIGINT if both came), or None."""
+    """The signal recorded since :func:`install` (SIGINT if both came before :func:`decide`), or None."""
+    return _received
+
+
+def decide() -> int | None:
+    """:func:`received`, which stands from now on: the run's exit code and its one line are made from it.
+
+    Until this, a SIGINT replaces a recorded SIGTERM; afterwards a signal is recorded only if none was.
+    """
+    global _decided
+    _decided = True
     return _received
 
 
@@ -131,18 +142,26 @@ class deferred:
 
     def __enter__(self) -> None:
         global _depth, _mask
+        # Only the handler's thread counts: the handler runs there alone, and no other can be interrupted.
+        self._counted = _thread.get_ident() == _main_thread
+        if not self._counted:
+            return
         _depth += 1
-        if _depth == 1 and _installed and _thread.get_ident() == _main_thread:
+        if _depth == 1 and _installed:
             _mask = signal.pthread_sigmask(signal.SIG_BLOCK, HANDLED)
 
     def __exit__(self, *exc_info: object) -> None:
         global _depth, _mask
-        if _depth == 1 and _mask is not None:
-            mask, _mask = _mask, None
-            signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a signal that waited is recorded here
-        _depth -= 1
-        if _depth == 0:
-            check()
+        if self._counted:
+            try:
+                if _depth == 1 and _mask is not None:
+                    mask, _mask = _mask, None
+                    signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a signal that waited is recorded here
+            finally:  # (another library's handler may raise as the mask lifts)
+                _depth -= 1
+            if _depth:
+                return
+        check()
 
 
 def load(module: str) -> ModuleType:

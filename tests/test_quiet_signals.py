@@ -254,36 +254,66 @@ def handling() -> Iterator[None]:
 
 
 def test_a_thread_started_inside_deferred_keeps_the_signals_blocked_and_one_sent_there_waits(handling: None) -> None:
-    masks = {}
+    seen: dict[str, object] = {}
 
     def look() -> None:
-        masks["thread"] = signal.pthread_sigmask(signal.SIG_BLOCK, ())
+        seen["thread"] = signal.pthread_sigmask(signal.SIG_BLOCK, ())
 
     before = signal.pthread_sigmask(signal.SIG_BLOCK, ())
-    with pytest.raises(signals.Terminated), signals.deferred():
-        masks["inside"] = signal.pthread_sigmask(signal.SIG_BLOCK, ())
+    with pytest.raises(signals.Terminated) as raised, signals.deferred():
+        seen["inside"] = signal.pthread_sigmask(signal.SIG_BLOCK, ())
         thread = threading.Thread(target=look)
         thread.start()
         thread.join()
         signal.pthread_kill(threading.main_thread().ident, signal.SIGTERM)  # to this thread: it waits
-        assert signals.received() is None
-        assert signals.arrived() == signal.SIGTERM  # what an atomic write looks at before its rename
+        seen["received"] = signals.received()
+        seen["arrived"] = signals.arrived()  # what an atomic write looks at before its rename
+    # (read after the block: an assertion inside would end it, and the signal's exception would hide it)
+    assert raised.value.__context__ is None
+    assert (seen["received"], seen["arrived"]) == (None, signal.SIGTERM)  # it waited, pending, and was seen
     assert signals.received() == signal.SIGTERM  # recorded as the block ended, and raised
-    assert set(signals.HANDLED) <= masks["inside"] and set(signals.HANDLED) <= masks["thread"]
+    assert set(signals.HANDLED) <= seen["inside"] and set(signals.HANDLED) <= seen["thread"]
     assert signal.pthread_sigmask(signal.SIG_BLOCK, ()) == before  # the main thread's mask is back
 
 
-def test_sigint_wins_over_a_sigterm_recorded_first(handling: None) -> None:
+def test_a_deferred_block_of_another_thread_leaves_the_main_threads_alone(handling: None) -> None:
+    before = signal.pthread_sigmask(signal.SIG_BLOCK, ())
+    inside, leave = threading.Event(), threading.Event()
+
+    def other() -> None:
+        with signals.deferred():
+            inside.set()
+            leave.wait(10)
+
+    thread = threading.Thread(target=other)
+    with signals.deferred():
+        thread.start()
+        inside.wait(10)
+    blocked_after = signal.pthread_sigmask(signal.SIG_BLOCK, ())  # the main thread left first
+    leave.set()
+    thread.join()
+    assert blocked_after == before and signal.pthread_sigmask(signal.SIG_BLOCK, ()) == before
+    with pytest.raises(signals.Terminated):  # nothing is deferred now: the handler raises at once
+        signal.raise_signal(signal.SIGTERM)
+
+
+def test_sigint_wins_over_a_sigterm_recorded_first_until_the_result_is_decided(handling: None) -> None:
     signals.hold()  # only record: a second signal comes in no set order from another thread
     signal.raise_signal(signal.SIGTERM)
     assert signals.received() == signal.SIGTERM
     signal.raise_signal(signal.SIGINT)
     signal.raise_signal(signal.SIGTERM)
     assert signals.received() == signal.SIGINT
-
-
-def test_uninstall_forgets_the_signal_so_later_api_calls_never_raise_it() -> None:
+    signals.uninstall()
     signals.install()
+    signals.hold()
+    signal.raise_signal(signal.SIGTERM)
+    assert signals.decide() == signal.SIGTERM  # the run says "terminated" and takes 143 from here on
+    signal.raise_signal(signal.SIGINT)
+    assert (signals.received(), signals.arrived()) == (signal.SIGTERM, signal.SIGTERM)
+
+
+def test_uninstall_forgets_the_signal_so_later_api_calls_never_raise_it(handling: None) -> None:
     signals.hold()
     signal.raise_signal(signal.SIGTERM)
     assert signals.received() == signal.SIGTERM

@@ -167,7 +167,8 @@ def main(argv: list[str] | None = None, console: bool = False) -> int:
     """Run ``amfc-pin``; returns the exit code.
 
     A signal received at any moment of the run decides the exit code (130 SIGINT, 143 SIGTERM,
-    SIGINT's if both came), with the line ``amfc-pin: interrupted`` or ``amfc-pin: terminated``.
+    SIGINT's if both came before the result was decided), with the line ``amfc-pin: interrupted`` or
+    ``amfc-pin: terminated``.
 
     Args:
         argv: Arguments, without the program name; None for ``sys.argv[1:]``.
@@ -183,7 +184,7 @@ def main(argv: list[str] | None = None, console: bool = False) -> int:
             if signals.received() is None:
                 raise
             code = ExitCode.OK
-        signum = signals.received()
+        signum = signals.decide()
         if signum is not None:
             _say(f"amfc-pin: {signals.MESSAGES[signum]}")
             code = signals.EXIT_CODES[signum]
