@@ -519,4 +519,11 @@ def test_a_default_slower_only_within_the_rounds_spread_is_no_slower(
     capsys.readouterr()
     cold = rows[4]
     assert cold[2] == verdict
-    assert ("within the rounds' spread" in cold[1]) == (verdict == "met"), cold[1]
+    assert ("the gap within the rounds' IQR, 10.0 ms" in cold[1]) == (verdict == "met"), cold[1]
+
+
+def test_a_default_on_a_cluster_gets_no_allowance_for_the_spread(monkeypatch, tmp_path, capsys) -> None:
+    rows = speed_table(monkeypatch, tmp_path, [sweep_entry("mixed-90 in-process", 1, 0.310, 90),
+                                               sweep_entry("mixed-90 default", 2, 0.318, 90)])  # fmt: skip
+    capsys.readouterr()
+    assert rows[4][2] == "**not met**"

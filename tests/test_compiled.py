@@ -66,6 +66,8 @@ def test_check_holds_on_a_chain_with_unaligned_axes() -> None:
     model = load_robot("chain-7").model  # RZ, RY, RX and RevoluteUnaligned joints
     model.armature = np.linspace(0.1, 0.7, model.nv)
     assert check.check_against_pinocchio(model, pack(extract(model))).worst_rel_error < 1e-12
+    # a chain in Fortran order is the same chain (the batched kernel's entry point reads C order only)
+    assert check.check_against_pinocchio(model, np.asfortranarray(pack(extract(model)))).worst_rel_error < 1e-12
 
 
 def test_a_perturbed_model_is_refused() -> None:

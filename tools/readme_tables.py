@@ -248,8 +248,11 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None] 
         a, b = float(default["wall_s"]), float(here["wall_s"])
         where = ("in-process: its work is below the default's bound for a cluster" if int(default["workers"]) == 1
                  else f"{default['workers']} workers, the cluster's start included")  # fmt: skip
-        noise = max(float(default["iqr_us"]), float(here["iqr_us"])) * 1e-6  # [s] the rounds' spread
-        within = " (the difference within the rounds' spread)" if b < a <= b + noise else ""
+        # On one worker the default ran the very code of the in-process case: a gap inside the rounds' spread
+        # (the larger IQR of the two) is noise, not a slower default. A default on a cluster gets no such allowance.
+        same_code = int(default["workers"]) == 1
+        noise = max(float(default["iqr_us"]), float(here["iqr_us"])) * 1e-6 if same_code else 0.0  # [s]
+        within = f" (the same code; the gap within the rounds' IQR, {noise * 1e3:.1f} ms)" if b < a <= b + noise else ""
         out.append((f"{a:.3f} s on the default ({where}), {b:.3f} s in-process: {a / b:.2f}×{within}", a <= b + noise))
     if "amfc" not in sim:
         out.append(None)

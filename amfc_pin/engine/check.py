@@ -76,6 +76,7 @@ def check_against_pinocchio(model: pinocchio.Model, packed: np.ndarray, states: 
     Raises:
         AmfcPinError: if a state's error exceeds ``rtol`` or is not finite ("the compiled plant disagrees").
     """
+    packed = np.ascontiguousarray(packed, dtype=np.float64)  # the kernel's entry point reads C order only
     n = packed.shape[0]
     if model.nv != n or states < 1:
         raise AmfcPinError(f"the model has {model.nv} joints, the compiled chain {n}; {states} states asked")
