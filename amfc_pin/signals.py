@@ -116,10 +116,13 @@ def arrived() -> int | None:
     if not _installed:
         return _received
     signal.pthread_sigmask(signal.SIG_BLOCK, ())  # changes nothing; Python runs the handlers due on return
-    if _received is not None:
-        return _received
-    pending = signal.sigpending()
-    return next((signum for signum in HANDLED if signum in pending), None)
+    return _received if _received is not None else pending()
+
+
+def pending() -> int | None:
+    """SIGINT or SIGTERM waiting, blocked, for this thread or the process (SIGINT first), or None."""
+    waiting = signal.sigpending()
+    return next((signum for signum in HANDLED if signum in waiting), None)
 
 
 def check() -> None:

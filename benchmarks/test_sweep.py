@@ -7,7 +7,7 @@ sweep`` does, through :func:`amfc_pin.study.sweep.run_rows`), told apart by thei
 - ``amfc-100``: 100 four-second AMFC runs, payloads 0 … 10 kg, on 1 worker and 2;
 - ``robustness``: the shipped robustness sweep (every controller, 1620 four-second runs), on 1 worker and 2,
   the cluster started and one whole round run outside the timer (each worker has then built and checked the
-  plants its runs meet: the first round of a sweep pays that too, 1.4-2.3x a round's time on 1 worker): the
+  plants its runs meet: a sweep's first round pays that too, about 1.7x a later round's time here): the
   throughput per core, and what a second worker adds;
 - ``mixed-90``: 90 two-second runs (AMFC, computed torque, PD + gravity) in-process and on the default
   executor (the CLI's without ``--workers``: one worker per core, in-process for a batch of little work), a local

@@ -232,7 +232,7 @@ def _pause_for_tests(where: str) -> None:
         return
     waiting = False
     while time.monotonic() < end and signals.received() is None:
-        pending = bool(signal.sigpending() & set(signals.HANDLED))
+        pending = signals.pending() is not None
         if pending and waiting:  # pending at two looks: no thread takes it, so the check after the pause sees it
             return
         waiting = pending
