@@ -83,6 +83,35 @@ def test_a_perturbed_model_is_refused() -> None:
         check.checked_chain(other, pack(arrays))
 
 
+# Runs that differ in one field the plant or the believed model is built from, in one process, one after another.
+KEPT_CHECK_SPECS = [
+    RunSpec("computed-torque", "step", 5.0, duration=0.01),
+    RunSpec("computed-torque", "step", 2.0, duration=0.01),
+    RunSpec("computed-torque", "step", 2.0, duration=0.01, drive="puma560"),
+    RunSpec("computed-torque", "step", 2.0, duration=0.01, belief="true"),
+    RunSpec("computed-torque", "step", 2.0, duration=0.01, model_error=0.2, seed=1),
+    RunSpec("computed-torque", "step", 2.0, duration=0.01, model_error=0.2, seed=2),
+    RunSpec("computed-torque", "step", 2.0, duration=0.01, model_error=0.3, seed=2),
+    RunSpec("computed-torque", "step", 2.0, duration=0.01, robot="ur5"),
+    RunSpec("computed-torque", "step", 2.0, duration=0.01, robot="ur5", payload_frame="wrist_2_link"),
+]
+
+
+def test_kept_checks_are_those_of_each_runs_own_plant_and_believed_model() -> None:
+    """compiled_problem keeps each check under the fields its model is built from; a field left out would
+    hand a run another run's plant. Each is compared with the chain and check of the run's own models."""
+    for spec in KEPT_CHECK_SPECS:
+        problem = compiled_problem(spec)
+        plant, believed = spec.plant()[0], spec.believed()
+        np.testing.assert_array_equal(problem.plant, pack(extract(plant)), err_msg=repr(spec))
+        np.testing.assert_array_equal(problem.step.chain, pack(extract(believed)), err_msg=repr(spec))
+        fresh = (check.check_against_pinocchio(plant, pack(extract(plant))),
+                 check.check_against_pinocchio(believed, problem.step.chain))  # fmt: skip
+        assert problem.checks == fresh, spec
+    plants = {compiled_problem(spec).plant.tobytes() for spec in KEPT_CHECK_SPECS}
+    assert len(plants) == 5  # 5 kg, 2 kg, the drive's armature, ur5, its other payload frame (belief, error: as 2 kg)
+
+
 def test_extract_refuses_a_tree_and_a_continuous_joint() -> None:
     tree = pinocchio.Model()
     a = tree.addJoint(0, pinocchio.JointModelRZ(), pinocchio.SE3.Identity(), "a")

@@ -105,17 +105,31 @@ def check_against_pinocchio(model: pinocchio.Model, packed: np.ndarray, states: 
 
 
 _CHECKED: dict[str, PlantCheck] = {}
+_NAMED: dict[str, tuple[np.ndarray, PlantCheck]] = {}
+_NAMED_LIMIT = 4096  # [pairs] kept under a caller's name; the oldest half goes when full
 
 
-def checked_chain(model: pinocchio.Model, packed: np.ndarray | None = None) -> tuple[np.ndarray, PlantCheck]:
+def checked_chain(model: pinocchio.Model, packed: np.ndarray | None = None,
+                  name: str | None = None) -> tuple[np.ndarray, PlantCheck]:  # fmt: skip
     """``pack(extract(model))`` (or ``packed``), checked against ``model`` once per process and chain.
+
+    ``name``, if given, is the caller's name for this (model, packed) pair in this process: a later call
+    with the same name returns the first one's result without reading ``model`` again (a sweep's runs
+    rebuild the same plants).
 
     Raises:
         AmfcPinError: if the chain is not a serial revolute chain, or the check fails.
     """
+    if name is not None and name in _NAMED:
+        return _NAMED[name]
     own = pack(extract(model))
     packed = own if packed is None else np.ascontiguousarray(packed, dtype=np.float64)
     key = hashlib.sha1(own.tobytes() + packed.tobytes()).hexdigest()
     if key not in _CHECKED:
         _CHECKED[key] = check_against_pinocchio(model, packed)
+    if name is not None:
+        if len(_NAMED) >= _NAMED_LIMIT:
+            for old in list(_NAMED)[: _NAMED_LIMIT // 2]:
+                del _NAMED[old]
+        _NAMED[name] = (packed, _CHECKED[key])
     return packed, _CHECKED[key]

@@ -307,6 +307,7 @@ def loop_problem(
     name: str = "?",
     commands: np.ndarray | None = None,
     qd0: np.ndarray | None = None,
+    names: tuple[str, str] | None = None,
 ) -> LoopProblem:
     """The arrays of ``simulate(model, controller, duration, q0, ts=ts, ...)`` for a controller's compiled step.
 
@@ -328,6 +329,8 @@ def loop_problem(
         believed: The controller's believed model, against which a step's chain is checked.
         name: The controller's name, for messages.
         commands: :func:`command_samples` of ``trajectory`` for this run, if the caller keeps them.
+        names: The caller's names of the plant and of the believed model with the step's chain, under
+            which their checks are kept (:func:`~amfc_pin.engine.check.checked_chain`), if it rebuilds them.
 
     A :class:`~amfc_pin.control.reference.SampledReference` trajectory gives the loop its states too.
 
@@ -344,12 +347,13 @@ def loop_problem(
         raise AmfcPinError(f"qd0 must have {n} entries for this {n}-joint model")
     if drive is not None and drive.has_friction and not np.array_equal(np.asarray(model.armature), drive.armature):
         raise AmfcPinError(f"the model's armature is not drive {drive.name!r}'s; apply the drive to the model")
-    plant, plant_check = checked_chain(model)
+    plant_name, believed_name = (None, None) if names is None else names
+    plant, plant_check = checked_chain(model, name=plant_name)
     checks: tuple[PlantCheck, ...] = (plant_check,)
     if step.chain.shape[0]:
         if believed is None:
             raise AmfcPinError(f"controller {name!r}: its compiled step carries a chain; its believed model is needed")
-        checks += (checked_chain(believed, step.chain)[1],)
+        checks += (checked_chain(believed, step.chain, name=believed_name)[1],)
     steps = round(duration / ts)
     commands = command_samples(trajectory, steps) if commands is None else commands
     if commands.shape != (steps + 1, n):

@@ -58,8 +58,9 @@ def sensor(n: int, steps: int, sigma_q: float = 0.0, sigma_qd: float = 0.0, coun
     noise = np.zeros((2, steps + 1, n))
     if sigma_q > 0.0 or sigma_qd > 0.0:
         rng = stream(seed, NOISE_STREAM)
-        noise[0] = sigma_q * rng.standard_normal((steps + 1, n))
-        noise[1] = sigma_qd * rng.standard_normal((steps + 1, n))
+        for row, sigma in ((0, sigma_q), (1, sigma_qd)):  # drawn in place: the same draws as a new array's
+            rng.standard_normal(out=noise[row])
+            noise[row] *= sigma
     return Sensor(noise, 2.0 * math.pi / counts if counts else 0.0, int(delay))
 
 

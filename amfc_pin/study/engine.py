@@ -34,15 +34,20 @@ def compiled_step(spec: RunSpec) -> registry.CompiledStep | None:
     entry = registry.get(spec.controller)
     if entry.compiled is None:
         return None
-    key = entry, repr((spec.controller, spec.command, spec.ts, spec.belief, spec.omega, spec.zeta, spec.design,
-                       spec.urdf, spec.start, spec.goal, spec.model_error, spec.seed if spec.model_error else None,
-                       spec.payload if spec.belief == "true" else None, spec.robot,
-                       spec.payload_frame if spec.belief == "true" else None, repr(spec.reference)))  # fmt: skip
+    key = entry, _step_name(spec)
     if key not in _STEPS:
         if len(_STEPS) >= _STEP_CACHE:
             _STEPS.clear()
         _STEPS[key] = entry.compiled(build_controller(spec))
     return _STEPS[key]
+
+
+def _step_name(spec: RunSpec) -> str:
+    """The fields a controller's compiled step (and its believed model) depends on, as one string."""
+    return repr((spec.controller, spec.command, spec.ts, spec.belief, spec.omega, spec.zeta, spec.design,
+                 spec.urdf, spec.start, spec.goal, spec.model_error, spec.seed if spec.model_error else None,
+                 spec.payload if spec.belief == "true" else None, spec.robot,
+                 spec.payload_frame if spec.belief == "true" else None, repr(spec.reference)))  # fmt: skip
 
 
 _COMMANDS: dict[str, np.ndarray] = {}
@@ -51,7 +56,8 @@ _COMMANDS: dict[str, np.ndarray] = {}
 def compiled_problem(spec: RunSpec) -> LoopProblem | None:
     """The compiled loop's arrays for ``spec``, or None if its controller has no compiled step.
 
-    The command samples are kept per process and motion (command, poses, Ts, N), as the step is.
+    The command samples are kept per process and motion (command, poses, Ts, N), as the step is, and the
+    checks of the plant and the believed model per the fields each is built from.
     """
     from ..engine.loop import command_samples, loop_problem  # only a compiled run loads the compiled loop
 
@@ -69,9 +75,11 @@ def compiled_problem(spec: RunSpec) -> LoopProblem | None:
             _COMMANDS.clear()
         _COMMANDS[key] = command_samples(trajectory, spec.steps)
     q0, qd0 = spec.initial_state()
+    names = (repr(("plant", spec.robot, spec.urdf, spec.payload, spec.payload_frame, spec.drive)),
+             repr(("believed", spec.controller, _step_name(spec))))  # fmt: skip
     return loop_problem(plant, step, trajectory, spec.duration, q0, spec.ts, spec.resolved_substeps(plant, drive),
                         limit, drive, spec.sensor(plant.nv), believed, spec.controller, _COMMANDS[key],
-                        qd0)  # fmt: skip
+                        qd0, names)  # fmt: skip
 
 
 __all__ = ["ENGINES", "compiled_problem", "compiled_step"]
