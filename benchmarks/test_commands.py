@@ -9,6 +9,7 @@ Each row has the command line (``command_line``), its wall time (``wall_s``, the
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -34,9 +35,15 @@ def console_script() -> str:
     return found
 
 
+def _env() -> dict[str, str]:
+    """This environment without PYTHONDONTWRITEBYTECODE: a command is timed with its package's bytecode, as
+    pip's install writes it (a warm-up round writes it for a checkout)."""
+    return {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def _run(argv: list[str], cwd: Path) -> str:
     """Run ``argv`` in ``cwd``; its stdout, or a failed benchmark naming its exit code and stderr's last line."""
-    proc = subprocess.run(argv, cwd=cwd, capture_output=True, text=True, timeout=TIMEOUT_S)
+    proc = subprocess.run(argv, cwd=cwd, capture_output=True, text=True, timeout=TIMEOUT_S, env=_env())
     if proc.returncode != 0:
         last = (proc.stderr.strip().splitlines() or ["(no stderr)"])[-1]
         pytest.fail(f"{' '.join(argv[:2])} exited {proc.returncode}: {last}")

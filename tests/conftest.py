@@ -11,13 +11,17 @@ ones (``.ci/run`` does, as a step of its own): the :func:`signal_campaign` fixtu
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
+import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+from amfc_pin.control.linalg import CACHE_ENV
 
 from cli_helpers import CliRun, cli, run_cli
 
@@ -30,9 +34,20 @@ def _campaign() -> str:
     return os.environ.get(SIGNAL_TRIALS) or "small"
 
 
+_KEPT: list[str] = []  # the folder of kept linear-algebra results this session made, if it made one
+
+
 def pytest_configure(config: pytest.Config) -> None:
     if _campaign() not in CAMPAIGNS:
         raise pytest.UsageError(f"{SIGNAL_TRIALS}={_campaign()!r}: accepted: {', '.join(CAMPAIGNS)} (or unset)")
+    if CACHE_ENV not in os.environ:  # the session's own, for every process it starts: the user's cache is not touched
+        _KEPT.append(tempfile.mkdtemp(prefix="amfc-pin-kept-"))
+        os.environ[CACHE_ENV] = _KEPT[0]
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    for folder in _KEPT:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def pytest_report_header(config: pytest.Config) -> str:

@@ -38,6 +38,7 @@ import pytest
 
 from amfc_pin import signals
 from amfc_pin.cli.entry import EXIT_PAUSE, main
+from amfc_pin.control.linalg import CACHE_ENV
 
 from cli_helpers import amfc_pin_executable, handler_installed, session_members, snapshot
 
@@ -222,11 +223,12 @@ def test_every_thread_of_a_finished_run_blocks_sigint_and_sigterm(tmp_path: Path
     """So a signal sent at the end waits, pending, for the exit's check: no thread can take it unseen.
 
     The run loads numpy's and scipy's BLAS, each with its own thread pool (started inside
-    ``signals.deferred``); the run is held in the exit's pause, once the main thread blocks both signals.
+    ``signals.deferred``): its design is computed, in an empty folder of kept results. It is held in the exit's
+    pause, once the main thread blocks both signals.
     """
     # Each BLAS starts OPENBLAS_NUM_THREADS - 1 threads: 2 whatever this process holds (a Dask nanny in an
     # earlier test sets 1 in os.environ before it spawns its worker) and however many cores the machine has.
-    env = _environment(OPENBLAS_NUM_THREADS="2", **{EXIT_PAUSE: f"blocked:{PAUSE}"})
+    env = _environment(OPENBLAS_NUM_THREADS="2", **{EXIT_PAUSE: f"blocked:{PAUSE}", CACHE_ENV: str(tmp_path / "kept")})
     with subprocess.Popen([*amfc_pin_executable(), *SIMULATE], cwd=tmp_path, stdout=subprocess.PIPE,
                           stderr=subprocess.PIPE, text=True, env=env) as proc:  # fmt: skip
         assert proc.stdout is not None

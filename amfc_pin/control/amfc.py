@@ -18,7 +18,7 @@ from ..dynamics.chain import P_WIDTH
 from ..errors import AmfcPinError
 from ..paper import Q_POSITION_WEIGHT, Q_VELOCITY_WEIGHT
 from ..validate import choice, finite_number, short
-from . import kernels, registry
+from . import kernels, linalg, registry
 from .base import measured_state
 from .kernels import (
     ANTI_WINDUP,
@@ -33,7 +33,7 @@ from .kernels import (
     full_amfc_work_size,
     reference_update,
 )
-from .reference import ReferenceTrajectory, scipy_linalg
+from .reference import ReferenceTrajectory
 
 FORMS = ("decoupled", "full")
 GAIN_LOG_ROWS = 1024  # [steps] the gain log's first size, doubled when full (a choice: 1 s at Ts = 1 ms)
@@ -247,7 +247,7 @@ def lyapunov_gain(a_m: np.ndarray, b_m: np.ndarray, q: np.ndarray) -> tuple[np.n
     # add lines to the one-line error.
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        p = scipy_linalg().solve_continuous_lyapunov(a_m.T, -q)
+        p = linalg.solve_continuous_lyapunov(a_m.T, -q)
         p = 0.5 * (p + p.T)
         residual = np.linalg.norm(a_m.T @ p + p @ a_m + q) / np.linalg.norm(q)
     # 1e-8: a well-posed 2n×2n Lyapunov solve is exact to ~1e-14; overflow or a nearly singular A_m

@@ -3,26 +3,13 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from types import ModuleType
 
 import numpy as np
 
-from .. import signals
 from ..errors import AmfcPinError
 from ..validate import finite_number, integer, short
-from . import kernels
+from . import kernels, linalg
 from .motion import Command
-
-
-def scipy_linalg() -> ModuleType:
-    """:mod:`scipy.linalg`, imported at its first use (~0.15 s here), not when amfc-pin is: signals wait meanwhile.
-
-    Its matrix exponential (the reference model) and Lyapunov solver (the AMFC's P) are what a run needs
-    of it. Signals are held back while it loads native code (:func:`amfc_pin.signals.load`), as during
-    the imports at the start.
-    """
-    return signals.load("scipy.linalg")
-
 
 MAX_OMEGA_TS = 0.5  # [-] ω·Ts above this samples the model too coarsely to call it continuous (a choice)
 
@@ -61,7 +48,7 @@ class ReferenceModel:
         aug[: 2 * n, : 2 * n] = self.a_m
         aug[: 2 * n, 2 * n : 3 * n] = self.b_m
         aug[2 * n : 3 * n, 3 * n :] = np.eye(n)
-        phi = scipy_linalg().expm(aug * self.ts)
+        phi = linalg.expm(aug * self.ts)
         gamma1 = phi[: 2 * n, 2 * n : 3 * n]
         gamma2 = phi[: 2 * n, 3 * n :] / self.ts
         self.a_d = phi[: 2 * n, : 2 * n]
