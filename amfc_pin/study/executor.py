@@ -31,7 +31,9 @@ SMALL_WORK_SAMPLES = 200_000  # [samples] with no --workers given, a batch of fe
 # one core runs ~430,000 samples/s and a local cluster's start and code loading cost ~0.22 s (docs/results/bench.txt,
 # mixed-90 in-process and default), so below about twice that cost in one core's work a second worker saves less
 # than the cluster's start costs
-MAX_CHUNK = 25  # [runs] per task: ~0.1-1 s of work, a fine-grained progress line and resume
+MAX_CHUNK = 50  # [runs] per task: ~0.2-2 s of work, a fine-grained progress line and resume; each task costs the
+# scheduler's process ~3 ms of CPU here, which on 2 cores the workers lose (the 1620-run robustness sweep on 2 workers:
+# 5.2 s a round in 33 tasks against 5.5 s in 65, medians of 4 rounds paired)
 CHUNKS_PER_WORKER = 4  # tasks per worker in a batch, at least: balances uneven runs at ~1 ms of scheduling each
 HANDSHAKE_TIMEOUT_S = 10.0  # [s] a scheduler's TCP connect and first handshake bytes
 DEFAULT_WORKER_TIMEOUT_S = 30.0  # [s] without a live worker before a batch stops (--worker-timeout)
