@@ -81,6 +81,10 @@ def _cached_entry_point(kernel: Dispatcher, types: tuple[numba.types.Type, ...])
             if _calls_runtime(data):
                 nrt.rtsys.initialize(context)
             result = cache._impl.rebuild(context, data)
+            # as numba's own cache hit does: the dispatcher then holds this overload, so a function-pointer
+            # argument (the compiled loop's step) or a later compilation of a caller finds it without compiling
+            context.insert_user_function(result.entry_point, result.fndesc, [result.library])
+            kernel.add_overload(result)
     except Exception:  # an internal that moved in another numba: its own compile() path instead
         return None
     return result.entry_point

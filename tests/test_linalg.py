@@ -117,13 +117,19 @@ def test_past_the_bound_results_are_computed_not_kept(folder: Path, rng, monkeyp
     assert len(list(folder.iterdir())) == 2
 
 
-def test_a_run_whose_design_was_met_before_never_imports_scipy_linalg(tmp_path: Path) -> None:
-    """The first run computes the reference model's exponential and the AMFC's P; a later process reads them."""
+@pytest.mark.parametrize("engine", ["pinocchio", "compiled"])
+def test_a_run_whose_design_was_met_before_never_imports_scipy_linalg(tmp_path: Path, engine: str) -> None:
+    """The first run computes the reference model's exponential and the AMFC's P; a later process reads them.
+
+    The compiled loop's second process loads its kernels from numba's cache without readying numba's
+    compiler, whose linear algebra would import scipy.linalg (numba.np.linalg).
+    """
     code = ("import sys; from amfc_pin.study.result import run; from amfc_pin.study.spec import RunSpec;"
-            " r = run(RunSpec('amfc', 'step', 5.0, duration=0.05), engine='pinocchio');"
-            " print('scipy.linalg' in sys.modules, r.q[-1].tobytes().hex())")  # fmt: skip
+            f" r = run(RunSpec('amfc', 'step', 5.0, duration=0.05), engine={engine!r});"
+            " print('scipy.linalg' in sys.modules, 'numba.np.linalg' in sys.modules, r.metrics()[0].max_error_deg,"
+            " r.engine)")  # fmt: skip
     env = {**os.environ, linalg.CACHE_ENV: str(tmp_path / "kept")}
     first, second = (subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
-                                    timeout=120, check=True).stdout.split() for _ in range(2))  # fmt: skip
-    assert first[0] == "True" and second[0] == "False"
-    assert first[1] == second[1]  # the same run to the bit
+                                    timeout=300, check=True).stdout.split() for _ in range(2))  # fmt: skip
+    assert first[0] == "True" and second[:2] == ["False", "False"]
+    assert first[2:] == second[2:] and second[3] == engine  # the same run, to the digits printed
