@@ -2,7 +2,7 @@
 
 A design needs both (the reference model's discretization, the AMFC's P), and importing scipy.linalg
 costs about 0.14 s of a run's start here. A result met before, for the same input bytes, numpy, scipy
-and CPU, is read back instead, so such a run never imports scipy. The folder: ``AMFC_PIN_CACHE_DIR``
+and CPU, is read back instead, so such a run never imports scipy.linalg. The folder: ``AMFC_PIN_CACHE_DIR``
 (empty: none), else ``$XDG_CACHE_HOME/amfc-pin`` or ``~/.cache/amfc-pin``; where it cannot be written,
 each result is computed. docs/architecture.md.
 """
