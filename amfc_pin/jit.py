@@ -112,6 +112,8 @@ def entry_point(kernel: Any, *types: numba.types.Type) -> Callable[..., Any]:
     """
     if not isinstance(kernel, Dispatcher):
         return kernel
+    if types in kernel.overloads:  # loaded or compiled before in this process
+        return kernel.overloads[types].entry_point
     with signals.deferred():
         found = _cached_entry_point(kernel, types)
         if found is not None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Iterator
 from dataclasses import dataclass
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -110,6 +111,22 @@ def test_kept_checks_are_those_of_each_runs_own_plant_and_believed_model() -> No
         assert problem.checks == fresh, spec
     plants = {compiled_problem(spec).plant.tobytes() for spec in KEPT_CHECK_SPECS}
     assert len(plants) == 5  # 5 kg, 2 kg, the drive's armature, ur5, its other payload frame (belief, error: as 2 kg)
+
+
+def test_a_robot_from_a_urdf_file_is_checked_by_its_content_at_each_run(tmp_path) -> None:
+    """A file may change while a process lives: its plant is never one kept under its name."""
+    from amfc_pin.plant import arms
+
+    urdf = tmp_path / "arm.urdf"
+    text = (Path(__file__).parents[1] / "models" / "puma600.urdf").read_text(encoding="utf-8")
+    urdf.write_text(text, encoding="utf-8")
+    spec = RunSpec("amfc", "step", 2.0, duration=0.01, robot=str(urdf))  # a law without a believed chain
+    before = compiled_problem(spec).plant
+    urdf.write_text(text.replace('<mass value="15.91"/>', '<mass value="17.91"/>'), encoding="utf-8")
+    arms._cached.cache_clear()  # as when more robots than the cache holds have been loaded since
+    after = compiled_problem(spec).plant
+    np.testing.assert_array_equal(after, pack(extract(spec.plant()[0])))
+    assert not np.array_equal(before, after)
 
 
 def test_extract_refuses_a_tree_and_a_continuous_joint() -> None:

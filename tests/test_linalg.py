@@ -67,9 +67,11 @@ def test_a_result_is_kept_for_its_numpy_scipy_and_cpu_only(folder: Path, rng, mo
 
 
 def test_the_real_stamp_names_numpy_scipy_and_the_cpu() -> None:
+    import llvmlite.binding
+
     stamp = linalg._stamp().decode()
     assert np.__version__ in stamp and scipy.__version__ in stamp
-    assert len(stamp.splitlines()[-1]) > 0
+    assert stamp.splitlines()[-1] == llvmlite.binding.get_host_cpu_name()
 
 
 def test_a_damaged_or_foreign_entry_is_computed_again(folder: Path, rng, monkeypatch) -> None:
@@ -85,6 +87,43 @@ def test_a_damaged_or_foreign_entry_is_computed_again(folder: Path, rng, monkeyp
         monkeypatch.setattr(linalg, "_MEMORY", {})
         np.testing.assert_array_equal(linalg.expm(a), expected, strict=True)
     assert [p.name for p in folder.iterdir()] == [entry.name]  # rewritten whole, no temporary left
+
+
+def _entry(folder: Path, a: np.ndarray, monkeypatch) -> Path:
+    """The file that keeps expm(a), written by a first call; nothing then kept in this process."""
+    linalg.expm(a)
+    (entry,) = folder.glob("*.npy")
+    monkeypatch.setattr(linalg, "_MEMORY", {})
+    return entry
+
+
+def test_a_planted_entry_is_never_read(folder: Path, rng, monkeypatch, tmp_path: Path) -> None:
+    """A link, a FIFO, another user's file, or any file in a folder others may write: computed again, never read."""
+    a = _inputs(rng)[1][0]
+    expected = scipy.linalg.expm(a)
+    entry = _entry(folder, a, monkeypatch)
+    elsewhere = tmp_path / "elsewhere.npy"
+    entry.rename(elsewhere)
+    entry.symlink_to(elsewhere)  # a link to a right answer: still not followed
+    monkeypatch.setattr(linalg, "_scipy", _no_scipy)
+    with pytest.raises(AssertionError, match="was asked"):
+        linalg.expm(a)
+    entry.unlink()
+    os.mkfifo(entry)  # a FIFO would block a plain open
+    with pytest.raises(AssertionError, match="was asked"):
+        linalg.expm(a)
+    entry.unlink()
+    elsewhere.rename(entry)
+    folder.chmod(0o777)  # a folder others may write: neither read nor written
+    with pytest.raises(AssertionError, match="was asked"):
+        linalg.expm(a)
+    folder.chmod(0o700)
+    np.testing.assert_array_equal(linalg.expm(a), expected, strict=True)  # the same file, read back
+    if os.getuid() == 0:  # only root can give a file away
+        monkeypatch.setattr(linalg, "_MEMORY", {})
+        os.chown(entry, 65534, -1)
+        with pytest.raises(AssertionError, match="was asked"):
+            linalg.expm(a)
 
 
 def test_where_nothing_can_be_written_each_result_is_computed(tmp_path: Path, rng, monkeypatch) -> None:

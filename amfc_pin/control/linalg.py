@@ -14,6 +14,7 @@ import functools
 import hashlib
 import importlib.util
 import os
+import stat
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
@@ -90,14 +91,36 @@ def _kept(kind: str, compute: Callable[[], np.ndarray], *inputs: np.ndarray) -> 
     return found.copy()
 
 
-def _read(key: str, shape: tuple[int, ...]) -> np.ndarray | None:
-    """The kept result ``key``, or None if there is none, another user wrote it, or it is not float64 of ``shape``."""
+def _own(st: os.stat_result) -> bool:
+    """Whether a folder or file is this user's and no one else may write it (else it could have been planted)."""
+    return st.st_uid == os.getuid() and not st.st_mode & (stat.S_IWGRP | stat.S_IWOTH)
+
+
+def _trusted_folder() -> Path | None:
+    """The cache folder if it is a folder (not a link) of this user's that no one else may write, else None."""
     folder = cache_folder()
     if folder is None:
         return None
     try:
-        with open(folder / f"{key}.npy", "rb") as f:
-            if os.fstat(f.fileno()).st_uid != os.getuid():  # another user's: it could have been planted
+        st = os.lstat(folder)
+    except OSError:
+        return None
+    return folder if stat.S_ISDIR(st.st_mode) and _own(st) else None
+
+
+def _read(key: str, shape: tuple[int, ...]) -> np.ndarray | None:
+    """The kept result ``key``, or None: none kept, not a plain file of this user's, or not float64 of ``shape``."""
+    folder = _trusted_folder()
+    if folder is None:
+        return None
+    try:
+        fd = os.open(folder / f"{key}.npy", os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)  # no link, no FIFO wait
+    except OSError:
+        return None
+    try:
+        with os.fdopen(fd, "rb") as f:
+            st = os.fstat(f.fileno())
+            if not (stat.S_ISREG(st.st_mode) and _own(st)):
                 return None
             found = np.load(f, allow_pickle=False)
     except (OSError, ValueError, EOFError):
@@ -114,6 +137,8 @@ def _write(key: str, value: np.ndarray) -> None:
 
     with contextlib.suppress(OSError):
         folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+        if _trusted_folder() is None:
+            return
         with os.scandir(folder) as entries:
             if sum(1 for _ in entries) >= MAX_ENTRIES:
                 return

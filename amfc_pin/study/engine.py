@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..control import registry
+from ..plant.arms import is_path
 from .spec import RunSpec, build_controller
 
 if TYPE_CHECKING:
@@ -57,7 +58,8 @@ def compiled_problem(spec: RunSpec) -> LoopProblem | None:
     """The compiled loop's arrays for ``spec``, or None if its controller has no compiled step.
 
     The command samples are kept per process and motion (command, poses, Ts, N), as the step is, and the
-    checks of the plant and the believed model per the fields each is built from.
+    checks of the plant and the believed model per the fields each is built from (of a shipped or
+    example-robot-data arm; one from a URDF file is checked by its content).
     """
     from ..engine.loop import command_samples, loop_problem  # only a compiled run loads the compiled loop
 
@@ -75,8 +77,10 @@ def compiled_problem(spec: RunSpec) -> LoopProblem | None:
             _COMMANDS.clear()
         _COMMANDS[key] = command_samples(trajectory, spec.steps)
     q0, qd0 = spec.initial_state()
-    names = (repr(("plant", spec.robot, spec.urdf, spec.payload, spec.payload_frame, spec.drive)),
-             repr(("believed", spec.controller, _step_name(spec))))  # fmt: skip
+    # a robot from a file is checked by content at each run: the file may change while the process lives
+    from_file = spec.urdf is not None or is_path(spec.robot)
+    names = None if from_file else (repr(("plant", spec.robot, spec.payload, spec.payload_frame, spec.drive)),
+                                    repr(("believed", spec.controller, _step_name(spec))))  # fmt: skip
     return loop_problem(plant, step, trajectory, spec.duration, q0, spec.ts, spec.resolved_substeps(plant, drive),
                         limit, drive, spec.sensor(plant.nv), believed, spec.controller, _COMMANDS[key],
                         qd0, names)  # fmt: skip
