@@ -338,13 +338,38 @@ def test_interrupted_reproduce_never_leaves_a_partial_report(
         assert (folder / "out" / name).read_bytes() == new[name]
 
 
+def _threads_and_children(pid: int) -> str:
+    """What ``pid``'s threads wait in (state, kernel wait channel) and its live children, for a failure's message."""
+    lines = []
+    for task in sorted(Path(f"/proc/{pid}/task").glob("*")):
+        try:
+            state = next(line for line in (task / "status").read_text().splitlines() if line.startswith("State"))
+            lines.append(f"thread {task.name}: {state.split(':', 1)[1].strip()}, in {(task / 'wchan').read_text()}")
+        except (OSError, StopIteration):
+            continue
+    for entry in Path("/proc").iterdir():
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if entry.name.isdigit() and int(fields[1]) == pid:
+            lines.append(f"child {entry.name}: {fields[0]} {(entry / 'cmdline').read_bytes()[:120]!r}")
+    return "; ".join(lines)
+
+
 def _sigterm_trial(folder: Path) -> tuple[int, str, Path]:
     # 40-s runs: a study of a minute or more here, still under way 1.5 s in on a machine many times faster
     proc = subprocess.Popen([*amfc_pin_executable(), "reproduce", "--quiet", "--duration", "40", "--out", "out"],
                             cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     time.sleep(1.5)
     proc.send_signal(signal.SIGTERM)
-    _, stderr = proc.communicate(timeout=60)
+    try:
+        _, stderr = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired as exc:  # say where it waits, then leave nothing running
+        where = _threads_and_children(proc.pid)
+        proc.kill()
+        proc.communicate()
+        raise AssertionError(f"no exit 60 s after SIGTERM (stderr {exc.stderr!r}); {where}") from None
     return proc.returncode, stderr, folder
 
 
