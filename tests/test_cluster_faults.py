@@ -24,7 +24,7 @@ import pytest
 from amfc_pin.cli.main import run_cli
 from amfc_pin.study import executor
 
-from cli_helpers import amfc_pin_executable, assert_stderr_lines, cli
+from cli_helpers import amfc_pin_executable, assert_stderr_lines, cli, descendants
 from cli_helpers import run_cli as run_in_process
 
 SPEC = """
@@ -248,24 +248,6 @@ def test_one_worker_lost_while_another_lives_is_retried_and_the_sweep_is_complet
     assert (tmp_path / "out" / "runs.csv").read_bytes() == (tmp_path / "whole" / "runs.csv").read_bytes()
 
 
-def _children(pid: int) -> set[int]:
-    """Every live descendant of ``pid`` (from /proc/*/stat's ppid)."""
-    parents: dict[int, int] = {}
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            text = stat.read_text()
-        except OSError:
-            continue
-        fields = text[text.rindex(")") + 2 :].split()
-        if fields[0] != "Z":
-            parents[int(stat.parent.name)] = int(fields[1])
-    found, frontier = set(), {pid}
-    while frontier:
-        frontier = {child for child, parent in parents.items() if parent in frontier} - found
-        found |= frontier
-    return found
-
-
 def _alive(pid: int) -> bool:
     try:
         text = Path(f"/proc/{pid}/stat").read_text()
@@ -291,12 +273,12 @@ def test_no_worker_survives_a_sigkill_of_its_parent(command: str, tmp_path: Path
                             cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
     try:
         end = time.monotonic() + 120
-        while len(_children(proc.pid)) < 2:  # the local cluster's two workers
+        while len(descendants(proc.pid)) < 2:  # the local cluster's two workers
             assert proc.poll() is None, f"{command} ended before its workers started"
             assert time.monotonic() < end, "no workers after 120 s"
             time.sleep(0.05)
         time.sleep(0.5)  # mid-run
-        children = _children(proc.pid)
+        children = descendants(proc.pid)
         assert proc.poll() is None, f"{command} ended before it was killed"
     finally:
         proc.kill()

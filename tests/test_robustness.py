@@ -9,6 +9,7 @@ interrupted runs are signalled at what they show (their handler, their workers, 
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import os
 import shutil
@@ -29,6 +30,7 @@ from cli_helpers import (
     CliRun,
     amfc_pin_executable,
     cli,
+    descendants,
     handler_installed,
     run_cli,
     session_members,
@@ -339,7 +341,7 @@ def test_interrupted_reproduce_never_leaves_a_partial_report(
 
 
 def _threads_and_children(pid: int) -> str:
-    """What ``pid``'s threads wait in (state, kernel wait channel) and its live children, for a failure's message."""
+    """What ``pid``'s threads wait in (state, kernel wait channel) and its live descendants, for a failure's message."""
     lines = []
     for task in sorted(Path(f"/proc/{pid}/task").glob("*")):
         try:
@@ -347,13 +349,9 @@ def _threads_and_children(pid: int) -> str:
             lines.append(f"thread {task.name}: {state.split(':', 1)[1].strip()}, in {(task / 'wchan').read_text()}")
         except (OSError, StopIteration):
             continue
-    for entry in Path("/proc").iterdir():
-        try:
-            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if entry.name.isdigit() and int(fields[1]) == pid:
-            lines.append(f"child {entry.name}: {fields[0]} {(entry / 'cmdline').read_bytes()[:120]!r}")
+    for child in sorted(descendants(pid)):
+        with contextlib.suppress(OSError):
+            lines.append(f"descendant {child}: {Path(f'/proc/{child}/cmdline').read_bytes()[:120]!r}")
     return "; ".join(lines)
 
 

@@ -106,7 +106,7 @@ def check_against_pinocchio(model: pinocchio.Model, packed: np.ndarray, states: 
 
 _CHECKED: dict[str, PlantCheck] = {}
 _NAMED: dict[str, tuple[np.ndarray, PlantCheck]] = {}
-_NAMED_LIMIT = 4096  # [pairs] kept under a caller's name; the oldest half goes when full
+_NAMED_LIMIT = 4096  # [pairs] kept under a caller's name; all are forgotten when full
 
 
 def checked_chain(model: pinocchio.Model, packed: np.ndarray | None = None,
@@ -129,7 +129,6 @@ def checked_chain(model: pinocchio.Model, packed: np.ndarray | None = None,
         _CHECKED[key] = check_against_pinocchio(model, packed)
     if name is not None:
         if len(_NAMED) >= _NAMED_LIMIT:
-            for old in list(_NAMED)[: _NAMED_LIMIT // 2]:
-                del _NAMED[old]
+            _NAMED.clear()
         _NAMED[name] = (packed, _CHECKED[key])
     return packed, _CHECKED[key]

@@ -240,17 +240,6 @@ class CompiledResult:
     x: np.ndarray | None = None
 
 
-def _ready(kernel: Any) -> None:
-    """Load a step's kernel for :data:`STEP_TYPES` (numba's cache, else compiled) before the loop takes its address.
-
-    The loop's function-pointer argument asks the kernel's dispatcher for that overload; one it does not hold
-    yet would ready numba's whole compiler first, scipy.linalg's import included (~0.45 s of a process's
-    first compiled run here), though the cache holds the machine code.
-    """
-    if isinstance(kernel, Dispatcher) and STEP_TYPES not in kernel.overloads:
-        entry_point(kernel, *STEP_TYPES)
-
-
 def run_compiled(problem: LoopProblem, record: bool = True) -> CompiledResult:
     """Run ``problem``'s closed loop in one compiled call.
 
@@ -264,7 +253,10 @@ def run_compiled(problem: LoopProblem, record: bool = True) -> CompiledResult:
     q_out, qd_out, u_out, x_out = np.zeros((rows, n)), np.zeros((rows, n)), np.zeros((rows, n)), np.zeros((rows, 2 * n))
     metrics = np.zeros((3, n))
     states = np.zeros((0, 2 * n)) if p.states is None else p.states
-    _ready(s.kernel)
+    # The loop's function-pointer argument asks the kernel's dispatcher for this overload; one it does not hold
+    # yet would ready numba's whole compiler first, scipy.linalg's import included (~0.6 s of a process's first
+    # compiled run here), though the cache holds the machine code. entry_point loads it from the cache.
+    entry_point(s.kernel, *STEP_TYPES)
     status, step, joint, saturated = _loop()(
         s.kernel, p.plant, p.drive, s.constants, s.state.copy(), s.chain, np.zeros(max(int(s.work_size), 1)),
         p.ref_coefficients, p.commands, states, p.q0, p.qd0, p.ts, p.substeps, p.q_bound, p.noise, p.quantum,
