@@ -28,6 +28,7 @@ from cli_helpers import CliRun, cli, run_cli
 SEED = 20260612  # fixed seed for every random state in the tests (documented in the README)
 SIGNAL_TRIALS = "AMFC_PIN_SIGNAL_TRIALS"  # "full": the full signal campaigns; unset or "small": the small ones
 CAMPAIGNS = ("small", "full")
+XDIST_ENV = ("PYTEST_XDIST_WORKER", "PYTEST_XDIST_WORKER_COUNT", "PYTEST_XDIST_TESTRUNUID")  # set in its workers
 
 
 def _campaign() -> str:
@@ -43,11 +44,38 @@ def pytest_configure(config: pytest.Config) -> None:
     if CACHE_ENV not in os.environ:  # the session's own, for every process it starts: the user's cache is not touched
         _KEPT.append(tempfile.mkdtemp(prefix="amfc-pin-kept-"))
         os.environ[CACHE_ENV] = _KEPT[0]
+    for name in XDIST_ENV:  # the processes the tests start see a user's environment (pytest-benchmark reads these)
+        os.environ.pop(name, None)
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:
     for folder in _KEPT:
         shutil.rmtree(folder, ignore_errors=True)
+
+
+SESSION_STUDIES = ("reproduced", "tuned", "evaluated")  # the session fixtures that run a whole study
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Under pytest-xdist (``--dist loadgroup``), the groups its workers are given whole.
+
+    A test file is a group, so each module fixture is made once. The tests that read a session study are
+    one group per study (two studies read by one test are one group), so each study runs once.
+    """
+    owner = {name: name for name in SESSION_STUDIES}
+
+    def root(name: str) -> str:
+        while owner[name] != name:
+            name = owner[name]
+        return name
+
+    used = [[name for name in SESSION_STUDIES if name in getattr(item, "fixturenames", ())] for item in items]
+    for names in used:
+        for name in names[1:]:
+            owner[root(name)] = root(names[0])
+    for item, names in zip(items, used, strict=True):
+        group = f"study-{root(names[0])}" if names else item.nodeid.split("::", 1)[0]
+        item.add_marker(pytest.mark.xdist_group(group))
 
 
 def pytest_report_header(config: pytest.Config) -> str:
