@@ -167,6 +167,11 @@ BAD_SPECS = [
     ("[axes]\npayload = [-1.0]\n", "payload"),
     ('[axes]\npayload = [0.0]\n[figure]\nkind = "stability"\nx = "ts"\ny = "payload"\n', "figure.x"),
     ("seed = -3\n[axes]\npayload = [0.0]\n", "seed"),
+    ('[axes]\nrobot = ["puma600", "atlas"]\n', "unknown robot 'atlas'"),
+    ('[axes]\nrobot = ["puma600", "ur5"]\ntorque_limit = [[90.0, 180.0, 90.0]]\n', "torque_limit takes one value"),
+    ('[axes]\nrobot = ["puma600", "chain-3"]\ntorque_limit = ["rated"]\n', "robot 'chain-3' gives no rated torques"),
+    ('[axes]\nrobot = ["ur5", "puma600"]\ndrive = ["puma560"]\n', "drive 'puma560' is the PUMA's"),
+    ('[fixed]\nrobot = "ur5"\n[axes]\ntorque_limit = ["none", [1.0]]\n', "torque_limit takes one value per joint"),
     ("[axes\n", "TOML"),
 ]
 
@@ -181,6 +186,46 @@ def test_bad_specs_are_refused_in_one_line_before_any_work(text: str, needle: st
     assert proc.returncode == 2, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and needle in proc.stderr
     assert not (tmp_path / "out" / "parts").exists()
+
+
+ROBOTS = """
+name = "arms"
+designs = "tuned"
+[fixed]
+command = "step"
+duration = 0.2
+[axes]
+robot = ["puma600", "ur5", "panda"]
+controller = ["amfc", "computed-torque"]
+torque_limit = ["none", "rated"]
+"""
+
+
+def test_a_robot_axis_runs_every_arm_compiled_with_its_own_tuned_designs_and_rated_torques(tmp_path: Path) -> None:
+    from amfc_pin.study.evaluate import tuned_designs
+    from amfc_pin.study.paper_study import design_text
+
+    (tmp_path / "arms.toml").write_text(ROBOTS)
+    proc = run_cli("sweep", "arms.toml", "--out", "out", "--workers", "1", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    with (tmp_path / "out" / "runs.csv").open(newline="") as handle:
+        header = next(csv.reader(handle))
+        handle.seek(0)
+        rows = list(csv.DictReader(handle))
+    assert header.count("robot") == 1 and header.index("robot") == 2  # an axis: written once, among the axes
+    for robot, n in {"puma600": 3, "ur5": 6, "panda": 7}.items():
+        mine = [r for r in rows if r["robot"] == robot]
+        assert len(mine) == 2 * 2 * n  # controllers × limits × joints
+        assert {r["engine"] for r in mine} == {"compiled"}
+    spec = sweep.parse(ROBOTS)
+    for run_id in range(spec.total):
+        run, values = spec.run_spec(run_id), spec.axis_values(run_id)
+        assert run.robot == values["robot"]
+        assert run.design == tuned_designs(run.robot)[0][run.controller]  # the arm's own tuned design
+        assert {r["design"] for r in rows if r["run_id"] == str(run_id)} == {design_text(run)}
+        assert run.torque_limit == (run.arm.rated_torque if values["torque_limit"] == "rated" else None)
+    summary = (tmp_path / "out" / "summary.csv").read_text()
+    assert all(f"amfc,robot,{robot}," in summary for robot in ("puma600", "ur5", "panda"))
 
 
 def test_monte_carlo_runs_are_pure_functions_of_spec_and_run_id() -> None:

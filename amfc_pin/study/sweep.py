@@ -45,6 +45,7 @@ _TEXT = "a text"
 _WHOLE = "a whole number"
 AXES: dict[str, str] = {
     "controller": _TEXT,
+    "robot": _TEXT,
     "command": _TEXT,
     "payload": _NUMBER,
     "ts": _NUMBER,
@@ -53,7 +54,7 @@ AXES: dict[str, str] = {
     "omega": _NUMBER,
     "zeta": _NUMBER,
     "drive": _TEXT,
-    "torque_limit": "none, rated or three numbers [N·m]",
+    "torque_limit": "none, rated or one number per joint [N·m]",
     "noise_q": _NUMBER,
     "noise_qd": _NUMBER,
     "encoder_counts": _WHOLE,
@@ -148,8 +149,12 @@ class SweepSpec:
         return hashlib.sha256(key.encode()).hexdigest()
 
     def columns(self) -> tuple[str, ...]:
-        """Runs.csv's columns: run id, seed, every axis, then the metrics."""
-        return ("run_id", "seed", *(column_name(a) for a in self.axes), *METRIC_COLUMNS)
+        """Runs.csv's columns: run id, seed, every axis, then the metrics (``robot`` among the axes when it is one)."""
+        return ("run_id", "seed", *(column_name(a) for a in self.axes), *self.metric_columns())
+
+    def metric_columns(self) -> tuple[str, ...]:
+        """The metric columns of runs.csv: :data:`METRIC_COLUMNS`, less ``robot`` when it is an axis."""
+        return tuple(c for c in METRIC_COLUMNS if c not in self.axes)
 
     def controllers(self) -> list[str]:
         """The controllers the sweep runs."""
@@ -210,27 +215,34 @@ def _torque_limit(value: Any, robot: str) -> tuple[float, ...] | None:
     if value == "none":
         return None
     if value == "rated":
-        return cached_robot(robot).rated_torque
+        rated = cached_robot(robot).rated_torque
+        if rated is None:
+            raise AmfcPinError(f"torque_limit \"rated\": robot {robot!r} gives no rated torques; give one number per"
+                               " joint [N·m] or \"none\"")  # fmt: skip
+        return rated
     return tuple(float(v) for v in value)
 
 
-_designs_cache: dict[str, dict[str, Any]] = {}
+_designs_cache: dict[tuple[str, str], dict[str, Any]] = {}
 
 
-def _design_set(which: str) -> dict[str, Any]:
-    if which not in _designs_cache:
+def _design_set(which: str, robot: str) -> dict[str, Any]:
+    """The designs of ``designs = which`` on ``robot``: none (``default``), or the arm's shipped tuned ones."""
+    key = which, robot
+    if key not in _designs_cache:
         if which == "tuned":
             from .evaluate import tuned_designs
 
-            _designs_cache[which] = tuned_designs()[0]
+            _designs_cache[key] = tuned_designs(robot)[0]
         else:
-            _designs_cache[which] = {}
-    return _designs_cache[which]
+            _designs_cache[key] = {}
+    return _designs_cache[key]
 
 
 def _run_spec(values: dict[str, Any], seed: int, designs: str,
               design_values: dict[str, dict[str, Any]] | None = None) -> RunSpec:  # fmt: skip
     controller = values.get("controller", "amfc")
+    robot = values.get("robot", DEFAULT_ROBOT)
     entry = registry.get(controller)
     if designs == "file":
         from .evaluate import designs_from
@@ -238,13 +250,13 @@ def _run_spec(values: dict[str, Any], seed: int, designs: str,
         given = design_values or {}
         chosen = designs_from({controller: given[controller]}) if controller in given else {}
     else:
-        chosen = _design_set(designs)
+        chosen = _design_set(designs, robot)
     base = chosen.get(controller) or entry.default_design()
     design_changes = {k.split(".", 1)[1]: v for k, v in values.items() if k.startswith("design.")}
     design = dataclasses.replace(base, **design_changes) if design_changes else chosen.get(controller)
     fields = {k: v for k, v in values.items() if not k.startswith("design.") and k != "controller"}
     if "torque_limit" in fields:
-        fields["torque_limit"] = _torque_limit(fields["torque_limit"], fields.get("robot", DEFAULT_ROBOT))
+        fields["torque_limit"] = _torque_limit(fields["torque_limit"], robot)
     return RunSpec(controller, design=design, seed=seed, **fields)
 
 
@@ -300,7 +312,7 @@ def _check_value(key: str, axis: str, value: Any, design_kinds: dict[str, str] |
     if axis == "torque_limit":
         if value in ("none", "rated"):
             return value
-        if isinstance(value, list) and len(value) == 3 and all(_is_number(v) for v in value):
+        if isinstance(value, list) and value and all(_is_number(v) for v in value):
             return [_finite(key, v) for v in value]
         raise _fail(key, f"takes {kind}, got {value!r}")
     if kind == _TEXT:
@@ -529,8 +541,9 @@ def _figure(figure: dict[str, Any], axes: dict[str, Any]) -> dict[str, str]:
 
 
 # Axes whose values are checked together (a run's length in samples, its delay, its controller's
-# build); every other axis is checked on its own, one value at a time.
-COUPLED = ("controller", "command", "ts", "duration", "omega", "zeta", "belief", "delay", "drive")
+# build, the arm's drives and joint count); every other axis is checked on its own, one value at a time.
+COUPLED = ("controller", "robot", "command", "ts", "duration", "omega", "zeta", "belief", "delay", "drive",
+           "torque_limit")  # fmt: skip
 MAX_DRAWS_CHECKED = 1_000  # monte-carlo: the draws checked when the spec is read (besides each axis' bounds)
 
 
@@ -565,7 +578,7 @@ def _check_runs(spec: SweepSpec) -> None:
         values = spec.axis_values(run_id)
         try:
             run = spec.run_spec(run_id)
-            key = (run.controller, run.command, run.ts, run.omega, run.zeta, run.belief, repr(run.design))
+            key = (run.controller, run.robot, run.command, run.ts, run.omega, run.zeta, run.belief, repr(run.design))
             if key not in built:
                 build_controller(run)
                 if spec.engine == "compiled" and compiled_problem(run) is None:
@@ -600,9 +613,10 @@ def result_rows(spec: SweepSpec, run_id: int, result: RunResult) -> list[tuple[o
     """The runs.csv rows of run ``run_id`` (one per joint), from its result's tracking rows."""
     values = spec.axis_values(run_id)
     head = (run_id, spec.run_seed(run_id), *(_shown(values[a]) for a in spec.axes))
+    robot = () if "robot" in spec.axes else (result.spec.robot,)  # an axis is written once, among the axes
     return [(*head, row.joint, result.status, row.max_error_deg, row.rms_error_deg, row.max_abs_torque_nm,
              row.saturated_fraction, result.diverged_time, result.diverged_joint, result.engine, result.plant_check,
-             row.design, row.robot) for row in result.metrics()]  # fmt: skip
+             row.design, *robot) for row in result.metrics()]  # fmt: skip
 
 
 ESTIMATE_RUNS = 16  # runs whose lengths estimate a batch's work (where it runs: study.executor.SMALL_WORK_SAMPLES)
