@@ -109,12 +109,6 @@ def reproduced(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     return folder / "results", proc.stdout
 
 
-@pytest.fixture(scope="session")
-def reproduced_tracking(reproduced: tuple[Path, str]) -> Path:
-    """The tracking.csv that reproduce wrote."""
-    return reproduced[0] / "tracking.csv"
-
-
 @dataclass(frozen=True)
 class Study:
     """A study run once per session on one worker, in this process (no cluster), and on a LocalCluster of 2.

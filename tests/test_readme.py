@@ -84,6 +84,8 @@ def test_readme_lists_every_registered_controller(readme: str) -> None:
         assert f"| `{name}` |" in readme, name
 
 
-def test_committed_tracking_csv_is_what_reproduce_writes(reproduced_tracking) -> None:
-    committed = ROOT / "docs" / "results" / "tracking.csv"
-    assert reproduced_tracking.read_bytes() == committed.read_bytes()
+@pytest.mark.parametrize("name", ["tracking.csv", "table2.csv", "table3.csv", "table4.csv"])
+def test_committed_reports_are_what_reproduce_writes(reproduced, name: str) -> None:
+    """The reproduction is byte-stable: tracking.csv and Tables II-IV are the committed files the README quotes."""
+    committed = ROOT / "docs" / "results" / name
+    assert (reproduced[0] / name).read_bytes() == committed.read_bytes()
