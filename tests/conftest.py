@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from amfc_pin.control.linalg import CACHE_ENV
+from amfc_pin.study.executor import available_cores
 
 from cli_helpers import CliRun, cli, run_cli
 
@@ -136,6 +137,8 @@ EVALUATE_ARGS = ("evaluate", "--controllers", "amfc", "--drives", "ideal", "--qu
 
 
 def _study(tmp_path_factory: pytest.TempPathFactory, args: tuple[str, ...], codes: tuple[int, ...]) -> Study:
+    if available_cores() < 2:  # --workers 2 would run in-process, and the two runs would be one computation twice
+        pytest.skip("one core: the two-worker run would start no cluster")
     folder = tmp_path_factory.mktemp(args[0])
     with ThreadPoolExecutor(1) as pool:
         two = pool.submit(cli, *args, "--workers", "2", "--out", "two", cwd=folder, timeout=600)

@@ -40,10 +40,19 @@ DURATION = 0.3  # [s]: long enough for the limit to bind and the adaptation to m
 LIMIT_SHARE = 0.6  # the torque limit is this share of each joint's unlimited peak: it binds on every joint
 
 
+SHIPPED = ("amfc", "computed-torque", "newton-euler", "passivity", "pd-gravity", "slotine-li")  # each has a step
+
+
 def compiled_cases() -> list[tuple[str, object]]:
     """Every registered controller with a compiled step (its default design), and the AMFC's full form."""
     names = [name for name in registry.names() if registry.get(name).compiled is not None]
     return [(name, None) for name in names] + [("amfc", AmfcDesign(form="full"))]
+
+
+def test_every_shipped_controller_brings_a_compiled_step() -> None:
+    # the engine-equality cases below are the controllers with a step: none of the shipped ones may drop out
+    assert set(SHIPPED) <= set(registry.names())
+    assert [name for name in SHIPPED if registry.get(name).compiled is None] == []
 
 
 @pytest.fixture
