@@ -412,12 +412,11 @@ def _evaluate_robot(args: argparse.Namespace, robot: str, controllers: list[str]
         PAIRED_COLUMNS,
         SUMMARY_COLUMNS,
         chosen_designs,
+        error_groups,
         evaluate,
         format_paired,
         format_summary,
-        max_error,
         paired,
-        result_failed,
         summarize,
     )
 
@@ -432,16 +431,7 @@ def _evaluate_robot(args: argparse.Namespace, robot: str, controllers: list[str]
     write_csv(paths[2], SUMMARY_COLUMNS, [dataclasses.astuple(s) for s in summary])
     pairs = paired(results, cases, controllers)
     write_csv(paths[3], PAIRED_COLUMNS, [dataclasses.astuple(p) for p in pairs])
-    errors: dict[tuple[str, str, int, str], list[float]] = {}
-    failed: dict[tuple[str, str, int, str], int] = {}
-    per = len(cases)
-    for i, name in enumerate(controllers):
-        for result, case in zip(results[i * per : (i + 1) * per], cases, strict=True):
-            key = (name, case.drive, case.delay, case.scenario_class)
-            if result_failed(result):
-                failed[key] = failed.get(key, 0) + 1
-            else:
-                errors.setdefault(key, []).append(max_error(result))
+    errors, failed = error_groups(results, cases, controllers)
     title = "held-out scenarios, rated torque limits, every controller believing the unloaded model"
     if arm.in_titles:
         title = f"{robot}: held-out scenarios (payloads {_payload_range(robot)} kg), rated limits, unloaded belief"

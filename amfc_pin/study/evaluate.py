@@ -568,6 +568,28 @@ def paired(results: list[RunResult], cases: list[Scenario], controllers: Sequenc
     return out
 
 
+GroupKey = tuple[str, str, int, str]  # controller, drive, delay [samples], scenario class
+
+
+def error_groups(results: list[RunResult], cases: list[Scenario], controllers: Sequence[str]
+                 ) -> tuple[dict[GroupKey, list[float]], dict[GroupKey, int]]:  # fmt: skip
+    """The figure's data: (controller, drive, delay, class) → each run's max error [deg], and → its failed runs.
+
+    A failed run (:func:`result_failed`) is counted, not plotted. Results in :func:`evaluate`'s order.
+    """
+    errors: dict[GroupKey, list[float]] = {}
+    failed: dict[GroupKey, int] = {}
+    per = len(cases)
+    for i, name in enumerate(controllers):
+        for result, case in zip(results[i * per : (i + 1) * per], cases, strict=True):
+            key = (name, case.drive, case.delay, case.scenario_class)
+            if result_failed(result):
+                failed[key] = failed.get(key, 0) + 1
+            else:
+                errors.setdefault(key, []).append(max_error(result))
+    return errors, failed
+
+
 def _num(v: float | None, digits: int) -> str:
     return "—" if v is None else f"{v:.{digits}f}"
 
