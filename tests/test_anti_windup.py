@@ -58,16 +58,9 @@ def saturating(case: str, mode: str = "off", duration: float = 0.5) -> RunSpec:
 
 def compiled_run_with_state(spec: RunSpec) -> tuple[np.ndarray, np.ndarray]:
     """The compiled loop's commanded torques (N+1, n) [N·m] and its adaptive state after the run."""
-    problem = compiled_problem(spec)
-    s, n = problem.step, problem.plant.shape[0]
-    state, rows = s.state.copy(), problem.steps + 1
-    u = np.zeros((rows, n))
-    loop._loop()(s.kernel, problem.plant, problem.drive, s.constants, state, s.chain,
-                 np.zeros(max(int(s.work_size), 1)), problem.ref_coefficients, problem.commands, np.zeros((0, 2 * n)),
-                 problem.q0, problem.qd0, problem.ts, problem.substeps, problem.q_bound, problem.noise,
-                 problem.quantum, problem.delay, True, np.zeros((rows, n)), np.zeros((rows, n)), u,
-                 np.zeros((rows, 2 * n)), np.zeros((3, n)))  # fmt: skip
-    return u, state
+    result = loop.run_compiled(compiled_problem(spec))
+    assert result.status == loop.STATUS_OK and result.u is not None and result.states is not None
+    return result.u, result.states[-1]
 
 
 @pytest.mark.parametrize("case", list(LAWS))

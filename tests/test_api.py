@@ -65,8 +65,8 @@ def test_a_result_carries_its_spec_design_and_joints(both: tuple[RunResult, RunR
     # the reference: logs["x"] split into positions and velocities
     np.testing.assert_array_equal(pinocchio.x, pinocchio.logs["x"][:, :3])
     np.testing.assert_array_equal(pinocchio.xd, pinocchio.logs["x"][:, 3:])
-    assert "delta_k_r" in pinocchio.logs  # the controller's own logs, on Pinocchio
-    assert set(compiled.logs) == {"x", "r"}
+    assert "delta_k_r" in pinocchio.logs  # the controller's own logs, on both engines
+    assert set(compiled.logs) == set(pinocchio.logs) == {"x", "r", "delta_k_position", "delta_k_velocity", "delta_k_r"}
 
 
 def test_a_diverged_run_returns_its_partial_trajectory(diverged: tuple[RunResult, RunResult]) -> None:

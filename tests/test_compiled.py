@@ -208,6 +208,31 @@ def test_whole_trajectories_match_the_pinocchio_path(controller: str, design: ob
     assert assert_same_run(limited) > 0  # the limit bound: the saturation path was compared too
 
 
+# The adaptive controllers' own logs on the compiled engine: its ΔK (AMFC) and θ̂ (Slotine-Li), as the Pinocchio
+# path records them (``s``, a signal rather than a state, only there).
+ADAPTIVE_LOGS = {"amfc": {"delta_k_position", "delta_k_velocity", "delta_k_r"}, "slotine-li": {"theta"}}
+LOG_RTOL = 1e-9  # the gains are integrals of the same errors the trajectories agree in, to ~1e-13 relative
+
+
+@pytest.mark.parametrize("robot", ["puma600", "ur5"])
+@pytest.mark.parametrize(
+    ("controller", "anti_windup"),
+    [("amfc", "off"), ("amfc", "conditional"), ("slotine-li", "off"), ("slotine-li", "conditional")],
+)
+def test_the_adaptive_controllers_logs_are_the_pinocchio_paths(controller: str, anti_windup: str, robot: str) -> None:
+    design = dataclasses.replace(registry.get(controller).default_design(), anti_windup=anti_windup)
+    spec = RunSpec(controller, "step", design=design, duration=DURATION, robot=robot,
+                   torque_limit=load_robot(robot).rated_torque, **ROBOTS[robot], **SENSOR)  # fmt: skip
+    fast, ref = run_result(spec, "compiled"), run_result(spec, "pinocchio")
+    assert (fast.engine, ref.engine, fast.status, ref.status) == ("compiled", "pinocchio", "ok", "ok")
+    assert ADAPTIVE_LOGS[controller] | {"x", "r"} == set(fast.logs) <= set(ref.logs)
+    for name in ADAPTIVE_LOGS[controller]:
+        ours, theirs = fast.logs[name], ref.logs[name]
+        assert ours.shape == theirs.shape == (fast.t.shape[0], *theirs.shape[1:])
+        np.testing.assert_allclose(ours, theirs, rtol=0, atol=LOG_RTOL * np.max(np.abs(theirs)))
+        assert np.ptp(theirs, axis=0).max() > 0  # the adaptation moved: the comparison is not of constants
+
+
 def test_divergence_is_a_result_at_the_pinocchio_paths_time_and_joint() -> None:
     spec = RunSpec("amfc", "step", 5.0, duration=1.0, design=AmfcDesign(f_prime=200.0, m_prime=200.0))
     with pytest.raises(SimulationDiverged) as caught:

@@ -7,6 +7,7 @@ u = (-K_y + ΔK_y) y + (K_r + ΔK_r) r with integral-and-proportional adaptive g
 from __future__ import annotations
 
 import copy
+import functools
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -397,6 +398,16 @@ class AmfcBase:
         }
 
 
+def gain_logs(fixed: np.ndarray, states: np.ndarray) -> dict[str, np.ndarray]:
+    """The decoupled AMFC's ΔK logs (as :meth:`AmfcBase.logs`) from its compiled step's states.
+
+    ``fixed`` (3, n): :meth:`~AmfcBase.fixed_gain_rows`; ``states`` (K+1, 6, n): the initial state, then the
+    state after each sample, whose rows 3-5 hold the total gains that sample used.
+    """
+    delta = states[1:, 3:] - fixed
+    return {"delta_k_position": delta[:, 0], "delta_k_velocity": delta[:, 1], "delta_k_r": delta[:, 2]}
+
+
 class DecoupledAmfc(AmfcBase):
     """The decoupled AMFC: one adaptation loop per joint, diagonal design matrices, D's diagonal.
 
@@ -452,10 +463,12 @@ class DecoupledAmfc(AmfcBase):
 
         With conditional integration, :func:`~amfc_pin.control.kernels.amfc_conditional_law` on those rows and τ_max.
         """
+        logs = functools.partial(gain_logs, self.fixed_gain_rows())
         if self._conditional is not None:
             return registry.CompiledStep(amfc_conditional_step, self._conditional, self.initial_kernel_state(),
-                                         _NO_CHAIN)  # fmt: skip
-        return registry.CompiledStep(amfc_step, self.kernel_constants, self.initial_kernel_state(), _NO_CHAIN)
+                                         _NO_CHAIN, logs=logs)  # fmt: skip
+        return registry.CompiledStep(amfc_step, self.kernel_constants, self.initial_kernel_state(), _NO_CHAIN,
+                                     logs=logs)  # fmt: skip
 
     def _reset_gains(self) -> None:
         self.kernel_state = self.initial_kernel_state()

@@ -182,6 +182,9 @@ class CompiledStep:
         state: Its initial state, C-contiguous float64, 2-D (copied for each run).
         chain: The packed believed chain, (n, P_WIDTH) or (0, P_WIDTH).
         work_size: Scratch values it needs [-].
+        logs: ``logs(states)``: the controller's logs of a recorded run from its states, shape (K+1, *state.shape)
+            for K samples: the initial state, then the state after each sample's call; the Pinocchio path's
+            names and shapes (one row per sample). None for none beyond the loop's ``x`` and ``r``.
     """
 
     kernel: Any
@@ -189,6 +192,7 @@ class CompiledStep:
     state: np.ndarray
     chain: np.ndarray
     work_size: int = 0
+    logs: Callable[[np.ndarray], dict[str, np.ndarray]] | None = None
 
 
 @dataclass(frozen=True)

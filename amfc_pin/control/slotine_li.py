@@ -363,7 +363,13 @@ def compiled_step(ctrl: SlotineLiController) -> registry.CompiledStep:
         state=np.ascontiguousarray(law.theta0.reshape(n, PARAMETERS).copy()),
         chain=pack(arrays),
         work_size=conditional_work_size(n) if conditional else step_work_size(n),
+        logs=theta_logs,
     )
+
+
+def theta_logs(states: np.ndarray) -> dict[str, np.ndarray]:
+    """``theta``, θ̂ before each sample (as the Pinocchio path logs it), from the compiled step's states (K+1, n, 10)."""
+    return {"theta": states[:-1].reshape(states.shape[0] - 1, -1)}
 
 
 ENTRY = registry.register(

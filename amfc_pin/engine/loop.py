@@ -69,7 +69,7 @@ def _closed_loop(
     work: np.ndarray, ref_coef: np.ndarray, r_all: np.ndarray, states: np.ndarray, q0: np.ndarray, qd0: np.ndarray,
     ts: float,
     substeps: int, q_bound: float, noise: np.ndarray, quantum: float, delay: int, record: bool, q_out: np.ndarray,
-    qd_out: np.ndarray, u_out: np.ndarray, x_out: np.ndarray, metrics: np.ndarray,
+    qd_out: np.ndarray, u_out: np.ndarray, x_out: np.ndarray, metrics: np.ndarray, states_out: np.ndarray,
 ) -> tuple:  # fmt: skip
     """The whole run; returns (status, step, joint, saturated samples), status :data:`STATUS_OK` … ``STATUS_TORQUE``.
 
@@ -77,7 +77,8 @@ def _closed_loop(
     u = kernel(measurement, x_k, r_k); stop if u is not finite; x_{k+1} = reference update (or
     ``states[k+1]``, when ``states`` holds the N+1 reference states of a sampled reference; (0, 2n) for
     the model's own); hold sat(u) over ``substeps`` RK4 steps. metrics (3, n): max |x_p - q| [rad],
-    rms (x_p - q) [rad], max |u| [N·m] over the samples (true q).
+    rms (x_p - q) [rad], max |u| [N·m] over the samples (true q). Recording, ``states_out[k + 1]`` is the
+    step's state after sample k's call.
     """
     n = q0.shape[0]
     steps = r_all.shape[0] - 1
@@ -102,6 +103,10 @@ def _closed_loop(
         r = r_all[k]
         used = sense(k, q, qd, noise, quantum, delay, ring)
         kernel(ring[used, 0], ring[used, 1], x, r, constants, state, chain, work, u)
+        if record:
+            for i in range(state.shape[0]):
+                for j in range(state.shape[1]):
+                    states_out[k + 1, i, j] = state[i, j]
         for i in range(n):
             e = abs(x[i] - q[i])
             if e > metrics[0, i]:
@@ -151,7 +156,7 @@ def _loop() -> Callable[..., tuple]:
     """The loop's entry point for its one signature, compiled (or loaded from numba's cache) on first use."""
     f64, i64 = numba.float64, numba.int64
     return entry_point(_closed_loop, KERNEL, MAT, MAT, MAT, MAT, MAT, VEC, MAT, MAT, MAT, VEC, VEC, f64, i64, f64,
-                       TENSOR, f64, i64, numba.boolean, MAT, MAT, MAT, MAT, MAT)  # fmt: skip
+                       TENSOR, f64, i64, numba.boolean, MAT, MAT, MAT, MAT, MAT, TENSOR)  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------------
@@ -223,6 +228,7 @@ class CompiledResult:
         qd: (N+1, n) [rad/s].
         u: (N+1, n) commanded torque [N·m].
         x: (N+1, 2n) reference-model state [rad, rad/s].
+        states: (N+2, *state.shape): the step's initial state, then its state after each sample's call.
     """
 
     status: int
@@ -238,6 +244,7 @@ class CompiledResult:
     qd: np.ndarray | None = None
     u: np.ndarray | None = None
     x: np.ndarray | None = None
+    states: np.ndarray | None = None
 
 
 def run_compiled(problem: LoopProblem, record: bool = True) -> CompiledResult:
@@ -253,18 +260,22 @@ def run_compiled(problem: LoopProblem, record: bool = True) -> CompiledResult:
     q_out, qd_out, u_out, x_out = np.zeros((rows, n)), np.zeros((rows, n)), np.zeros((rows, n)), np.zeros((rows, 2 * n))
     metrics = np.zeros((3, n))
     states = np.zeros((0, 2 * n)) if p.states is None else p.states
+    state = s.state.copy()
+    states_out = np.zeros((rows + 1 if record else 0, *state.shape))
+    if record:
+        states_out[0] = state
     # The loop's function-pointer argument asks the kernel's dispatcher for this overload; one it does not hold
     # yet would ready numba's whole compiler first, scipy.linalg's import included (~0.6 s of a process's first
     # compiled run here), though the cache holds the machine code. entry_point loads it from the cache.
     entry_point(s.kernel, *STEP_TYPES)
     status, step, joint, saturated = _loop()(
-        s.kernel, p.plant, p.drive, s.constants, s.state.copy(), s.chain, np.zeros(max(int(s.work_size), 1)),
+        s.kernel, p.plant, p.drive, s.constants, state, s.chain, np.zeros(max(int(s.work_size), 1)),
         p.ref_coefficients, p.commands, states, p.q0, p.qd0, p.ts, p.substeps, p.q_bound, p.noise, p.quantum,
-        p.delay, record, q_out, qd_out, u_out, x_out, metrics,
+        p.delay, record, q_out, qd_out, u_out, x_out, metrics, states_out,
     )  # fmt: skip
     extra: dict[str, Any] = {}
     if record:
-        extra = {"t": np.arange(rows) * p.ts, "q": q_out, "qd": qd_out, "u": u_out, "x": x_out}
+        extra = {"t": np.arange(rows) * p.ts, "q": q_out, "qd": qd_out, "u": u_out, "x": x_out, "states": states_out}
     return CompiledResult(int(status), int(step), int(joint), metrics[0].copy(), metrics[1].copy(),
                           metrics[2].copy(), saturated / (p.steps + 1), p.checks, **extra)  # fmt: skip
 
@@ -293,7 +304,11 @@ def _checked_step(step: CompiledStep, n: int, name: str) -> CompiledStep:
                            f" ({n}, {P_WIDTH}) or (0, {P_WIDTH}) is accepted")  # fmt: skip
     if int(step.work_size) < 0:
         raise AmfcPinError(f"controller {name!r}: its compiled step's work size is {step.work_size}; ≥ 0 is accepted")
-    return CompiledStep(step.kernel, arrays["constants"], arrays["state"], arrays["chain"], int(step.work_size))
+    if step.logs is not None and not callable(step.logs):
+        raise AmfcPinError(f"controller {name!r}: its compiled step's logs must be a function or None,"
+                           f" got {type(step.logs).__name__}")  # fmt: skip
+    return CompiledStep(step.kernel, arrays["constants"], arrays["state"], arrays["chain"], int(step.work_size),
+                        step.logs)  # fmt: skip
 
 
 def loop_problem(

@@ -175,7 +175,7 @@ class RunResult:
             u_applied=np.minimum(np.maximum(u, -limit), limit),  # the loop's saturation
             saturated=np.any((u > limit) | (u < -limit), axis=1),
             joint_names=spec.arm.joint_names,
-            logs={"x": reference, "r": problem.commands[:rows]},
+            logs=_compiled_logs(result, problem, rows),
             diverged_time=time,
             diverged_joint=joint,
             message=message,
@@ -393,6 +393,14 @@ def _compiled_divergence(spec: RunSpec, result: CompiledResult, problem: LoopPro
     else:
         what = f"state is not finite or past the bound ±{problem.q_bound:.3g} rad"
     return f"simulation diverged at t = {time:.4f} s: joint {joint} {what}"
+
+
+def _compiled_logs(result: CompiledResult, problem: LoopProblem, rows: int) -> dict[str, np.ndarray]:
+    """The loop's ``x`` and ``r`` for the ``rows`` samples kept, and the controller's own from its states."""
+    logs = {"x": result.x[:rows], "r": problem.commands[:rows]}
+    if problem.step.logs is not None and result.states is not None:
+        logs |= problem.step.logs(result.states[: rows + 1])
+    return logs
 
 
 def _compiled_outcome(spec: RunSpec, result: CompiledResult, problem: LoopProblem
