@@ -17,7 +17,7 @@ from amfc_pin.engine import loop
 from amfc_pin.errors import AmfcPinError
 from amfc_pin.paper import TYPICAL_POSE_DEG
 from amfc_pin.plant.drive import RATED_TORQUE_NM
-from amfc_pin.study.engine import compiled_problem
+from amfc_pin.study.engine import compiled_problem, compiled_step
 from amfc_pin.study.result import run as run_result
 from amfc_pin.study.spec import RunSpec, build_controller, run
 
@@ -121,6 +121,19 @@ def test_conditional_runs_alike_on_both_engines_where_the_limit_binds(controller
     # The variant acted: its run is not the paper law's under the same limit.
     paper = loop.run_compiled(compiled_problem(limited.replace(design=with_windup(design, "off"))))
     assert not np.array_equal(loop.run_compiled(compiled_problem(limited)).u, paper.u)
+
+
+@pytest.mark.parametrize(("controller", "design"), CONDITIONAL_CASES, ids=["amfc", "amfc-full", "slotine-li"])
+def test_a_conditional_step_is_built_for_its_own_limit(controller: str, design: object) -> None:
+    # The told limit is part of the step: two runs that differ only in it never share one (a process keeps steps).
+    spec = RunSpec(controller, "step", 5.0, design=design, duration=0.3)
+    for share in (0.5, 0.25):  # the first run's step is built and kept before the second asks for its own
+        limited = spec.replace(torque_limit=tuple(share * v for v in RATED_TORQUE_NM))
+        assert assert_same_run(limited) > 0
+    paper = spec.replace(design=with_windup(design, "off"))  # told nothing: one step for any limit
+    one, other = (compiled_step(paper.replace(torque_limit=tuple(share * v for v in RATED_TORQUE_NM)))
+                  for share in (0.5, 0.25))  # fmt: skip
+    assert one is other
 
 
 @pytest.mark.parametrize("case", list(LAWS))

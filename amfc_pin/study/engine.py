@@ -12,7 +12,7 @@ import numpy as np
 
 from ..control import registry
 from ..plant.arms import is_path
-from .spec import RunSpec, build_controller
+from .spec import RunSpec, build_controller, told_torque_limit
 
 if TYPE_CHECKING:
     from ..engine.loop import LoopProblem
@@ -30,7 +30,7 @@ def compiled_step(spec: RunSpec) -> registry.CompiledStep | None:
     Built once per process for the fields a controller depends on: the loop copies a step's state and
     never changes its constants, so runs that differ only in plant conditions (payload, drive, limit,
     noise, delay) share one. The believed model depends on the payload only with ``belief = "true"``,
-    and on the seed only with a model error.
+    and on the seed only with a model error; the step on the torque limit only with anti-windup (it is told it).
     """
     entry = registry.get(spec.controller)
     if entry.compiled is None:
@@ -48,7 +48,8 @@ def _step_name(spec: RunSpec) -> str:
     return repr((spec.controller, spec.command, spec.ts, spec.belief, spec.omega, spec.zeta, spec.design,
                  spec.urdf, spec.start, spec.goal, spec.model_error, spec.seed if spec.model_error else None,
                  spec.payload if spec.belief == "true" else None, spec.robot,
-                 spec.payload_frame if spec.belief == "true" else None, repr(spec.reference)))  # fmt: skip
+                 spec.payload_frame if spec.belief == "true" else None, repr(spec.reference),
+                 told_torque_limit(spec)))  # fmt: skip
 
 
 _COMMANDS: dict[str, np.ndarray] = {}

@@ -348,6 +348,11 @@ def _reference_model(zeta: float, omega: float, ts: float, n: int) -> ReferenceM
     return ReferenceModel(zeta, omega, ts, n)
 
 
+def told_torque_limit(spec: RunSpec) -> tuple[float, ...] | None:
+    """The torque limit [N·m] ``spec``'s controller is told: the run's for a design with anti-windup, else None."""
+    return spec.torque_limit if getattr(spec.resolved_design, "anti_windup", "off") != "off" else None
+
+
 def build_controller(spec: RunSpec) -> Controller:
     """The controller of ``spec``, knowing only what a real controller would.
 
@@ -360,8 +365,8 @@ def build_controller(spec: RunSpec) -> Controller:
     trajectory = spec.reference_trajectory()
     believed = spec.believed()
     design = spec.resolved_design
-    told = getattr(design, "anti_windup", "off") != "off" and spec.torque_limit is not None
-    limit = np.array(spec.torque_limit, dtype=float) if told else None
+    told = told_torque_limit(spec)
+    limit = None if told is None else np.array(told, dtype=float)
     pose = spec.arm.typical_pose.copy()
     if not spec.arm.design_reference:
         design = registry.scaled_design(design, inertia_ratios(believed, pose))
