@@ -343,6 +343,18 @@ def test_import_and_dir_stay_light() -> None:
     assert proc.stdout.strip().splitlines()[-1] == "[]", proc.stdout + proc.stderr
 
 
+def test_runs_their_metrics_and_plots_import_no_pandas() -> None:
+    # pandas is imported inside to_pandas() alone
+    code = "import sys, amfc_pin\nfrom amfc_pin import RunSpec\n"
+    code += "for engine in ('compiled', 'pinocchio'):\n"
+    code += "    result = amfc_pin.run(RunSpec('amfc', duration=0.2), engine=engine)\n"
+    code += "    result.metrics(), result.plot()\n"
+    code += "print('pandas' in sys.modules)"
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
+    assert proc.stdout.strip().splitlines()[-1:] == ["False"], proc.stdout + proc.stderr
+
+
 def test_the_readmes_python_example_runs_as_written(tmp_path: Path) -> None:
     readme = ROOT / "README.md"
     if not readme.exists():

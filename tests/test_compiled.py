@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -27,6 +28,8 @@ from amfc_pin.plant.simulator import SimulationResult, simulate
 from amfc_pin.study.engine import compiled_problem
 from amfc_pin.study.result import run as run_result
 from amfc_pin.study.spec import RunSpec, build_controller, joint_metrics, run
+
+from cli_helpers import run_cli
 
 # Whole-trajectory agreement with the Pinocchio path: the two plants differ only in rounding (RNEA + CRBA
 # + Cholesky against ABA, ~1e-15 relative per step), and the model-based steps' CRBA/RNEA against
@@ -317,13 +320,20 @@ def test_a_plug_in_with_a_compiled_step_runs_compiled() -> None:
 
 
 @pytest.mark.usefixtures("restored_registry")
-def test_a_controller_without_a_compiled_step_runs_on_pinocchio() -> None:
+def test_a_controller_without_a_compiled_step_runs_on_pinocchio(tmp_path: Path) -> None:
     register_toy(None)
     spec = RunSpec("toy-pd", "step", 0.0, duration=0.2)
     assert compiled_problem(spec) is None
     assert run_result(spec, arrays=False).engine == "pinocchio"
     with pytest.raises(AmfcPinError, match=r"'toy-pd' .*has no compiled step"):
         run_result(spec, "compiled", arrays=False)
+    # and a sweep's runs.csv says so, beside a shipped controller's compiled runs
+    (tmp_path / "s.toml").write_text('[fixed]\nduration = 0.2\n[axes]\ncontroller = ["toy-pd", "amfc"]\n')
+    proc = run_cli("sweep", "s.toml", "--out", "out", "--workers", "1", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    with (tmp_path / "out" / "runs.csv").open(newline="") as handle:
+        engines = {(row["controller"], row["engine"]) for row in csv.DictReader(handle)}
+    assert engines == {("toy-pd", "pinocchio"), ("amfc", "compiled")}
 
 
 @pytest.mark.usefixtures("restored_registry")

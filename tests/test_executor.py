@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import functools
 import math
 import os
@@ -129,3 +130,5 @@ def test_evaluate_writes_the_same_bytes_on_1_and_2_workers(evaluated: Study) -> 
     assert two.returncode == evaluated.run.returncode, two.stderr
     for name in ("evaluation.csv", "summary.csv", "paired.csv"):
         assert (evaluated.folder / "one" / name).read_bytes() == (evaluated.folder / "two" / name).read_bytes(), name
+    with (evaluated.folder / "one" / "evaluation.csv").open(newline="") as handle:
+        assert {row["engine"] for row in csv.DictReader(handle)} == {"compiled"}

@@ -219,6 +219,7 @@ def test_tune_writes_the_same_bytes_on_one_and_two_workers_and_ships_the_validat
     shipped = json.loads((folder / "one" / "tuned.json").read_text())
     trials = read(folder / "one" / "tune.csv")
     assert [r["controller"] for r in trials] == [name for name in names for _ in range(budget)]
+    assert {r["engine"] for r in trials} == {"compiled"}  # every design of every generation, on the compiled loop
     for r in trials:  # NAME:low or NAME:high, NAME a gain of the controller's box
         tunable = registry.get(r["controller"]).tunables()
         assert all(e.split(":")[0] in tunable and e.split(":")[1] in ("low", "high") for e in r["at_box_edge"].split())
