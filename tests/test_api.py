@@ -296,6 +296,12 @@ def test_sweep_runs_a_toml_spec_in_process() -> None:
         amfc_pin.sweep("no-such-spec")
 
 
+def test_sweep_on_two_workers_gives_the_rows_of_one() -> None:
+    text = '[fixed]\nduration = 0.2\n[axes]\ncontroller = ["amfc", "pd-gravity"]\npayload = [0.0, 2.0, 4.0, 6.0]\n'
+    one, two = amfc_pin.sweep(text), amfc_pin.sweep(text, workers=2)  # 8 runs: the executor's local cluster of 2
+    assert len(one.rows) == 8 * 3 and one.rows == two.rows and one.summary == two.summary
+
+
 def test_evaluate_refuses_a_bad_design_set_before_running() -> None:
     with pytest.raises(AmfcPinError, match="designs must be"):
         amfc_pin.evaluate(designs="best")

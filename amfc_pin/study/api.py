@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import functools
 import importlib.resources
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -15,12 +16,13 @@ from typing import Any
 from ..control import registry
 from ..errors import AmfcPinError
 from ..plant.arms import CHAIN_SIZES, NAMED_ROBOTS
+from .batch import run_many
 from .engine import ENGINES
 from .evaluate import EvaluationRow, Paired, Scenario, Summary, paired, summarize, tuned_designs
 from .evaluate import evaluate as evaluate_study
 from .result import RunResult, run
 from .spec import DEFAULT_ROBOT, RunSpec
-from .sweep import SummaryRow, SweepSpec, parse, records, run_rows
+from .sweep import SummaryRow, SweepSpec, estimated_samples, parse, records, result_rows, run_spec_of
 from .sweep import summarize as summarize_sweep
 
 DESIGN_SETS = ("default", "tuned")
@@ -239,21 +241,27 @@ def _text(value: object) -> str:
     return format(value, ".6g") if isinstance(value, float) else str(value)
 
 
-def sweep(spec: str | Path, limit: int | None = None, samples: int | None = None) -> SweepResult:
-    """Run a sweep (``amfc-pin sweep``) in this process and return its rows and summary; no files.
+def sweep(spec: str | Path, limit: int | None = None, samples: int | None = None, workers: int = 1) -> SweepResult:
+    """Run a sweep (``amfc-pin sweep``) and return its rows and summary; no files.
 
     Args:
         spec: The sweep spec: TOML text, the path of a TOML file, or a shipped spec by name
             (``robustness``, ``stability-map``); its format is in :mod:`amfc_pin.study.sweep`.
         limit: Run only this many of its runs, spread evenly over them; None for all.
         samples: A monte-carlo sweep's number of draws instead of its own.
+        workers: Processes to run on (1: in this one), through the executor every command uses; the rows are
+            the same for any count.
 
     Raises:
         AmfcPinError: one line naming what is wrong in the spec, before any run.
     """
     parsed = parse(_sweep_text(spec), limit=limit, samples=samples)
     columns = parsed.columns()
-    rows = [dict(zip(columns, row, strict=True)) for run_id in parsed.run_ids() for row in run_rows(parsed, run_id)]
+    ids = parsed.run_ids()
+    results = run_many(ids, workers, parsed.engine, spec_of=functools.partial(run_spec_of, parsed),
+                       samples=estimated_samples(parsed, ids))  # fmt: skip
+    rows = [dict(zip(columns, row, strict=True)) for run_id, result in zip(ids, results, strict=True)
+            for row in result_rows(parsed, run_id, result)]  # fmt: skip
     as_text = [{c: _text(v) for c, v in row.items()} for row in rows]
     return SweepResult(parsed, rows, summarize_sweep(parsed, records(parsed, as_text)))
 
