@@ -168,6 +168,8 @@ BAD_SPECS = [
     ('[axes]\npayload = [0.0]\n[figure]\nkind = "stability"\nx = "ts"\ny = "payload"\n', "figure.x"),
     ("seed = -3\n[axes]\npayload = [0.0]\n", "seed"),
     ('[axes]\nrobot = ["puma600", "atlas"]\n', "unknown robot 'atlas'"),
+    ('[axes]\nrobot = ["ur5"]\nts = [1e-3]\n[figure]\nkind = "stability"\nx = "robot"\ny = "ts"\n', "figure.x"),
+    ('[fixed]\n"design.anti_windup" = "conditional"\n[axes]\ntorque_limit = ["rated", "none"]\n', "needs a torque"),
     ('[axes]\nrobot = ["puma600", "ur5"]\ntorque_limit = [[90.0, 180.0, 90.0]]\n', "torque_limit takes one value"),
     ('[axes]\nrobot = ["puma600", "chain-3"]\ntorque_limit = ["rated"]\n', "robot 'chain-3' gives no rated torques"),
     ('[axes]\nrobot = ["ur5", "puma600"]\ndrive = ["puma560"]\n', "drive 'puma560' is the PUMA's"),

@@ -26,7 +26,7 @@ from .batch import run_one
 from .engine import ENGINES, compiled_problem
 from .feasibility import FAILURE_ERROR_DEG
 from .result import RunResult
-from .spec import DEFAULT_ROBOT, RunSpec, build_controller
+from .spec import DEFAULT_ROBOT, RunSpec, build_controller, told_torque_limit
 
 MODES = ("grid", "monte-carlo")
 DESIGN_SETS = ("default", "tuned")
@@ -447,7 +447,7 @@ def parse(
             axes[axis] = controllers
             continue
         axes[axis] = _axis(key, axis, values, mode, kinds)
-    figure = _figure(data.get("figure", {}), axes)
+    figure = _figure(data.get("figure", {}), axes, kinds)
     values = None
     if isinstance(override, dict):
         designs, values = "file", override
@@ -523,7 +523,7 @@ def _axis(key: str, axis: str, values: Any, mode: str, kinds: dict[str, str]) ->
     return {kind: [a, b]}
 
 
-def _figure(figure: dict[str, Any], axes: dict[str, Any]) -> dict[str, str]:
+def _figure(figure: dict[str, Any], axes: dict[str, Any], kinds: dict[str, str]) -> dict[str, str]:
     for key in figure:
         if key not in FIGURE_KEYS:
             raise _fail(f"figure.{key}", f"unknown key; accepted: {', '.join(FIGURE_KEYS)}")
@@ -536,6 +536,9 @@ def _figure(figure: dict[str, Any], axes: dict[str, Any]) -> dict[str, str]:
             name = figure.get(key)
             if name not in axes:
                 raise _fail(f"figure.{key}", f"a stability map needs an axis name of [axes], got {name!r}")
+            kind = kinds.get(name.partition(".")[2], _NUMBER) if name.startswith("design.") else AXES[name]
+            if kind not in (_NUMBER, _WHOLE):
+                raise _fail(f"figure.{key}", f"a stability map needs an axis of numbers; {name!r} takes {kind}")
             out[key] = name
     return out
 
@@ -578,7 +581,8 @@ def _check_runs(spec: SweepSpec) -> None:
         values = spec.axis_values(run_id)
         try:
             run = spec.run_spec(run_id)
-            key = (run.controller, run.robot, run.command, run.ts, run.omega, run.zeta, run.belief, repr(run.design))
+            key = (run.controller, run.robot, run.command, run.ts, run.omega, run.zeta, run.belief, repr(run.design),
+                   told_torque_limit(run))  # fmt: skip
             if key not in built:
                 build_controller(run)
                 if spec.engine == "compiled" and compiled_problem(run) is None:
