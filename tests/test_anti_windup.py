@@ -59,8 +59,8 @@ def saturating(case: str, mode: str = "off", duration: float = 0.5) -> RunSpec:
 def compiled_run_with_state(spec: RunSpec) -> tuple[np.ndarray, np.ndarray]:
     """The compiled loop's commanded torques (N+1, n) [N·m] and its adaptive state after the run."""
     result = loop.run_compiled(compiled_problem(spec))
-    assert result.status == loop.STATUS_OK and result.u is not None and result.states is not None
-    return result.u, result.states[-1]
+    assert result.status == loop.STATUS_OK and result.u is not None and result.state is not None
+    return result.u, result.state
 
 
 @pytest.mark.parametrize("case", list(LAWS))

@@ -317,6 +317,10 @@ def test_a_plug_in_with_a_compiled_step_runs_compiled() -> None:
     state = problem.step.state
     loop.run_compiled(problem)
     assert not state.any()  # the loop ran on a copy of the initial state
+    # a step's logs, from its state after each sample: the toy counts its calls
+    register_toy(lambda ctrl: dataclasses.replace(toy_step(ctrl), logs=lambda states: {"calls": states[1:, 0]}))
+    result = run_result(spec, "compiled")
+    np.testing.assert_array_equal(result.logs["calls"], np.arange(1, result.t.shape[0] + 1)[:, None] * np.ones(3))
 
 
 @pytest.mark.usefixtures("restored_registry")
@@ -341,6 +345,15 @@ def test_a_malformed_compiled_step_is_refused_in_one_line() -> None:
     register_toy(lambda ctrl: dataclasses.replace(toy_step(ctrl), chain=np.zeros((2, P_WIDTH))))
     with pytest.raises(AmfcPinError, match=r"'toy-pd': its compiled step's chain has shape \(2, 35\)"):
         compiled_problem(RunSpec("toy-pd", "step", 0.0, duration=0.2))
+    spec = RunSpec("toy-pd", "step", 0.0, duration=0.2)
+    for logs, needle in (
+        (3, "its compiled step's logs must be a function or None, got int"),
+        (lambda states: {"x": states[1:, 0]}, "its compiled step's log 'x' has shape"),
+        (lambda states: {"count": states[:, 0]}, r"log 'count' has shape \(202, 3\); one row"),
+    ):
+        register_toy(lambda ctrl, logs=logs: dataclasses.replace(toy_step(ctrl), logs=logs))
+        with pytest.raises(AmfcPinError, match=needle):
+            run_result(spec, "compiled")
     if numba.config.DISABLE_JIT == 0:
         register_toy(lambda ctrl: dataclasses.replace(toy_step(ctrl), kernel=toy_kernel.py_func))
         with pytest.raises(AmfcPinError, match="'toy-pd': its compiled kernel must be a numba function"):

@@ -402,7 +402,8 @@ def gain_logs(fixed: np.ndarray, states: np.ndarray) -> dict[str, np.ndarray]:
     """The decoupled AMFC's ΔK logs (as :meth:`AmfcBase.logs`) from its compiled step's states.
 
     ``fixed`` (3, n): :meth:`~AmfcBase.fixed_gain_rows`; ``states`` (K+1, 6, n): the initial state, then the
-    state after each sample, whose rows 3-5 hold the total gains that sample used.
+    state after each sample, whose rows 3-5 hold the total gains that sample used. Returns ΔK_y,ii [N·m/rad],
+    ΔK_y,i(n+i) [N·m·s/rad] and ΔK_r,ii [N·m/rad], each (K, n).
     """
     delta = states[1:, 3:] - fixed
     return {"delta_k_position": delta[:, 0], "delta_k_velocity": delta[:, 1], "delta_k_r": delta[:, 2]}

@@ -77,8 +77,8 @@ def _closed_loop(
     u = kernel(measurement, x_k, r_k); stop if u is not finite; x_{k+1} = reference update (or
     ``states[k+1]``, when ``states`` holds the N+1 reference states of a sampled reference; (0, 2n) for
     the model's own); hold sat(u) over ``substeps`` RK4 steps. metrics (3, n): max |x_p - q| [rad],
-    rms (x_p - q) [rad], max |u| [N·m] over the samples (true q). Recording, ``states_out[k + 1]`` is the
-    step's state after sample k's call.
+    rms (x_p - q) [rad], max |u| [N·m] over the samples (true q). ``states_out[k + 1]``, unless it has no
+    rows, is the step's state after sample k's call.
     """
     n = q0.shape[0]
     steps = r_all.shape[0] - 1
@@ -103,7 +103,7 @@ def _closed_loop(
         r = r_all[k]
         used = sense(k, q, qd, noise, quantum, delay, ring)
         kernel(ring[used, 0], ring[used, 1], x, r, constants, state, chain, work, u)
-        if record:
+        if states_out.shape[0] > 0:
             for i in range(state.shape[0]):
                 for j in range(state.shape[1]):
                     states_out[k + 1, i, j] = state[i, j]
@@ -228,7 +228,9 @@ class CompiledResult:
         qd: (N+1, n) [rad/s].
         u: (N+1, n) commanded torque [N·m].
         x: (N+1, 2n) reference-model state [rad, rad/s].
-        states: (N+2, *state.shape): the step's initial state, then its state after each sample's call.
+        states: (N+2, *state.shape) when recorded for a step with logs: its initial state, then its state after
+            each sample's call (in the step's own units: gains, θ̂).
+        state: The step's state when the run stopped.
     """
 
     status: int
@@ -245,6 +247,7 @@ class CompiledResult:
     u: np.ndarray | None = None
     x: np.ndarray | None = None
     states: np.ndarray | None = None
+    state: np.ndarray | None = None
 
 
 def run_compiled(problem: LoopProblem, record: bool = True) -> CompiledResult:
@@ -261,8 +264,8 @@ def run_compiled(problem: LoopProblem, record: bool = True) -> CompiledResult:
     metrics = np.zeros((3, n))
     states = np.zeros((0, 2 * n)) if p.states is None else p.states
     state = s.state.copy()
-    states_out = np.zeros((rows + 1 if record else 0, *state.shape))
-    if record:
+    states_out = np.zeros((rows + 1 if record and s.logs is not None else 0, *state.shape))
+    if states_out.shape[0]:
         states_out[0] = state
     # The loop's function-pointer argument asks the kernel's dispatcher for this overload; one it does not hold
     # yet would ready numba's whole compiler first, scipy.linalg's import included (~0.6 s of a process's first
@@ -275,9 +278,10 @@ def run_compiled(problem: LoopProblem, record: bool = True) -> CompiledResult:
     )  # fmt: skip
     extra: dict[str, Any] = {}
     if record:
-        extra = {"t": np.arange(rows) * p.ts, "q": q_out, "qd": qd_out, "u": u_out, "x": x_out, "states": states_out}
+        extra = {"t": np.arange(rows) * p.ts, "q": q_out, "qd": qd_out, "u": u_out, "x": x_out,
+                 "states": states_out if states_out.shape[0] else None}  # fmt: skip
     return CompiledResult(int(status), int(step), int(joint), metrics[0].copy(), metrics[1].copy(),
-                          metrics[2].copy(), saturated / (p.steps + 1), p.checks, **extra)  # fmt: skip
+                          metrics[2].copy(), saturated / (p.steps + 1), p.checks, state=state, **extra)  # fmt: skip
 
 
 def command_samples(trajectory: ReferenceTrajectory, steps: int) -> np.ndarray:

@@ -175,7 +175,7 @@ class RunResult:
             u_applied=np.minimum(np.maximum(u, -limit), limit),  # the loop's saturation
             saturated=np.any((u > limit) | (u < -limit), axis=1),
             joint_names=spec.arm.joint_names,
-            logs=_compiled_logs(result, problem, rows),
+            logs=_compiled_logs(spec, result, problem, rows),
             diverged_time=time,
             diverged_joint=joint,
             message=message,
@@ -395,11 +395,22 @@ def _compiled_divergence(spec: RunSpec, result: CompiledResult, problem: LoopPro
     return f"simulation diverged at t = {time:.4f} s: joint {joint} {what}"
 
 
-def _compiled_logs(result: CompiledResult, problem: LoopProblem, rows: int) -> dict[str, np.ndarray]:
-    """The loop's ``x`` and ``r`` for the ``rows`` samples kept, and the controller's own from its states."""
+def _compiled_logs(spec: RunSpec, result: CompiledResult, problem: LoopProblem, rows: int) -> dict[str, np.ndarray]:
+    """The loop's ``x`` and ``r`` for the ``rows`` samples kept, and the controller's own from its states (copies).
+
+    Raises:
+        AmfcPinError: for a step's log named ``x`` or ``r``, or not of one row per sample.
+    """
     logs = {"x": result.x[:rows], "r": problem.commands[:rows]}
-    if problem.step.logs is not None and result.states is not None:
-        logs |= problem.step.logs(result.states[: rows + 1])
+    if problem.step.logs is None or result.states is None:
+        return logs
+    for name, value in problem.step.logs(result.states[: rows + 1]).items():
+        value = np.array(value, dtype=np.float64)
+        if name in logs or value.ndim < 1 or value.shape[0] != rows:
+            raise AmfcPinError(f"controller {spec.controller!r}: its compiled step's log {name!r} has shape"
+                               f" {value.shape}; one row per sample ({rows}) and a name other than x and r are"
+                               " accepted")  # fmt: skip
+        logs[name] = value
     return logs
 
 
