@@ -60,23 +60,25 @@ SESSION_STUDIES = ("reproduced", "tuned", "evaluated")  # the session fixtures t
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Under pytest-xdist (``--dist loadgroup``), the groups its workers are given whole.
 
-    A test file is a group, so each module fixture is made once. The tests that read a session study are
-    one group per study (two studies read by one test are one group), so each study runs once.
+    A test file is one group, so each module fixture is made once, and the files whose tests read one
+    session study are one group with it, so each study runs once.
     """
-    owner = {name: name for name in SESSION_STUDIES}
+    owner: dict[str, str] = {}
 
-    def root(name: str) -> str:
-        while owner[name] != name:
-            name = owner[name]
-        return name
+    def root(node: str) -> str:
+        while owner.setdefault(node, node) != node:
+            node = owner[node]
+        return node
 
-    used = [[name for name in SESSION_STUDIES if name in getattr(item, "fixturenames", ())] for item in items]
-    for names in used:
-        for name in names[1:]:
-            owner[root(name)] = root(names[0])
-    for item, names in zip(items, used, strict=True):
-        group = f"study-{root(names[0])}" if names else item.nodeid.split("::", 1)[0]
-        item.add_marker(pytest.mark.xdist_group(group))
+    files = [item.nodeid.split("::", 1)[0] for item in items]
+    for item, file in zip(items, files, strict=True):
+        for study in SESSION_STUDIES:
+            if study in getattr(item, "fixturenames", ()):
+                owner[root(f"study:{study}")] = root(file)
+    studies = {root(f"study:{study}"): study for study in reversed(SESSION_STUDIES) if f"study:{study}" in owner}
+    for item, file in zip(items, files, strict=True):
+        group = root(file)
+        item.add_marker(pytest.mark.xdist_group(f"study-{studies[group]}" if group in studies else group))
 
 
 def pytest_report_header(config: pytest.Config) -> str:

@@ -296,10 +296,20 @@ def test_sweep_runs_a_toml_spec_in_process() -> None:
         amfc_pin.sweep("no-such-spec")
 
 
-def test_sweep_on_two_workers_gives_the_rows_of_one() -> None:
-    text = '[fixed]\nduration = 0.2\n[axes]\ncontroller = ["amfc", "pd-gravity"]\npayload = [0.0, 2.0, 4.0, 6.0]\n'
-    one, two = amfc_pin.sweep(text), amfc_pin.sweep(text, workers=2)  # 8 runs: the executor's local cluster of 2
-    assert len(one.rows) == 8 * 3 and one.rows == two.rows and one.summary == two.summary
+def test_sweep_on_two_workers_gives_the_rows_of_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    from amfc_pin.study.executor import Executor, available_cores
+
+    if available_cores() < 2:
+        pytest.skip("one core: workers=2 would run in-process, and the two sweeps would be one computation twice")
+    started = []
+    start = Executor._local_client
+    monkeypatch.setattr(Executor, "_local_client", lambda self: started.append(self) or start(self))
+    text = '[fixed]\nduration = 0.2\n[axes]\ncontroller = ["amfc", "pd-gravity"]\npayload = [0.0, 2.0, 4.0, 6.0, 8.0]\n'
+    one = amfc_pin.sweep(text)
+    assert not started  # workers=1: in this process
+    two = amfc_pin.sweep(text, workers=2)
+    assert started and started[-1].used == 2  # the executor's local cluster of 2
+    assert len(one.rows) == 10 * 3 and one.rows == two.rows and one.summary == two.summary
 
 
 def test_evaluate_refuses_a_bad_design_set_before_running() -> None:

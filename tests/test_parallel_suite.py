@@ -1,4 +1,4 @@
-"""The suite on several cores (pytest-xdist, ``--dist loadgroup``): each session study runs on one worker, once."""
+"""The suite on several cores (pytest-xdist, ``--dist loadgroup``): a file on one worker, each session study once."""
 
 from __future__ import annotations
 
@@ -40,11 +40,13 @@ def test_every_test_of_a_session_study_is_in_that_studys_one_group(suite: list[p
         assert len({_group(item) for item in readers}) == 1, study
 
 
-def test_a_test_that_reads_no_study_is_grouped_with_its_file(suite: list[pytest.Item]) -> None:
-    plain = [item for item in suite if not set(SESSION_STUDIES) & set(item.fixturenames)]
-    assert plain
-    for item in plain:
-        assert _group(item) == item.nodeid.split("::", 1)[0]
+def test_every_test_of_a_file_is_in_one_group(suite: list[pytest.Item]) -> None:
+    by_file: dict[str, set[str]] = {}
+    for item in suite:
+        by_file.setdefault(item.nodeid.split("::", 1)[0], set()).add(_group(item))
+    assert all(len(groups) == 1 for groups in by_file.values()), {f: g for f, g in by_file.items() if len(g) > 1}
+    plain = [f for f, groups in by_file.items() if not next(iter(groups)).startswith("study-")]
+    assert plain and all(by_file[f] == {f} for f in plain)  # a file that reads no study is a group of its own
 
 
 def test_the_default_run_spreads_the_suite_over_the_cores(pytestconfig: pytest.Config) -> None:
