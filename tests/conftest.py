@@ -57,6 +57,11 @@ def pytest_unconfigure(config: pytest.Config) -> None:
 SESSION_STUDIES = ("reproduced", "tuned", "evaluated")  # the session fixtures that run a whole study
 
 
+def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
+    """``-n auto``: one worker per core this process may run on (its CPU affinity, as the executor counts them)."""
+    return available_cores()
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Under pytest-xdist (``--dist loadgroup``), the groups its workers are given whole.
 

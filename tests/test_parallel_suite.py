@@ -6,7 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from conftest import SESSION_STUDIES
+from amfc_pin.study.executor import available_cores
+
+from conftest import SESSION_STUDIES, pytest_xdist_auto_num_workers
 
 TESTS = Path(__file__).parent
 
@@ -50,6 +52,7 @@ def test_every_test_of_a_file_is_in_one_group(suite: list[pytest.Item]) -> None:
 
 
 def test_the_default_run_spreads_the_suite_over_the_cores(pytestconfig: pytest.Config) -> None:
+    assert pytest_xdist_auto_num_workers(pytestconfig) == available_cores()  # the cores it may run on, no more
     addopts = pytestconfig.getini("addopts")
     assert "-n" in addopts and addopts[addopts.index("-n") + 1] == "auto"
     assert "--dist" in addopts and addopts[addopts.index("--dist") + 1] == "loadgroup"
