@@ -388,25 +388,22 @@ class AmfcBase:
         if not (self.record and steps):
             return {}
         x, r = self.trajectory.recorded(steps)
-        delta = self._gain_log[:steps] - self.fixed_gain_rows()
-        return {
-            "x": x,
-            "r": r,
-            "delta_k_position": delta[:, 0],
-            "delta_k_velocity": delta[:, 1],
-            "delta_k_r": delta[:, 2],
-        }
+        return {"x": x, "r": r, **gain_logs(self.fixed_gain_rows(), self._gain_log[:steps])}
 
 
-def gain_logs(fixed: np.ndarray, states: np.ndarray) -> dict[str, np.ndarray]:
-    """The decoupled AMFC's ΔK logs (as :meth:`AmfcBase.logs`) from its compiled step's states.
+def gain_logs(fixed: np.ndarray, gains: np.ndarray) -> dict[str, np.ndarray]:
+    """The ΔK logs of :meth:`AmfcBase.logs` from each step's total gains ``gains`` (K, 3, n) and ``fixed`` (3, n).
 
-    ``fixed`` (3, n): :meth:`~AmfcBase.fixed_gain_rows`; ``states`` (K+1, 6, n): the initial state, then the
-    state after each sample, whose rows 3-5 hold the total gains that sample used. Returns ΔK_y,ii [N·m/rad],
-    ΔK_y,i(n+i) [N·m·s/rad] and ΔK_r,ii [N·m/rad], each (K, n).
+    Rows: -K_y,ii + ΔK_y,ii, -K_y,i(n+i) + ΔK_y,i(n+i), K_r,ii + ΔK_r,ii (:meth:`~AmfcBase.fixed_gain_rows` without
+    ΔK). Returns ΔK_y,ii [N·m/rad], ΔK_y,i(n+i) [N·m·s/rad] and ΔK_r,ii [N·m/rad], each (K, n).
     """
-    delta = states[1:, 3:] - fixed
+    delta = gains - fixed
     return {"delta_k_position": delta[:, 0], "delta_k_velocity": delta[:, 1], "delta_k_r": delta[:, 2]}
+
+
+def _compiled_gain_logs(fixed: np.ndarray, states: np.ndarray) -> dict[str, np.ndarray]:
+    """:func:`gain_logs` from the decoupled step's states (K+1, 6, n): rows 3-5 after a sample, the gains it used."""
+    return gain_logs(fixed, states[1:, 3:])
 
 
 class DecoupledAmfc(AmfcBase):
@@ -464,7 +461,7 @@ class DecoupledAmfc(AmfcBase):
 
         With conditional integration, :func:`~amfc_pin.control.kernels.amfc_conditional_law` on those rows and τ_max.
         """
-        logs = functools.partial(gain_logs, self.fixed_gain_rows())
+        logs = functools.partial(_compiled_gain_logs, self.fixed_gain_rows())
         if self._conditional is not None:
             return registry.CompiledStep(amfc_conditional_step, self._conditional, self.initial_kernel_state(),
                                          _NO_CHAIN, logs=logs)  # fmt: skip

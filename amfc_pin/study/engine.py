@@ -35,7 +35,7 @@ def compiled_step(spec: RunSpec) -> registry.CompiledStep | None:
     entry = registry.get(spec.controller)
     if entry.compiled is None:
         return None
-    key = entry, _step_name(spec)
+    key = entry, build_key(spec)
     if key not in _STEPS:
         if len(_STEPS) >= _STEP_CACHE:
             _STEPS.clear()
@@ -43,8 +43,8 @@ def compiled_step(spec: RunSpec) -> registry.CompiledStep | None:
     return _STEPS[key]
 
 
-def _step_name(spec: RunSpec) -> str:
-    """The fields a controller's compiled step (and its believed model) depends on, as one string."""
+def build_key(spec: RunSpec) -> str:
+    """The fields ``spec``'s controller, its compiled step and its believed model depend on, as one string."""
     return repr((spec.controller, spec.command, spec.ts, spec.belief, spec.omega, spec.zeta, spec.design,
                  spec.urdf, spec.start, spec.goal, spec.model_error, spec.seed if spec.model_error else None,
                  spec.payload if spec.belief == "true" else None, spec.robot,
@@ -81,10 +81,10 @@ def compiled_problem(spec: RunSpec) -> LoopProblem | None:
     # a robot from a file is checked by content at each run: the file may change while the process lives
     from_file = spec.urdf is not None or is_path(spec.robot)
     names = None if from_file else (repr(("plant", spec.robot, spec.payload, spec.payload_frame, spec.drive)),
-                                    repr(("believed", spec.controller, _step_name(spec))))  # fmt: skip
+                                    repr(("believed", spec.controller, build_key(spec))))  # fmt: skip
     return loop_problem(plant, step, trajectory, spec.duration, q0, spec.ts, spec.resolved_substeps(plant, drive),
                         limit, drive, spec.sensor(plant.nv), believed, spec.controller, _COMMANDS[key],
                         qd0, names)  # fmt: skip
 
 
-__all__ = ["ENGINES", "compiled_problem", "compiled_step"]
+__all__ = ["ENGINES", "build_key", "compiled_problem", "compiled_step"]

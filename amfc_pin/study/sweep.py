@@ -23,10 +23,10 @@ from ..errors import AmfcPinError
 from ..plant.arms import cached_robot
 from ..plant.simulator import MAX_SAMPLES
 from .batch import run_one
-from .engine import ENGINES, compiled_problem
+from .engine import ENGINES, build_key, compiled_problem
 from .feasibility import FAILURE_ERROR_DEG
 from .result import RunResult
-from .spec import DEFAULT_ROBOT, RunSpec, build_controller, told_torque_limit
+from .spec import DEFAULT_ROBOT, RunSpec, build_controller
 
 MODES = ("grid", "monte-carlo")
 DESIGN_SETS = ("default", "tuned")
@@ -576,13 +576,12 @@ def checked_run_ids(spec: SweepSpec) -> list[int]:
 
 def _check_runs(spec: SweepSpec) -> None:
     """Build the RunSpecs of :func:`checked_run_ids` (and each distinct controller once), naming the first bad one."""
-    built: set[tuple] = set()
+    built: set[str] = set()
     for run_id in checked_run_ids(spec):
         values = spec.axis_values(run_id)
         try:
             run = spec.run_spec(run_id)
-            key = (run.controller, run.robot, run.command, run.ts, run.omega, run.zeta, run.belief, repr(run.design),
-                   told_torque_limit(run))  # fmt: skip
+            key = build_key(run)
             if key not in built:
                 build_controller(run)
                 if spec.engine == "compiled" and compiled_problem(run) is None:
@@ -617,10 +616,14 @@ def result_rows(spec: SweepSpec, run_id: int, result: RunResult) -> list[tuple[o
     """The runs.csv rows of run ``run_id`` (one per joint), from its result's tracking rows."""
     values = spec.axis_values(run_id)
     head = (run_id, spec.run_seed(run_id), *(_shown(values[a]) for a in spec.axes))
-    robot = () if "robot" in spec.axes else (result.spec.robot,)  # an axis is written once, among the axes
-    return [(*head, row.joint, result.status, row.max_error_deg, row.rms_error_deg, row.max_abs_torque_nm,
-             row.saturated_fraction, result.diverged_time, result.diverged_joint, result.engine, result.plant_check,
-             row.design, *robot) for row in result.metrics()]  # fmt: skip
+    columns, out = spec.metric_columns(), []
+    for row in result.metrics():
+        metrics = dict(zip(METRIC_COLUMNS, (row.joint, result.status, row.max_error_deg, row.rms_error_deg,
+                                            row.max_abs_torque_nm, row.saturated_fraction, result.diverged_time,
+                                            result.diverged_joint, result.engine, result.plant_check, row.design,
+                                            row.robot), strict=True))  # fmt: skip
+        out.append((*head, *(metrics[c] for c in columns)))
+    return out
 
 
 ESTIMATE_RUNS = 16  # runs whose lengths estimate a batch's work (where it runs: study.executor.SMALL_WORK_SAMPLES)
