@@ -85,7 +85,8 @@ def test_a_hard_link_of_an_input_is_the_input(work: Path) -> None:
 
 
 def test_every_write_is_checked_against_the_declared_inputs(tmp_path: Path) -> None:
-    from amfc_pin.report.files import protected, write_csv
+    from amfc_pin.outputs import protected
+    from amfc_pin.report.files import write_csv
 
     (tmp_path / "in.urdf").write_text("kept\n")
     with protected([("--robot", str(tmp_path / "in.urdf"))]):
@@ -211,7 +212,7 @@ def test_a_trailing_slash_on_a_folder_option_passes_the_path_check(
 ) -> None:
     import importlib
 
-    from amfc_pin.report import files
+    from amfc_pin import outputs as files
 
     args, module, names = FOLDER_OPTIONS[command]
     checked: list[Path | None] = []

@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 import pytest
 
-from amfc_pin.report.files import temporary_name
+from amfc_pin.outputs import temporary_name
 
 from cli_helpers import CliRun, amfc_pin_executable, assert_kept, assert_stderr_lines, cli, run_cli, snapshot
 
@@ -143,7 +143,7 @@ def test_stale_temporaries_are_removed_only_when_amfc_pin_made_them_and_their_wr
 
 
 def test_the_temporary_pattern_is_one_and_whole() -> None:
-    from amfc_pin.report.files import is_temporary
+    from amfc_pin.outputs import is_temporary
 
     name = temporary_name("o.csv")
     assert is_temporary(name, "o.csv") == os.getpid()

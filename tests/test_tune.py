@@ -73,8 +73,11 @@ def test_a_split_that_is_not_one_is_refused_and_tune_never_draws_the_test_split(
         tune.cases(RunSpec("amfc"), "test")
 
 
-def test_tune_runs_no_test_scenario(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Spy on the batch runner: every run tune asks for is a training or validation scenario."""
+def test_tune_runs_no_test_scenario(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """Spy on the batch runner: every run tune asks for is a training or validation scenario.
+
+    The study writes its tuned.json itself, and ``--designs FILE`` reads back the designs it chose.
+    """
     seen = []
     real = tune.run_many
 
@@ -90,6 +93,11 @@ def test_tune_runs_no_test_scenario(monkeypatch: pytest.MonkeyPatch) -> None:
     ran = {(tuple(s.start), tuple(s.goal), s.payload) for s in seen}
     assert ran == keys("puma600", "train") | keys("puma600", "validation")
     assert not ran & keys("puma600", "test")
+    command = "amfc-pin tune --controller pd-gravity,computed-torque --budget 10"
+    written = study.write_tuned_json(tmp_path / "new" / "tuned.json", command)
+    assert written.read_bytes() == study.tuned_json(command)
+    assert evaluate.read_design_values(str(written)) == {name: c.values for name, c in study.chosen.items()}
+    assert [p.name for p in written.parent.iterdir()] == ["tuned.json"]  # no temporary left beside it
 
 
 def run(error_deg: float | None, saturated: float = 0.0, torque_nm: float = 50.0) -> RunResult:

@@ -18,7 +18,8 @@ from pathlib import Path
 
 from ..control import registry
 from ..errors import AmfcPinError, ExitCode
-from ..report.files import prepare_folder, write_csv
+from ..outputs import prepare_folder
+from ..report.files import write_csv
 from ..report.progress import Progress
 
 BENCHMARK_KINDS = (

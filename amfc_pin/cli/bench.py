@@ -6,7 +6,7 @@ import argparse
 
 from ..bench.runner import benchmarks_path, require_pytest
 from ..bench.runner import command as run_benchmarks
-from ..report.files import prepare_outputs
+from ..outputs import prepare_outputs
 
 
 def command(args: argparse.Namespace) -> int:

@@ -17,9 +17,10 @@ import numpy as np
 from .. import signals
 from ..control import registry
 from ..errors import AmfcPinError, ExitCode, SimulationDiverged
+from ..outputs import prepare_outputs, protected
 from ..paper import COMMANDS
 from ..plant.arms import PUMA_SCENARIO_PAYLOADS_KG, cached_robot
-from ..report.files import prepare_outputs, protected, write_csv
+from ..report.files import write_csv
 from ..report.progress import Progress
 from ..report.runs import saturation_summary, write_run_csv
 from ..study.batch import run_many
@@ -294,7 +295,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def _cmd_tune(args: argparse.Namespace) -> int:
     from ..plant.drive import DRIVES
     from ..report.figures import pareto_figure
-    from ..report.files import atomic_write, save_figure
+    from ..report.files import save_figure
     from ..study.tune import DEFAULT_BUDGET, DEFAULT_SEED, TUNE_COLUMNS, VALIDATION_COLUMNS, plan
 
     choice(args.drive, "drive (--drive)", DRIVES)
@@ -325,8 +326,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     write_csv(paths[0], TUNE_COLUMNS, result.tune_rows())
     fronts, clouds, failing = result.pareto()
     save_figure(pareto_figure(fronts, clouds, study.title(), failing), paths[1])
-    text = result.tuned_json(study.command(limit_flag))
-    atomic_write(paths[2], lambda handle: handle.write(text))
+    result.write_tuned_json(paths[2], study.command(limit_flag))
     write_csv(paths[3], VALIDATION_COLUMNS, result.validation_rows())
     print(result.report())
     print(f"wrote {paths[0]}, {paths[1].name}, {paths[2].name}, {paths[3].name}")

@@ -9,7 +9,8 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ExitCode
-from ..report.files import prepare_outputs, write_csv
+from ..outputs import prepare_outputs
+from ..report.files import write_csv
 from .options import _inputs
 
 

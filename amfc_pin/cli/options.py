@@ -1,6 +1,6 @@
 """The CLI's shared options: argument types, option groups, and the checked specs and executor they build.
 
-A command runs these checks before any output exists (before :func:`~amfc_pin.report.files.prepare_outputs`).
+A command runs these checks before any output exists (before :func:`~amfc_pin.outputs.prepare_outputs`).
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from ..errors import AmfcPinError, ExitCode
-from ..report.files import prepare_outputs
+from ..outputs import prepare_outputs
 from ..report.page import collect, files_read, write_page
 
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 
 from ..errors import ExitCode
+from ..outputs import prepare_outputs
 from ..paper import COMMANDS
 from ..plant.puma600 import WRIST_CENTRE_FRAME
 from ..report.figures import payload_figure
-from ..report.files import SERIES_FLOAT_FORMAT, prepare_outputs, write_csv
+from ..report.files import SERIES_FLOAT_FORMAT, write_csv
 from ..study.payload import CONTROLLER, carrying_link, format_estimates, payload_runs
 from ..validate import choice
 from .options import _inputs, _specs

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from ..control import registry
-from ..report.files import prepare_outputs
+from ..outputs import prepare_outputs
 from ..report.paper import OUTPUTS, write_reproduction
 from ..report.progress import Progress
 from ..study.paper_study import paper_study, reproduce

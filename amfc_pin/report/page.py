@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import AmfcPinError
-from .files import atomic_write, is_temporary
+from ..outputs import atomic_write, is_temporary
 
 TABLE_ROWS = 300  # a CSV of more rows is listed (its size and columns), not laid out on the page
 OPEN_ROWS = 30  # a table of at most this many rows is shown open; a longer one is folded

@@ -24,7 +24,7 @@ FIGURES = (
 
 
 def write_reproduction(reproduction: Reproduction, out: str | Path) -> dict[str, str]:
-    """Write :data:`OUTPUTS` into ``out`` (prepared: :func:`~amfc_pin.report.files.prepare_outputs`).
+    """Write :data:`OUTPUTS` into ``out`` (prepared: :func:`~amfc_pin.outputs.prepare_outputs`).
 
     Table IV is counted here, by execution, on the named robots (:func:`amfc_pin.opcount.count.count_table`).
 

@@ -19,19 +19,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import AmfcPinError
+from ..outputs import atomic_write, prepare_folder, prepare_outputs, remove_stale_temporaries, same_file
 from ..study.batch import run_many
 from ..study.executor import ClusterError, Executor
 from ..study.result import RunResult
 from ..study.sweep import SUMMARY_COLUMNS, SweepSpec, estimated_samples, records, result_rows, run_spec_of, summarize
-from .files import (
-    atomic_write,
-    csv_text,
-    prepare_folder,
-    prepare_outputs,
-    remove_stale_temporaries,
-    same_file,
-    save_figure,
-)
+from .files import csv_text, save_figure
 from .progress import Progress
 
 PARTS = "parts"

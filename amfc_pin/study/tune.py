@@ -15,6 +15,7 @@ import json
 import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,6 +25,7 @@ from .. import signals
 from ..control import registry
 from ..control.kernels import ANTI_WINDUP
 from ..errors import AmfcPinError
+from ..outputs import atomic_write
 from ..validate import choice
 from .batch import run_many
 from .evaluate import DELAYS, SPLIT_SEEDS, Motion, check_split, held_out_payloads, motions
@@ -652,8 +654,19 @@ class TuneStudy:
         """The controllers every tried design of which diverged on some training run."""
         return [name for name, trials in self.trials.items() if all(t.score.diverged_runs for t in trials)]
 
+    def write_tuned_json(self, path: str | Path, command: str) -> Path:
+        """Write :meth:`tuned_json` to ``path`` atomically (checked first: :func:`amfc_pin.outputs.prepare_outputs`).
+
+        ``command`` is the ``amfc-pin tune`` line that made it, recorded in the file. Returns the path.
+        """
+        text = self.tuned_json(command)
+        return atomic_write(path, lambda handle: handle.write(text))
+
     def tuned_json(self, command: str) -> bytes:
-        """``tuned.json``: the shipped designs (each controller's chosen candidate), the choice and its numbers."""
+        """``tuned.json``: the shipped designs (each controller's chosen candidate), the choice and its numbers.
+
+        :func:`amfc_pin.study.evaluate.tuned_designs` reads it (``designs = "tuned"``, ``--designs FILE``).
+        """
         chosen, tuned = self.chosen, self.best()
         by = {(c.controller, c.candidate): c for c in self.candidates}
         payload = {
