@@ -359,7 +359,8 @@ def test_timed_step_computes_the_controllers_torque(arm, controller: str) -> Non
         ctrl.trajectory.advance()
         expected = ctrl.trajectory.x
         # And the per-joint kernel against the matrix form of eq. (4); 1e-12 is rounding at |x| ≈ 3.
-        matrix_form = ctrl.trajectory.model.advance(inputs.x, inputs.r, inputs.r_next)
+        model = ctrl.trajectory.model
+        matrix_form = model.a_d @ inputs.x + model.b_d0 @ inputs.r + model.b_d1 @ inputs.r_next
         np.testing.assert_allclose(case.step(), matrix_form, rtol=0, atol=1e-12)
     else:
         expected = ctrl.step(0.0, inputs.q, inputs.qd)

@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from amfc_pin.errors import AmfcPinError
-from amfc_pin.plant.drive import RATED_TORQUE_NM, drive, ideal, puma560
+from amfc_pin.plant.drive import RATED_TORQUE_NM, Drive, drive, ideal, puma560
 from amfc_pin.plant.kernels import friction
 from amfc_pin.plant.puma600 import load_puma600
 from amfc_pin.plant.simulator import simulate
@@ -28,6 +28,14 @@ def test_referred_parameters_are_drive_md_s() -> None:
     assert not ideal(3).has_friction and d.has_friction
 
 
+def numpy_friction(d: Drive, qd: np.ndarray) -> np.ndarray:
+    """DRIVE.md's law written anew with numpy: -(B q̇ + Tc⁺ max(σ, 0) + |Tc⁻| min(σ, 0)), σ = tanh(q̇ / v_s) [N·m]."""
+    sigma = np.tanh(qd / d.velocity_scale)
+    positive, negative = np.asarray(d.coulomb_positive), np.asarray(d.coulomb_negative)
+    coulomb = positive * np.maximum(sigma, 0.0) + negative * np.minimum(sigma, 0.0)
+    return -(np.asarray(d.viscous) * qd + coulomb)
+
+
 def test_friction_law_limits_and_kernel() -> None:
     d = puma560()
     fast = np.array([2.0, -2.0, 2.0])  # [rad/s] ≫ v_s: Coulomb at its full, direction-dependent value
@@ -35,12 +43,17 @@ def test_friction_law_limits_and_kernel() -> None:
     np.testing.assert_allclose(d.friction_torque(fast), expected, rtol=1e-4)
     assert np.all(d.friction_torque(np.zeros(3)) == 0.0)
     rng = np.random.default_rng(3)
+    # 1e-14: the kernel multiplies by 1/v_s where numpy divides by v_s, and their tanh may differ in the last bit
     for _ in range(20):
         v = rng.normal(0.0, 0.05, 3)  # around v_s, where the regularization acts
         total = np.empty(3)
         power = friction.py_func(v, d.friction_parameters(), np.zeros(3), total)
-        np.testing.assert_allclose(total, d.friction_torque(v), rtol=1e-14, atol=1e-14)
+        np.testing.assert_allclose(total, numpy_friction(d, v), rtol=1e-14, atol=1e-14)
         assert power == pytest.approx(float(total @ v), rel=1e-12) and power <= 0.0
+    many = rng.normal(0.0, 0.5, (4, 5, 3))  # any leading shape: the compiled kernel row by row
+    np.testing.assert_allclose(d.friction_torque(many), numpy_friction(d, many), rtol=1e-14, atol=1e-14)
+    with pytest.raises(AmfcPinError, match="is for 3 joints; got velocities of shape \\(2,\\)"):
+        d.friction_torque(np.zeros(2))
 
 
 def energy_residual(limit: tuple[float, ...] | None, command: str, velocity_scale: float = 0.02) -> tuple:

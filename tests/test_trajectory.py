@@ -98,7 +98,7 @@ def test_the_reference_model_driven_by_the_command_reproduces_the_trajectory(ome
     r = model.command_for(traj.x, traj.xd, traj.xdd)
     state, worst = np.concatenate([traj.x[0], traj.xd[0]]), 0.0
     for k in range(traj.samples - 1):
-        state = model.advance(state, r[k], r[k + 1])
+        state = model.a_d @ state + model.b_d0 @ r[k] + model.b_d1 @ r[k + 1]  # eq. (4), matrix form
         worst = max(worst, float(np.max(np.abs(state[:3] - traj.x[k + 1]))))
     # The model is exact for an r linear between samples; the true r(t) departs from that by ≤ Ts²/8 max|r̈|,
     # and a critically damped model's impulse response is ≥ 0 with unit integral, so the output departs by no

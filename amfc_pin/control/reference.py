@@ -56,10 +56,6 @@ class ReferenceModel:
         self.b_d0 = gamma1 - gamma2
         self.b_d1 = gamma2
 
-    def advance(self, x: np.ndarray, r_now: np.ndarray, r_next: np.ndarray) -> np.ndarray:
-        """State one sampling period later [rad, rad/s] for r going linearly from r_now to r_next [rad]."""
-        return self.a_d @ x + self.b_d0 @ r_now + self.b_d1 @ r_next
-
     def command_for(self, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray) -> np.ndarray:
         """The command r [rad] under which eq. (3) holds for the motion x, ẋ, ẍ: r = x + (ẍ + 2ζω ẋ)/ω².
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..jit import njit
-from .chain import P_ARM, P_G, P_H, P_IO, P_M, P_P, W_R, ChainArrays, _axis_frame, _rotations
+from .chain import P_ARM, P_G, P_H, P_IO, P_M, P_P, W_R, ChainArrays, _rotations, axis_frame
 
 # columns of the (n, A_WIDTH) work array: R = R_J Rz(q) (row-major, as the chain kernels'), ω, v, ω_r, v_r,
 # α, a (the polarized reference acceleration, gravity included), w_ω, w_l (s carried like a velocity), f, n,
@@ -36,7 +36,7 @@ def parameter_turns(arrays: ChainArrays) -> np.ndarray:
     n = arrays.n
     out = np.zeros((n, T_WIDTH))
     for k in range(n):
-        q_k = _axis_frame(arrays.axis[k])
+        q_k = axis_frame(arrays.axis[k])
         out[k, T_H : T_H + 9] = q_k.T.ravel()
         t_i = np.zeros((6, 6))
         for j, (a, b) in enumerate(_SYM):

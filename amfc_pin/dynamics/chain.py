@@ -128,7 +128,7 @@ W_R, W_W, W_V, W_DW, W_A, W_F, W_N, W_CH, W_CM, W_CI, W_WIDTH = 0, 9, 12, 15, 18
 V_ZERO, V_TAU, V_BIAS, V_ROWS = 0, 1, 2, 3
 
 
-def _axis_frame(axis: np.ndarray) -> np.ndarray:
+def axis_frame(axis: np.ndarray) -> np.ndarray:
     """A rotation Q with Q e_z = ``axis``: exact (a signed permutation) for ± a coordinate axis."""
     a = np.asarray(axis, dtype=np.float64)
     big = int(np.argmax(np.abs(a)))
@@ -149,7 +149,7 @@ def pack(arrays: ChainArrays) -> np.ndarray:
     """The kernels' (n, P_WIDTH) constants of ``arrays``, in frames turned so each joint axis is z."""
     n = arrays.n
     out = np.zeros((n, P_WIDTH))
-    frames = [np.eye(3)] + [_axis_frame(arrays.axis[k]) for k in range(n)]
+    frames = [np.eye(3)] + [axis_frame(arrays.axis[k]) for k in range(n)]
     for k in range(n):
         q_parent, q_self = frames[k], frames[k + 1]
         m = float(arrays.mass[k])

@@ -13,7 +13,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 import pinocchio
 
-from ..dynamics.chain import ChainArrays, extract
+from ..dynamics.chain import ChainArrays, axis_frame, extract
 from .counting import cos, sin
 from .spatial import ZERO, Mat, Scalar, Vec
 from .spatial import add as _add
@@ -103,11 +103,6 @@ def _vec(vector: np.ndarray) -> Vec:
     return tuple(float(v) for v in vector)
 
 
-def _axis_frame(axis: np.ndarray) -> np.ndarray:
-    """A rotation Q with Q e_z = ``axis`` (identity for z)."""
-    return pinocchio.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), axis).matrix()
-
-
 def chain_from_model(model: pinocchio.Model) -> Chain:
     """The chain constants of a Pinocchio model (done once, offline; no per-step work).
 
@@ -130,7 +125,7 @@ def chain_from_arrays(arrays: ChainArrays) -> Chain:
         Float constants; :meth:`Chain.map` turns them into counting scalars.
     """
     n = arrays.n
-    frames = [np.eye(3)] + [_axis_frame(arrays.axis[k] / np.linalg.norm(arrays.axis[k])) for k in range(n)]
+    frames = [np.eye(3)] + [axis_frame(arrays.axis[k]) for k in range(n)]
     masses = [arrays.mass[k] for k in range(n)]
     links = []
     for k in range(1, n + 1):

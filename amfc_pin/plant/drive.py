@@ -62,12 +62,23 @@ class Drive:
         return np.array([self.viscous, self.coulomb_positive, self.coulomb_negative, [1.0 / self.velocity_scale] * n])
 
     def friction_torque(self, qd: np.ndarray) -> np.ndarray:
-        """τ_f(q̇) [N·m] for joint velocities ``qd`` [rad/s] (numpy; the simulator uses its kernel)."""
-        qd = np.asarray(qd, dtype=float)
-        sigma = np.tanh(qd / self.velocity_scale)
-        coulomb = np.asarray(self.coulomb_positive) * np.maximum(sigma, 0.0)
-        coulomb += np.asarray(self.coulomb_negative) * np.minimum(sigma, 0.0)
-        return -(np.asarray(self.viscous) * qd + coulomb)
+        """τ_f(q̇) [N·m] for joint velocities ``qd`` [rad/s], shape (n,) or (..., n): the simulators' own kernel.
+
+        Raises:
+            AmfcPinError: if the last dimension of ``qd`` is not this drive's n joints.
+        """
+        from .kernels import friction_call  # numba's, loaded at first use
+
+        n = len(self.viscous)
+        velocities = np.asarray(qd, dtype=float)
+        if velocities.ndim == 0 or velocities.shape[-1] != n:
+            raise AmfcPinError(f"drive {self.name!r} is for {n} joints; got velocities of shape {velocities.shape}")
+        rows = np.ascontiguousarray(velocities.reshape(-1, n))
+        out = np.empty_like(rows)
+        parameters, zero = self.friction_parameters(), np.zeros(n)
+        for v, tau_f in zip(rows, out, strict=True):
+            friction_call(v, parameters, zero, tau_f)
+        return out.reshape(velocities.shape)
 
     def apply(self, model: pinocchio.Model) -> pinocchio.Model:
         """``model`` with this drive's armature (in place; returns it).
