@@ -40,8 +40,8 @@ KERNEL = numba.types.FunctionType(numba.types.void(*STEP_TYPES))
 def pack_drive(drive: Drive | None, n: int, torque_limit: np.ndarray | None) -> np.ndarray:
     """The loop's (5, n) drive array: the friction rows of :func:`~amfc_pin.plant.kernels.friction`, then τ_max.
 
-    Without a drive (or a frictionless one) the friction rows are zero, which adds exactly -0 to the
-    torque; without a limit τ_max is inf.
+    Without a drive (or a frictionless one) the friction rows are zero and the loop skips friction; without a
+    limit τ_max is inf.
     """
     out = np.zeros((5, n))
     out[3] = 1.0
@@ -52,14 +52,19 @@ def pack_drive(drive: Drive | None, n: int, torque_limit: np.ndarray | None) -> 
 
 
 @njit
-def _fd(p: np.ndarray, d: np.ndarray, w: np.ndarray, mm: np.ndarray, v: np.ndarray, q: np.ndarray, qd: np.ndarray,
-        u: np.ndarray, qdd: np.ndarray) -> None:  # fmt: skip
-    """Q̈ = M(q)⁻¹ (u + τ_f(q̇) - b(q, q̇)) [rad/s²], u already saturated.
+def _fd(p: np.ndarray, d: np.ndarray, rubs: bool, w: np.ndarray, mm: np.ndarray, v: np.ndarray, q: np.ndarray,
+        qd: np.ndarray, u: np.ndarray, qdd: np.ndarray) -> None:  # fmt: skip
+    """Q̈ = M(q)⁻¹ (u + τ_f(q̇) - b(q, q̇)) [rad/s²], u already saturated; τ_f only if ``rubs`` (a drive with friction).
 
+    Without friction τ_f would be -0 exactly, so skipping it (3 tanh per joint-stage) changes no bit.
     Called, not inlined, at the four RK4 stages: one copy of RNEA + CRBA + Cholesky in the loop's machine
     code compiles in a fifth of the time (7 against 37 s of CPU) and runs as fast (within 2 %, measured).
     """
-    friction(qd, d, u, v[V_TAU])
+    if rubs:
+        friction(qd, d, u, v[V_TAU])
+    else:
+        for i in range(u.shape[0]):
+            v[V_TAU, i] = u[i]
     _forward_dynamics(p, w, mm, v, q, qd, qdd)
 
 
@@ -96,6 +101,11 @@ def _closed_loop(
     ring = np.empty((delay + 1, 2, n))
     qs, vel, acc = np.empty((4, n)), np.empty((4, n)), np.empty((4, n))
     limit = drive[4]
+    rubs = False  # any friction: rows B, Tc⁺, |Tc⁻| not all zero
+    for i in range(3):
+        for j in range(n):
+            if drive[i, j] != 0.0:
+                rubs = True
     metrics[:, :] = 0.0
     saturated = 0
     h = ts / substeps
@@ -136,13 +146,13 @@ def _closed_loop(
         x, x_next = x_next, x
         for _ in range(substeps):
             # the simulator's stages: (q, q̇), then the half, half and full steps of the stage before
-            _fd(plant, drive, w, mm, v, q, qd, applied, acc[0])
+            _fd(plant, drive, rubs, w, mm, v, q, qd, applied, acc[0])
             rk4_stage(q, qd, qd, acc[0], 0.5 * h, qs[1], vel[1])
-            _fd(plant, drive, w, mm, v, qs[1], vel[1], applied, acc[1])
+            _fd(plant, drive, rubs, w, mm, v, qs[1], vel[1], applied, acc[1])
             rk4_stage(q, qd, vel[1], acc[1], 0.5 * h, qs[2], vel[2])
-            _fd(plant, drive, w, mm, v, qs[2], vel[2], applied, acc[2])
+            _fd(plant, drive, rubs, w, mm, v, qs[2], vel[2], applied, acc[2])
             rk4_stage(q, qd, vel[2], acc[2], h, qs[3], vel[3])
-            _fd(plant, drive, w, mm, v, qs[3], vel[3], applied, acc[3])
+            _fd(plant, drive, rubs, w, mm, v, qs[3], vel[3], applied, acc[3])
             bad = rk4_finish(q, qd, vel[1], vel[2], vel[3], acc[0], acc[1], acc[2], acc[3], h, q_bound)
             if bad >= 0:
                 return STATUS_DIVERGED, k + 1, bad, saturated
