@@ -17,6 +17,7 @@ LAYERS = {
     "paper": 0,
     "jit": 0,
     "signals": 0,
+    "outputs": 0,
     "dynamics": 1,
     "control": 2,
     "plant": 3,
