@@ -29,7 +29,7 @@ def test_referred_parameters_are_drive_md_s() -> None:
 
 
 def numpy_friction(d: Drive, qd: np.ndarray) -> np.ndarray:
-    """DRIVE.md's law written anew with numpy: -(B q̇ + Tc⁺ max(σ, 0) + |Tc⁻| min(σ, 0)), σ = tanh(q̇ / v_s) [N·m]."""
+    """DRIVE.md's law in numpy: -(B q̇ + Tc⁺ max(σ, 0) + |Tc⁻| min(σ, 0)), σ = tanh(q̇ / v_s) [N·m]."""
     sigma = np.tanh(qd / d.velocity_scale)
     positive, negative = np.asarray(d.coulomb_positive), np.asarray(d.coulomb_negative)
     coulomb = positive * np.maximum(sigma, 0.0) + negative * np.minimum(sigma, 0.0)

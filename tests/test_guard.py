@@ -212,13 +212,13 @@ def test_a_trailing_slash_on_a_folder_option_passes_the_path_check(
 ) -> None:
     import importlib
 
-    from amfc_pin import outputs as files
+    from amfc_pin.outputs import prepare_outputs
 
     args, module, names = FOLDER_OPTIONS[command]
     checked: list[Path | None] = []
 
     def check_only(outputs: list, inputs: list = (), create: bool = True) -> list:  # type: ignore[assignment]
-        checked.extend(files.prepare_outputs(outputs, inputs, create=False))  # every check, nothing made
+        checked.extend(prepare_outputs(outputs, inputs, create=False))  # every check, nothing made
         raise AmfcPinError("stopped after the path check")
 
     monkeypatch.setattr(importlib.import_module(module), "prepare_outputs", check_only)

@@ -56,7 +56,8 @@ def _fd(p: np.ndarray, d: np.ndarray, rubs: bool, w: np.ndarray, mm: np.ndarray,
         qd: np.ndarray, u: np.ndarray, qdd: np.ndarray) -> None:  # fmt: skip
     """Q̈ = M(q)⁻¹ (u + τ_f(q̇) - b(q, q̇)) [rad/s²], u already saturated; τ_f only if ``rubs`` (a drive with friction).
 
-    Without friction τ_f would be -0 exactly, so skipping it (3 tanh per joint-stage) changes no bit.
+    Without friction τ_f is ±0 for a finite q̇, so skipping it (a tanh per joint and stage) leaves u + τ_f = u, up
+    to the sign of a zero u (the Pinocchio path skips it too).
     Called, not inlined, at the four RK4 stages: one copy of RNEA + CRBA + Cholesky in the loop's machine
     code compiles in a fifth of the time (7 against 37 s of CPU) and runs as fast (within 2 %, measured).
     """

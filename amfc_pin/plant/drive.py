@@ -75,7 +75,7 @@ class Drive:
             raise AmfcPinError(f"drive {self.name!r} is for {n} joints; got velocities of shape {velocities.shape}")
         rows = np.ascontiguousarray(velocities.reshape(-1, n))
         out = np.empty_like(rows)
-        parameters, zero = self.friction_parameters(), np.zeros(n)
+        parameters, zero = self.friction_parameters(), np.full(n, -0.0)  # -0.0 + τ_f is τ_f, its sign included
         for v, tau_f in zip(rows, out, strict=True):
             friction_call(v, parameters, zero, tau_f)
         return out.reshape(velocities.shape)
