@@ -182,6 +182,11 @@ SHORT_REPRODUCE = ("reproduce", "--quiet", "--duration", "1", "--workers", "2") 
 # the last write (fig2.png replaced, fig3.png to come).
 MOMENTS = ("start-up", "runs", "writes", "last write")
 RUNS_AFTER_WORKERS = 0.5  # [s]
+# The last write's window (fig3.png drawn and written, the exit) is a few tenths of a second, and this process's
+# poll thread can be kept from running for as long: the module's in-process tests hold the GIL in C code
+# (matplotlib's drawing, numba's loop) while the machine runs several studies. A run that ends unseen was never
+# signalled, so it proves nothing either way: it runs again, over the same files, up to this many times in all.
+MOMENT_ATTEMPTS = 3
 
 
 @dataclass(frozen=True)
@@ -227,18 +232,26 @@ def _wait_for(moment: str, proc: subprocess.Popen, out: Path, inodes: dict[str, 
 
 def interrupt_campaign(sig: signal.Signals, folder: Path, earlier: Path) -> tuple[Path, list[InterruptTrial]]:
     """Over a copy of ``earlier`` in ``folder/out``, one run per moment, each sent ``sig`` at its moment."""
-    out = folder / "out"
+    out, before = folder / "out", folder / "before"
     shutil.copytree(earlier, out)
     trials = []
     for moment in MOMENTS:
-        inodes = {name: (out / name).stat().st_ino for name in ("tracking.csv", "fig2.png")}
-        proc = subprocess.Popen([*amfc_pin_executable(), *SHORT_REPRODUCE, "--out", "out"], cwd=folder,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                start_new_session=True)  # fmt: skip
-        reached = _wait_for(moment, proc, out, inodes)
-        if reached:
-            proc.send_signal(sig)
-        _, stderr = proc.communicate(timeout=120)
+        shutil.rmtree(before, ignore_errors=True)
+        shutil.copytree(out, before)
+        for attempt in range(MOMENT_ATTEMPTS):
+            if attempt:  # the run ended before it was seen at its moment: again, over the same files
+                shutil.rmtree(out)
+                shutil.copytree(before, out)
+            inodes = {name: (out / name).stat().st_ino for name in ("tracking.csv", "fig2.png")}
+            proc = subprocess.Popen([*amfc_pin_executable(), *SHORT_REPRODUCE, "--out", "out"], cwd=folder,
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                    start_new_session=True)  # fmt: skip
+            reached = _wait_for(moment, proc, out, inodes)
+            if reached:
+                proc.send_signal(sig)
+            _, stderr = proc.communicate(timeout=120)
+            if reached:
+                break
         reports = {name: (out / name).read_bytes() for name in REPORTS}
         temporaries = tuple(sorted(path.name for path in out.glob(".*.tmp")))
         trials.append(InterruptTrial(moment, reached, proc.returncode, stderr, reports, temporaries))
