@@ -494,6 +494,31 @@ def test_speed_table_marks_each_target_from_one_bench_run(monkeypatch, tmp_path,
     assert end_to_end == "1.00 s, the floor 0.90 s: +0.10 s"
 
 
+def test_the_runs_table_gives_each_targets_range_and_how_many_runs_met_it(monkeypatch, tmp_path, capsys) -> None:
+    tables = readme_tables()
+    runs = {  # where each run's bench.csv goes: the reported one, then two others of its hour
+        tmp_path / "results" / "bench.csv": (95.0, 1.0, 0.9),
+        tmp_path / "results" / "bench-runs" / "bench-1.csv": (60.0, 0.95, 0.9),
+        tmp_path / "results" / "bench-runs" / "bench-2.csv": (70.0, 1.3, 0.9),
+    }
+    for path, (tune_s, simulate_s, floor_s) in runs.items():
+        monkeypatch.setattr(bench, "run_pytest", fake_run({"benchmarks": [
+            command_entry("tune", tune_s, "amfc-pin tune …", workers=2),
+            command_entry("simulate", simulate_s, "amfc-pin simulate --duration 4 --quiet"),
+            command_entry("import-floor", floor_s, "python -c …"),
+        ]}))  # fmt: skip
+        assert bench.command(path, quiet=True) == 0
+    monkeypatch.setattr(tables, "DOCS", tmp_path)
+    capsys.readouterr()
+    lines = tables.speed_runs().splitlines()
+    assert lines[:2] == ["| target | over 3 runs | met in |", "|---|---|---|"]
+    rows = [[cell.strip() for cell in line.strip("|").split("|")] for line in lines[2:]]
+    assert [row[0] for row in rows] == list(tables.SPEED_TARGETS)
+    assert rows[0][1:] == ["60.0 s to 95.0 s", "2 of 3"]  # 95 s is over the 90 s
+    assert rows[1][1:] == ["—", "not measured"]
+    assert rows[-1][1:] == ["+0.05 s to +0.40 s", "2 of 3"]  # 0.40 s over the floor is more than 0.15 s
+
+
 def test_speed_table_says_what_a_run_did_not_measure(monkeypatch, tmp_path, capsys) -> None:
     rows = speed_table(monkeypatch, tmp_path, [
         entry("simulator", "puma600", "amfc", 1 / 100, simulated_s=1.0),

@@ -205,10 +205,16 @@ SPEED_TARGETS = (
 )  # one row each in the speed table, in this order
 
 
-def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None] | None]:
+SPEED_VALUES = ("{:.1f} s", "{:.1f} s", "{:.0f}×", "{:.2f}×", "{:.2f}×", "{:.0f}×", "{:+.2f} s")  # each target's
+# headline number, as :func:`speed_runs` shows its range: wall time, per core, 2 against 1 worker, default against
+# in-process, the AMFC's real-time factor, the time over the import floor
+
+
+def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None, float] | None]:
     """What one bench run says of each of :data:`SPEED_TARGETS`, or None without its rows.
 
-    Each is (measured, met), met None when the run's rounds disagree too much to judge.
+    Each is (measured, met, value): met None when the run's rounds disagree too much to judge; value the
+    target's headline number (:data:`SPEED_VALUES`).
     """
     sim = {r["controller"]: float(r["real_time_factor"]) for r in rows
            if r["benchmark"] == "simulator" and r["robot"] == "puma600"}  # fmt: skip
@@ -219,7 +225,7 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None] 
     out: list[tuple[str, bool | None] | None] = []
     for name, limit in (("tune", 90.0), ("evaluate", 30.0)):
         wall = float(command[name]["wall_s"]) if name in command else None
-        out.append(None if wall is None else (f"{wall:.1f} s", wall <= limit))
+        out.append(None if wall is None else (f"{wall:.1f} s", wall <= limit, wall))
     one, two = case.get(("robustness", "1")), case.get(("robustness", "2"))
     if two is None:
         out.append(None)
@@ -229,6 +235,7 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None] 
             (
                 f"{per_core:.0f}× per core (the robustness sweep, {two['runs']} runs, after an untimed round)",
                 per_core >= 700,
+                per_core,
             )
         )
     if one is None or two is None:
@@ -238,9 +245,11 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None] 
         text = f"{float(two['runs_per_s']):.0f} runs/s on 2, {float(one['runs_per_s']):.0f} on 1: {ratio:.2f}×"
         spread = max(float(r["iqr_us"]) / float(r["median_us"]) for r in (one, two))
         if spread > 0.25:  # the rounds disagree (e.g. one paid the per-process caches): no verdict from them
-            out.append((f"{text}, but one setting's rounds differ by {100 * spread:.0f} % of their median", None))
+            out.append(
+                (f"{text}, but one setting's rounds differ by {100 * spread:.0f} % of their median", None, ratio)
+            )
         else:
-            out.append((f"{text} ({two['runs']} runs)", ratio >= 1.7 and int(two["runs"]) >= 1000))
+            out.append((f"{text} ({two['runs']} runs)", ratio >= 1.7 and int(two["runs"]) >= 1000, ratio))
     here, default = by_case.get("mixed-90 in-process"), by_case.get("mixed-90 default")
     if here is None or default is None:
         out.append(None)
@@ -253,18 +262,20 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None] 
         same_code = int(default["workers"]) == 1
         noise = max(float(default["iqr_us"]), float(here["iqr_us"])) * 1e-6 if same_code else 0.0  # [s]
         within = f" (the same code; the gap within the rounds' IQR, {noise * 1e3:.1f} ms)" if b < a <= b + noise else ""
-        out.append((f"{a:.3f} s on the default ({where}), {b:.3f} s in-process: {a / b:.2f}×{within}", a <= b + noise))
+        out.append(
+            (f"{a:.3f} s on the default ({where}), {b:.3f} s in-process: {a / b:.2f}×{within}", a <= b + noise, a / b)
+        )
     if "amfc" not in sim:
         out.append(None)
     else:
         spread = f"{min(sim.values()):.0f}-{max(sim.values()):.0f}×"
-        out.append((f"{sim['amfc']:.0f}× (AMFC; {spread} over the controllers)", sim["amfc"] >= 150))
+        out.append((f"{sim['amfc']:.0f}× (AMFC; {spread} over the controllers)", sim["amfc"] >= 150, sim["amfc"]))
     run, floor = command.get("simulate"), command.get("import-floor")
     if run is None or floor is None:
         out.append(None)
     else:
         a, b = float(run["wall_s"]), float(floor["wall_s"])
-        out.append((f"{a:.2f} s, the floor {b:.2f} s: +{a - b:.2f} s", a - b <= 0.15))
+        out.append((f"{a:.2f} s, the floor {b:.2f} s: +{a - b:.2f} s", a - b <= 0.15, a - b))
     return out
 
 
@@ -279,9 +290,35 @@ def speed() -> str:
         if measure is None:
             lines.append(f"| {target} | — | not measured |")
         else:
-            measured, ok = measure
+            measured, ok, _ = measure
             verdict = "not judged" if ok is None else "met" if ok else "**not met**"
             lines.append(f"| {target} | {measured} | {verdict} |")
+    return "\n".join(lines)
+
+
+def speed_runs() -> str:
+    """Each speed target's headline number over the reported run and the others of its hour (docs/results/bench-runs/).
+
+    A run that does not measure a target, or whose rounds disagree too much to judge it, is left out of that row.
+    """
+    runs = [
+        read(path)
+        for path in [DOCS / "results" / "bench.csv", *sorted((DOCS / "results" / "bench-runs").glob("*.csv"))]
+    ]
+    measures = [_speed_measures(rows) for rows in runs]
+    lines = [f"| target | over {len(runs)} runs | met in |", "|---|---|---|"]
+    for i, (target, shown) in enumerate(zip(SPEED_TARGETS, SPEED_VALUES, strict=True)):
+        judged = [m[i] for m in measures if m[i] is not None and m[i][1] is not None]
+        if not judged:
+            lines.append(f"| {target} | — | not measured |")
+            continue
+        low, high = min(m[2] for m in judged), max(m[2] for m in judged)
+        span = (
+            shown.format(low)
+            if shown.format(low) == shown.format(high)
+            else f"{shown.format(low)} to {shown.format(high)}"
+        )
+        lines.append(f"| {target} | {span} | {sum(bool(m[1]) for m in judged)} of {len(judged)} |")
     return "\n".join(lines)
 
 
@@ -336,6 +373,7 @@ TABLES = {
     "ranking-feasible": lambda: ranking(("feasible",)),
     "goal": goal,
     "speed": speed,
+    "speed-runs": speed_runs,
 }
 
 
