@@ -7,6 +7,7 @@ Times :func:`amfc_pin.simulate` on the plant and controller :func:`amfc_pin.stud
 from __future__ import annotations
 
 import numpy as np
+import pinocchio
 import pytest
 
 from amfc_pin.control import registry
@@ -46,6 +47,69 @@ def test_simulator(benchmark, controller: str) -> None:
     np.testing.assert_array_equal(result.q, reference.q)
     np.testing.assert_array_equal(result.u, reference.u)
     assert result.t[-1] == pytest.approx(SIMULATED_S, abs=TS)
+    if not benchmark.disabled:
+        benchmark.extra_info["real_time_factor"] = SIMULATED_S / benchmark.stats.stats.median
+
+
+# The Pinocchio path's own floor on the same run, beside the controllers: "held torque" is ``simulate`` with a
+# controller that returns one fixed torque (the gravity torque at the start, so the arm stays near it) and
+# does nothing else, the loop's cost without a control law; "aba only" is the four ``pinocchio.aba`` calls of
+# each sampling period's RK4 step alone, at the run's start state, what the path cannot do without.
+FLOOR_CASES = ("held torque", "aba only")
+
+
+class HeldTorque:
+    """A controller that returns the same torque [N·m] at every step: the Pinocchio path's floor."""
+
+    name = "held-torque"
+
+    def __init__(self, tau: np.ndarray) -> None:
+        self.tau = tau
+
+    def reset(self, q0: np.ndarray, qd0: np.ndarray) -> None:
+        pass
+
+    def step(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        return self.tau
+
+    def logs(self) -> dict[str, np.ndarray]:
+        return {}
+
+
+@pytest.mark.parametrize("case", FLOOR_CASES)
+def test_simulator_floor(benchmark, case: str) -> None:
+    spec = RunSpec("amfc", "step", PAYLOAD_KG, ts=TS, duration=SIMULATED_S)
+    plant, drive = spec.plant()
+    q0 = spec.motion().start
+    substeps = spec.resolved_substeps(plant, drive)
+    data = plant.createData()
+    gravity = pinocchio.computeGeneralizedGravity(plant, data, q0).copy()
+    benchmark.group = "simulator-floor-puma600"
+    benchmark.extra_info.update(benchmark="simulator-floor", robot="puma600", n=plant.nv, controller="none",
+                                case=case, simulated_s=SIMULATED_S, ts_s=TS, payload_kg=PAYLOAD_KG)  # fmt: skip
+    periods = round(SIMULATED_S / TS)
+    if case == "held torque":
+        options = {"ts": spec.ts, "substeps": substeps, "drive": drive}
+        result = benchmark.pedantic(simulate, args=(plant, HeldTorque(gravity), SIMULATED_S, q0), kwargs=options,
+                                    rounds=ROUNDS, warmup_rounds=WARMUP_ROUNDS)  # fmt: skip
+        assert len(result.t) == periods + 1
+        np.testing.assert_array_equal(result.u, np.broadcast_to(gravity, result.u.shape))
+        # held at the gravity torque the arm stays near its start (the drive adds no friction here)
+        assert np.max(np.abs(result.q - q0)) < 0.1  # [rad]
+    else:
+        qd0 = np.zeros(plant.nv)
+        aba = pinocchio.aba
+
+        def calls() -> np.ndarray:
+            for _ in range(periods * substeps):
+                a = aba(plant, data, q0, qd0, gravity)
+                a = aba(plant, data, q0, qd0, gravity)
+                a = aba(plant, data, q0, qd0, gravity)
+                a = aba(plant, data, q0, qd0, gravity)
+            return a
+
+        a = benchmark.pedantic(calls, rounds=ROUNDS, warmup_rounds=WARMUP_ROUNDS)
+        np.testing.assert_allclose(a, 0.0, atol=1e-9)  # gravity held at rest: no acceleration [rad/s²]
     if not benchmark.disabled:
         benchmark.extra_info["real_time_factor"] = SIMULATED_S / benchmark.stats.stats.median
 

@@ -474,7 +474,9 @@ def test_speed_table_marks_each_target_from_one_bench_run(monkeypatch, tmp_path,
     rows = speed_table(monkeypatch, tmp_path, [
         entry("simulator", "puma600", "amfc", 1 / 160, simulated_s=1.0),  # 160× real time
         entry("simulator", "puma600", "slotine-li", 1 / 120, simulated_s=1.0),
-        sweep_entry("robustness", 1, 10.0, 1620),  # 162 runs/s
+        entry("simulator-floor", "puma600", "none", 1 / 190, simulated_s=1.0, case="held torque"),
+        entry("simulator-floor", "puma600", "none", 1 / 260, simulated_s=1.0, case="aba only"),
+        sweep_entry("robustness", 1, 10.0, 1620),  # 162 runs/s, 648× per core
         sweep_entry("robustness", 2, 5.5, 1620),  # 294.5 runs/s (shown 295), 1.82×; 589× per core
         sweep_entry("mixed-90 in-process", 1, 1.2, 90),
         sweep_entry("mixed-90 default", 2, 0.7, 90),
@@ -488,9 +490,15 @@ def test_speed_table_marks_each_target_from_one_bench_run(monkeypatch, tmp_path,
     tune, evaluate, per_core, scaling, cold, simulate, end_to_end = (row[1] for row in rows)
     assert (tune, evaluate) == ("95.0 s", "20.0 s")
     assert per_core.startswith("589× per core") and "1620 runs" in per_core
+    assert per_core.endswith("; on 1 worker 648×)")  # the same sweep's per core figure alone
     assert scaling == "295 runs/s on 2, 162 on 1: 1.82× (1620 runs)"
     assert cold.startswith("0.700 s on the default (2 workers") and cold.endswith("1.200 s in-process: 0.58×")
-    assert simulate == "160× (AMFC; 120-160× over the controllers)"
+    # the floor rows say what is left without a control law; they are no controller's range, nor in the scaling table
+    assert simulate == ("160× (AMFC; 120-160× over the controllers); without a control law 190× (a held torque),"
+                        " and its four `pinocchio.aba` calls a period alone 260×")  # fmt: skip
+    tables = readme_tables()
+    monkeypatch.setattr(tables, "DOCS", tmp_path)
+    assert "none" not in tables.scaling() and "`slotine-li`" in tables.scaling()
     assert end_to_end == "1.00 s, the floor 0.90 s: +0.10 s"
 
 
@@ -533,6 +541,7 @@ def test_speed_table_says_what_a_run_did_not_measure(monkeypatch, tmp_path, caps
     assert [row[1:] for row in rows[:2]] == [["—", "not measured"]] * 2  # tune and evaluate: bench --commands
     assert [row[2] for row in rows[2:]] == ["met", "**not met**", "**not met**", "**not met**", "**not met**"]
     assert rows[-1][1] == "1.20 s, the floor 0.90 s: +0.30 s"
+    assert rows[-2][1] == "100× (AMFC; 100-100× over the controllers)"  # no floor rows: nothing said of them
 
 
 @pytest.mark.parametrize(("default_s", "verdict"), [(0.318, "met"), (0.322, "**not met**")])

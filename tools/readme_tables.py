@@ -218,6 +218,8 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None, 
     """
     sim = {r["controller"]: float(r["real_time_factor"]) for r in rows
            if r["benchmark"] == "simulator" and r["robot"] == "puma600"}  # fmt: skip
+    floor = {r["case"]: float(r["real_time_factor"]) for r in rows
+             if r["benchmark"] == "simulator-floor" and r["robot"] == "puma600"}  # fmt: skip
     # a bench.csv older than the case column has no command rows and no sweep the targets name
     case = {(r.get("case"), r["workers"]): r for r in rows if r["benchmark"] in ("sweep", "command")}
     command = {r.get("case"): r for r in rows if r["benchmark"] == "command"}
@@ -231,9 +233,10 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None, 
         out.append(None)
     else:
         per_core = float(two["real_time_per_core"])
+        alone = "" if one is None else f"; on 1 worker {float(one['real_time_per_core']):.0f}×"
         out.append(
             (
-                f"{per_core:.0f}× per core (the robustness sweep, {two['runs']} runs, after an untimed round)",
+                f"{per_core:.0f}× per core (the robustness sweep, {two['runs']} runs, after an untimed round{alone})",
                 per_core >= 700,
                 per_core,
             )
@@ -269,7 +272,11 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None, 
         out.append(None)
     else:
         spread = f"{min(sim.values()):.0f}-{max(sim.values()):.0f}×"
-        out.append((f"{sim['amfc']:.0f}× (AMFC; {spread} over the controllers)", sim["amfc"] >= 150, sim["amfc"]))
+        text = f"{sim['amfc']:.0f}× (AMFC; {spread} over the controllers)"
+        if {"held torque", "aba only"} <= floor.keys():  # the path without a control law, in the same run
+            text += (f"; without a control law {floor['held torque']:.0f}× (a held torque), and its four"
+                     f" `pinocchio.aba` calls a period alone {floor['aba only']:.0f}×")  # fmt: skip
+        out.append((text, sim["amfc"] >= 150, sim["amfc"]))
     run, floor = command.get("simulate"), command.get("import-floor")
     if run is None or floor is None:
         out.append(None)

@@ -26,6 +26,7 @@ BENCHMARK_KINDS = (
     "step",
     "controller-step",
     "simulator",
+    "simulator-floor",
     "compiled-loop",
     "sweep",
     "command",
@@ -61,6 +62,7 @@ class BenchRow:
     Attributes:
         benchmark: ``step`` (the counted per-step computation), ``controller-step`` (a whole
             :meth:`Controller.step`), ``simulator`` (a closed-loop run on Pinocchio),
+            ``simulator-floor`` (that run's own cost without a control law: controller ``none``),
             ``compiled-loop`` (the same run on :mod:`amfc_pin.engine.loop`), ``sweep`` (a batch
             of runs through the executor, in-process or on a LocalCluster) or ``command`` (a whole
             ``amfc-pin`` command, or the import floor, as a subprocess).
@@ -84,8 +86,10 @@ class BenchRow:
             simulated_s / ts_s periods (``simulator``, ``compiled-loop`` and ``sweep`` rows whose
             benchmark gives its Ts), None otherwise.
         case: What tells rows of one kind apart beyond robot, controller and workers: the sweep
-            (``amfc-100``, ``robustness``, ``mixed-90 in-process``, ``mixed-90 default``) or the
-            command (``import-floor``, ``simulate``, ``tune``, ``evaluate``); None for the others.
+            (``amfc-100``, ``robustness``, ``mixed-90 in-process``, ``mixed-90 default``), the
+            command (``import-floor``, ``simulate``, ``tune``, ``evaluate``) or the simulator's floor
+            (``held torque``: the loop with a controller returning one fixed torque; ``aba only``: the
+            four ``pinocchio.aba`` calls of each period alone); None for the others.
         runs: Runs in the batch (``sweep`` rows), None otherwise.
         wall_s: Median wall time of one call [s] (``sweep`` and ``command`` rows), None otherwise.
         command_line: The timed command as a user types it (``command`` rows), None otherwise.
