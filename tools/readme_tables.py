@@ -282,7 +282,7 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None, 
         out.append(None)
     else:
         a, b = float(run["wall_s"]), float(floor["wall_s"])
-        out.append((f"{a:.2f} s, the floor {b:.2f} s: +{a - b:.2f} s", a - b <= 0.15, a - b))
+        out.append((f"{a:.2f} s, the floor {b:.2f} s: {a - b:+.2f} s", a - b <= 0.15, a - b))
     return out
 
 
