@@ -546,8 +546,8 @@ def test_speed_table_says_what_a_run_did_not_measure(monkeypatch, tmp_path, caps
 
 def test_a_simulate_faster_than_the_import_floor_shows_its_gap_signed(monkeypatch, tmp_path, capsys) -> None:
     # the two are timed a second apart on a shared machine: the whole run can come in under the bare import
-    rows = speed_table(monkeypatch, tmp_path, [command_entry("simulate", 0.51, "amfc-pin simulate --duration 4 --quiet"),
-                                               command_entry("import-floor", 0.64, "python -c …")])  # fmt: skip
+    simulate = command_entry("simulate", 0.51, "amfc-pin simulate --duration 4 --quiet")
+    rows = speed_table(monkeypatch, tmp_path, [simulate, command_entry("import-floor", 0.64, "python -c …")])
     capsys.readouterr()
     assert rows[-1][1:] == ["0.51 s, the floor 0.64 s: -0.13 s", "met"]
 
