@@ -1,7 +1,8 @@
 """The closed-loop simulator's wall time per simulated second: the PUMA 600 at Ts = 1 ms, 5 kg payload.
 
 Times :func:`amfc_pin.simulate` on the plant and controller :func:`amfc_pin.study.spec.run` builds
-(their construction is set up outside the timer), and checks the run is the same as ``run``'s.
+(their construction is set up outside the timer), and checks the run is the same as ``run``'s; and the
+same path without a control law, its floor.
 """
 
 from __future__ import annotations
@@ -76,8 +77,26 @@ class HeldTorque:
         return {}
 
 
+def aba_calls_per_period(plant: pinocchio.Model, options: dict, q0: np.ndarray, torque: np.ndarray,
+                         monkeypatch: pytest.MonkeyPatch) -> int:  # fmt: skip
+    """How many times :func:`simulate` calls ``pinocchio.aba`` a sampling period, counted on a 10-period run."""
+    calls = 0
+    aba = pinocchio.aba
+
+    def counted(*args: object) -> np.ndarray:
+        nonlocal calls
+        calls += 1
+        return aba(*args)
+
+    with monkeypatch.context() as patch:
+        patch.setattr(pinocchio, "aba", counted)
+        simulate(plant, HeldTorque(torque), 10 * options["ts"], q0, **options)
+    assert calls % 10 == 0, calls
+    return calls // 10
+
+
 @pytest.mark.parametrize("case", FLOOR_CASES)
-def test_simulator_floor(benchmark, case: str) -> None:
+def test_simulator_floor(benchmark, monkeypatch, case: str) -> None:
     spec = RunSpec("amfc", "step", PAYLOAD_KG, ts=TS, duration=SIMULATED_S)
     plant, drive = spec.plant()
     q0 = spec.motion().start
@@ -88,8 +107,8 @@ def test_simulator_floor(benchmark, case: str) -> None:
     benchmark.extra_info.update(benchmark="simulator-floor", robot="puma600", n=plant.nv, controller="none",
                                 case=case, simulated_s=SIMULATED_S, ts_s=TS, payload_kg=PAYLOAD_KG)  # fmt: skip
     periods = round(SIMULATED_S / TS)
+    options = {"ts": spec.ts, "substeps": substeps, "drive": drive}
     if case == "held torque":
-        options = {"ts": spec.ts, "substeps": substeps, "drive": drive}
         result = benchmark.pedantic(simulate, args=(plant, HeldTorque(gravity), SIMULATED_S, q0), kwargs=options,
                                     rounds=ROUNDS, warmup_rounds=WARMUP_ROUNDS)  # fmt: skip
         assert len(result.t) == periods + 1
@@ -99,6 +118,8 @@ def test_simulator_floor(benchmark, case: str) -> None:
     else:
         qd0 = np.zeros(plant.nv)
         aba = pinocchio.aba
+        per_period = aba_calls_per_period(plant, options, q0, gravity, monkeypatch)
+        assert per_period == 4 * substeps  # one RK4 step: four stages (the path's ABA calls, as counted)
 
         def calls() -> np.ndarray:
             for _ in range(periods * substeps):

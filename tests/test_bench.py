@@ -26,7 +26,7 @@ REFERENCE_MODEL = "amfc-reference-model"
 STEP_CONTROLLERS = registry.step_names()
 
 
-def entry(kind: str, robot: str, controller: str, median_s: float, **extra: float) -> dict:
+def entry(kind: str, robot: str, controller: str, median_s: float, **extra: object) -> dict:
     """One benchmark as pytest-benchmark 5 writes it (only the fields the report reads, plus a few)."""
     return {
         "group": f"{kind}-{robot}",
@@ -495,7 +495,7 @@ def test_speed_table_marks_each_target_from_one_bench_run(monkeypatch, tmp_path,
     assert cold.startswith("0.700 s on the default (2 workers") and cold.endswith("1.200 s in-process: 0.58×")
     # the floor rows say what is left without a control law; they are no controller's range, nor in the scaling table
     assert simulate == ("160× (AMFC; 120-160× over the controllers); without a control law 190× (a held torque),"
-                        " and its four `pinocchio.aba` calls a period alone 260×")  # fmt: skip
+                        " and the path's four `pinocchio.aba` calls a period alone 260×")  # fmt: skip
     tables = readme_tables()
     monkeypatch.setattr(tables, "DOCS", tmp_path)
     assert "none" not in tables.scaling() and "`slotine-li`" in tables.scaling()

@@ -218,7 +218,7 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None, 
     """
     sim = {r["controller"]: float(r["real_time_factor"]) for r in rows
            if r["benchmark"] == "simulator" and r["robot"] == "puma600"}  # fmt: skip
-    floor = {r["case"]: float(r["real_time_factor"]) for r in rows
+    bare = {r["case"]: float(r["real_time_factor"]) for r in rows
              if r["benchmark"] == "simulator-floor" and r["robot"] == "puma600"}  # fmt: skip
     # a bench.csv older than the case column has no command rows and no sweep the targets name
     case = {(r.get("case"), r["workers"]): r for r in rows if r["benchmark"] in ("sweep", "command")}
@@ -273,9 +273,9 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None, 
     else:
         spread = f"{min(sim.values()):.0f}-{max(sim.values()):.0f}×"
         text = f"{sim['amfc']:.0f}× (AMFC; {spread} over the controllers)"
-        if {"held torque", "aba only"} <= floor.keys():  # the path without a control law, in the same run
-            text += (f"; without a control law {floor['held torque']:.0f}× (a held torque), and its four"
-                     f" `pinocchio.aba` calls a period alone {floor['aba only']:.0f}×")  # fmt: skip
+        if {"held torque", "aba only"} <= bare.keys():  # the path without a control law, in the same run
+            text += (f"; without a control law {bare['held torque']:.0f}× (a held torque), and the path's four"
+                     f" `pinocchio.aba` calls a period alone {bare['aba only']:.0f}×")  # fmt: skip
         out.append((text, sim["amfc"] >= 150, sim["amfc"]))
     run, floor = command.get("simulate"), command.get("import-floor")
     if run is None or floor is None:

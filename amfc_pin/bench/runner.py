@@ -62,7 +62,8 @@ class BenchRow:
     Attributes:
         benchmark: ``step`` (the counted per-step computation), ``controller-step`` (a whole
             :meth:`Controller.step`), ``simulator`` (a closed-loop run on Pinocchio),
-            ``simulator-floor`` (that run's own cost without a control law: controller ``none``),
+            ``simulator-floor`` (what that run costs without a control law, controller ``none``: the
+            run with a held torque, or its ABA calls alone),
             ``compiled-loop`` (the same run on :mod:`amfc_pin.engine.loop`), ``sweep`` (a batch
             of runs through the executor, in-process or on a LocalCluster) or ``command`` (a whole
             ``amfc-pin`` command, or the import floor, as a subprocess).
@@ -75,7 +76,7 @@ class BenchRow:
         iterations: Calls per round.
         ratio_to_amfc: median / the median of the ``amfc`` row of the same benchmark and robot;
             None without such a row.
-        real_time_factor: Simulated time / wall time (simulator rows only), None otherwise.
+        real_time_factor: Simulated time / wall time (the rows that simulate), None otherwise.
         multiplications: The step's counted multiplications (:mod:`amfc_pin.opcount`; ``step``
             rows only), None otherwise.
         additions: The step's counted additions and subtractions, likewise.
@@ -83,8 +84,8 @@ class BenchRow:
         runs_per_s: Runs completed per second of wall time (``sweep`` rows).
         real_time_per_core: real_time_factor / workers (``sweep`` and ``compiled-loop`` rows).
         step_us: Wall time per simulated sampling period [µs]: the median over the call's
-            simulated_s / ts_s periods (``simulator``, ``compiled-loop`` and ``sweep`` rows whose
-            benchmark gives its Ts), None otherwise.
+            simulated_s / ts_s periods (``simulator``, ``simulator-floor``, ``compiled-loop`` and
+            ``sweep`` rows whose benchmark gives its Ts), None otherwise.
         case: What tells rows of one kind apart beyond robot, controller and workers: the sweep
             (``amfc-100``, ``robustness``, ``mixed-90 in-process``, ``mixed-90 default``), the
             command (``import-floor``, ``simulate``, ``tune``, ``evaluate``) or the simulator's floor
@@ -127,8 +128,9 @@ def rows_from_json(report: dict) -> list[BenchRow]:
     Each benchmark must carry ``benchmark``, ``robot``, ``n`` and ``controller`` in its
     ``extra_info``; a simulator benchmark also ``simulated_s`` [s], the simulated time of one call
     (and ``ts_s`` [s], its sampling period, for the time per step), and a step benchmark
-    ``multiplications`` and ``additions``, its operation counts; a sweep ``runs``, and a sweep or a
-    command may give ``case``, ``workers`` and (a command) ``command_line``.
+    ``multiplications`` and ``additions``, its operation counts; a sweep ``runs``; a sweep, a
+    command or a simulator floor may give ``case``, and a sweep or a command ``workers`` and (a
+    command) ``command_line``.
     The ratio of a row is its median over the ``amfc`` median of the same benchmark and robot (for
     ``step`` rows, the AMFC law's step), so every ratio compares like with like in the same run.
 
@@ -340,10 +342,10 @@ def command(out: Path | None = None, quiet: bool = False, commands: bool = False
     checkout's, or the wheel's copy: :func:`benchmarks_path`; a few minutes here, most of them the
     sweep rows; ``commands`` adds about two more). The CSV has one row per benchmark, columns
     :data:`COLUMNS`: ``benchmark, robot, n, controller, median_us, iqr_us, rounds, ratio_to_amfc``,
-    then ``iterations``, ``real_time_factor`` (simulator rows), ``multiplications`` and ``additions``
-    (the operation counts of the ``step`` rows), the sweep rows' ``workers``, ``runs_per_s`` and
-    ``real_time_per_core``, ``step_us``, and the sweep and command rows' ``case``, ``runs``,
-    ``wall_s`` and ``command_line``.
+    then ``iterations``, ``real_time_factor`` (the rows that simulate), ``multiplications`` and
+    ``additions`` (the operation counts of the ``step`` rows), the sweep rows' ``workers``,
+    ``runs_per_s`` and ``real_time_per_core``, ``step_us``, ``case`` (sweep, command and
+    simulator-floor rows), and the sweep and command rows' ``runs``, ``wall_s`` and ``command_line``.
     A table of the same always goes to stdout; progress goes to stderr, only when stderr is a
     terminal and not ``quiet``.
 
