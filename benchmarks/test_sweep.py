@@ -1,8 +1,10 @@
 """Sweep speed: the compiled loop alone, and batches of runs through :class:`amfc_pin.study.executor.Executor`.
 
 ``compiled-loop``: :func:`amfc_pin.engine.loop.run_compiled` of the 5-kg step (metrics only), checked
-against the Pinocchio path's. ``sweep`` rows (each run builds its controller and plant as ``amfc-pin
-sweep`` does, through :func:`amfc_pin.study.sweep.run_rows`), told apart by their ``case``:
+against the Pinocchio path's; case ``pool``: the same, repeated, in one process and in two at once (what
+the machine gives per core with both cores busy, no Dask). ``sweep`` rows (each run builds its controller
+and plant as ``amfc-pin sweep`` does, through :func:`amfc_pin.study.sweep.run_rows`), told apart by their
+``case``:
 
 - ``amfc-100``: 100 four-second AMFC runs, payloads 0 … 10 kg, on 1 worker and 2;
 - ``robustness``: the shipped robustness sweep (every controller, 1620 four-second runs), on 1 worker and 2,
@@ -18,10 +20,13 @@ from __future__ import annotations
 
 import functools
 import importlib.resources
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
 
+from amfc_pin.bench.cases import compiled_runs, join_pool
 from amfc_pin.control import registry
 from amfc_pin.engine.loop import run_compiled
 from amfc_pin.plant.simulator import DEFAULT_TS
@@ -79,6 +84,33 @@ def test_compiled_loop(benchmark) -> None:
                                 simulated_s=DURATION_S, ts_s=spec.ts, workers=1)  # fmt: skip
     result = benchmark.pedantic(run_compiled, args=(problem, False), rounds=20, warmup_rounds=1)
     np.testing.assert_allclose(np.degrees(result.max_error), [m.max_error_deg for m in reference], rtol=1e-9)
+
+
+POOL_RUNS = 40  # compiled 4-s runs per process and round: about 0.2 s here, against a pool's ~1 ms per task
+
+
+@pytest.mark.parametrize("processes", [1, 2])
+def test_compiled_loop_pool(benchmark, processes: int) -> None:
+    # The same run in one process, or in two at once (a process pool made as the local cluster makes its
+    # workers; no Dask): per core, what this machine gives when both cores are busy, beside the sweeps.
+    spec = RunSpec("amfc", "step", 5.0, duration=DURATION_S)
+    reference = np.radians([m.max_error_deg for m in joint_metrics(run(spec))])
+    benchmark.group = "compiled-loop-puma600"
+    benchmark.extra_info.update(benchmark="compiled-loop", robot="puma600", n=3, controller="amfc", case="pool",
+                                simulated_s=processes * POOL_RUNS * DURATION_S, ts_s=spec.ts,
+                                workers=processes)  # fmt: skip
+    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    context = multiprocessing.get_context(method)
+    start = context.Barrier(processes)
+    with ProcessPoolExecutor(processes, mp_context=context, initializer=join_pool, initargs=(start,)) as pool:
+
+        def round_() -> list[tuple[int, np.ndarray]]:
+            return list(pool.map(compiled_runs, [spec] * processes, [POOL_RUNS] * processes))
+
+        results = benchmark.pedantic(round_, rounds=10, warmup_rounds=1)
+    assert len({pid for pid, _ in results}) == processes  # each task in its own process, at once
+    for _, worst in results:
+        np.testing.assert_allclose(worst, reference, rtol=1e-9)
 
 
 def _check(spec: SweepSpec, rows: list, expected: list) -> None:

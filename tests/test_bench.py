@@ -477,6 +477,8 @@ def test_speed_table_marks_each_target_from_one_bench_run(monkeypatch, tmp_path,
         entry("simulator-floor", "puma600", "none", 1 / 190, simulated_s=1.0, case="held torque"),
         entry("simulator-floor", "puma600", "none", 1 / 260, simulated_s=1.0, case="aba only"),
         sweep_entry("robustness", 1, 10.0, 1620),  # 162 runs/s, 648× per core
+        entry("compiled-loop", "puma600", "amfc", 0.2, simulated_s=160.0, workers=1, case="pool"),  # 800×
+        entry("compiled-loop", "puma600", "amfc", 0.25, simulated_s=320.0, workers=2, case="pool"),  # 640× per core
         sweep_entry("robustness", 2, 5.5, 1620),  # 294.5 runs/s (shown 295), 1.82×; 589× per core
         sweep_entry("mixed-90 in-process", 1, 1.2, 90),
         sweep_entry("mixed-90 default", 2, 0.7, 90),
@@ -490,7 +492,9 @@ def test_speed_table_marks_each_target_from_one_bench_run(monkeypatch, tmp_path,
     tune, evaluate, per_core, scaling, cold, simulate, end_to_end = (row[1] for row in rows)
     assert (tune, evaluate) == ("95.0 s", "20.0 s")
     assert per_core.startswith("589× per core") and "1620 runs" in per_core
-    assert per_core.endswith("; on 1 worker 648×)")  # the same sweep's per core figure alone
+    # the same sweep's figure per core alone, and the machine's own scaling without Dask
+    assert per_core.endswith("; on 1 worker 648×; the AMFC's compiled loop in a process pool, no Dask: 800× in one"
+                             " process, 640× per core in two at once)")  # fmt: skip
     assert scaling == "295 runs/s on 2, 162 on 1: 1.82× (1620 runs)"
     assert cold.startswith("0.700 s on the default (2 workers") and cold.endswith("1.200 s in-process: 0.58×")
     # the floor rows say what is left without a control law; they are no controller's range, nor in the scaling table

@@ -222,6 +222,8 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None, 
              if r["benchmark"] == "simulator-floor" and r["robot"] == "puma600"}  # fmt: skip
     # a bench.csv older than the case column has no command rows and no sweep the targets name
     case = {(r.get("case"), r["workers"]): r for r in rows if r["benchmark"] in ("sweep", "command")}
+    pool = {r["workers"]: float(r["real_time_per_core"]) for r in rows
+            if r["benchmark"] == "compiled-loop" and r.get("case") == "pool"}  # fmt: skip
     command = {r.get("case"): r for r in rows if r["benchmark"] == "command"}
     by_case = {name: r for (name, _), r in case.items()}
     out: list[tuple[str, bool | None] | None] = []
@@ -234,6 +236,9 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None, 
     else:
         per_core = float(two["real_time_per_core"])
         alone = "" if one is None else f"; on 1 worker {float(one['real_time_per_core']):.0f}×"
+        if {"1", "2"} <= pool.keys():  # the machine's own scaling, in the same run
+            alone += (f"; the AMFC's compiled loop in a process pool, no Dask: {pool['1']:.0f}× in one process,"
+                      f" {pool['2']:.0f}× per core in two at once")  # fmt: skip
         out.append(
             (
                 f"{per_core:.0f}× per core (the robustness sweep, {two['runs']} runs, after an untimed round{alone})",

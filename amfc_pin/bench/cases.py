@@ -1,5 +1,8 @@
 """What the benchmarks time: each registered controller's per-step computation, ready to call.
 
+Also a process pool's task, :func:`compiled_runs`: one run on the compiled loop, repeated, in each
+of one or two processes at once, for what this machine gives per core when both are busy.
+
 A step case (:func:`step_case`) is a no-argument function over preallocated arrays running exactly
 the code the operation counts (:mod:`amfc_pin.opcount`) describe: the controller's registry entry
 gives it (``timed``). ``benchmarks/`` times them; ``tests/test_bench.py`` checks that they compute
@@ -8,8 +11,10 @@ the same torque as the controllers' own :meth:`step`.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -90,3 +95,31 @@ def step_case(robot: Robot, controller: str) -> StepCase:
         timed = entry.timed(ctrl, inputs, robot.model)
         reference = np.array(ctrl.step(0.0, inputs.q.copy(), inputs.qd.copy()), dtype=float)
     return StepCase(robot.name, robot.n, controller, timed.step, timed.reset, reference)
+
+
+_START = None  # this pool process's barrier: its tasks start with the other process's (join_pool)
+START_TIMEOUT_S = 120.0  # [s] a process that never comes to the barrier fails the task instead of hanging
+
+
+def join_pool(start: Any) -> None:
+    """A process pool's initializer: each later :func:`compiled_runs` waits at ``start`` (a Barrier) first."""
+    global _START
+    _START = start
+
+
+def compiled_runs(spec: Any, count: int) -> tuple[int, np.ndarray]:
+    """Run ``spec`` (a :class:`~amfc_pin.study.spec.RunSpec`) ``count`` times on the compiled loop, in this process.
+
+    A process pool's task: after the pool's barrier (:func:`join_pool`), if it has one, so the tasks of
+    one round run at once, each in its own process. Returns this process's id and the last run's worst
+    error per joint [rad].
+    """
+    from ..engine.loop import run_compiled
+    from ..study.engine import compiled_problem
+
+    problem = compiled_problem(spec)
+    if _START is not None:
+        _START.wait(START_TIMEOUT_S)
+    for _ in range(count):
+        result = run_compiled(problem, False)
+    return os.getpid(), np.asarray(result.max_error)

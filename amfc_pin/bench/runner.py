@@ -90,7 +90,8 @@ class BenchRow:
             (``amfc-100``, ``robustness``, ``mixed-90 in-process``, ``mixed-90 default``), the
             command (``import-floor``, ``simulate``, ``tune``, ``evaluate``) or the simulator's floor
             (``held torque``: the loop with a controller returning one fixed torque; ``aba only``: the
-            four ``pinocchio.aba`` calls of each period alone); None for the others.
+            four ``pinocchio.aba`` calls of each period alone) or the compiled loop in a process
+            pool (``pool``: the same run repeated in one process, or in two at once); None for the others.
         runs: Runs in the batch (``sweep`` rows), None otherwise.
         wall_s: Median wall time of one call [s] (``sweep`` and ``command`` rows), None otherwise.
         command_line: The timed command as a user types it (``command`` rows), None otherwise.
