@@ -226,7 +226,7 @@ def _speed_measures(rows: list[dict[str, str]]) -> list[tuple[str, bool | None, 
             if r["benchmark"] == "compiled-loop" and r.get("case") == "pool"}  # fmt: skip
     command = {r.get("case"): r for r in rows if r["benchmark"] == "command"}
     by_case = {name: r for (name, _), r in case.items()}
-    out: list[tuple[str, bool | None] | None] = []
+    out: list[tuple[str, bool | None, float] | None] = []
     for name, limit in (("tune", 90.0), ("evaluate", 30.0)):
         wall = float(command[name]["wall_s"]) if name in command else None
         out.append(None if wall is None else (f"{wall:.1f} s", wall <= limit, wall))

@@ -14,13 +14,16 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..control import registry
 from ..opcount.count import build_controllers, sample_inputs, trajectory
 from ..plant.arms import Robot
+
+if TYPE_CHECKING:  # only for the annotation: study/ is loaded by the pool's task itself
+    from ..study.spec import RunSpec
 
 BENCH_ROBOTS = ("puma600", "ur5", "xarm7")  # n = 3, 6, 7
 REFERENCE_RTOL = 1e-12  # the reference is another evaluation of the same arithmetic: rounding only
@@ -107,8 +110,8 @@ def join_pool(start: Any) -> None:
     _START = start
 
 
-def compiled_runs(spec: Any, count: int) -> tuple[int, np.ndarray]:
-    """Run ``spec`` (a :class:`~amfc_pin.study.spec.RunSpec`) ``count`` times on the compiled loop, in this process.
+def compiled_runs(spec: RunSpec, count: int) -> tuple[int, np.ndarray]:
+    """Run ``spec`` ``count`` times on the compiled loop, in this process.
 
     A process pool's task: after the pool's barrier (:func:`join_pool`), if it has one, so the tasks of
     one round run at once, each in its own process. Returns this process's id and the last run's worst
