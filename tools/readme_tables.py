@@ -309,7 +309,7 @@ def speed() -> str:
 
 
 def speed_runs() -> str:
-    """Each speed target's headline number over the reported run and the others of its hour (docs/results/bench-runs/).
+    """Each speed target's headline number over the reported run and the code's other runs (docs/results/bench-runs/).
 
     A run that does not measure a target, or whose rounds disagree too much to judge it, is left out of that row.
     """

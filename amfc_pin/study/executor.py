@@ -28,9 +28,10 @@ R = TypeVar("R")
 
 SMALL_BATCH = 8  # [runs] a batch with fewer runs runs in-process: a cluster's start (~0.5 s) would cost more
 SMALL_WORK_SAMPLES = 200_000  # [samples] with no --workers given, a batch of fewer samples in all runs in-process:
-# one core runs ~430,000 samples/s and a local cluster's start and code loading cost ~0.22 s (docs/results/bench.txt,
-# mixed-90 in-process and default), so below about twice that cost in one core's work a second worker saves less
-# than the cluster's start costs
+# one core runs 430,000-640,000 samples/s and a local cluster of 2 costs ~0.22-0.26 s to start, load the code and close
+# (benchmarks/test_sweep.py's mixed-90 sweep at 2, 3 and 4.4 s a run, in-process against a new cluster, medians of
+# five rounds each, this machine, 2026-12-25), so below about twice that cost in one core's work a second worker saves
+# less than the cluster costs
 MAX_CHUNK = 50  # [runs] per task: ~0.2-2 s of work, a fine-grained progress line and resume; each task costs the
 # scheduler's process ~3 ms of CPU here, which on 2 cores the workers lose (the 1620-run robustness sweep on 2 workers:
 # 5.2 s a round in 33 tasks against 5.5 s in 65, medians of 4 rounds paired)
