@@ -28,10 +28,10 @@ R = TypeVar("R")
 
 SMALL_BATCH = 8  # [runs] a batch with fewer runs runs in-process: a cluster's start (~0.5 s) would cost more
 SMALL_WORK_SAMPLES = 200_000  # [samples] with no --workers given, a batch of fewer samples in all runs in-process:
-# one core runs 430,000-640,000 samples/s and a local cluster of 2 costs ~0.22-0.26 s to start, load the code and close
-# (benchmarks/test_sweep.py's mixed-90 sweep at 2, 3 and 4.4 s a run, in-process against a new cluster, medians of
-# five rounds each, this machine, 2026-12-25), so below about twice that cost in one core's work a second worker saves
-# less than the cluster costs
+# a second worker saves half of one core's work and a local cluster of 2 costs ~0.22-0.26 s to start, load the code
+# and close, while one core runs 430,000-640,000 samples/s: break-even near 200,000-330,000 samples, this bound its
+# low end (benchmarks/test_sweep.py's mixed-90 sweep with runs of 2, 3 and 4.4 s, timed in-process and on a new
+# cluster, medians of five rounds each, this machine, 2026-12-25: at 270,000 samples the cluster won, 0.57 s to 0.62 s)
 MAX_CHUNK = 50  # [runs] per task: ~0.2-2 s of work, a fine-grained progress line and resume; each task costs the
 # scheduler's process ~3 ms of CPU here, which on 2 cores the workers lose (the 1620-run robustness sweep on 2 workers:
 # 5.2 s a round in 33 tasks against 5.5 s in 65, medians of 4 rounds paired)
