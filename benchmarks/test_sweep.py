@@ -31,7 +31,7 @@ from amfc_pin.control import registry
 from amfc_pin.engine.loop import run_compiled
 from amfc_pin.plant.simulator import DEFAULT_TS
 from amfc_pin.study.engine import compiled_problem
-from amfc_pin.study.executor import SMALL_WORK_SAMPLES, Executor, available_cores
+from amfc_pin.study.executor import SMALL_WORK_SAMPLES, Executor, available_cores, start_method
 from amfc_pin.study.spec import RunSpec, joint_metrics, run
 from amfc_pin.study.sweep import SweepSpec, estimated_samples, parse, run_rows
 
@@ -99,8 +99,7 @@ def test_compiled_loop_pool(benchmark, processes: int) -> None:
     benchmark.extra_info.update(benchmark="compiled-loop", robot="puma600", n=3, controller="amfc", case="pool",
                                 simulated_s=processes * POOL_RUNS * DURATION_S, ts_s=spec.ts,
                                 workers=processes)  # fmt: skip
-    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-    context = multiprocessing.get_context(method)
+    context = multiprocessing.get_context(start_method())
     start = context.Barrier(processes)
     with ProcessPoolExecutor(processes, mp_context=context, initializer=join_pool, initargs=(start,)) as pool:
 

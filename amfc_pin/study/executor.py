@@ -78,6 +78,13 @@ def available_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def start_method() -> str:
+    """How a local worker starts: ``fork`` where the platform has it (with the parent's code), else ``spawn``."""
+    import multiprocessing
+
+    return "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+
+
 def chunks(count: int, workers: int) -> list[range]:
     """Run ids 0 … count-1 in chunks of ``ceil(count / (CHUNKS_PER_WORKER × workers))``, :data:`MAX_CHUNK` at most."""
     size = max(1, min(MAX_CHUNK, math.ceil(count / (CHUNKS_PER_WORKER * max(1, workers)))))
@@ -206,13 +213,11 @@ class Executor:
     def _local_client(self) -> Any:
         """The client of the local cluster, started now if it is not running."""
         if self._client is None:
-            import multiprocessing
-
             import dask
             from dask.distributed import Client, LocalCluster
 
             self._silence()
-            method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+            method = start_method()
             # Python ≥ 3.12 warns at every fork of a process with threads; Dask's own thread is idle then.
             warnings.filterwarnings(
                 "ignore", message=r".*use of fork\(\) may lead to deadlocks", category=DeprecationWarning
@@ -423,4 +428,5 @@ __all__ = [
     "chunks",
     "parse_address",
     "run_chunk",
+    "start_method",
 ]
